@@ -1,0 +1,195 @@
+//! The circadian drive C(t) of the seed's eq. 4 (Table 1, from Bangsgaard & Ottesen 2017):
+//!
+//! C(t) = Nc · ( tm^k / (tm^k + alpha1^k) · (T - tm)^l / ((T - tm)^l + beta^l) + epsilon ),
+//! tm = (t - delta) mod T, T = 1440 min.
+//!
+//! The product of the rising and the falling Hill function lies in [0, 1), so C(t) lies in
+//! [Nc·epsilon, Nc·(1 + epsilon)). It is periodic with period T for any t (also negative).
+
+use crate::params::{Domain, param_struct};
+
+/// Length of the day [min].
+pub const DAY_MIN: f64 = 1440.0;
+
+param_struct! {
+    /// Parameters of the circadian drive (seed Table 1).
+    pub struct Circadian {
+        delta: "min", Domain::Finite, "time shift of the circadian drive";
+        alpha1: "min", Domain::Positive, "half-saturation time of the rising Hill function";
+        beta: "min", Domain::Positive, "half-saturation time (from the end of the day) of the falling Hill function";
+        k: "-", Domain::Positive, "steepness of the rising Hill function";
+        l: "-", Domain::Positive, "steepness of the falling Hill function";
+        epsilon: "-", Domain::NonNegative, "floor of the drive";
+        Nc: "-", Domain::Positive, "normalization constant";
+    }
+}
+
+impl Default for Circadian {
+    /// The seed's Table 1.
+    fn default() -> Self {
+        Circadian {
+            delta: 83.8,
+            alpha1: 300.0,
+            beta: 950.0,
+            k: 5.0,
+            l: 6.0,
+            epsilon: 0.01,
+            Nc: 0.5217,
+        }
+    }
+}
+
+impl Circadian {
+    /// The shifted time of day tm = (t - delta) mod T in [0, T) [min].
+    pub fn shifted_time_min(&self, t_min: f64) -> f64 {
+        let tm = (t_min - self.delta).rem_euclid(DAY_MIN);
+        // rem_euclid can return T itself for tiny negative arguments through rounding.
+        if tm >= DAY_MIN { 0.0 } else { tm }
+    }
+
+    /// C as a function of the shifted time tm in [0, T] [dimensionless].
+    pub fn of_shifted(&self, tm: f64) -> f64 {
+        let rise = hill(tm, self.alpha1, self.k);
+        let fall = hill(DAY_MIN - tm, self.beta, self.l);
+        self.Nc * (rise * fall + self.epsilon)
+    }
+
+    /// C(t) at absolute time `t_min` (minutes from 00:00 of day 1), seed eq. 4.
+    pub fn value(&self, t_min: f64) -> f64 {
+        self.of_shifted(self.shifted_time_min(t_min))
+    }
+
+    /// The daily mean (1/T) ∫_0^T C(t) dt, by composite 8-point Gauss–Legendre quadrature over
+    /// 144 ten-minute panels in tm (C is smooth on [0, T]; the error is below 1e-14).
+    pub fn daily_mean(&self) -> f64 {
+        const PANELS: usize = 144;
+        let h = DAY_MIN / PANELS as f64;
+        let mut sum = 0.0;
+        for p in 0..PANELS {
+            let mid = (p as f64 + 0.5) * h;
+            for (x, w) in GL8_NODES.iter().zip(GL8_WEIGHTS.iter()) {
+                sum += w * self.of_shifted(mid + 0.5 * h * x);
+            }
+        }
+        sum * 0.5 * h / DAY_MIN
+    }
+}
+
+/// Hill function x^n / (x^n + c^n) for x >= 0.
+fn hill(x: f64, c: f64, n: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    // Written as 1 / (1 + (c/x)^n) to avoid overflow of x^n for large n.
+    1.0 / (1.0 + (c / x).powf(n))
+}
+
+/// Nodes of the 8-point Gauss–Legendre rule on [-1, 1].
+const GL8_NODES: [f64; 8] = [
+    -0.960_289_856_497_536_3,
+    -0.796_666_477_413_626_7,
+    -0.525_532_409_916_329_0,
+    -0.183_434_642_495_649_8,
+    0.183_434_642_495_649_8,
+    0.525_532_409_916_329_0,
+    0.796_666_477_413_626_7,
+    0.960_289_856_497_536_3,
+];
+/// Weights of the 8-point Gauss–Legendre rule on [-1, 1].
+const GL8_WEIGHTS: [f64; 8] = [
+    0.101_228_536_290_376_3,
+    0.222_381_034_453_374_5,
+    0.313_706_645_877_887_3,
+    0.362_683_783_378_362_0,
+    0.362_683_783_378_362_0,
+    0.313_706_645_877_887_3,
+    0.222_381_034_453_374_5,
+    0.101_228_536_290_376_3,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn period_holds_for_negative_and_far_times() {
+        let c = Circadian::default();
+        for &t in &[0.0, 83.8, 500.0, 1000.0, 1439.9] {
+            for d in [-3.0, -1.0, 1.0, 5.0, 100.0] {
+                let a = c.value(t);
+                let b = c.value(t + d * DAY_MIN);
+                assert!((a - b).abs() < 1e-12, "t={t} d={d}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn bounds_hold_on_a_fine_grid() {
+        let c = Circadian::default();
+        let lo = c.Nc * c.epsilon;
+        let hi = c.Nc * (1.0 + c.epsilon);
+        for i in 0..=14_400 {
+            let v = c.value(i as f64 * 0.1 - 1440.0);
+            assert!(v >= lo - 1e-15 && v < hi, "C out of bounds: {v}");
+        }
+        // At tm = 0 the drive is at its floor.
+        assert!((c.value(c.delta) - lo).abs() < 1e-15);
+    }
+
+    #[test]
+    fn hand_computed_value_at_noon() {
+        // tm = 720 - 83.8 = 636.2; rise = 1/(1+(300/636.2)^5), fall = 1/(1+(950/803.8)^6).
+        let c = Circadian::default();
+        let rise = 1.0 / (1.0 + (300.0f64 / 636.2).powi(5));
+        let fall = 1.0 / (1.0 + (950.0f64 / 803.8).powi(6));
+        let expected = 0.5217 * (rise * fall + 0.01);
+        assert!((c.value(720.0) - expected).abs() < 1e-14);
+    }
+
+    #[test]
+    fn peak_is_where_the_derivative_vanishes() {
+        // Locate the maximum by golden-section search on the analytic form, then check that a
+        // central finite-difference derivative vanishes there and that it is the global maximum
+        // on a 0.01-min grid.
+        let c = Circadian::default();
+        let (mut a, mut b) = (0.0, DAY_MIN);
+        let g = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..200 {
+            let x1 = b - g * (b - a);
+            let x2 = a + g * (b - a);
+            if c.value(x1) < c.value(x2) {
+                a = x1
+            } else {
+                b = x2
+            }
+        }
+        let t_peak = 0.5 * (a + b);
+        let h = 1e-3;
+        let deriv = (c.value(t_peak + h) - c.value(t_peak - h)) / (2.0 * h);
+        assert!(deriv.abs() < 1e-9, "derivative at the peak {deriv}");
+        let grid_max = (0..144_000)
+            .map(|i| c.value(i as f64 * 0.01))
+            .fold(f64::MIN, f64::max);
+        assert!(grid_max <= c.value(t_peak) + 1e-12);
+        // The drive peaks in the morning-to-midday window (Bangsgaard's C).
+        assert!(
+            t_peak > 6.0 * 60.0 && t_peak < 13.0 * 60.0,
+            "peak at {t_peak} min"
+        );
+    }
+
+    #[test]
+    fn daily_mean_agrees_with_a_fine_trapezoid_rule() {
+        // For a smooth periodic function the trapezoid rule converges fast: an independent method.
+        let c = Circadian::default();
+        let n = 200_000;
+        let h = DAY_MIN / n as f64;
+        let trap: f64 = (0..n).map(|i| c.value(i as f64 * h)).sum::<f64>() * h / DAY_MIN;
+        assert!(
+            (c.daily_mean() - trap).abs() < 1e-12,
+            "{} vs {}",
+            c.daily_mean(),
+            trap
+        );
+    }
+}

@@ -1,0 +1,24 @@
+//! # hpa-core: the science of hpa
+//!
+//! A library without I/O for simulating the hypothalamus–pituitary–adrenal axis of patients with
+//! adrenal insufficiency (AI) and for recommending hydrocortisone doses by model predictive
+//! control. The modules follow the data flow:
+//!
+//! patient model ([`circadian`], [`model`], [`patient`]) → dose events ([`dosing`]) →
+//! simulator ([`simulate`]) → equilibrium ([`equilibrium`]).
+//!
+//! Units: CRH and ACTH in pg/mL, cortisol in µg/dL, time in minutes from 00:00 of day 1, doses
+//! in mg of hydrocortisone. Equation numbers refer to Joshi et al., "Model Predictive Controller
+//! to Regulate Cortisol Levels in Individuals With Adrenal Insufficiency" (the seed paper).
+
+pub mod circadian;
+pub mod dosing;
+pub mod equilibrium;
+pub mod error;
+pub mod model;
+pub(crate) mod params;
+pub mod patient;
+pub mod simulate;
+
+pub use error::{HpaError, Result};
+pub use params::{Domain, ParamSpec};

@@ -1,0 +1,108 @@
+//! HPA-axis models behind one small trait.
+//!
+//! A model is an autonomous right-hand side f(x, C) of the three hormones given the circadian
+//! drive C, with its analytic Jacobian ∂f/∂x and its parameter table. The circadian drive itself
+//! ([`crate::circadian`]) and the cortisol replacement input (added to the cortisol equation by
+//! the simulator, seed eq. 3) are outside the model, so a new model is one new file here.
+
+mod bangsgaard;
+mod seed;
+
+pub use bangsgaard::Bangsgaard2017;
+pub use seed::SeedModel;
+
+use crate::error::Result;
+use crate::params::ParamSpec;
+
+/// The hormones: `[CRH (pg/mL), ACTH (pg/mL), cortisol (µg/dL)]`.
+pub type State = [f64; 3];
+/// A 3×3 matrix, row = equation, column = state.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// Index of CRH in [`State`].
+pub const CRH: usize = 0;
+/// Index of ACTH in [`State`].
+pub const ACTH: usize = 1;
+/// Index of cortisol in [`State`].
+pub const CORTISOL: usize = 2;
+
+/// An HPA-axis model: dx/dt = f(x, C(t)) (+ u in the cortisol equation, added by the simulator).
+pub trait HpaModel: std::fmt::Debug + Send + Sync {
+    /// Short name of the model structure (for messages).
+    fn name(&self) -> &'static str;
+    /// Right-hand side f(x, C) [units of x per min].
+    fn rhs(&self, x: &State, circadian: f64) -> State;
+    /// Analytic Jacobian ∂f/∂x at (x, C), row = equation.
+    fn jacobian(&self, x: &State, circadian: f64) -> Mat3;
+    /// Parameter table with current values.
+    fn specs(&self) -> Vec<ParamSpec>;
+    /// Set a parameter by name; `Ok(false)` if the model has no such parameter.
+    fn set(&mut self, key: &str, value: f64) -> Result<bool>;
+    /// A starting point for Newton's method near the physiological equilibrium.
+    fn equilibrium_guess(&self) -> State;
+    /// A copy behind a new box.
+    fn boxed_clone(&self) -> Box<dyn HpaModel>;
+}
+
+impl Clone for Box<dyn HpaModel> {
+    fn clone(&self) -> Self {
+        self.boxed_clone()
+    }
+}
+
+/// Hill function x^n / (x^n + c^n) and its derivative in x, for x >= 0 (0 for x <= 0).
+pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
+    if x <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let r = (c / x).powf(n); // c^n / x^n
+    let h = 1.0 / (1.0 + r);
+    // d/dx [1/(1+r)] with dr/dx = -n r / x  →  n r / (x (1+r)^2)
+    let dh = n * r / (x * (1.0 + r) * (1.0 + r));
+    (h, dh)
+}
+
+#[cfg(test)]
+pub(crate) mod test_support {
+    use super::*;
+
+    /// Central finite-difference Jacobian of a model, for checking analytic Jacobians.
+    pub fn fd_jacobian(m: &dyn HpaModel, x: &State, c: f64) -> Mat3 {
+        let mut j = [[0.0; 3]; 3];
+        for col in 0..3 {
+            let h = 1e-6 * x[col].abs().max(1e-3);
+            let mut xp = *x;
+            let mut xm = *x;
+            xp[col] += h;
+            xm[col] -= h;
+            let fp = m.rhs(&xp, c);
+            let fm = m.rhs(&xm, c);
+            for row in 0..3 {
+                j[row][col] = (fp[row] - fm[row]) / (2.0 * h);
+            }
+        }
+        j
+    }
+
+    /// Assert analytic and finite-difference Jacobians agree (relative to the row scale).
+    pub fn assert_jacobian_matches(m: &dyn HpaModel, x: &State, c: f64) {
+        let a = m.jacobian(x, c);
+        let f = fd_jacobian(m, x, c);
+        for row in 0..3 {
+            let scale = a[row]
+                .iter()
+                .chain(f[row].iter())
+                .fold(0.0f64, |s, v| s.max(v.abs()));
+            for col in 0..3 {
+                let err = (a[row][col] - f[row][col]).abs();
+                assert!(
+                    err <= 1e-6 * scale.max(1e-12),
+                    "{} J[{row}][{col}] analytic {} vs fd {} at {x:?}",
+                    m.name(),
+                    a[row][col],
+                    f[row][col]
+                );
+            }
+        }
+    }
+}

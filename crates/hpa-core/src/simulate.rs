@@ -1,0 +1,305 @@
+//! The simulator: error-controlled integration of a patient with dose events.
+//!
+//! The plant state is the three hormones plus the gut compartment G [mg] of the oral dose model
+//! (G stays 0 under the bolus model). Integration restarts at every dose event, so a dose is a
+//! clean jump and the adaptive step never straddles it; samples between events come from the
+//! method's dense output.
+
+use differential_equations::prelude::{ExplicitRungeKutta, IVP, ImplicitRungeKutta, Matrix, ODE};
+
+use crate::dosing::{DoseEvent, DoseModel, validate_events};
+use crate::error::{HpaError, Result};
+use crate::model::{CORTISOL, State};
+use crate::patient::Patient;
+
+/// Integration method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Dormand–Prince 5(4), the ode45 method, with 4th-order dense output.
+    #[default]
+    Dopri5,
+    /// Dormand–Prince 8(5,3) with 7th-order dense output (used for reference solutions).
+    Dop853,
+    /// Radau IIA order 5, a stiff method using the model's analytic Jacobian.
+    Radau5,
+}
+
+impl std::str::FromStr for Method {
+    type Err = HpaError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "dopri5" => Ok(Method::Dopri5),
+            "dop853" => Ok(Method::Dop853),
+            "radau5" => Ok(Method::Radau5),
+            _ => Err(HpaError::input(
+                "method",
+                format!("`{s}`; expected dopri5, dop853 or radau5"),
+            )),
+        }
+    }
+}
+
+/// Integration settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimOptions {
+    pub method: Method,
+    /// Relative tolerance per step.
+    pub rtol: f64,
+    /// Absolute tolerance per step [units of each state].
+    pub atol: f64,
+}
+
+impl Default for SimOptions {
+    /// Dopri5 at rtol 1e-10, atol 1e-12: trajectories within 1e-6 relative of a tight solve.
+    fn default() -> Self {
+        SimOptions {
+            method: Method::Dopri5,
+            rtol: 1e-10,
+            atol: 1e-12,
+        }
+    }
+}
+
+/// State of the simulated patient: hormones and gut content.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantState {
+    /// `[CRH pg/mL, ACTH pg/mL, cortisol µg/dL]`.
+    pub x: State,
+    /// Hydrocortisone not yet absorbed [mg] (oral dose model).
+    pub gut_mg: f64,
+}
+
+impl PlantState {
+    /// Hormones `x` with an empty gut.
+    pub fn new(x: State) -> Self {
+        PlantState { x, gut_mg: 0.0 }
+    }
+}
+
+/// A patient with a dose model: what the simulator integrates.
+#[derive(Debug, Clone)]
+pub struct Plant<'a> {
+    pub patient: &'a Patient,
+    pub dose_model: DoseModel,
+    pub options: SimOptions,
+}
+
+impl ODE<f64, [f64; 4]> for Plant<'_> {
+    fn diff(&self, t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) {
+        let ka = self.patient.dose.ka;
+        let u = match self.dose_model {
+            DoseModel::Bolus => 0.0,
+            DoseModel::Oral => self.patient.dose.kappa * ka * y[3],
+        };
+        let f = self.patient.rhs(t, &[y[0], y[1], y[2]], u);
+        *dydt = [f[0], f[1], f[2], -ka * y[3]];
+    }
+
+    fn jacobian(&self, t: f64, y: &[f64; 4], j: &mut Matrix<f64>) {
+        let jm = self
+            .patient
+            .model
+            .jacobian(&[y[0], y[1], y[2]], self.patient.circadian.value(t));
+        for r in 0..4 {
+            for c in 0..4 {
+                j[(r, c)] = if r < 3 && c < 3 { jm[r][c] } else { 0.0 };
+            }
+        }
+        let ka = self.patient.dose.ka;
+        j[(3, 3)] = -ka;
+        if self.dose_model == DoseModel::Oral {
+            j[(CORTISOL, 3)] = self.patient.dose.kappa * ka;
+        }
+    }
+}
+
+impl<'a> Plant<'a> {
+    /// A plant with default integration settings.
+    pub fn new(patient: &'a Patient, dose_model: DoseModel) -> Self {
+        Plant {
+            patient,
+            dose_model,
+            options: SimOptions::default(),
+        }
+    }
+
+    /// Apply a dose of `dose_mg` to the state (bolus: cortisol jumps; oral: gut fills).
+    pub fn apply_dose(&self, s: &mut PlantState, dose_mg: f64) {
+        match self.dose_model {
+            DoseModel::Bolus => s.x[CORTISOL] += self.patient.dose.kappa * dose_mg,
+            DoseModel::Oral => s.gut_mg += self.patient.dose.F * dose_mg,
+        }
+    }
+
+    /// Integrate from `(t0_min, s0)` to `t1_min` without doses. Returns the states at
+    /// `sample_times` (each in `[t0, t1]`, ascending) and the state at `t1`.
+    pub fn advance(
+        &self,
+        s0: PlantState,
+        t0_min: f64,
+        t1_min: f64,
+        sample_times: &[f64],
+    ) -> Result<(Vec<PlantState>, PlantState)> {
+        if t1_min <= t0_min {
+            return Ok((sample_times.iter().map(|_| s0).collect(), s0));
+        }
+        let y0 = [s0.x[0], s0.x[1], s0.x[2], s0.gut_mg];
+        let mut eval: Vec<f64> = sample_times.to_vec();
+        eval.push(t1_min);
+        let o = self.options;
+        let ivp = IVP::ode(self, t0_min, t1_min, y0).t_eval(&eval);
+        let sol = match o.method {
+            Method::Dopri5 => ivp
+                .method(ExplicitRungeKutta::dopri5().rtol(o.rtol).atol(o.atol))
+                .solve(),
+            Method::Dop853 => ivp
+                .method(ExplicitRungeKutta::dop853().rtol(o.rtol).atol(o.atol))
+                .solve(),
+            Method::Radau5 => ivp
+                .method(ImplicitRungeKutta::radau5().rtol(o.rtol).atol(o.atol))
+                .solve(),
+        }
+        .map_err(|e| {
+            HpaError::numerical(
+                "ODE integration",
+                format!("{e:?} on [{t0_min}, {t1_min}] min"),
+            )
+        })?;
+        if sol.y.len() != eval.len() {
+            return Err(HpaError::numerical(
+                "ODE integration",
+                format!(
+                    "expected {} output points on [{t0_min}, {t1_min}] min, got {}",
+                    eval.len(),
+                    sol.y.len()
+                ),
+            ));
+        }
+        let to_state = |y: &[f64; 4]| PlantState {
+            x: [y[0], y[1], y[2]],
+            gut_mg: y[3],
+        };
+        let mut states: Vec<PlantState> = sol.y.iter().map(to_state).collect();
+        let end = states.pop().expect("at least the end point");
+        if states
+            .iter()
+            .chain(std::iter::once(&end))
+            .any(|s| !s.x.iter().all(|v| v.is_finite()))
+        {
+            return Err(HpaError::numerical(
+                "ODE integration",
+                format!("non-finite state on [{t0_min}, {t1_min}] min"),
+            ));
+        }
+        Ok((states, end))
+    }
+}
+
+/// A sampled trajectory: one row per sample.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Trajectory {
+    /// Sample times [min from 00:00 of day 1].
+    pub t_min: Vec<f64>,
+    /// Hormones at each sample (after any dose at that instant).
+    pub x: Vec<State>,
+    /// Gut content at each sample [mg].
+    pub gut_mg: Vec<f64>,
+    /// C(t) at each sample.
+    pub circadian: Vec<f64>,
+    /// Dose taken at the sample's instant [mg] (0 otherwise).
+    pub dose_mg: Vec<f64>,
+}
+
+/// Largest number of samples a single simulation may produce (about 2 years at 1-minute steps).
+pub const MAX_SAMPLES: usize = 1_100_000;
+
+/// Sample times 0, M, 2M, … and the end `t_end_min` inclusive.
+pub fn sample_grid(t_end_min: f64, sample_min: f64) -> Result<Vec<f64>> {
+    if !(t_end_min.is_finite() && t_end_min > 0.0) {
+        return Err(HpaError::input(
+            "duration",
+            format!("{t_end_min} min; expected a positive length"),
+        ));
+    }
+    if !(sample_min.is_finite() && sample_min > 0.0) {
+        return Err(HpaError::input(
+            "sample interval",
+            format!("{sample_min} min; expected a number > 0"),
+        ));
+    }
+    let n = (t_end_min / sample_min - 1e-9).ceil() as usize;
+    if n + 1 > MAX_SAMPLES {
+        return Err(HpaError::input(
+            "sample interval",
+            format!(
+                "{} samples over {t_end_min} min; at most {MAX_SAMPLES} are allowed",
+                n + 1
+            ),
+        ));
+    }
+    let mut grid: Vec<f64> = (0..n).map(|i| i as f64 * sample_min).collect();
+    grid.push(t_end_min);
+    Ok(grid)
+}
+
+/// Simulate `plant` from `x0` at t = 0 to `t_end_min`, with `doses`, sampled every `sample_min`.
+pub fn simulate(
+    plant: &Plant,
+    x0: PlantState,
+    doses: &[DoseEvent],
+    t_end_min: f64,
+    sample_min: f64,
+) -> Result<Trajectory> {
+    let grid = sample_grid(t_end_min, sample_min)?;
+    let doses = validate_events(doses, t_end_min)?;
+    let mut out = Trajectory::default();
+    let mut state = x0;
+    let mut t = 0.0;
+    let mut next_sample = 0usize;
+    let mut next_dose = 0usize;
+    loop {
+        // Take every dose at this instant (they add up), then record samples at this instant.
+        let mut dose_now = 0.0;
+        while next_dose < doses.len() && doses[next_dose].t_min <= t {
+            plant.apply_dose(&mut state, doses[next_dose].dose_mg);
+            dose_now += doses[next_dose].dose_mg;
+            next_dose += 1;
+        }
+        while next_sample < grid.len() && grid[next_sample] <= t {
+            let shown = if grid[next_sample] == t {
+                dose_now
+            } else {
+                0.0
+            };
+            push(&mut out, plant, grid[next_sample], state, shown);
+            next_sample += 1;
+        }
+        if next_sample == grid.len() {
+            break;
+        }
+        let t_next = doses
+            .get(next_dose)
+            .map_or(t_end_min, |d| d.t_min.min(t_end_min));
+        let inside: Vec<f64> = grid[next_sample..]
+            .iter()
+            .copied()
+            .take_while(|&g| g < t_next)
+            .collect();
+        let (states, end) = plant.advance(state, t, t_next, &inside)?;
+        for (g, s) in inside.iter().zip(states) {
+            push(&mut out, plant, *g, s, 0.0);
+        }
+        next_sample += inside.len();
+        state = end;
+        t = t_next;
+    }
+    Ok(out)
+}
+
+fn push(out: &mut Trajectory, plant: &Plant, t: f64, s: PlantState, dose_mg: f64) {
+    out.t_min.push(t);
+    out.x.push(s.x);
+    out.gut_mg.push(s.gut_mg);
+    out.circadian.push(plant.patient.circadian.value(t));
+    out.dose_mg.push(dose_mg);
+}

@@ -1,0 +1,40 @@
+//! `hpa equilibrium`: the equilibrium of the circadian-averaged, untreated patient, its
+//! Jacobian and eigenvalues.
+
+use anyhow::{Result, bail};
+use hpa_core::equilibrium::{eigenvalues, equilibrium};
+use serde_json::json;
+
+use super::patient_args::PatientArgs;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub patient: PatientArgs,
+    /// Print one JSON object (the only output format).
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if !a.json {
+        bail!("hpa equilibrium prints JSON only: add --json");
+    }
+    let patient = a.patient.build()?;
+    let eq = equilibrium(&patient)?;
+    let ev: Vec<_> = eigenvalues(&eq.jacobian)
+        .into_iter()
+        .map(|(re, im)| json!({"re": re, "im": im}))
+        .collect();
+    let out = json!({
+        "patient": patient.preset.name(),
+        "state": {"crh": eq.state[0], "acth": eq.state[1], "cortisol": eq.state[2]},
+        "circadian_mean": eq.circadian_mean,
+        "jacobian": eq.jacobian,
+        "eigenvalues": ev,
+        "residual": eq.residual,
+        "newton_iterations": eq.iterations,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}

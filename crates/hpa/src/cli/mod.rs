@@ -1,0 +1,5 @@
+//! One module per subcommand: its arguments (clap) and its `run`.
+
+pub mod equilibrium;
+pub mod patient_args;
+pub mod simulate;

@@ -1,0 +1,132 @@
+//! `hpa simulate`: a patient under a regimen, written as CSV
+//! `t_min,crh,acth,cortisol,circadian,dose_mg`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use hpa_core::circadian::DAY_MIN;
+use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
+use hpa_core::equilibrium::equilibrium;
+use hpa_core::patient::Patient;
+use hpa_core::simulate::{Method, Plant, PlantState, Trajectory, simulate};
+
+use super::patient_args::PatientArgs;
+use crate::io::doses::read_doses_file;
+use crate::io::output::write_atomic;
+
+/// Longest simulation accepted [days].
+pub const MAX_DAYS: u32 = 730;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub patient: PatientArgs,
+    /// Daily regimen: hc20 (12/4/4 mg), hc25 (15/5/5 mg) at 08:00/14:00/20:00, none, or a list
+    /// HH:MM=mg,HH:MM=mg,…
+    #[arg(long, default_value = "none", value_name = "SPEC")]
+    pub regimen: String,
+    /// CSV file of one-off doses with header `day,time,dose_mg` (day from 1, time HH:MM).
+    #[arg(long, value_name = "FILE.csv")]
+    pub doses: Option<PathBuf>,
+    /// Number of days to simulate (1–730).
+    #[arg(long, default_value_t = 6)]
+    pub days: u32,
+    /// How a dose enters the model: bolus (instant rise kappa·D) or oral (gut absorption).
+    #[arg(long, default_value = "bolus", value_parser = parse_dose_model)]
+    pub dose_model: DoseModel,
+    /// Initial state: `equilibrium` (of the circadian-averaged, untreated model) or CRH,ACTH,cortisol.
+    #[arg(
+        long,
+        default_value = "equilibrium",
+        value_name = "equilibrium|X1,X2,X3"
+    )]
+    pub initial: String,
+    /// Sampling interval of the output [min].
+    #[arg(long, default_value_t = 1.0, value_name = "M")]
+    pub sample_min: f64,
+    /// Integration method: dopri5 (ode45-class, default), dop853, or radau5 (stiff).
+    #[arg(long, default_value = "dopri5", value_parser = parse_method)]
+    pub method: Method,
+    /// Output CSV file (stdout without it).
+    #[arg(long, value_name = "FILE.csv")]
+    pub out: Option<PathBuf>,
+}
+
+fn parse_dose_model(s: &str) -> Result<DoseModel, String> {
+    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
+}
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
+}
+
+/// Check a day count against the accepted range.
+pub fn check_days(days: u32) -> Result<f64> {
+    if days == 0 || days > MAX_DAYS {
+        bail!("--days {days}: expected a whole number of days from 1 to {MAX_DAYS}");
+    }
+    Ok(f64::from(days) * DAY_MIN)
+}
+
+/// Parse `--initial`: `equilibrium` or three positive numbers.
+pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
+    if spec.trim() == "equilibrium" {
+        return Ok(PlantState::new(equilibrium(patient)?.state));
+    }
+    let parts: Vec<&str> = spec.split(',').collect();
+    if parts.len() != 3 {
+        bail!("--initial `{spec}`: expected `equilibrium` or three numbers CRH,ACTH,cortisol");
+    }
+    let mut x = [0.0; 3];
+    for (i, (p, name)) in parts.iter().zip(["CRH", "ACTH", "cortisol"]).enumerate() {
+        let v: f64 = p
+            .trim()
+            .parse()
+            .with_context(|| format!("--initial `{spec}`: {name} `{p}` is not a number"))?;
+        if !v.is_finite() || v < 0.0 {
+            bail!("--initial `{spec}`: {name} = {v}; expected a finite concentration >= 0");
+        }
+        x[i] = v;
+    }
+    Ok(PlantState::new(x))
+}
+
+/// The CSV text of a trajectory.
+pub fn trajectory_csv(tr: &Trajectory) -> String {
+    let mut s = String::with_capacity(tr.t_min.len() * 80);
+    s.push_str("t_min,crh,acth,cortisol,circadian,dose_mg\n");
+    for i in 0..tr.t_min.len() {
+        let x = tr.x[i];
+        s.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            tr.t_min[i], x[0], x[1], x[2], tr.circadian[i], tr.dose_mg[i]
+        ));
+    }
+    s
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let patient = a.patient.build()?;
+    let t_end = check_days(a.days)?;
+    let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
+    let mut events: Vec<DoseEvent> = regimen.events(a.days);
+    if let Some(f) = &a.doses {
+        events.extend(read_doses_file(f)?);
+    }
+    let x0 = initial_state(&patient, &a.initial)?;
+    let mut plant = Plant::new(&patient, a.dose_model);
+    plant.options.method = a.method;
+    let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
+    let csv = trajectory_csv(&tr);
+    match &a.out {
+        Some(path) => write_atomic(path, csv.as_bytes())?,
+        None => {
+            use std::io::Write;
+            std::io::stdout()
+                .lock()
+                .write_all(csv.as_bytes())
+                .context("cannot write to stdout")?;
+        }
+    }
+    Ok(())
+}

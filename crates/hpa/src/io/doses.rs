@@ -1,0 +1,55 @@
+//! One-off dose files: CSV with header `day,time,dose_mg` (day counted from 1, time HH:MM).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use hpa_core::circadian::DAY_MIN;
+use hpa_core::dosing::{DoseEvent, check_dose_mg, parse_clock};
+
+/// Parse the text of a dose file (named `source` in messages).
+pub fn parse_doses_csv(text: &str, source: &str) -> Result<Vec<DoseEvent>> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let headers = rdr
+        .headers()
+        .with_context(|| format!("{source}: cannot read the CSV header"))?
+        .clone();
+    if headers.iter().collect::<Vec<_>>() != ["day", "time", "dose_mg"] {
+        bail!(
+            "{source}: header is `{}`; expected `day,time,dose_mg`",
+            headers.iter().collect::<Vec<_>>().join(",")
+        );
+    }
+    let mut out = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.with_context(|| format!("{source}, line {line}: malformed CSV row"))?;
+        let day: u32 = rec[0].parse().ok().filter(|d| *d >= 1).with_context(|| {
+            format!(
+                "{source}, line {line}: day `{}` is not a whole number >= 1",
+                &rec[0]
+            )
+        })?;
+        let clock = parse_clock(&rec[1]).with_context(|| format!("{source}, line {line}"))?;
+        let mg: f64 = rec[2].parse().with_context(|| {
+            format!(
+                "{source}, line {line}: dose `{}` is not a number of mg",
+                &rec[2]
+            )
+        })?;
+        let mg = check_dose_mg(&format!("{source}, line {line}"), mg)?;
+        out.push(DoseEvent {
+            t_min: f64::from(day - 1) * DAY_MIN + clock,
+            dose_mg: mg,
+        });
+    }
+    Ok(out)
+}
+
+/// Read a dose file.
+pub fn read_doses_file(path: &Path) -> Result<Vec<DoseEvent>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read dose file {}", path.display()))?;
+    parse_doses_csv(&text, &path.display().to_string())
+}

@@ -1,0 +1,5 @@
+//! File formats: parameter files, dose files, CSV/JSON output written atomically.
+
+pub mod doses;
+pub mod output;
+pub mod params;

@@ -1,0 +1,41 @@
+//! `hpa`: the command-line edge of hpa. Parses arguments, reads and writes files, and turns
+//! errors into one clear message; all the science is in `hpa-core`.
+
+mod cli;
+mod io;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// A virtual assistant for cortisol replacement in adrenal insufficiency: simulate the HPA axis,
+/// simulate hydrocortisone regimens, and recommend doses by model predictive control.
+#[derive(Parser)]
+#[command(name = "hpa", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a patient under a hydrocortisone regimen and write a CSV trajectory.
+    Simulate(cli::simulate::Args),
+    /// Print the equilibrium of the circadian-averaged, untreated patient.
+    Equilibrium(cli::equilibrium::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => cli::simulate::run(a),
+        Command::Equilibrium(a) => cli::equilibrium::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hpa: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
