@@ -5,7 +5,9 @@
 //! clean jump and the adaptive step never straddles it; samples between events come from the
 //! method's dense output.
 
-use differential_equations::prelude::{ExplicitRungeKutta, IVP, ImplicitRungeKutta, Matrix, ODE};
+use differential_equations::prelude::{
+    DiagonallyImplicitRungeKutta, ExplicitRungeKutta, IVP, Matrix, ODE,
+};
 
 use crate::dosing::{DoseEvent, DoseModel, validate_events};
 use crate::error::{HpaError, Result};
@@ -20,8 +22,10 @@ pub enum Method {
     Dopri5,
     /// Dormand–Prince 8(5,3) with 7th-order dense output (used for reference solutions).
     Dop853,
-    /// Radau IIA order 5, a stiff method using the model's analytic Jacobian.
-    Radau5,
+    /// Kvaerno 7(4,5), an L-stable, stiffly accurate ESDIRK method for stiff parameter sets; it
+    /// uses the model's analytic Jacobian. (Radau5 and BDF of differential-equations 0.7.0 were
+    /// evaluated and rejected: 1e-4 and 3e-3 relative error against a tight reference here.)
+    Kvaerno745,
 }
 
 impl std::str::FromStr for Method {
@@ -30,10 +34,10 @@ impl std::str::FromStr for Method {
         match s {
             "dopri5" => Ok(Method::Dopri5),
             "dop853" => Ok(Method::Dop853),
-            "radau5" => Ok(Method::Radau5),
+            "kvaerno745" | "stiff" => Ok(Method::Kvaerno745),
             _ => Err(HpaError::input(
                 "method",
-                format!("`{s}`; expected dopri5, dop853 or radau5"),
+                format!("`{s}`; expected dopri5, dop853 or kvaerno745 (alias stiff)"),
             )),
         }
     }
@@ -155,8 +159,12 @@ impl<'a> Plant<'a> {
             Method::Dop853 => ivp
                 .method(ExplicitRungeKutta::dop853().rtol(o.rtol).atol(o.atol))
                 .solve(),
-            Method::Radau5 => ivp
-                .method(ImplicitRungeKutta::radau5().rtol(o.rtol).atol(o.atol))
+            Method::Kvaerno745 => ivp
+                .method(
+                    DiagonallyImplicitRungeKutta::kvaerno745()
+                        .rtol(o.rtol)
+                        .atol(o.atol),
+                )
                 .solve(),
         }
         .map_err(|e| {
@@ -172,6 +180,20 @@ impl<'a> Plant<'a> {
                     "expected {} output points on [{t0_min}, {t1_min}] min, got {}",
                     eval.len(),
                     sol.y.len()
+                ),
+            ));
+        }
+        if let Some((i, t)) = sol
+            .t
+            .iter()
+            .enumerate()
+            .find(|(i, t)| (**t - eval[*i]).abs() > 1e-9 * eval[*i].abs().max(1.0))
+        {
+            return Err(HpaError::numerical(
+                "ODE integration",
+                format!(
+                    "output point {i} came at t = {t} min instead of {} min",
+                    eval[i]
                 ),
             ));
         }

@@ -44,7 +44,7 @@ pub struct Args {
     /// Sampling interval of the output [min].
     #[arg(long, default_value_t = 1.0, value_name = "M")]
     pub sample_min: f64,
-    /// Integration method: dopri5 (ode45-class, default), dop853, or radau5 (stiff).
+    /// Integration method: dopri5 (ode45-class, default), dop853, or kvaerno745 (alias stiff, for stiff parameter sets).
     #[arg(long, default_value = "dopri5", value_parser = parse_method)]
     pub method: Method,
     /// Output CSV file (stdout without it).

@@ -1,0 +1,121 @@
+//! Equilibria against an independent computation: each 3-state model reduces to one scalar
+//! equation in cortisol, whose roots are bracketed on a fine grid and refined by bisection.
+
+use hpa_core::equilibrium::{eigenvalues, equilibrium};
+use hpa_core::patient::{Patient, Preset};
+
+/// All positive roots of `g` on (lo, hi) by sign changes on a log grid and bisection.
+fn roots(g: impl Fn(f64) -> f64, lo: f64, hi: f64) -> Vec<f64> {
+    let n = 20_000;
+    let xs: Vec<f64> = (0..=n)
+        .map(|i| lo * (hi / lo).powf(i as f64 / n as f64))
+        .collect();
+    let mut out = Vec::new();
+    for w in xs.windows(2) {
+        let (mut a, mut b) = (w[0], w[1]);
+        if g(a).signum() == g(b).signum() {
+            continue;
+        }
+        for _ in 0..200 {
+            let m = 0.5 * (a + b);
+            if g(m).signum() == g(a).signum() {
+                a = m
+            } else {
+                b = m
+            }
+        }
+        out.push(0.5 * (a + b));
+    }
+    out
+}
+
+fn cortisol_roots(preset: Preset) -> Vec<f64> {
+    let p = Patient::preset(preset);
+    let c = p.circadian.daily_mean();
+    // Eliminate CRH and ACTH with dACTH/dt = 0 and dcort/dt = 0, leaving dCRH/dt as g(cort).
+    let sp: std::collections::HashMap<&str, f64> =
+        p.specs().iter().map(|s| (s.name, s.value)).collect();
+    match preset {
+        Preset::Normal => {
+            let (a0, a1, a2, a3, a4, a5, mu) = (
+                sp["a0"], sp["a1"], sp["a2"], sp["a3"], sp["a4"], sp["a5"], sp["mu"],
+            );
+            let (w1, w2, w3) = (sp["w1"], sp["w2"], sp["w3"]);
+            roots(
+                |x3| {
+                    let acth = (w3 * x3 / a5).sqrt();
+                    let crh = w2 * acth * (1.0 + a4 * x3) / a3;
+                    a0 + c * a1 / (1.0 + a2 * x3 * x3) * crh / (mu + crh) - w1 * crh
+                },
+                1e-6,
+                1e3,
+            )
+        }
+        _ => {
+            let (k0, k1, k2, w1, w2, w3) =
+                (sp["k0"], sp["k1"], sp["k2"], sp["w1"], sp["w2"], sp["w3"]);
+            let (rho, psi, alpha, gamma, cc, c3) = (
+                sp["rho"],
+                sp["psi"],
+                sp["alpha"],
+                sp["gamma"],
+                sp["c"],
+                sp["c3"],
+            );
+            roots(
+                |x3| {
+                    let x2 = w3 * x3 / k2;
+                    let x1 = w2 * x2
+                        / (k1 * (1.0 - rho * x3.powf(alpha) / (x3.powf(alpha) + cc.powf(alpha))));
+                    k0 * (1.0 - psi * x3.powf(gamma) / (x3.powf(gamma) + c3.powf(gamma))) * x3 + c
+                        - w1 * x1
+                },
+                1e-6,
+                1e3,
+            )
+        }
+    }
+}
+
+#[test]
+fn newton_finds_the_unique_positive_root_with_tiny_residual() {
+    for preset in Preset::ALL {
+        let p = Patient::preset(preset);
+        let eq = equilibrium(&p).unwrap();
+        assert!(eq.residual < 1e-10, "{preset:?}: residual {}", eq.residual);
+        assert!(eq.state.iter().all(|v| *v > 0.0));
+        let r = cortisol_roots(preset);
+        assert_eq!(r.len(), 1, "{preset:?}: positive roots {r:?}");
+        let rel = (eq.state[2] - r[0]).abs() / r[0];
+        assert!(
+            rel < 1e-9,
+            "{preset:?}: Newton {} vs bisection {}",
+            eq.state[2],
+            r[0]
+        );
+    }
+}
+
+#[test]
+fn untreated_equilibria_are_stable() {
+    for preset in Preset::ALL {
+        let eq = equilibrium(&Patient::preset(preset)).unwrap();
+        for (re, _) in eigenvalues(&eq.jacobian) {
+            assert!(re < 0.0, "{preset:?}: eigenvalue real part {re}");
+        }
+    }
+}
+
+#[test]
+fn eigenvalues_of_a_known_matrix() {
+    // Block-triangular: eigenvalues -1 and -2 ± 3i.
+    let j = [[-2.0, -3.0, 7.0], [3.0, -2.0, 1.0], [0.0, 0.0, -1.0]];
+    let ev = eigenvalues(&j);
+    let expected = [(-2.0, -3.0), (-2.0, 3.0), (-1.0, 0.0)];
+    for (a, b) in ev.iter().zip(expected) {
+        assert!(
+            (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12,
+            "{ev:?}"
+        );
+    }
+}
