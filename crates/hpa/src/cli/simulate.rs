@@ -42,7 +42,12 @@ pub struct Args {
     )]
     pub initial: String,
     /// Sampling interval of the output [min].
-    #[arg(long, default_value_t = 1.0, value_name = "M")]
+    #[arg(
+        long,
+        default_value_t = 1.0,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
     pub sample_min: f64,
     /// Integration method: dopri5 (ode45-class, default), dop853, or kvaerno745 (alias stiff, for stiff parameter sets).
     #[arg(long, default_value = "dopri5", value_parser = parse_method)]

@@ -21,7 +21,7 @@ pub fn apply_params_toml(patient: &mut Patient, text: &str, source: &str) -> Res
         };
         patient
             .set_param(key, v)
-            .with_context(|| format!("{source}"))?;
+            .with_context(|| source.to_string())?;
     }
     Ok(())
 }
