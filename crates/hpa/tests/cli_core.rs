@@ -144,57 +144,29 @@ fn assert_rejected(args: &[&str], needle: &str) {
 
 #[test]
 fn bad_command_line_values_are_rejected_by_name() {
-    assert_rejected(&["simulate", "--patient", "tertiary"], "tertiary");
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--regimen", "08:00=-5"],
-        "-5",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--regimen", "8am"],
-        "8am",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--days", "0"],
-        "--days",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--days", "100000"],
-        "--days",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--sample-min", "-1"],
-        "sample interval",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--sample-min", "NaN"],
-        "sample interval",
-    );
-    assert_rejected(
-        &[
-            "simulate",
-            "--patient",
-            "primary",
-            "--sample-min",
-            "0.00001",
-        ],
-        "samples",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--initial", "1,2"],
-        "--initial",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--initial", "1,x,3"],
-        "ACTH",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--initial", "1,2,-3"],
-        "cortisol",
-    );
-    assert_rejected(
-        &["simulate", "--patient", "primary", "--dose-model", "iv"],
-        "iv",
-    );
+    let cases: [(&[&str], &str); 12] = [
+        (&["--patient", "tertiary"], "tertiary"),
+        (&["--regimen", "08:00=-5"], "-5"),
+        (&["--regimen", "8am"], "8am"),
+        (&["--days", "0"], "--days"),
+        (&["--days", "100000"], "--days"),
+        (&["--sample-min", "-1"], "sample interval"),
+        (&["--sample-min", "NaN"], "sample interval"),
+        (&["--sample-min", "0.00001"], "samples"),
+        (&["--initial", "1,2"], "--initial"),
+        (&["--initial", "1,x,3"], "ACTH"),
+        (&["--initial", "1,2,-3"], "cortisol"),
+        (&["--dose-model", "iv"], "iv"),
+    ];
+    for (extra, needle) in cases {
+        // Every case starts from a valid command; the patient case replaces its --patient.
+        let mut args = vec!["simulate", "--patient", "primary"];
+        if extra[0] == "--patient" {
+            args.truncate(1);
+        }
+        args.extend_from_slice(extra);
+        assert_rejected(&args, needle);
+    }
 }
 
 #[test]
