@@ -1,6 +1,7 @@
 //! Equilibrium of the circadian-averaged model: f(x, C̄) + u·e3 = 0 with C̄ the daily mean of
-//! C(t) (seed section 4.1: "the circadian rhythm function is averaged"), by Newton's method with
-//! the analytic Jacobian and a backtracking line search that keeps every concentration positive.
+//! C(t) (seed section 4.1: "the circadian rhythm function is averaged"), by bracketing the
+//! roots of the reduced scalar equation in cortisol (the other two hormones balance their own
+//! equations) and polishing each by Newton's method with the analytic Jacobian.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -19,8 +20,8 @@ pub struct Equilibrium {
     pub jacobian: Mat3,
     /// Max-norm of f at the returned state [units per min].
     pub residual: f64,
-    /// Newton iterations used.
-    pub iterations: usize,
+    /// How many positive roots the bracketing found (1 for every preset).
+    pub roots_found: usize,
 }
 
 fn mat(j: &Mat3) -> Matrix3<f64> {
@@ -34,11 +35,15 @@ fn residual(patient: &Patient, x: &State, c_mean: f64, u: f64) -> Vector3<f64> {
     Vector3::new(f[0], f[1], f[2])
 }
 
-/// Newton from `x0`; `None` if it does not converge to a positive root.
+/// Damped Newton from `x0` with a backtracking line search on the max-norm of f that keeps every
+/// concentration positive. `None` if it does not converge.
 fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<(State, usize)> {
     let mut x = Vector3::from(x0);
     let mut f = residual(patient, &x.into(), c_mean, u);
-    for it in 0..200 {
+    for it in 0..100 {
+        if f.amax() == 0.0 {
+            return Some((x.into(), it));
+        }
         let j = mat(&patient.model.jacobian(&x.into(), c_mean));
         let step = j.lu().solve(&(-f))?;
         let mut lambda = 1.0;
@@ -46,59 +51,109 @@ fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<(State, u
             let trial = x + step * lambda;
             if trial.iter().all(|v| *v > 0.0 && v.is_finite()) {
                 let ft = residual(patient, &trial.into(), c_mean, u);
-                if ft.amax() < f.amax() * (1.0 - 1e-4 * lambda) || ft.amax() < 1e-15 {
-                    let converged =
-                        (trial - x).component_div(&trial).amax() < 1e-15 || ft.amax() == 0.0;
+                if ft.amax() <= f.amax() * (1.0 - 1e-4 * lambda) {
                     x = trial;
                     f = ft;
-                    if converged {
-                        return Some((x.into(), it + 1));
-                    }
                     break;
                 }
             }
             lambda *= 0.5;
-            if lambda < 1e-12 {
-                // No decrease possible: converged to rounding level or stuck.
-                let scale = patient
-                    .model
-                    .rhs(&x.into(), c_mean)
-                    .iter()
-                    .fold(1e-300f64, |s, v| s.max(v.abs()));
-                return (f.amax() < 1e-11 * scale.max(1.0)).then_some((x.into(), it + 1));
+            if lambda < 1e-10 {
+                return None;
             }
+        }
+        if (step * lambda).component_div(&x).amax() < 1e-14 {
+            return Some((x.into(), it + 1));
         }
     }
     None
+}
+
+/// Positive cortisol roots of the reduced equation g(x3) = f1(CRH(x3), ACTH(x3), x3), where
+/// CRH and ACTH balance the other two equations ([`crate::model::HpaModel::balance_at_cortisol`]):
+/// sign changes on a log grid of cortisol from 1e-6 to 1e4 µg/dL, refined by bisection.
+fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
+    let m = &patient.model;
+    let point = |x3: f64| {
+        m.balance_at_cortisol(x3, c_mean, u)
+            .map(|[x1, x2]| [x1, x2, x3])
+    };
+    let g = |x3: f64| point(x3).map(|x| m.rhs(&x, c_mean)[0]);
+    const N: usize = 4000;
+    let grid = |i: usize| 1e-6 * 1e10f64.powf(i as f64 / N as f64);
+    let mut roots = Vec::new();
+    let mut prev: Option<(f64, f64)> = None;
+    for i in 0..=N {
+        let x = grid(i);
+        let Some(gx) = g(x) else {
+            prev = None;
+            continue;
+        };
+        if let Some((xp, gp)) = prev {
+            if gx == 0.0 || gp.signum() != gx.signum() {
+                let (mut a, mut b, ga) = (xp, x, gp);
+                for _ in 0..200 {
+                    let mid = 0.5 * (a + b);
+                    match g(mid) {
+                        Some(gm) if gm.signum() == ga.signum() => a = mid,
+                        Some(_) => b = mid,
+                        None => break,
+                    }
+                }
+                if let Some(p) = point(0.5 * (a + b)) {
+                    roots.push(p);
+                }
+            }
+        }
+        prev = Some((x, gx));
+    }
+    roots
 }
 
 /// The physiological equilibrium of the circadian-averaged patient with constant cortisol
 /// input `u_ug_dl_per_min` (0 for the untreated patient).
 pub fn equilibrium_with_input(patient: &Patient, u_ug_dl_per_min: f64) -> Result<Equilibrium> {
     let c_mean = patient.circadian.daily_mean();
-    let g = patient.model.equilibrium_guess();
-    // Newton from the model's guess, then from scaled guesses (cortisol spans decades).
-    let mut starts = vec![g];
-    for s in [10.0, 0.1, 100.0, 0.01, 1000.0] {
-        starts.push([g[0] * s, g[1] * s, g[2] * s]);
-        starts.push([g[0], g[1], g[2] * s]);
-    }
-    for x0 in starts {
-        if let Some((x, iterations)) = newton(patient, x0, c_mean, u_ug_dl_per_min) {
-            let r = residual(patient, &x, c_mean, u_ug_dl_per_min).amax();
-            return Ok(Equilibrium {
-                state: x,
-                circadian_mean: c_mean,
-                jacobian: patient.model.jacobian(&x, c_mean),
-                residual: r,
-                iterations,
-            });
+    // Bracketed roots of the reduced scalar equation, polished by Newton on the full system;
+    // Newton from the model's guess if the reduction finds none.
+    let mut candidates: Vec<State> = reduced_roots(patient, c_mean, u_ug_dl_per_min)
+        .into_iter()
+        .map(|x| newton(patient, x, c_mean, u_ug_dl_per_min).map_or(x, |(p, _)| p))
+        .collect();
+    let roots_found = candidates.len();
+    if candidates.is_empty() {
+        if let Some((x, _)) = newton(
+            patient,
+            patient.model.equilibrium_guess(),
+            c_mean,
+            u_ug_dl_per_min,
+        ) {
+            candidates.push(x);
         }
     }
+    // Prefer a stable root, then the lowest cortisol.
+    let stable = |x: &State| {
+        eigenvalues(&patient.model.jacobian(x, c_mean))
+            .iter()
+            .all(|e| e.0 < 0.0)
+    };
+    candidates.sort_by(|a, b| stable(b).cmp(&stable(a)).then(a[2].total_cmp(&b[2])));
+    if let Some(&x) = candidates.iter().find(|x| x.iter().all(|v| *v > 0.0)) {
+        return Ok(Equilibrium {
+            state: x,
+            circadian_mean: c_mean,
+            jacobian: patient.model.jacobian(&x, c_mean),
+            residual: residual(patient, &x, c_mean, u_ug_dl_per_min).amax(),
+            roots_found,
+        });
+    }
     Err(HpaError::numerical(
-        "equilibrium (Newton)",
+        "equilibrium",
         format!(
-            "no positive equilibrium found for the {} patient from 11 starting points",
+            "no positive equilibrium of the {} patient (input {u_ug_dl_per_min} µg/dL/min): the \
+             reduced equation has no root for cortisol in [1e-6, 1e4] µg/dL and Newton from the \
+             model's guess failed; with these parameters the model may grow without bound \
+             (e.g. psi < 1 in the seed model lets CRH production grow with cortisol)",
             patient.preset.name()
         ),
     ))

@@ -1,4 +1,4 @@
-//! Property tests: over random patients (every model parameter scaled 0.5–1.5×) and random dose
+//! Property tests: over random patients (model parameters scaled 0.5–1.5×) and random dose
 //! lists, simulations stay finite and non-negative, show every dose at its minute, and the
 //! equilibrium stays a positive root with a tiny residual.
 
@@ -12,11 +12,13 @@ fn scaled_patient(preset: Preset, scales: &[f64]) -> Patient {
     let mut p = Patient::preset(preset);
     let specs = p.model.specs();
     for (s, f) in specs.iter().zip(scales.iter().cycle()) {
-        // Fractions stay in [0, 1]; everything else scales freely.
-        let v = if matches!(s.name, "rho" | "psi") {
-            (s.value * f).min(1.0)
-        } else {
-            s.value * f
+        // psi = 1 (full MR inhibition) is what bounds the seed model: with psi < 1 CRH production
+        // grows linearly with cortisol and the model can lose its equilibrium (see the test
+        // below). rho stays a fraction.
+        let v = match s.name {
+            "psi" => continue,
+            "rho" => (s.value * f).min(1.0),
+            _ => s.value * f,
         };
         p.set_param(s.name, v).unwrap();
     }
@@ -42,7 +44,7 @@ proptest! {
         oral in any::<bool>(),
     ) {
         let p = scaled_patient(preset, &scales);
-        let eq = equilibrium(&p).unwrap();
+        let eq = equilibrium(&p).unwrap_or_else(|e| panic!("{e}: {:?}", p.specs().iter().map(|s| (s.name, s.value)).collect::<Vec<_>>()));
         prop_assert!(eq.residual < 1e-10 * eq.state.iter().fold(1.0f64, |s, v| s.max(v.abs())));
         let events: Vec<DoseEvent> =
             doses.iter().map(|&(t, mg)| DoseEvent { t_min: f64::from(t), dose_mg: mg }).collect();
@@ -60,4 +62,25 @@ proptest! {
             prop_assert!(tr.dose_mg[e.t_min as usize] >= e.dose_mg - 1e-12);
         }
     }
+}
+
+#[test]
+fn an_unbounded_seed_model_reports_that_it_has_no_equilibrium() {
+    // psi = 0.5 with these rates: CRH production 0.5·k0·x3 outgrows elimination, g(x3) > 0 for
+    // every cortisol level, so there is no equilibrium and the error must say so.
+    let mut p = Patient::preset(Preset::Primary);
+    for (k, v) in [
+        ("psi", 0.5),
+        ("k0", 54.2),
+        ("w2", 0.0174),
+        ("w3", 0.0009355),
+        ("rho", 0.25),
+    ] {
+        p.set_param(k, v).unwrap();
+    }
+    let e = equilibrium(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("no positive equilibrium") && e.contains("psi"),
+        "{e}"
+    );
 }

@@ -114,6 +114,9 @@ impl HpaModel for Linear {
     fn equilibrium_guess(&self) -> State {
         [1.0, 1.0, 1.0]
     }
+    fn balance_at_cortisol(&self, _x3: f64, _c: f64, _u: f64) -> Option<[f64; 2]> {
+        None
+    }
     fn boxed_clone(&self) -> Box<dyn HpaModel> {
         Box::new(self.clone())
     }

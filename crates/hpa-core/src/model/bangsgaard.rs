@@ -88,6 +88,13 @@ impl HpaModel for Bangsgaard2017 {
         [2.0, 8.725, 1.159]
     }
 
+    fn balance_at_cortisol(&self, cort: f64, _circadian: f64, u: f64) -> Option<[f64; 2]> {
+        // dcort/dt = 0: ACTH = sqrt((w3 cort - u) / a5);  dACTH/dt = 0: CRH = w2 ACTH (1 + a4 cort) / a3.
+        let acth = ((self.w3 * cort - u) / self.a5).sqrt();
+        let crh = self.w2 * acth * (1.0 + self.a4 * cort) / self.a3;
+        (crh > 0.0 && acth > 0.0 && crh.is_finite() && acth.is_finite()).then_some([crh, acth])
+    }
+
     fn boxed_clone(&self) -> Box<dyn HpaModel> {
         Box::new(self.clone())
     }

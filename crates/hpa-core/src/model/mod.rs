@@ -40,6 +40,11 @@ pub trait HpaModel: std::fmt::Debug + Send + Sync {
     fn set(&mut self, key: &str, value: f64) -> Result<bool>;
     /// A starting point for Newton's method near the physiological equilibrium.
     fn equilibrium_guess(&self) -> State;
+    /// `[CRH, ACTH]` at which the ACTH and cortisol equations balance (f2 = f3 = 0) for a given
+    /// cortisol level and constant cortisol input `u` [µg/dL/min], or `None` if no positive
+    /// balance exists. This reduces the equilibrium to one scalar equation in cortisol, so it can
+    /// be bracketed rather than guessed.
+    fn balance_at_cortisol(&self, cortisol: f64, circadian: f64, u: f64) -> Option<[f64; 2]>;
     /// A copy behind a new box.
     fn boxed_clone(&self) -> Box<dyn HpaModel>;
 }

@@ -124,6 +124,14 @@ impl HpaModel for SeedModel {
         [x1, x2, x3]
     }
 
+    fn balance_at_cortisol(&self, x3: f64, _circadian: f64, u: f64) -> Option<[f64; 2]> {
+        // eq. 3: x2 = (w3 x3 - u) / k2;  eq. 2: x1 = w2 x2 / (k1 (1 - rho h_GR(x3))).
+        let x2 = (self.w3 * x3 - u) / self.k2;
+        let (h_gr, _) = hill_and_derivative(x3, self.c, self.alpha);
+        let x1 = self.w2 * x2 / (self.k1 * (1.0 - self.rho * h_gr));
+        (x1 > 0.0 && x2 > 0.0 && x1.is_finite() && x2.is_finite()).then_some([x1, x2])
+    }
+
     fn boxed_clone(&self) -> Box<dyn HpaModel> {
         Box::new(self.clone())
     }

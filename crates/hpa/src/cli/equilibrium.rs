@@ -33,7 +33,7 @@ pub fn run(a: Args) -> Result<()> {
         "jacobian": eq.jacobian,
         "eigenvalues": ev,
         "residual": eq.residual,
-        "newton_iterations": eq.iterations,
+        "positive_roots_found": eq.roots_found,
     });
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
