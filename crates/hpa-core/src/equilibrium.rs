@@ -89,25 +89,29 @@ fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
             prev = None;
             continue;
         };
-        if let Some((xp, gp)) = prev {
-            if gx == 0.0 || gp.signum() != gx.signum() {
-                let (mut a, mut b, ga) = (xp, x, gp);
-                for _ in 0..200 {
-                    let mid = 0.5 * (a + b);
-                    match g(mid) {
-                        Some(gm) if gm.signum() == ga.signum() => a = mid,
-                        Some(_) => b = mid,
-                        None => break,
-                    }
-                }
-                if let Some(p) = point(0.5 * (a + b)) {
-                    roots.push(p);
-                }
-            }
+        if let Some((xp, gp)) = prev
+            && (gx == 0.0 || gp.signum() != gx.signum())
+            && let Some(root) = bisect(&g, xp, x, gp).and_then(point)
+        {
+            roots.push(root);
         }
         prev = Some((x, gx));
     }
     roots
+}
+
+/// Bisection of `g` on `[a, b]` with `g(a) = ga` and a sign change; `None` if `g` is undefined
+/// inside.
+fn bisect(g: &impl Fn(f64) -> Option<f64>, mut a: f64, mut b: f64, ga: f64) -> Option<f64> {
+    for _ in 0..200 {
+        let mid = 0.5 * (a + b);
+        if g(mid)?.signum() == ga.signum() {
+            a = mid;
+        } else {
+            b = mid;
+        }
+    }
+    Some(0.5 * (a + b))
 }
 
 /// The physiological equilibrium of the circadian-averaged patient with constant cortisol
@@ -121,15 +125,15 @@ pub fn equilibrium_with_input(patient: &Patient, u_ug_dl_per_min: f64) -> Result
         .map(|x| newton(patient, x, c_mean, u_ug_dl_per_min).map_or(x, |(p, _)| p))
         .collect();
     let roots_found = candidates.len();
-    if candidates.is_empty() {
-        if let Some((x, _)) = newton(
+    if candidates.is_empty()
+        && let Some((x, _)) = newton(
             patient,
             patient.model.equilibrium_guess(),
             c_mean,
             u_ug_dl_per_min,
-        ) {
-            candidates.push(x);
-        }
+        )
+    {
+        candidates.push(x);
     }
     // Prefer a stable root, then the lowest cortisol.
     let stable = |x: &State| {
