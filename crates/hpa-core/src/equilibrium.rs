@@ -83,12 +83,22 @@ fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
     let grid = |i: usize| 1e-6 * 1e10f64.powf(i as f64 / N as f64);
     let mut roots = Vec::new();
     let mut prev: Option<(f64, f64)> = None;
+    let mut last_invalid: Option<f64> = None;
     for i in 0..=N {
         let x = grid(i);
         let Some(gx) = g(x) else {
             prev = None;
+            last_invalid = Some(x);
             continue;
         };
+        // Entering the domain (e.g. cortisol > u/w3 with an input): start from its edge, where
+        // a root can sit closer than one grid step (primary AI at 30 mg/day).
+        if prev.is_none()
+            && let Some(xi) = last_invalid
+        {
+            let edge = domain_edge(&g, xi, x);
+            prev = g(edge).map(|ge| (edge, ge));
+        }
         if let Some((xp, gp)) = prev
             && (gx == 0.0 || gp.signum() != gx.signum())
             && let Some(root) = bisect(&g, xp, x, gp).and_then(point)
@@ -98,6 +108,22 @@ fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
         prev = Some((x, gx));
     }
     roots
+}
+
+/// The smallest point of `(invalid, valid]` where `g` is defined, to rounding.
+fn domain_edge(g: &impl Fn(f64) -> Option<f64>, mut invalid: f64, mut valid: f64) -> f64 {
+    for _ in 0..200 {
+        let mid = 0.5 * (invalid + valid);
+        if mid <= invalid || mid >= valid {
+            break;
+        }
+        if g(mid).is_some() {
+            valid = mid;
+        } else {
+            invalid = mid;
+        }
+    }
+    valid
 }
 
 /// Bisection of `g` on `[a, b]` with `g(a) = ga` and a sign change; `None` if `g` is undefined

@@ -119,3 +119,21 @@ fn eigenvalues_of_a_known_matrix() {
         );
     }
 }
+
+#[test]
+fn treated_equilibrium_next_to_the_domain_edge_is_found() {
+    // Primary AI with a constant input equal to 30 mg/day of bolus doses (kappa = 1): cortisol
+    // sits 0.002 µg/dL above u/w3, where ACTH (and so the reduced equation) starts to exist.
+    let p = Patient::preset(Preset::Primary);
+    let u = 30.0 / 1440.0;
+    let eq = hpa_core::equilibrium::equilibrium_with_input(&p, u).unwrap();
+    assert!(eq.residual < 1e-10, "residual {}", eq.residual);
+    let edge = u / 0.001871;
+    assert!(
+        eq.state[2] > edge && eq.state[2] - edge < 0.01,
+        "{:?} edge {edge}",
+        eq.state
+    );
+    // Independent check of the cortisol balance: k2·ACTH = w3·cortisol − u.
+    assert!((0.00001 * eq.state[1] - (0.001871 * eq.state[2] - u)).abs() < 1e-14);
+}
