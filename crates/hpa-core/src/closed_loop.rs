@@ -1,0 +1,378 @@
+//! The closed loop of the virtual assistant: the nonlinear patient (the plant) under the MPC.
+//!
+//! Timing, at each sample k (t_k = k·Ts): (1) measure cortisol from the plant, before any dose at
+//! t_k (if t_k is a measurement time; with optional seeded assay noise); (2) measurement update of
+//! the Kalman filter; (3) if t_k is a dosing time, solve the MPC and quantize, else no dose;
+//! (4) give the dose to the nonlinear plant ([`Plant::apply_dose`]) and integrate it to t_{k+1}
+//! ([`Plant::advance`], recording every minute); (5) time update of the estimate with that dose.
+//!
+//! Safety: whatever the inputs, every dose is clamped at the end to [0, min(max per dose, what is
+//! left of the day's allowance)] and, unless quantization is `none`, lowered to a multiple of q.
+//! If a QP fails, the fallback repeats the dose given at the same clock time the day before
+//! (0 on day 1), through the same guard, and says so in the notes.
+
+use nalgebra::DVector;
+
+use crate::circadian::DAY_MIN;
+use crate::control::mpc::{HorizonData, MpcConfig, OperatingPointChoice, build_problem};
+use crate::control::quantize::{Quantize, exact_search, floor_to_step, round_dose};
+use crate::dosing::{DoseModel, format_clock};
+use crate::equilibrium::{equilibrium, equilibrium_with_input};
+use crate::error::{HpaError, Result};
+use crate::estimator::Kalman;
+use crate::linearize::{DesignModel, linearize_at, linearize_untreated, treated_operating_point};
+use crate::metrics::{Metrics, metrics};
+use crate::model::CORTISOL;
+use crate::noise::GaussianNoise;
+use crate::patient::Patient;
+use crate::reference::Reference;
+use crate::simulate::{Plant, PlantState, Trajectory};
+
+/// Longest closed loop accepted [days].
+pub const MAX_DAYS: u32 = 730;
+
+/// One dosing opportunity and what the controller decided.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DoseDecision {
+    /// Calendar day, from 1.
+    pub day: u32,
+    /// Clock time [min after midnight].
+    pub clock_min: f64,
+    /// Absolute time [min].
+    pub t_min: f64,
+    /// Dose given [mg].
+    pub dose_mg: f64,
+    /// The QP's optimal first dose before quantization [mg] (NaN if the QP failed).
+    pub continuous_mg: f64,
+    /// True if the QP failed and the fallback decided.
+    pub fallback: bool,
+}
+
+/// A cortisol measurement the filter used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    pub t_min: f64,
+    /// Measured value, noise included [µg/dL].
+    pub cortisol_ug_dl: f64,
+}
+
+/// Solver statistics of a run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SolverStats {
+    /// QPs solved (one per dosing opportunity).
+    pub solves: usize,
+    /// QPs that failed (status not solved).
+    pub failures: usize,
+    /// Decisions made by the fallback.
+    pub fallbacks: usize,
+    /// Interior-point iterations, summed.
+    pub iterations: u64,
+    /// Clarabel's solve time, summed [s].
+    pub solve_time_s: f64,
+    /// Nodes visited by `exact` searches, summed.
+    pub exact_nodes: usize,
+    /// `exact` searches that hit the node cap (then `round` decided).
+    pub exact_capped: usize,
+    /// Relative residual of the Kalman DARE.
+    pub dare_residual: f64,
+    /// Iterations of the DARE solver.
+    pub dare_iterations: usize,
+}
+
+/// The record of one closed-loop run: what every output (CSV, JSON, plots, web) reads.
+#[derive(Debug, Clone)]
+pub struct ClosedLoopResult {
+    /// 1-minute samples; `dose_mg` = dose given at that minute.
+    pub trajectory: Trajectory,
+    /// Reference at each trajectory sample [µg/dL].
+    pub reference_ug_dl: Vec<f64>,
+    /// One per dosing opportunity.
+    pub decisions: Vec<DoseDecision>,
+    /// Dose given per calendar day [mg], day 1 first.
+    pub daily_totals_mg: Vec<f64>,
+    /// False if the reference cannot be sustained under the daily limit (see `notes`).
+    pub feasible: bool,
+    pub notes: Vec<String>,
+    pub solver: SolverStats,
+    /// Tracking metrics from t ≥ 1440 min.
+    pub metrics: Metrics,
+    /// Highest daily-mean cortisol sustainable under the daily maximum [µg/dL] (see
+    /// [`highest_sustainable_cortisol`]).
+    pub highest_sustainable_ug_dl: f64,
+    /// Measurements used by the filter.
+    pub measurements: Vec<Measurement>,
+    /// Operating point of the design model `[CRH, ACTH, cortisol]`.
+    pub operating_point: [f64; 3],
+    /// The configuration that ran.
+    pub config: MpcConfig,
+}
+
+/// Average cortisol input rate [µg/dL/min] of `daily_mg` per day under the dose model.
+fn input_rate(patient: &Patient, dose_model: DoseModel, daily_mg: f64) -> f64 {
+    let f = match dose_model {
+        DoseModel::Bolus => 1.0,
+        DoseModel::Oral => patient.dose.F,
+    };
+    patient.dose.kappa * f * daily_mg / DAY_MIN
+}
+
+/// Highest sustainable daily-mean cortisol [µg/dL]: the equilibrium of the circadian-averaged
+/// model when the daily maximum is spread evenly over the day as a constant input
+/// (kappa·F·daily_max/1440 µg/dL/min). Any schedule of doses with that daily total gives about
+/// the same daily mean at its periodic steady state (exactly so for the linear cortisol
+/// elimination of eq. 3 when the endogenous production is small, as in primary AI).
+pub fn highest_sustainable_cortisol(
+    patient: &Patient,
+    dose_model: DoseModel,
+    daily_max_mg: f64,
+) -> Result<f64> {
+    Ok(
+        equilibrium_with_input(patient, input_rate(patient, dose_model, daily_max_mg))?.state
+            [CORTISOL],
+    )
+}
+
+/// Run the closed loop for `days` days.
+pub fn run_closed_loop(
+    patient: &Patient,
+    cfg: &MpcConfig,
+    reference: &Reference,
+    days: u32,
+) -> Result<ClosedLoopResult> {
+    cfg.validate()?;
+    if days == 0 || days > MAX_DAYS {
+        return Err(HpaError::input(
+            "days",
+            format!("{days}; expected a whole number of days from 1 to {MAX_DAYS}"),
+        ));
+    }
+    let ts = cfg.ts_min;
+    let per_day = (DAY_MIN / ts).round() as usize;
+    let n_steps = days as usize * per_day;
+    let ts_i = ts as usize;
+    let mut notes = Vec::new();
+
+    // Design model.
+    let design: DesignModel = match cfg.operating_point {
+        OperatingPointChoice::Untreated => linearize_untreated(patient, cfg.dose_model, ts)?,
+        OperatingPointChoice::ReferenceMean => {
+            let u_max = input_rate(patient, cfg.dose_model, cfg.daily_max_mg);
+            let (x, u) = treated_operating_point(patient, reference.daily_mean(), u_max)?;
+            linearize_at(patient, x, u, cfg.dose_model, ts)?
+        }
+    };
+    let x_op_c = design.x_op[CORTISOL];
+    let mut kal = Kalman::new(&design, &cfg.estimator)?;
+    let known: Vec<DVector<f64>> = (0..per_day)
+        .map(|s| {
+            design.known_input(
+                patient,
+                s as f64 * ts,
+                cfg.affine_term,
+                cfg.circadian_feedforward,
+            )
+        })
+        .collect();
+    let slot = |t: f64| ((t / ts).round() as usize) % per_day;
+    let mut is_dose = vec![false; per_day];
+    for &t in &cfg.dose_times_min {
+        is_dose[slot(t)] = true;
+    }
+    let mut is_meas = vec![cfg.measurement_times_min.is_none(); per_day];
+    if let Some(m) = &cfg.measurement_times_min {
+        for &t in m {
+            is_meas[slot(t)] = true;
+        }
+    }
+
+    // Feasibility.
+    let highest = highest_sustainable_cortisol(patient, cfg.dose_model, cfg.daily_max_mg)?;
+    let r_mean = reference.daily_mean();
+    let feasible = r_mean <= highest + 1e-9;
+    if !feasible {
+        notes.push(format!(
+            "infeasible reference: its daily mean {r_mean:.2} µg/dL cannot be sustained under {} mg/day; the highest sustainable daily-mean cortisol is about {highest:.2} µg/dL (equilibrium of the circadian-averaged model with {} mg/day spread evenly)",
+            cfg.daily_max_mg, cfg.daily_max_mg
+        ));
+    }
+
+    let plant = Plant::new(patient, cfg.dose_model);
+    let x0 = match cfg.initial_state {
+        Some(x) => x,
+        None => equilibrium(patient)?.state,
+    };
+    let mut state = PlantState::new(x0);
+    let mut noise = GaussianNoise::new(cfg.noise_seed, cfg.assay_noise_sd_ug_dl);
+    let mut traj = Trajectory::default();
+    let n_min = n_steps * ts_i + 1;
+    for v in [
+        &mut traj.t_min,
+        &mut traj.gut_mg,
+        &mut traj.circadian,
+        &mut traj.dose_mg,
+    ] {
+        v.reserve(n_min);
+    }
+    traj.x.reserve(n_min);
+    let mut decisions = Vec::new();
+    let mut measurements = Vec::new();
+    let mut daily = vec![0.0; days as usize];
+    let mut stats = SolverStats {
+        dare_residual: kal.dare.residual,
+        dare_iterations: kal.dare.iterations,
+        ..Default::default()
+    };
+    let mut capped_noted = false;
+
+    for k in 0..n_steps {
+        let t_k = (k * ts_i) as f64;
+        let day = k / per_day;
+        let s = k % per_day;
+        // (1)–(2) measure before the dose, measurement update.
+        if is_meas[s] {
+            let y = state.x[CORTISOL]
+                + if cfg.assay_noise_sd_ug_dl > 0.0 {
+                    noise.sample()
+                } else {
+                    0.0
+                };
+            measurements.push(Measurement {
+                t_min: t_k,
+                cortisol_ug_dl: y,
+            });
+            kal.measurement_update(y - x_op_c);
+        }
+        // (3) decide.
+        let mut dose = 0.0;
+        if is_dose[s] {
+            let np = cfg.horizon;
+            let mut h = HorizonData {
+                known: (0..np).map(|i| &known[(k + i) % per_day]).collect(),
+                r_dev: (1..=np)
+                    .map(|j| reference.value(t_k + (j * ts_i) as f64) - x_op_c)
+                    .collect(),
+                opportunity_offsets: vec![],
+                opportunity_days: vec![],
+                current_day: day,
+                given_today_mg: daily[day],
+            };
+            for i in 0..np {
+                if is_dose[(k + i) % per_day] {
+                    h.opportunity_offsets.push(i);
+                    h.opportunity_days.push((k + i) / per_day);
+                }
+            }
+            let problem = build_problem(&kal, cfg, &h);
+            let limit = cfg.max_dose_mg.min(cfg.daily_max_mg - daily[day]).max(0.0);
+            let clock = t_k % DAY_MIN;
+            stats.solves += 1;
+            let (raw, continuous, fallback) = match problem.qp.solve() {
+                Ok(sol) => {
+                    stats.iterations += u64::from(sol.iterations);
+                    stats.solve_time_s += sol.solve_time_s;
+                    let c = sol.v[0];
+                    let d = match cfg.quantize {
+                        Quantize::None => c,
+                        Quantize::Round => round_dose(c, cfg.dose_step_mg, limit),
+                        Quantize::Exact => match exact_search(
+                            &problem.qp,
+                            cfg.dose_step_mg,
+                            &problem.upper,
+                            cfg.max_exact_nodes,
+                        ) {
+                            Some(r) => {
+                                stats.exact_nodes += r.nodes;
+                                r.v[0]
+                            }
+                            None => {
+                                stats.exact_capped += 1;
+                                if !capped_noted {
+                                    notes.push(format!("exact quantization exceeded {} nodes (first at day {} {}); `round` decided there", cfg.max_exact_nodes, day + 1, format_clock(clock)));
+                                    capped_noted = true;
+                                }
+                                round_dose(c, cfg.dose_step_mg, limit)
+                            }
+                        },
+                    };
+                    (d, c, false)
+                }
+                Err(e) => {
+                    stats.failures += 1;
+                    stats.fallbacks += 1;
+                    let yesterday = decisions
+                        .iter()
+                        .rev()
+                        .find(|d: &&DoseDecision| d.day as usize == day && d.clock_min == clock)
+                        .map_or(0.0, |d| d.dose_mg);
+                    notes.push(format!("day {} {}: {e}; fallback: repeated the previous day's {yesterday} mg at this time, within the limits", day + 1, format_clock(clock)));
+                    (yesterday, f64::NAN, true)
+                }
+            };
+            dose = guard(raw, limit, cfg);
+            decisions.push(DoseDecision {
+                day: day as u32 + 1,
+                clock_min: clock,
+                t_min: t_k,
+                dose_mg: dose,
+                continuous_mg: continuous,
+                fallback,
+            });
+        }
+        // (4) dose and integrate to t_{k+1}, recording every minute.
+        plant.apply_dose(&mut state, dose);
+        daily[day] += dose;
+        push(&mut traj, patient, t_k, state, dose);
+        let inside: Vec<f64> = (1..ts_i).map(|m| t_k + m as f64).collect();
+        let (states, end) = plant.advance(state, t_k, t_k + ts, &inside)?;
+        for (t, s) in inside.iter().zip(states) {
+            push(&mut traj, patient, *t, s, 0.0);
+        }
+        state = end;
+        // (5) time update.
+        kal.time_update(dose, &known[s]);
+        if !kal.z.iter().all(|v| v.is_finite()) {
+            return Err(HpaError::numerical(
+                "Kalman filter",
+                format!("non-finite estimate at t = {t_k} min"),
+            ));
+        }
+    }
+    push(&mut traj, patient, (n_steps * ts_i) as f64, state, 0.0);
+    let reference_ug_dl: Vec<f64> = traj.t_min.iter().map(|&t| reference.value(t)).collect();
+    let m = metrics(&traj, &reference_ug_dl);
+    Ok(ClosedLoopResult {
+        trajectory: traj,
+        reference_ug_dl,
+        decisions,
+        daily_totals_mg: daily,
+        feasible,
+        notes,
+        solver: stats,
+        metrics: m,
+        highest_sustainable_ug_dl: highest,
+        measurements,
+        operating_point: design.x_op,
+        config: cfg.clone(),
+    })
+}
+
+/// The final guard: a dose in [0, limit], a multiple of q unless quantization is `none`.
+fn guard(dose: f64, limit: f64, cfg: &MpcConfig) -> f64 {
+    let d = if dose.is_finite() {
+        dose.clamp(0.0, limit.max(0.0))
+    } else {
+        0.0
+    };
+    match cfg.quantize {
+        Quantize::None => d,
+        _ => floor_to_step(d, cfg.dose_step_mg).min(floor_to_step(limit, cfg.dose_step_mg)),
+    }
+}
+
+fn push(out: &mut Trajectory, patient: &Patient, t: f64, s: PlantState, dose_mg: f64) {
+    out.t_min.push(t);
+    out.x.push(s.x);
+    out.gut_mg.push(s.gut_mg);
+    out.circadian.push(patient.circadian.value(t));
+    out.dose_mg.push(dose_mg);
+}

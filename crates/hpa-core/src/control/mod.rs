@@ -1,0 +1,10 @@
+//! The controller (seed section 4.2): the MPC's settings and presets ([`mpc::MpcConfig`]), the
+//! QP built from the design model's prediction ([`mpc`]), its solver ([`qp`]) and dose
+//! quantization ([`quantize`]).
+
+pub mod mpc;
+pub mod qp;
+pub mod quantize;
+
+pub use mpc::{MpcConfig, OperatingPointChoice};
+pub use quantize::Quantize;

@@ -1,0 +1,64 @@
+//! A small seeded Gaussian noise source for simulated assay errors: SplitMix64 (Steele, Lea &
+//! Flood 2014) for uniform numbers and the Box–Muller transform for normal ones. Reproducible
+//! across platforms and releases, without a dependency.
+
+/// Gaussian noise with standard deviation `sd`, from a seed.
+#[derive(Debug, Clone)]
+pub struct GaussianNoise {
+    state: u64,
+    sd: f64,
+    spare: Option<f64>,
+}
+
+impl GaussianNoise {
+    /// Noise of standard deviation `sd` (same unit as the measurement) from `seed`.
+    pub fn new(seed: u64, sd: f64) -> Self {
+        GaussianNoise {
+            state: seed,
+            sd,
+            spare: None,
+        }
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in (0, 1].
+    fn uniform(&mut self) -> f64 {
+        ((self.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    }
+
+    /// One draw of N(0, sd²).
+    pub fn sample(&mut self) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s * self.sd;
+        }
+        let (u1, u2) = (self.uniform(), self.uniform());
+        let r = (-2.0 * u1.ln()).sqrt();
+        let th = 2.0 * std::f64::consts::PI * u2;
+        self.spare = Some(r * th.sin());
+        r * th.cos() * self.sd
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_have_the_asked_mean_and_deviation_and_repeat_with_the_seed() {
+        let mut g = GaussianNoise::new(42, 2.0);
+        let xs: Vec<f64> = (0..200_000).map(|_| g.sample()).collect();
+        let m = xs.iter().sum::<f64>() / xs.len() as f64;
+        let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / xs.len() as f64;
+        assert!(m.abs() < 0.02, "mean {m}");
+        assert!((v.sqrt() - 2.0).abs() < 0.02, "sd {}", v.sqrt());
+        let mut h = GaussianNoise::new(42, 2.0);
+        assert_eq!(h.sample(), xs[0]);
+    }
+}
