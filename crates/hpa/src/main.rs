@@ -23,6 +23,10 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// Print the equilibrium of the circadian-averaged, untreated patient.
     Equilibrium(cli::equilibrium::Args),
+    /// Print the paper's design model: linearization at the untreated equilibrium, ZOH at Ts.
+    Linearize(cli::linearize::Args),
+    /// Recommend hydrocortisone doses by MPC in closed loop with the simulated patient.
+    Mpc(cli::mpc::Args),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +34,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Equilibrium(a) => cli::equilibrium::run(a),
+        Command::Linearize(a) => cli::linearize::run(a),
+        Command::Mpc(a) => cli::mpc::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -57,7 +57,7 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
-fn parse_dose_model(s: &str) -> Result<DoseModel, String> {
+pub fn parse_dose_model(s: &str) -> Result<DoseModel, String> {
     s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
 }
 

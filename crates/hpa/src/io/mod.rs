@@ -1,5 +1,7 @@
-//! File formats: parameter files, dose files, CSV/JSON output written atomically.
+//! File formats: parameter files, dose files, reference files, CSV/JSON output written
+//! atomically.
 
 pub mod doses;
 pub mod output;
 pub mod params;
+pub mod reference;

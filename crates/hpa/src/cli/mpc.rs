@@ -1,0 +1,261 @@
+//! `hpa mpc`: a closed-loop dose recommendation by MPC; writes `trajectory.csv`, `doses.csv` and
+//! `summary.json` into `--out DIR`. Everything is computed before anything is written, and every
+//! file is written atomically, so bad input leaves no output behind.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
+use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::dosing::{DoseModel, format_clock, parse_clock};
+use hpa_core::metrics::METRICS_FROM_MIN;
+use serde_json::json;
+
+use super::patient_args::PatientArgs;
+use super::simulate::parse_dose_model;
+use crate::io::output::write_atomic;
+use crate::io::reference::reference_arg;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub patient: PatientArgs,
+    /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
+    /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
+    #[arg(long, value_name = "R")]
+    pub reference: String,
+    /// Controller preset: `recommended` (default) or `paper` (the seed's MATLAB controller).
+    #[arg(long, default_value = "recommended", value_name = "paper|recommended")]
+    pub preset: String,
+    /// Days to run from the untreated equilibrium (1–730).
+    #[arg(long, default_value_t = 6)]
+    pub days: u32,
+    /// Sample time Ts [min] (whole minutes dividing 1440); preset: 60.
+    #[arg(long, value_name = "M")]
+    pub ts_min: Option<f64>,
+    /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
+    #[arg(long, value_name = "NP")]
+    pub horizon: Option<usize>,
+    /// Control horizon Nc [free dosing opportunities]; presets: paper 4, recommended 6.
+    #[arg(long, value_name = "NC")]
+    pub control_horizon: Option<usize>,
+    /// Quantization: round (paper), exact (recommended) or none.
+    #[arg(long, value_parser = parse_quantize)]
+    pub quantize: Option<Quantize>,
+    /// Dose step q [mg]; preset: 5.
+    #[arg(long, value_name = "Q")]
+    pub dose_step_mg: Option<f64>,
+    /// Largest single dose [mg]; preset: 15.
+    #[arg(long, value_name = "X")]
+    pub max_dose_mg: Option<f64>,
+    /// Largest total per calendar day [mg]; preset: 30.
+    #[arg(long, value_name = "Y")]
+    pub daily_max_mg: Option<f64>,
+    /// Dosing clock times HH:MM,…, on the sample grid; preset: 08:00,14:00,20:00.
+    #[arg(long, value_name = "HH:MM,…")]
+    pub dose_times: Option<String>,
+    /// Dose model: bolus (preset) or oral.
+    #[arg(long, value_parser = parse_dose_model)]
+    pub dose_model: Option<DoseModel>,
+    /// Measure cortisol only at these clock times HH:MM,… (default: every sample).
+    #[arg(long, value_name = "HH:MM,…")]
+    pub measure_times: Option<String>,
+    /// Standard deviation of Gaussian assay noise [µg/dL] (default 0).
+    #[arg(long, value_name = "SD")]
+    pub noise_sd: Option<f64>,
+    /// Seed of the assay noise.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Weight on the squared dose [1/mg²]; preset: 0.
+    #[arg(long, value_name = "W")]
+    pub w_u: Option<f64>,
+    /// Output folder (created; trajectory.csv, doses.csv, summary.json).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+fn parse_quantize(s: &str) -> Result<Quantize, String> {
+    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
+}
+
+fn clock_list(flag: &str, spec: &str) -> Result<Vec<f64>> {
+    spec.split(',')
+        .map(|s| parse_clock(s.trim()).with_context(|| format!("--{flag} `{spec}`")))
+        .collect()
+}
+
+/// The configuration: the preset with every given flag applied.
+pub fn config(a: &Args) -> Result<MpcConfig> {
+    let mut c = MpcConfig::preset(&a.preset).context("--preset")?;
+    if let Some(v) = a.ts_min {
+        c.ts_min = v;
+    }
+    if let Some(v) = a.horizon {
+        c.horizon = v;
+    }
+    if let Some(v) = a.control_horizon {
+        c.control_horizon = v;
+    }
+    if let Some(v) = a.quantize {
+        c.quantize = v;
+    }
+    if let Some(v) = a.dose_step_mg {
+        c.dose_step_mg = v;
+    }
+    if let Some(v) = a.max_dose_mg {
+        c.max_dose_mg = v;
+    }
+    if let Some(v) = a.daily_max_mg {
+        c.daily_max_mg = v;
+    }
+    if let Some(s) = &a.dose_times {
+        c.dose_times_min = clock_list("dose-times", s)?;
+    }
+    if let Some(v) = a.dose_model {
+        c.dose_model = v;
+    }
+    if let Some(s) = &a.measure_times {
+        c.measurement_times_min = Some(clock_list("measure-times", s)?);
+    }
+    if let Some(v) = a.noise_sd {
+        c.assay_noise_sd_ug_dl = v;
+    }
+    if let Some(v) = a.seed {
+        c.noise_seed = v;
+    }
+    if let Some(v) = a.w_u {
+        c.w_u = v;
+    }
+    c.validate().map_err(as_flag)?;
+    Ok(c)
+}
+
+/// A configuration error names its setting as the flag: `--horizon 0: …`.
+fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
+    match e {
+        hpa_core::HpaError::InvalidInput { what, detail } => anyhow::anyhow!("--{what} {detail}"),
+        e => e.into(),
+    }
+}
+
+/// `trajectory.csv`: `t_min,crh,acth,cortisol,reference,dose_mg`, one row per minute.
+pub fn trajectory_csv(r: &ClosedLoopResult) -> String {
+    let tr = &r.trajectory;
+    let mut s = String::with_capacity(tr.t_min.len() * 80);
+    s.push_str("t_min,crh,acth,cortisol,reference,dose_mg\n");
+    for i in 0..tr.t_min.len() {
+        let x = tr.x[i];
+        s.push_str(&format!(
+            "{},{},{},{},{},{}\n",
+            tr.t_min[i], x[0], x[1], x[2], r.reference_ug_dl[i], tr.dose_mg[i]
+        ));
+    }
+    s
+}
+
+/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
+pub fn doses_csv(r: &ClosedLoopResult) -> String {
+    let mut s = String::from("day,clock,dose_mg\n");
+    for d in &r.decisions {
+        s.push_str(&format!(
+            "{},{},{}\n",
+            d.day,
+            format_clock(d.clock_min),
+            d.dose_mg
+        ));
+    }
+    s
+}
+
+/// `summary.json`.
+pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> serde_json::Value {
+    let m = r.metrics;
+    let c = &r.config;
+    let s = &r.solver;
+    json!({
+        "preset": c.preset,
+        "patient": patient,
+        "reference": reference,
+        "rmse_ug_dl": m.rmse_ug_dl,
+        "mean_cortisol_ug_dl": m.mean_cortisol_ug_dl,
+        "min_cortisol_ug_dl": m.min_cortisol_ug_dl,
+        "max_cortisol_ug_dl": m.max_cortisol_ug_dl,
+        "time_in_range": m.time_in_range,
+        "metrics_from_min": METRICS_FROM_MIN,
+        "daily_totals_mg": r.daily_totals_mg,
+        "feasible": r.feasible,
+        "highest_sustainable_ug_dl": r.highest_sustainable_ug_dl,
+        "notes": r.notes,
+        "solver": {
+            "qp_solver": "clarabel",
+            "solves": s.solves,
+            "failures": s.failures,
+            "fallbacks": s.fallbacks,
+            "iterations": s.iterations,
+            "solve_time_s": s.solve_time_s,
+            "exact_nodes": s.exact_nodes,
+            "exact_capped": s.exact_capped,
+            "dare_residual": s.dare_residual,
+            "dare_iterations": s.dare_iterations,
+        },
+        "operating_point": {"crh": r.operating_point[0], "acth": r.operating_point[1], "cortisol": r.operating_point[2]},
+        "config": {
+            "ts_min": c.ts_min,
+            "horizon": c.horizon,
+            "control_horizon": c.control_horizon,
+            "w_y": c.w_y,
+            "w_u": c.w_u,
+            "quantize": c.quantize.name(),
+            "dose_step_mg": c.dose_step_mg,
+            "max_dose_mg": c.max_dose_mg,
+            "daily_max_mg": c.daily_max_mg,
+            "dose_times": c.dose_times_min.iter().map(|t| format_clock(*t)).collect::<Vec<_>>(),
+            "dose_model": c.dose_model.name(),
+            "operating_point": c.operating_point.name(),
+            "affine_term": c.affine_term,
+            "circadian_feedforward": c.circadian_feedforward,
+            "measure_times": c.measurement_times_min.as_ref().map(|v| v.iter().map(|t| format_clock(*t)).collect::<Vec<_>>()),
+            "noise_sd_ug_dl": c.assay_noise_sd_ug_dl,
+            "seed": c.noise_seed,
+        },
+    })
+}
+
+fn check_out(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        bail!("--out {}: exists and is not a folder", out.display());
+    }
+    Ok(())
+}
+
+pub fn run(a: Args) -> Result<()> {
+    check_out(&a.out)?;
+    if a.days == 0 || a.days > MAX_DAYS {
+        bail!(
+            "--days {}: expected a whole number of days from 1 to {MAX_DAYS}",
+            a.days
+        );
+    }
+    let patient = a.patient.build()?;
+    let reference = reference_arg(&a.reference)?;
+    let cfg = config(&a)?;
+    let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
+    let files = [
+        ("trajectory.csv", trajectory_csv(&r)),
+        ("doses.csv", doses_csv(&r)),
+        (
+            "summary.json",
+            serde_json::to_string_pretty(&summary_json(&r, patient.preset.name(), &a.reference))?
+                + "\n",
+        ),
+    ];
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
+    for (name, text) in files {
+        write_atomic(&a.out.join(name), text.as_bytes())?;
+    }
+    for n in &r.notes {
+        eprintln!("hpa: note: {n}");
+    }
+    Ok(())
+}
