@@ -14,13 +14,17 @@
 use nalgebra::DVector;
 
 use crate::circadian::DAY_MIN;
-use crate::control::mpc::{HorizonData, MpcConfig, OperatingPointChoice, build_problem};
+use crate::control::mpc::{
+    HorizonData, MpcConfig, MpcProblem, OperatingPointChoice, build_problem,
+};
+use crate::control::qp::QpSolution;
 use crate::control::quantize::{Quantize, exact_search, floor_to_step, round_dose};
 use crate::dosing::{DoseModel, format_clock};
-use crate::equilibrium::{equilibrium, equilibrium_with_input};
 use crate::error::{HpaError, Result};
 use crate::estimator::Kalman;
-use crate::linearize::{DesignModel, linearize_at, linearize_untreated, treated_operating_point};
+use crate::linearize::{
+    DesignModel, linearize_at, linearize_untreated, robust_equilibrium, treated_operating_point,
+};
 use crate::metrics::{Metrics, metrics};
 use crate::model::CORTISOL;
 use crate::noise::GaussianNoise;
@@ -126,10 +130,7 @@ pub fn highest_sustainable_cortisol(
     dose_model: DoseModel,
     daily_max_mg: f64,
 ) -> Result<f64> {
-    Ok(
-        equilibrium_with_input(patient, input_rate(patient, dose_model, daily_max_mg))?.state
-            [CORTISOL],
-    )
+    Ok(robust_equilibrium(patient, input_rate(patient, dose_model, daily_max_mg))?[CORTISOL])
 }
 
 /// Run the closed loop for `days` days.
@@ -199,7 +200,7 @@ pub fn run_closed_loop(
     let plant = Plant::new(patient, cfg.dose_model);
     let x0 = match cfg.initial_state {
         Some(x) => x,
-        None => equilibrium(patient)?.state,
+        None => robust_equilibrium(patient, 0.0)?,
     };
     let mut state = PlantState::new(x0);
     let mut noise = GaussianNoise::new(cfg.noise_seed, cfg.assay_noise_sd_ug_dl);
@@ -222,7 +223,6 @@ pub fn run_closed_loop(
         dare_iterations: kal.dare.iterations,
         ..Default::default()
     };
-    let mut capped_noted = false;
 
     for k in 0..n_steps {
         let t_k = (k * ts_i) as f64;
@@ -266,48 +266,19 @@ pub fn run_closed_loop(
             let limit = cfg.max_dose_mg.min(cfg.daily_max_mg - daily[day]).max(0.0);
             let clock = t_k % DAY_MIN;
             stats.solves += 1;
-            let (raw, continuous, fallback) = match problem.qp.solve() {
-                Ok(sol) => {
-                    stats.iterations += u64::from(sol.iterations);
-                    stats.solve_time_s += sol.solve_time_s;
-                    let c = sol.v[0];
-                    let d = match cfg.quantize {
-                        Quantize::None => c,
-                        Quantize::Round => round_dose(c, cfg.dose_step_mg, limit),
-                        Quantize::Exact => match exact_search(
-                            &problem.qp,
-                            cfg.dose_step_mg,
-                            &problem.upper,
-                            cfg.max_exact_nodes,
-                        ) {
-                            Some(r) => {
-                                stats.exact_nodes += r.nodes;
-                                r.v[0]
-                            }
-                            None => {
-                                stats.exact_capped += 1;
-                                if !capped_noted {
-                                    notes.push(format!("exact quantization exceeded {} nodes (first at day {} {}); `round` decided there", cfg.max_exact_nodes, day + 1, format_clock(clock)));
-                                    capped_noted = true;
-                                }
-                                round_dose(c, cfg.dose_step_mg, limit)
-                            }
-                        },
-                    };
-                    (d, c, false)
-                }
-                Err(e) => {
-                    stats.failures += 1;
-                    stats.fallbacks += 1;
-                    let yesterday = decisions
-                        .iter()
-                        .rev()
-                        .find(|d: &&DoseDecision| d.day as usize == day && d.clock_min == clock)
-                        .map_or(0.0, |d| d.dose_mg);
-                    notes.push(format!("day {} {}: {e}; fallback: repeated the previous day's {yesterday} mg at this time, within the limits", day + 1, format_clock(clock)));
-                    (yesterday, f64::NAN, true)
-                }
+            let yesterday = decisions
+                .iter()
+                .rev()
+                .find(|d: &&DoseDecision| d.day as usize == day && d.clock_min == clock)
+                .map_or(0.0, |d| d.dose_mg);
+            let ctx = DecisionContext {
+                limit_mg: limit,
+                yesterday_mg: yesterday,
+                label: format!("day {} {}", day + 1, format_clock(clock)),
             };
+            let solved = problem.qp.solve();
+            let (raw, continuous, fallback) =
+                decide(cfg, &problem, solved, &ctx, &mut stats, &mut notes);
             dose = guard(raw, limit, cfg);
             decisions.push(DoseDecision {
                 day: day as u32 + 1,
@@ -356,6 +327,67 @@ pub fn run_closed_loop(
     })
 }
 
+/// What a decision needs besides the QP.
+struct DecisionContext {
+    /// min(max per dose, what is left of the day's allowance) [mg].
+    limit_mg: f64,
+    /// Dose given at the same clock time the day before [mg] (0 on day 1).
+    yesterday_mg: f64,
+    /// `day N HH:MM` for notes.
+    label: String,
+}
+
+/// Turn the QP's outcome into a dose before the final guard: (dose, continuous optimum, fallback).
+/// A failed QP → the previous day's dose at this clock time (the guard then fits it to the limits).
+fn decide(
+    cfg: &MpcConfig,
+    problem: &MpcProblem,
+    solved: Result<QpSolution>,
+    ctx: &DecisionContext,
+    stats: &mut SolverStats,
+    notes: &mut Vec<String>,
+) -> (f64, f64, bool) {
+    let sol = match solved {
+        Ok(sol) => sol,
+        Err(e) => {
+            stats.failures += 1;
+            stats.fallbacks += 1;
+            notes.push(format!(
+                "{}: {e}; fallback: repeated the previous day's {} mg at this time, within the limits",
+                ctx.label, ctx.yesterday_mg
+            ));
+            return (ctx.yesterday_mg, f64::NAN, true);
+        }
+    };
+    stats.iterations += u64::from(sol.iterations);
+    stats.solve_time_s += sol.solve_time_s;
+    let c = sol.v[0];
+    let q = cfg.dose_step_mg;
+    let d = match cfg.quantize {
+        Quantize::None => c,
+        Quantize::Round => round_dose(c, q, ctx.limit_mg),
+        Quantize::Exact => {
+            match exact_search(&problem.qp, q, &problem.upper, cfg.max_exact_nodes) {
+                Some(r) => {
+                    stats.exact_nodes += r.nodes;
+                    r.v[0]
+                }
+                None => {
+                    stats.exact_capped += 1;
+                    if stats.exact_capped == 1 {
+                        notes.push(format!(
+                        "exact quantization exceeded {} nodes (first at {}); `round` decided there",
+                        cfg.max_exact_nodes, ctx.label
+                    ));
+                    }
+                    round_dose(c, q, ctx.limit_mg)
+                }
+            }
+        }
+    };
+    (d, c, false)
+}
+
 /// The final guard: a dose in [0, limit], a multiple of q unless quantization is `none`.
 fn guard(dose: f64, limit: f64, cfg: &MpcConfig) -> f64 {
     let d = if dose.is_finite() {
@@ -375,4 +407,173 @@ fn push(out: &mut Trajectory, patient: &Patient, t: f64, s: PlantState, dose_mg:
     out.gut_mg.push(s.gut_mg);
     out.circadian.push(patient.circadian.value(t));
     out.dose_mg.push(dose_mg);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::qp::Qp;
+    use crate::patient::Preset;
+    use nalgebra::{DMatrix, DVector};
+
+    fn tiny_problem() -> MpcProblem {
+        MpcProblem {
+            qp: Qp {
+                h: DMatrix::identity(1, 1),
+                g: DVector::from_element(1, -100.0),
+                a: DMatrix::from_element(1, 1, 1.0),
+                b: DVector::from_element(1, 15.0),
+            },
+            blocking: vec![0],
+            opportunity_offsets: vec![0],
+            upper: vec![15.0],
+        }
+    }
+
+    #[test]
+    fn failed_qp_falls_back_to_yesterday_within_the_limits_and_says_so() {
+        let cfg = MpcConfig::paper();
+        let mut stats = SolverStats::default();
+        let mut notes = vec![];
+        let ctx = DecisionContext {
+            limit_mg: 7.0,
+            yesterday_mg: 15.0,
+            label: "day 2 08:00".into(),
+        };
+        let failed = Err(HpaError::numerical(
+            "QP (Clarabel)",
+            "status NumericalError",
+        ));
+        let (raw, cont, fb) = decide(&cfg, &tiny_problem(), failed, &ctx, &mut stats, &mut notes);
+        assert!(fb && cont.is_nan() && raw == 15.0);
+        assert_eq!(guard(raw, ctx.limit_mg, &cfg), 5.0);
+        assert_eq!((stats.failures, stats.fallbacks), (1, 1));
+        assert!(
+            notes[0].contains("day 2 08:00") && notes[0].contains("fallback"),
+            "{notes:?}"
+        );
+    }
+
+    #[test]
+    fn guard_keeps_every_limit_whatever_the_raw_dose() {
+        for q in [Quantize::Round, Quantize::Exact, Quantize::None] {
+            let cfg = MpcConfig {
+                quantize: q,
+                ..MpcConfig::paper()
+            };
+            for raw in [
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                -3.0,
+                0.0,
+                4.9,
+                7.5,
+                14.99,
+                15.0,
+                1e9,
+            ] {
+                for limit in [-1.0, 0.0, 3.0, 12.0, 15.0] {
+                    let d = guard(raw, limit, &cfg);
+                    assert!(
+                        d.is_finite() && d >= 0.0 && d <= limit.max(0.0),
+                        "{q:?} {raw} {limit} → {d}"
+                    );
+                    if q != Quantize::None {
+                        assert_eq!(d % 5.0, 0.0, "{raw} {limit} → {d}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn recommended_beats_paper_in_the_six_seed_cases() {
+        for preset in [Preset::Primary, Preset::Secondary] {
+            let p = Patient::preset(preset);
+            for r in [
+                Reference::Constant(10.0),
+                Reference::Constant(15.0),
+                Reference::Sin,
+            ] {
+                let a = run_closed_loop(&p, &MpcConfig::paper(), &r, 6).unwrap();
+                let b = run_closed_loop(&p, &MpcConfig::recommended(), &r, 6).unwrap();
+                assert!(
+                    b.metrics.rmse_ug_dl < a.metrics.rmse_ug_dl,
+                    "{preset:?} {r:?}: recommended {} vs paper {}",
+                    b.metrics.rmse_ug_dl,
+                    a.metrics.rmse_ug_dl
+                );
+                for res in [&a, &b] {
+                    assert!(res.daily_totals_mg.iter().all(|d| *d <= 30.0));
+                    assert!(
+                        res.decisions
+                            .iter()
+                            .all(|d| d.dose_mg <= 15.0 && d.dose_mg % 5.0 == 0.0)
+                    );
+                    assert_eq!(res.solver.fallbacks, 0);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unsustainable_reference_is_reported_with_the_highest_level() {
+        let p = Patient::preset(Preset::Primary);
+        let r = run_closed_loop(&p, &MpcConfig::paper(), &Reference::Constant(15.0), 6).unwrap();
+        assert!(!r.feasible);
+        // 30 mg/day as a constant input: about 11.1 µg/dL at equilibrium; the run itself gives
+        // 30 mg every day and its mean over days 2–6 (from the nonlinear plant) is close to it.
+        assert!(
+            (r.highest_sustainable_ug_dl - 11.14).abs() < 0.05,
+            "{}",
+            r.highest_sustainable_ug_dl
+        );
+        assert!(
+            (r.metrics.mean_cortisol_ug_dl - r.highest_sustainable_ug_dl).abs() < 0.1,
+            "{} vs {} ({:?})",
+            r.metrics.mean_cortisol_ug_dl,
+            r.highest_sustainable_ug_dl,
+            r.daily_totals_mg
+        );
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("infeasible") && n.contains("11.1")),
+            "{:?}",
+            r.notes
+        );
+        let ok = run_closed_loop(&p, &MpcConfig::paper(), &Reference::Constant(10.0), 2).unwrap();
+        assert!(ok.feasible && ok.notes.is_empty());
+    }
+
+    #[test]
+    fn timing_convention_doses_only_at_dosing_samples_and_measures_before_them() {
+        let p = Patient::preset(Preset::Secondary);
+        let cfg = MpcConfig {
+            assay_noise_sd_ug_dl: 0.0,
+            ..MpcConfig::recommended()
+        };
+        let r = run_closed_loop(&p, &cfg, &Reference::Sin, 2).unwrap();
+        assert_eq!(r.trajectory.t_min.len(), 2 * 1440 + 1);
+        assert_eq!(r.decisions.len(), 6);
+        assert_eq!(r.measurements.len(), 48);
+        for (i, t) in r.trajectory.t_min.iter().enumerate() {
+            assert_eq!(*t, i as f64);
+            if r.trajectory.dose_mg[i] > 0.0 {
+                assert!(
+                    [480.0, 840.0, 1200.0].contains(&(t % 1440.0)),
+                    "dose at {t}"
+                );
+            }
+        }
+        // The measurement at a dosing time is the cortisol before the dose (the minute before
+        // it, continued by the dynamics), not after the jump.
+        for d in r.decisions.iter().filter(|d| d.dose_mg > 0.0) {
+            let m = r.measurements.iter().find(|m| m.t_min == d.t_min).unwrap();
+            let i = d.t_min as usize;
+            let after = r.trajectory.x[i][CORTISOL];
+            assert!((after - m.cortisol_ug_dl - p.dose.kappa * d.dose_mg).abs() < 1e-9);
+        }
+    }
 }

@@ -1,0 +1,97 @@
+//! Property tests of the closed loop: over random patients (model parameters scaled 0.5–1.5×),
+//! references, dose limits, quantization, assay noise and missing measurements, every
+//! recommendation keeps every limit: doses are multiples of q (unless `none`), within
+//! [0, max per dose], only at dosing times, every day's total ≤ the daily maximum, no NaN.
+
+use hpa_core::closed_loop::run_closed_loop;
+use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::dosing::DoseModel;
+use hpa_core::patient::{Patient, Preset};
+use hpa_core::reference::Reference;
+use proptest::prelude::*;
+
+const SCALED: [&str; 8] = ["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"];
+
+fn reference() -> impl Strategy<Value = Reference> {
+    prop_oneof![
+        (0.0f64..30.0).prop_map(Reference::Constant),
+        Just(Reference::Sin),
+        prop::collection::vec(0.0f64..25.0, 1..6).prop_map(|c| {
+            let n = c.len();
+            Reference::table(
+                c.into_iter()
+                    .enumerate()
+                    .map(|(i, v)| (i as f64 * 1440.0 / n as f64, v))
+                    .collect(),
+            )
+            .unwrap()
+        }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn recommendations_keep_every_limit(
+        secondary in any::<bool>(),
+        scales in prop::collection::vec(0.5f64..1.5, 8),
+        kappa in 0.5f64..1.5,
+        r in reference(),
+        paper in any::<bool>(),
+        quantize in prop_oneof![Just(Quantize::Round), Just(Quantize::Exact), Just(Quantize::None)],
+        q in prop_oneof![Just(2.5f64), Just(5.0)],
+        max_dose in 0.0f64..20.0,
+        daily_max in 0.0f64..40.0,
+        dose_mask in 1u32..(1 << 6),
+        meas_mask in prop::option::of(0u32..(1 << 24)),
+        noise in prop_oneof![Just(0.0f64), 0.0f64..3.0],
+        seed in any::<u64>(),
+        oral in any::<bool>(),
+    ) {
+        let mut p = Patient::preset(if secondary { Preset::Secondary } else { Preset::Primary });
+        for (name, s) in SCALED.iter().zip(&scales) {
+            let v = p.specs().iter().find(|x| x.name == *name).unwrap().value;
+            p.set_param(name, v * s).unwrap();
+        }
+        p.set_param("kappa", kappa).unwrap();
+        let mut cfg = if paper { MpcConfig::paper() } else { MpcConfig::recommended() };
+        cfg.quantize = quantize;
+        cfg.dose_step_mg = q;
+        cfg.max_dose_mg = max_dose;
+        cfg.daily_max_mg = daily_max;
+        cfg.dose_times_min = (0..6).filter(|i| dose_mask & (1 << i) != 0).map(|i| 360.0 + 180.0 * i as f64).collect();
+        cfg.measurement_times_min = meas_mask.map(|m| (0..24).filter(|i| m & (1 << i) != 0).map(|i| 60.0 * i as f64).collect());
+        cfg.assay_noise_sd_ug_dl = noise;
+        cfg.noise_seed = seed;
+        if oral {
+            cfg.dose_model = DoseModel::Oral;
+        }
+        let res = run_closed_loop(&p, &cfg, &r, 2).unwrap();
+        let tr = &res.trajectory;
+        prop_assert_eq!(tr.t_min.len(), 2 * 1440 + 1);
+        prop_assert!(tr.x.iter().all(|x| x.iter().all(|v| v.is_finite())), "NaN in the trajectory");
+        prop_assert_eq!(res.decisions.len(), 2 * cfg.dose_times_min.len());
+        for d in &res.decisions {
+            prop_assert!(d.dose_mg.is_finite() && d.dose_mg >= 0.0 && d.dose_mg <= max_dose + 1e-12, "{:?}", d);
+            if quantize != Quantize::None {
+                let k = d.dose_mg / q;
+                prop_assert!((k - k.round()).abs() < 1e-9, "dose {} is not a multiple of {}", d.dose_mg, q);
+            }
+            prop_assert!(cfg.dose_times_min.contains(&d.clock_min));
+        }
+        for (i, &dose) in tr.dose_mg.iter().enumerate() {
+            if dose != 0.0 {
+                prop_assert!(cfg.dose_times_min.contains(&(tr.t_min[i] % 1440.0)), "dose at t = {}", tr.t_min[i]);
+            }
+        }
+        for (day, total) in res.daily_totals_mg.iter().enumerate() {
+            prop_assert!(*total <= daily_max + 1e-9, "day {} total {} > {}", day + 1, total, daily_max);
+            let from_traj: f64 = tr.t_min.iter().zip(&tr.dose_mg)
+                .filter(|(t, _)| (**t / 1440.0).floor() as usize == day)
+                .map(|(_, d)| d).sum();
+            prop_assert!((from_traj - total).abs() < 1e-9);
+        }
+        prop_assert!(res.metrics.rmse_ug_dl.is_finite());
+    }
+}
