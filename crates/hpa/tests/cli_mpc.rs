@@ -1,0 +1,321 @@
+//! The `hpa mpc` and `hpa linearize` command lines: the files and their exact headers, the
+//! summary's keys, and bad input giving a clear message naming the flag, a non-zero exit and no
+//! output folder.
+
+use std::process::{Command, Output};
+
+fn hpa(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hpa"))
+        .args(args)
+        .output()
+        .expect("run hpa")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn csv_rows(text: &str) -> (String, Vec<Vec<String>>) {
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    (
+        header,
+        lines
+            .map(|l| l.split(',').map(str::to_string).collect())
+            .collect(),
+    )
+}
+
+#[test]
+fn mpc_writes_trajectory_doses_and_summary_that_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary",
+        "--reference",
+        "sin",
+        "--days",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (h, traj) = csv_rows(&std::fs::read_to_string(out.join("trajectory.csv")).unwrap());
+    assert_eq!(h, "t_min,crh,acth,cortisol,reference,dose_mg");
+    assert_eq!(traj.len(), 2 * 1440 + 1);
+    let (h, doses) = csv_rows(&std::fs::read_to_string(out.join("doses.csv")).unwrap());
+    assert_eq!(h, "day,clock,dose_mg");
+    let clocks: Vec<(&str, &str)> = doses
+        .iter()
+        .map(|r| (r[0].as_str(), r[1].as_str()))
+        .collect();
+    assert_eq!(
+        clocks,
+        [
+            ("1", "08:00"),
+            ("1", "14:00"),
+            ("1", "20:00"),
+            ("2", "08:00"),
+            ("2", "14:00"),
+            ("2", "20:00")
+        ]
+    );
+    // The doses of doses.csv are the doses of the trajectory at those minutes.
+    for (i, r) in doses.iter().enumerate() {
+        let t = (i / 3) * 1440 + [480, 840, 1200][i % 3];
+        assert_eq!(traj[t][5], r[2], "minute {t}");
+        assert_eq!(traj[t][0], t.to_string());
+    }
+    // sin reference at 14:00 is 15.
+    assert_eq!(traj[840][4].parse::<f64>().unwrap(), 15.0);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "preset",
+        "rmse_ug_dl",
+        "mean_cortisol_ug_dl",
+        "min_cortisol_ug_dl",
+        "max_cortisol_ug_dl",
+        "time_in_range",
+        "daily_totals_mg",
+        "feasible",
+        "notes",
+        "solver",
+    ] {
+        assert!(s.get(key).is_some(), "summary has no `{key}`");
+    }
+    assert_eq!(s["preset"], "recommended");
+    assert_eq!(s["feasible"], true);
+    let totals: Vec<f64> = s["daily_totals_mg"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    for (day, total) in totals.iter().enumerate() {
+        let from_csv: f64 = doses[day * 3..day * 3 + 3]
+            .iter()
+            .map(|r| r[2].parse::<f64>().unwrap())
+            .sum();
+        assert_eq!(*total, from_csv);
+        assert!(*total <= 30.0);
+    }
+    // RMSE recomputed from the trajectory, minutes 1440..=2880.
+    let se: f64 = traj[1440..]
+        .iter()
+        .map(|r| {
+            let e = r[3].parse::<f64>().unwrap() - r[4].parse::<f64>().unwrap();
+            e * e
+        })
+        .sum();
+    let rmse = (se / (traj.len() - 1440) as f64).sqrt();
+    assert!((rmse - s["rmse_ug_dl"].as_f64().unwrap()).abs() < 1e-9);
+    assert_eq!(s["solver"]["fallbacks"], 0);
+}
+
+#[test]
+fn mpc_paper_preset_with_overrides_and_an_infeasible_reference_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "secondary",
+        "--reference",
+        "15",
+        "--preset",
+        "paper",
+        "--days",
+        "2",
+        "--quantize",
+        "exact",
+        "--dose-step-mg",
+        "2.5",
+        "--max-dose-mg",
+        "10",
+        "--daily-max-mg",
+        "20",
+        "--dose-times",
+        "07:00,12:00",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["preset"], "paper");
+    assert_eq!(s["feasible"], false);
+    assert!(
+        s["notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("highest sustainable")
+    );
+    let (_, doses) = csv_rows(&std::fs::read_to_string(out.join("doses.csv")).unwrap());
+    assert_eq!(doses.len(), 4);
+    for r in &doses {
+        assert!(r[1] == "07:00" || r[1] == "12:00");
+        let d: f64 = r[2].parse().unwrap();
+        assert!(d <= 10.0 && (d / 2.5).fract() == 0.0, "{d}");
+    }
+}
+
+#[test]
+fn mpc_reads_a_reference_table_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("ref.csv");
+    std::fs::write(&f, "t_min,cortisol\n0,6\n480,14\n1200,8\n").unwrap();
+    let out = dir.path().join("t");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary",
+        "--reference",
+        f.to_str().unwrap(),
+        "--days",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, traj) = csv_rows(&std::fs::read_to_string(out.join("trajectory.csv")).unwrap());
+    assert_eq!(traj[480][4].parse::<f64>().unwrap(), 14.0);
+    assert_eq!(traj[240][4].parse::<f64>().unwrap(), 10.0);
+}
+
+#[test]
+fn bad_mpc_input_names_the_flag_exits_non_zero_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad_ref = dir.path().join("bad.csv");
+    std::fs::write(&bad_ref, "t_min,cortisol\n0,5\n0,6\n").unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--reference", "high"], "reference"),
+        (vec!["--reference=-3"], "reference"),
+        (vec!["--reference", bad_ref.to_str().unwrap()], "row 2"),
+        (vec!["--reference", "10", "--preset", "best"], "preset"),
+        (vec!["--reference", "10", "--horizon", "0"], "--horizon"),
+        (
+            vec!["--reference", "10", "--control-horizon", "0"],
+            "--control-horizon",
+        ),
+        (vec!["--reference", "10", "--ts-min", "7"], "--ts-min"),
+        (
+            vec!["--reference", "10", "--dose-times", "08:30"],
+            "--dose-times",
+        ),
+        (
+            vec!["--reference", "10", "--dose-times", "25:00"],
+            "--dose-times",
+        ),
+        (vec!["--reference", "10", "--days", "0"], "--days"),
+        (
+            vec!["--reference", "10", "--max-dose-mg=-5"],
+            "--max-dose-mg",
+        ),
+        (
+            vec!["--reference", "10", "--daily-max-mg", "nan"],
+            "--daily-max-mg",
+        ),
+        (
+            vec!["--reference", "10", "--dose-step-mg", "0"],
+            "--dose-step-mg",
+        ),
+        (vec!["--reference", "10", "--quantize", "floor"], "quantize"),
+        (vec!["--reference", "10", "--dose-model", "iv"], "dose"),
+        (vec!["--reference", "10", "--noise-sd=-1"], "--noise-sd"),
+    ];
+    for (i, (extra, needle)) in cases.iter().enumerate() {
+        let out = dir.path().join(format!("out{i}"));
+        let mut args = vec!["mpc", "--patient", "primary"];
+        args.extend(extra.iter());
+        args.extend(["--out", out.to_str().unwrap()]);
+        let o = hpa(&args);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{extra:?} succeeded");
+        assert!(
+            e.contains(needle),
+            "{extra:?}: `{e}` does not name `{needle}`"
+        );
+        assert!(!e.contains("panicked"), "{e}");
+        assert!(!out.exists(), "{extra:?} left an output folder");
+    }
+}
+
+#[test]
+fn linearize_prints_the_design_model_and_ad_is_consistent() {
+    let o = hpa(&["linearize", "--patient", "primary", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for key in ["operating_point", "a", "ad", "bd", "c", "eigenvalues"] {
+        assert!(v.get(key).is_some(), "no `{key}`");
+    }
+    let m = |k: &str| -> Vec<Vec<f64>> {
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
+    };
+    let (a, ad) = (m("a"), m("ad"));
+    assert_eq!(a.len(), 3);
+    // Bd = Ad·(kappa e3) with kappa = 1: the third column of Ad.
+    let bd: Vec<f64> = v["bd"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    for i in 0..3 {
+        assert_eq!(bd[i], ad[i][2]);
+    }
+    assert_eq!(v["c"], serde_json::json!([0.0, 0.0, 1.0]));
+    // A is the Jacobian that `hpa equilibrium` reports at the same (untreated) equilibrium.
+    let e = hpa(&["equilibrium", "--patient", "primary", "--json"]);
+    let e: serde_json::Value = serde_json::from_slice(&e.stdout).unwrap();
+    for (r, row) in a.iter().enumerate() {
+        for (c, x) in row.iter().enumerate() {
+            assert_eq!(*x, e["jacobian"][r][c].as_f64().unwrap(), "A[{r}][{c}]");
+        }
+    }
+    assert_eq!(v["operating_point"]["cortisol"], e["state"]["cortisol"]);
+    let o = hpa(&[
+        "linearize",
+        "--patient",
+        "secondary",
+        "--dose-model",
+        "oral",
+        "--ts-min",
+        "30",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["ad"].as_array().unwrap().len(), 4);
+    assert_eq!(v["eigenvalues"].as_array().unwrap().len(), 4);
+    assert_eq!(v["ts_min"], 30.0);
+}
+
+#[test]
+fn bad_linearize_input_is_a_clear_error() {
+    let o = hpa(&[
+        "linearize",
+        "--patient",
+        "primary",
+        "--ts-min",
+        "0",
+        "--json",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("ts-min"), "{}", stderr(&o));
+    let o = hpa(&["linearize", "--patient", "primary"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--json"));
+}
