@@ -1,14 +1,20 @@
 //! Prints the table of docs/mpc.md: the six seed cases (primary/secondary AI × references 10,
 //! 15, sin) under the `paper` and `recommended` presets, 6 days each.
 //!
-//! `cargo run --release -p hpa-core --example mpc_table`
+//! `cargo run --release -p hpa-core --example mpc_table [bolus|oral] [sparse]`: the dose model
+//! (default bolus) and, with `sparse`, cortisol measured only at 07:00, 13:00 and 19:00 with
+//! 1 µg/dL assay noise (seed 1) instead of every hour without noise.
 
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::MpcConfig;
+use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::reference::Reference;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let oral = args.iter().any(|a| a == "oral");
+    let sparse = args.iter().any(|a| a == "sparse");
     println!(
         "| patient | reference | preset | daily doses (mg, days 1–6) | mean cortisol | range (day 2–6) | RMSE (µg/dL) | feasible |"
     );
@@ -20,7 +26,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Reference::Constant(15.0),
             Reference::Sin,
         ] {
-            for cfg in [MpcConfig::paper(), MpcConfig::recommended()] {
+            for mut cfg in [MpcConfig::paper(), MpcConfig::recommended()] {
+                if oral {
+                    cfg.dose_model = DoseModel::Oral;
+                }
+                if sparse {
+                    cfg.measurement_times_min = Some(vec![420.0, 780.0, 1140.0]);
+                    cfg.assay_noise_sd_ug_dl = 1.0;
+                }
                 let t0 = std::time::Instant::now();
                 let res = run_closed_loop(&patient, &cfg, &r, 6)?;
                 let m = res.metrics;

@@ -248,28 +248,41 @@ mod tests {
     fn dare_residual_is_tiny_and_matches_the_riccati_recursion() {
         for preset in [Preset::Primary, Preset::Secondary] {
             for dm in [DoseModel::Bolus, DoseModel::Oral] {
-                let d = linearize_untreated(&Patient::preset(preset), dm, 60.0).unwrap();
-                let k = Kalman::new(&d, &EstimatorConfig::default()).unwrap();
-                assert!(
-                    k.dare.residual < 1e-10,
-                    "{preset:?} {dm:?}: {}",
-                    k.dare.residual
-                );
-                // Independent: iterate the Riccati difference equation for a long time.
-                let na = k.a.nrows();
-                let mut q = DMatrix::zeros(na, na);
-                q[(na - 1, na - 1)] = 1.0;
-                let c = DMatrix::from_row_slice(1, na, k.c.as_slice());
-                let mut p = q.clone();
-                for _ in 0..20_000 {
-                    let s = (&c * &p * c.transpose())[(0, 0)] + 1.0;
-                    let apc = &k.a * &p * c.transpose();
-                    p = &k.a * &p * k.a.transpose() - &apc * apc.transpose() / s + &q;
+                for process_var in [0.0, 0.05] {
+                    let d = linearize_untreated(&Patient::preset(preset), dm, 60.0).unwrap();
+                    let cfg = EstimatorConfig {
+                        process_var,
+                        ..EstimatorConfig::default()
+                    };
+                    let k = Kalman::new(&d, &cfg).unwrap();
+                    assert!(
+                        k.dare.residual < 1e-10,
+                        "{preset:?} {dm:?}: {}",
+                        k.dare.residual
+                    );
+                    // Independent: iterate the Riccati difference equation for a long time.
+                    let na = k.a.nrows();
+                    let mut q = DMatrix::identity(na, na) * process_var;
+                    q[(na - 1, na - 1)] = 1.0;
+                    let c = DMatrix::from_row_slice(1, na, k.c.as_slice());
+                    let mut p = q.clone();
+                    for _ in 0..5_000 {
+                        let s = (&c * &p * c.transpose())[(0, 0)] + 1.0;
+                        let apc = &k.a * &p * c.transpose();
+                        p = &k.a * &p * k.a.transpose() - &apc * apc.transpose() / s + &q;
+                    }
+                    let err = (&p - &k.dare.p).amax();
+                    assert!(
+                        err < 1e-8 * p.amax().max(1.0),
+                        "{preset:?} {dm:?} {process_var}: {err}"
+                    );
+                    // Without plant noise only the disturbance is uncertain: P = diag(0, φ) with
+                    // φ = (1 + √5)/2 solving φ = φ − φ²/(φ + 1) + 1.
+                    if process_var == 0.0 {
+                        let phi = (1.0 + 5f64.sqrt()) / 2.0;
+                        assert!((k.dare.p[(na - 1, na - 1)] - phi).abs() < 1e-12);
+                    }
                 }
-                assert!(
-                    (&p - &k.dare.p).amax() < 1e-8 * p.amax().max(1.0),
-                    "{preset:?} {dm:?}"
-                );
             }
         }
     }
