@@ -60,6 +60,16 @@ pub struct Measurement {
     pub cortisol_ug_dl: f64,
 }
 
+/// The filter's estimate at a sample, after the measurement update (before the dose).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    pub t_min: f64,
+    /// Estimated cortisol, c·x̂ + x_op,3 + d̂ [µg/dL] (what the controller believes it measured).
+    pub cortisol_ug_dl: f64,
+    /// Estimated output disturbance d̂ [µg/dL].
+    pub disturbance_ug_dl: f64,
+}
+
 /// Solver statistics of a run.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SolverStats {
@@ -105,6 +115,8 @@ pub struct ClosedLoopResult {
     pub highest_sustainable_ug_dl: f64,
     /// Measurements used by the filter.
     pub measurements: Vec<Measurement>,
+    /// The filter's estimate at every sample (after any measurement update).
+    pub estimates: Vec<Estimate>,
     /// Operating point of the design model `[CRH, ACTH, cortisol]`.
     pub operating_point: [f64; 3],
     /// The configuration that ran.
@@ -217,6 +229,7 @@ pub fn run_closed_loop(
     traj.x.reserve(n_min);
     let mut decisions = Vec::new();
     let mut measurements = Vec::new();
+    let mut estimates = Vec::with_capacity(n_steps);
     let mut daily = vec![0.0; days as usize];
     let mut stats = SolverStats {
         dare_residual: kal.dare.residual,
@@ -242,6 +255,11 @@ pub fn run_closed_loop(
             });
             kal.measurement_update(y - x_op_c);
         }
+        estimates.push(Estimate {
+            t_min: t_k,
+            cortisol_ug_dl: kal.output() + x_op_c,
+            disturbance_ug_dl: kal.z[kal.z.len() - 1],
+        });
         // (3) decide.
         let mut dose = 0.0;
         if is_dose[s] {
@@ -322,6 +340,7 @@ pub fn run_closed_loop(
         metrics: m,
         highest_sustainable_ug_dl: highest,
         measurements,
+        estimates,
         operating_point: design.x_op,
         config: cfg.clone(),
     })
@@ -558,6 +577,11 @@ mod tests {
         assert_eq!(r.trajectory.t_min.len(), 2 * 1440 + 1);
         assert_eq!(r.decisions.len(), 6);
         assert_eq!(r.measurements.len(), 48);
+        assert_eq!(r.estimates.len(), 48);
+        // The filtered estimate follows the measurements: within 0.5 µg/dL on day 2.
+        for (e, m) in r.estimates.iter().zip(&r.measurements).skip(24) {
+            assert!((e.cortisol_ug_dl - m.cortisol_ug_dl).abs() < 0.5, "{e:?} {m:?}");
+        }
         for (i, t) in r.trajectory.t_min.iter().enumerate() {
             assert_eq!(*t, i as f64);
             if r.trajectory.dose_mg[i] > 0.0 {

@@ -66,6 +66,9 @@ pub struct Args {
     /// Seed of the assay noise.
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
+    /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
+    #[arg(long, value_name = "W")]
+    pub w_y: Option<f64>,
     /// Weight on the squared dose [1/mg²]; preset: 0.
     #[arg(long, value_name = "W")]
     pub w_u: Option<f64>,
@@ -122,6 +125,9 @@ pub fn config(a: &Args) -> Result<MpcConfig> {
     }
     if let Some(v) = a.seed {
         c.noise_seed = v;
+    }
+    if let Some(v) = a.w_y {
+        c.w_y = v;
     }
     if let Some(v) = a.w_u {
         c.w_u = v;
