@@ -580,7 +580,10 @@ mod tests {
         assert_eq!(r.estimates.len(), 48);
         // The filtered estimate follows the measurements: within 0.5 µg/dL on day 2.
         for (e, m) in r.estimates.iter().zip(&r.measurements).skip(24) {
-            assert!((e.cortisol_ug_dl - m.cortisol_ug_dl).abs() < 0.5, "{e:?} {m:?}");
+            assert!(
+                (e.cortisol_ug_dl - m.cortisol_ug_dl).abs() < 0.5,
+                "{e:?} {m:?}"
+            );
         }
         for (i, t) in r.trajectory.t_min.iter().enumerate() {
             assert_eq!(*t, i as f64);
