@@ -210,7 +210,9 @@ pub fn linearize_untreated(
 }
 
 /// The equilibrium of the averaged model with constant input `u` [µg/dL/min]: Newton
-/// ([`equilibrium_with_input`]) first; if it fails (it can for patients far from the presets),
+/// ([`equilibrium_with_input`]) first; if it fails (it can for patients far from the presets,
+/// and for a large input that puts the root next to the edge of the reduced equation's domain,
+/// e.g. primary AI at 30 mg/day: cortisol 11.136 against the edge u/w3 = 11.134 µg/dL),
 /// the averaged ODE is marched to rest by classical RK4 (step 0.5/|fastest eigenvalue| at the
 /// model's guess) and accepted when max|f| < 1e-12·scale, scale = the largest term J·x.
 pub fn robust_equilibrium(patient: &Patient, u: f64) -> Result<State> {
@@ -389,8 +391,8 @@ mod tests {
 
     #[test]
     fn robust_equilibrium_is_a_root_for_a_patient_far_from_the_presets() {
-        // A primary-AI patient with scaled parameters (found by the property tests) where Newton
-        // from the model's guesses had failed.
+        // A primary-AI patient with scaled parameters (found by the property tests) where an
+        // earlier equilibrium solver had failed.
         let mut p = Patient::preset(Preset::Primary);
         let scales = [0.663, 1.362, 0.892, 0.783, 1.251, 0.602, 0.986, 0.837];
         for (n, s) in ["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"]
@@ -404,6 +406,18 @@ mod tests {
         let f = p.model.rhs(&x, p.circadian.daily_mean());
         assert!(f.iter().all(|v| v.abs() < 1e-9), "{x:?} {f:?}");
         assert!(x.iter().all(|v| *v > 0.0));
+    }
+
+    #[test]
+    fn treated_operating_point_at_the_daily_maximum_is_found() {
+        // The root sits 0.002 µg/dL from the edge u/w3 of the reduced equation's domain.
+        let p = Patient::preset(Preset::Primary);
+        let u = 30.0 / 1440.0;
+        let x = robust_equilibrium(&p, u).unwrap();
+        let f = p.rhs(0.0, &x, u);
+        let fm = p.model.rhs(&x, p.circadian.daily_mean());
+        assert!((fm[CORTISOL] + u).abs() < 1e-12 && fm[0].abs() < 1e-9 && fm[1].abs() < 1e-9);
+        assert!((x[CORTISOL] - 11.136).abs() < 1e-3 && f.len() == 3, "{x:?}");
     }
 
     #[test]
