@@ -7,7 +7,7 @@
 //!   by depth-first enumeration with feasibility pruning and a cap on the nodes visited.
 //! - `none`: the continuous dose, only clamped to the limits.
 
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 
 use super::qp::Qp;
 use crate::error::{HpaError, Result};
@@ -80,19 +80,65 @@ pub struct ExactResult {
     pub nodes: usize,
 }
 
-/// Best `v` with each vᵢ ∈ {0, q, 2q, …, ≤ upperᵢ} and A v ≤ b (1e-9 tolerance), for `qp`'s cost.
-/// `None` if the search would visit more than `max_nodes` nodes (the caller falls back).
+/// Lower bounds for the branch and bound: with v₀..v_{j−1} fixed, the minimum of the cost over
+/// the remaining variables without any constraint (a relaxation, so a valid lower bound), from
+/// the eigendecomposition of the trailing block H[j.., j..]; −∞ when that block is singular in a
+/// direction the linear term points along.
+struct SuffixBounds {
+    /// For each depth j: eigenvalues and eigenvectors of H[j.., j..].
+    blocks: Vec<(DVector<f64>, DMatrix<f64>)>,
+}
+
+impl SuffixBounds {
+    fn new(h: &DMatrix<f64>) -> Self {
+        let n = h.nrows();
+        let blocks = (0..n)
+            .map(|j| {
+                let hs = h.view((j, j), (n - j, n - j)).into_owned();
+                let e = nalgebra::SymmetricEigen::new((&hs + hs.transpose()) * 0.5);
+                (e.eigenvalues, e.eigenvectors)
+            })
+            .collect();
+        SuffixBounds { blocks }
+    }
+
+    /// (lower bound, relaxed optimum of v_j) with v[..j] fixed.
+    fn bound(&self, qp: &Qp, v: &DVector<f64>, j: usize) -> (f64, f64) {
+        let n = v.len();
+        let vf = v.rows(0, j);
+        let hff = qp.h.view((0, 0), (j, j));
+        let fixed = 0.5 * vf.dot(&(hff * vf)) + qp.g.rows(0, j).dot(&vf);
+        let b = qp.g.rows(j, n - j) + qp.h.view((j, 0), (n - j, j)) * vf;
+        let (lam, vecs) = &self.blocks[j];
+        let lmax = lam.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+        let bnorm = b.amax();
+        let mut acc = 0.0;
+        let mut x0 = 0.0;
+        for (i, &l) in lam.iter().enumerate() {
+            let qi = vecs.column(i);
+            let beta = qi.dot(&b);
+            if l > 1e-10 * lmax.max(1e-300) {
+                acc -= 0.5 * beta * beta / l;
+                x0 -= qi[0] * beta / l;
+            } else if beta.abs() > 1e-9 * (1.0 + bnorm) {
+                return (f64::NEG_INFINITY, x0);
+            }
+        }
+        (fixed + acc, x0)
+    }
+}
+
+/// Best `v` with each vᵢ ∈ {0, q, 2q, …, ≤ upperᵢ} and A v ≤ b (1e-9 tolerance), for `qp`'s cost,
+/// by depth-first branch and bound: children in order of distance from the relaxed optimum,
+/// pruned by feasibility (each row's partial sum plus the smallest the rest can add) and by the
+/// unconstrained lower bound of [`SuffixBounds`]. `None` if the search would visit more than
+/// `max_nodes` nodes (the caller falls back).
 pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<ExactResult> {
     let n = qp.g.len();
     let levels: Vec<usize> = upper
         .iter()
         .map(|&u| (floor_to_step(u, q) / q).round() as usize)
         .collect();
-    // Worst-case size check before starting.
-    let mut total: f64 = 1.0;
-    for l in &levels {
-        total *= (*l + 1) as f64;
-    }
     let m = qp.b.len();
     // For pruning: the smallest contribution row i can still get from variables j.. (each in [0, uⱼ]).
     let mut tail_min = vec![vec![0.0; n + 1]; m];
@@ -102,92 +148,86 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
             row[j] = row[j + 1] + (qp.a[(i, j)] * u).min(0.0);
         }
     }
-    let mut best: Option<(f64, DVector<f64>)> = None;
-    let mut v = DVector::zeros(n);
-    let mut row_val = vec![0.0; m];
-    let mut nodes = 0usize;
-    #[allow(clippy::too_many_arguments)]
-    fn dfs(
-        j: usize,
-        qp: &Qp,
+    struct Search<'a> {
+        qp: &'a Qp,
         q: f64,
-        levels: &[usize],
-        tail_min: &[Vec<f64>],
-        v: &mut DVector<f64>,
-        row_val: &mut [f64],
-        best: &mut Option<(f64, DVector<f64>)>,
-        nodes: &mut usize,
+        levels: Vec<usize>,
+        tail_min: Vec<Vec<f64>>,
+        bounds: SuffixBounds,
+        v: DVector<f64>,
+        row_val: Vec<f64>,
+        best: Option<(f64, DVector<f64>)>,
+        nodes: usize,
         max_nodes: usize,
-    ) -> bool {
-        *nodes += 1;
-        if *nodes > max_nodes {
-            return false;
-        }
-        let n = v.len();
-        if j == n {
-            let f = qp.objective(v);
-            if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
-                *best = Some((f, v.clone()));
-            }
-            return true;
-        }
-        for l in 0..=levels[j] {
-            let x = l as f64 * q;
-            let mut ok = true;
-            for (i, rv) in row_val.iter().enumerate() {
-                if rv + qp.a[(i, j)] * x + tail_min[i][j + 1] > qp.b[i] + 1e-9 {
-                    ok = false;
-                    break;
-                }
-            }
-            if !ok {
-                continue;
-            }
-            v[j] = x;
-            for (i, rv) in row_val.iter_mut().enumerate() {
-                *rv += qp.a[(i, j)] * x;
-            }
-            let cont = dfs(
-                j + 1,
-                qp,
-                q,
-                levels,
-                tail_min,
-                v,
-                row_val,
-                best,
-                nodes,
-                max_nodes,
-            );
-            for (i, rv) in row_val.iter_mut().enumerate() {
-                *rv -= qp.a[(i, j)] * x;
-            }
-            v[j] = 0.0;
-            if !cont {
+    }
+    impl Search<'_> {
+        /// false when the node cap is hit.
+        fn dfs(&mut self, j: usize) -> bool {
+            self.nodes += 1;
+            if self.nodes > self.max_nodes {
                 return false;
             }
+            let n = self.v.len();
+            if j == n {
+                let f = self.qp.objective(&self.v);
+                if self.best.as_ref().is_none_or(|(bf, _)| f < *bf) {
+                    self.best = Some((f, self.v.clone()));
+                }
+                return true;
+            }
+            let (lb, x0) = self.bounds.bound(self.qp, &self.v, j);
+            if let Some((bf, _)) = &self.best
+                && lb > *bf + 1e-9 * (1.0 + bf.abs())
+            {
+                return true;
+            }
+            let mut order: Vec<usize> = (0..=self.levels[j]).collect();
+            order.sort_by(|a, b| {
+                let da = (*a as f64 * self.q - x0).abs();
+                let db = (*b as f64 * self.q - x0).abs();
+                da.total_cmp(&db)
+            });
+            for l in order {
+                let x = l as f64 * self.q;
+                let feasible = self.row_val.iter().enumerate().all(|(i, rv)| {
+                    rv + self.qp.a[(i, j)] * x + self.tail_min[i][j + 1] <= self.qp.b[i] + 1e-9
+                });
+                if !feasible {
+                    continue;
+                }
+                self.v[j] = x;
+                for (i, rv) in self.row_val.iter_mut().enumerate() {
+                    *rv += self.qp.a[(i, j)] * x;
+                }
+                let cont = self.dfs(j + 1);
+                for (i, rv) in self.row_val.iter_mut().enumerate() {
+                    *rv -= self.qp.a[(i, j)] * x;
+                }
+                self.v[j] = 0.0;
+                if !cont {
+                    return false;
+                }
+            }
+            true
         }
-        true
     }
-    if total > 1e12 {
-        return None;
-    }
-    let finished = dfs(
-        0,
+    let mut s = Search {
         qp,
         q,
-        &levels,
-        &tail_min,
-        &mut v,
-        &mut row_val,
-        &mut best,
-        &mut nodes,
+        levels,
+        tail_min,
+        bounds: SuffixBounds::new(&qp.h),
+        v: DVector::zeros(n),
+        row_val: vec![0.0; m],
+        best: None,
+        nodes: 0,
         max_nodes,
-    );
-    if !finished {
+    };
+    if !s.dfs(0) {
         return None;
     }
-    best.map(|(objective, v)| ExactResult {
+    let nodes = s.nodes;
+    s.best.map(|(objective, v)| ExactResult {
         v,
         objective,
         nodes,
@@ -197,7 +237,6 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DMatrix;
 
     #[test]
     fn round_follows_the_paper() {
@@ -219,11 +258,18 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
-        for _case in 0..30 {
+        for case in 0..60 {
             let n = 4;
-            let gm = DMatrix::from_fn(5, n, |_, _| rnd());
+            // Half the cases with a rank-2 (singular) Hessian, as with w_u = 0 and few outputs;
+            // among those, every other one with g in the range of H (a finite relaxed minimum).
+            let rank = if case % 2 == 0 { 5 } else { 2 };
+            let gm = DMatrix::from_fn(rank, n, |_, _| rnd());
             let h = gm.transpose() * &gm * 2.0;
-            let g = DVector::from_fn(n, |_, _| rnd() * 60.0);
+            let g = if case % 4 == 3 {
+                gm.transpose() * DVector::from_fn(rank, |_, _| rnd() * 30.0)
+            } else {
+                DVector::from_fn(n, |_, _| rnd() * 60.0)
+            };
             // bounds 0..15 and two daily sums (≤ 20 on doses 0–1, ≤ 25 on doses 2–3)
             let mut a = DMatrix::zeros(2 * n + 2, n);
             let mut b = DVector::zeros(2 * n + 2);
@@ -240,6 +286,7 @@ mod tests {
             b[2 * n + 1] = 25.0;
             let qp = Qp { h, g, a, b };
             let r = exact_search(&qp, 5.0, &[15.0; 4], 1_000_000).unwrap();
+            assert!(r.nodes <= 1 + 4 + 16 + 64 + 256);
             // Brute force: all 4^4 sequences.
             let mut best = f64::INFINITY;
             for code in 0..256usize {
@@ -260,8 +307,9 @@ mod tests {
     #[test]
     fn exact_gives_up_past_the_node_cap() {
         let n = 6;
+        // A flat cost: no bound prunes, so the search has to enumerate.
         let qp = Qp {
-            h: DMatrix::identity(n, n),
+            h: DMatrix::zeros(n, n),
             g: DVector::zeros(n),
             a: DMatrix::zeros(1, n),
             b: DVector::zeros(1),
