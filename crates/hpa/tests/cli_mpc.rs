@@ -319,3 +319,51 @@ fn bad_linearize_input_is_a_clear_error() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--json"));
 }
+
+#[test]
+fn mpc_with_sparse_noisy_measurements_and_oral_doses_is_reproducible() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let o = hpa(&[
+            "mpc",
+            "--patient",
+            "secondary",
+            "--reference",
+            "10",
+            "--days",
+            "2",
+            "--dose-model",
+            "oral",
+            "--measure-times",
+            "07:00,13:00,19:00",
+            "--noise-sd",
+            "1.5",
+            "--seed",
+            "7",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        // Everything but the wall-clock time repeats.
+        summary["solver"]["solve_time_s"] = serde_json::Value::Null;
+        (
+            std::fs::read_to_string(out.join("trajectory.csv")).unwrap(),
+            summary,
+        )
+    };
+    let (d1, s1) = run("a");
+    let (d2, s2) = run("b");
+    assert!(d1 == d2, "same seed, same trajectory and doses");
+    assert_eq!(s1, s2);
+    let s = s1;
+    assert_eq!(s["config"]["dose_model"], "oral");
+    assert_eq!(
+        s["config"]["measure_times"],
+        serde_json::json!(["07:00", "13:00", "19:00"])
+    );
+    assert_eq!(s["config"]["noise_sd_ug_dl"], 1.5);
+}
