@@ -263,8 +263,37 @@ pub fn robust_equilibrium(patient: &Patient, u: f64) -> Result<State> {
     ))
 }
 
+/// CRH, ACTH and the constant input u that hold cortisol at `x3` in the averaged model:
+/// Newton on f(x1, x2, x3; C̄) + u·e3 = 0 in (x1, x2, u) from `start`. `None` if it does not
+/// converge to positive hormones.
+fn hold_cortisol(patient: &Patient, x3: f64, start: State) -> Option<(State, f64)> {
+    let cm = patient.circadian.daily_mean();
+    let (mut x1, mut x2, mut u) = (start[0], start[1], 0.0);
+    for _ in 0..50 {
+        let x = [x1, x2, x3];
+        let mut f = patient.model.rhs(&x, cm);
+        f[CORTISOL] += u;
+        let j = patient.model.jacobian(&x, cm);
+        let m = nalgebra::Matrix3::new(
+            j[0][0], j[0][1], 0.0, j[1][0], j[1][1], 0.0, j[2][0], j[2][1], 1.0,
+        );
+        let step = m.lu().solve(&nalgebra::Vector3::new(-f[0], -f[1], -f[2]))?;
+        x1 += step[0];
+        x2 += step[1];
+        u += step[2];
+        if !(x1 > 0.0 && x2 > 0.0 && u.is_finite()) {
+            return None;
+        }
+        if step[0].abs() <= 1e-14 * x1 && step[1].abs() <= 1e-14 * x2 {
+            return Some(([x1, x2, x3], u));
+        }
+    }
+    None
+}
+
 /// The treated operating point that holds a mean cortisol of `cortisol_ug_dl`: the equilibrium of
-/// the averaged model with the constant input u found by bisection, u capped at `u_max`.
+/// the averaged model under the constant input u that holds it (Newton in CRH, ACTH and u; by
+/// bisection on u over equilibria if that fails), u capped at `u_max`.
 /// Returns the equilibrium state and u [µg/dL/min].
 pub fn treated_operating_point(
     patient: &Patient,
@@ -275,6 +304,11 @@ pub fn treated_operating_point(
     let (x0, c0) = cort(0.0)?;
     if cortisol_ug_dl <= c0 {
         return Ok((x0, 0.0));
+    }
+    if let Some((x, u)) = hold_cortisol(patient, cortisol_ug_dl, x0)
+        && (0.0..=u_max).contains(&u)
+    {
+        return Ok((x, u));
     }
     let (xm, cm) = cort(u_max)?;
     if cortisol_ug_dl >= cm {
@@ -383,6 +417,17 @@ mod tests {
     fn treated_operating_point_holds_the_asked_cortisol() {
         let p = Patient::preset(Preset::Primary);
         let (x, u) = treated_operating_point(&p, 10.0, 30.0 / 1440.0).unwrap();
+        // Independent: the equilibrium solver with that input returns the same state.
+        let e = equilibrium_with_input(&p, u).unwrap().state;
+        for i in 0..3 {
+            assert!(
+                (e[i] - x[i]).abs() < 1e-8 * x[i].abs().max(1.0),
+                "{e:?} vs {x:?}"
+            );
+        }
+        // Above the daily maximum the input is capped and cortisol stays below the target.
+        let (xc, uc) = treated_operating_point(&p, 15.0, 30.0 / 1440.0).unwrap();
+        assert!(uc == 30.0 / 1440.0 && xc[CORTISOL] < 11.2);
         assert!((x[CORTISOL] - 10.0).abs() < 1e-8, "{x:?}");
         let f = p.rhs(0.0, &x, u);
         let fm = p.model.rhs(&x, p.circadian.daily_mean());
