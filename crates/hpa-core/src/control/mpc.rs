@@ -354,3 +354,149 @@ pub fn build_problem(kal: &Kalman, cfg: &MpcConfig, h: &HorizonData) -> MpcProbl
 }
 
 use std::ops::AddAssign;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::equilibrium::equilibrium;
+    use crate::linearize::{linearize_at, linearize_untreated, treated_operating_point};
+    use crate::patient::{Patient, Preset};
+
+    /// A horizon of 30 samples from 08:00 of day 1 with opportunities at 08, 14, 20 and 08 next
+    /// day, 5 mg already given today, a reference of 10 µg/dL, known terms of the design model.
+    fn setup(treated: bool) -> (Kalman, MpcConfig, Vec<DVector<f64>>, HorizonData<'static>) {
+        let p = Patient::preset(Preset::Primary);
+        let design = if treated {
+            let (x, u) = treated_operating_point(&p, 10.0, 30.0 / 1440.0).unwrap();
+            linearize_at(&p, x, u, DoseModel::Bolus, 60.0).unwrap()
+        } else {
+            linearize_untreated(&p, DoseModel::Bolus, 60.0).unwrap()
+        };
+        let mut kal = Kalman::new(&design, &EstimatorConfig::default()).unwrap();
+        kal.z[2] = -3.0; // cortisol 3 µg/dL below the operating point
+        kal.z[3] = 0.4; // and a disturbance
+        let cfg = MpcConfig::recommended();
+        let known: Vec<DVector<f64>> = (0..30)
+            .map(|i| design.known_input(&p, 480.0 + 60.0 * i as f64, treated, treated))
+            .collect();
+        let h = HorizonData {
+            known: vec![],
+            r_dev: (1..=30).map(|_| 10.0 - design.x_op[2]).collect(),
+            opportunity_offsets: vec![0, 6, 12, 24],
+            opportunity_days: vec![0, 0, 0, 1],
+            current_day: 0,
+            given_today_mg: 5.0,
+        };
+        (kal, cfg, known, h)
+    }
+
+    #[test]
+    fn qp_cost_equals_the_simulated_linear_prediction() {
+        for treated in [false, true] {
+            let (kal, cfg, known, mut h) = setup(treated);
+            h.known = known.iter().collect();
+            let pr = build_problem(&kal, &cfg, &h);
+            // Independent: step the augmented model with the doses and sum the squared errors.
+            let cost = |doses: &[f64]| {
+                let mut z = kal.z.clone();
+                let mut c = 0.0;
+                for j in 0..30 {
+                    let d = h
+                        .opportunity_offsets
+                        .iter()
+                        .position(|&o| o == j)
+                        .map_or(0.0, |o| doses[o]);
+                    let mut zn = &kal.a * &z + &kal.b * d;
+                    for i in 0..known[j].len() {
+                        zn[i] += known[j][i];
+                    }
+                    z = zn;
+                    let e = kal.c.dot(&z) - h.r_dev[j];
+                    c += e * e;
+                }
+                c + cfg.w_u * doses.iter().map(|d| d * d).sum::<f64>()
+            };
+            let base = cost(&[0.0; 4]);
+            for v in [
+                [5.0, 0.0, 10.0, 2.0],
+                [15.0, 7.5, 2.5, 1.0],
+                [1.0, 2.0, 3.0, 4.0],
+            ] {
+                // Nc = 6 ≥ 4 opportunities: no blocking, decision i = opportunity i.
+                let vv = DVector::from_column_slice(&v);
+                let want = cost(&v) - base;
+                let got = pr.qp.objective(&vv);
+                assert!(
+                    (got - want).abs() < 1e-9 * (1.0 + want.abs()),
+                    "treated={treated}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mpc_qp_optimum_meets_kkt_and_the_day_limits() {
+        let (kal, cfg, known, mut h) = setup(true);
+        h.known = known.iter().collect();
+        let pr = build_problem(&kal, &cfg, &h);
+        let s = pr.qp.solve().unwrap();
+        let (stat, viol, comp, neg) = pr.qp.kkt_errors(&s.v, &s.dual);
+        let scale = pr.qp.g.amax().max(1.0);
+        assert!(
+            stat < 1e-6 * scale && viol < 1e-7 && comp < 1e-6 * scale && neg < 1e-9,
+            "{stat} {viol} {comp} {neg}"
+        );
+        // Today: 5 mg given + doses at 08, 14, 20 ≤ 30; tomorrow's 08:00 ≤ 30 on its own.
+        assert!(s.v[0] + s.v[1] + s.v[2] <= 25.0 + 1e-7);
+        assert!(s.v.iter().all(|d| *d >= -1e-9 && *d <= 15.0 + 1e-9));
+    }
+
+    #[test]
+    fn blocking_repeats_the_last_free_dose_in_both_cost_and_day_sums() {
+        let (kal, mut cfg, known, mut h) = setup(false);
+        h.known = known.iter().collect();
+        cfg.control_horizon = 2;
+        let pr = build_problem(&kal, &cfg, &h);
+        assert_eq!(pr.blocking, vec![0, 1, 1, 1]);
+        assert_eq!(pr.qp.g.len(), 2);
+        // Day 1 row: v0 + 2·v1 ≤ 25 (the 14:00 and 20:00 doses are both v1).
+        let day1 = (0..pr.qp.b.len()).find(|&r| pr.qp.b[r] == 25.0).unwrap();
+        assert_eq!((pr.qp.a[(day1, 0)], pr.qp.a[(day1, 1)]), (1.0, 2.0));
+    }
+
+    #[test]
+    fn paper_preset_is_the_seed_controller() {
+        let c = MpcConfig::paper();
+        assert_eq!((c.ts_min, c.horizon, c.control_horizon), (60.0, 10, 4));
+        assert_eq!((c.w_y, c.w_u, c.quantize), (1.0, 0.0, Quantize::Round));
+        assert_eq!(
+            (c.dose_step_mg, c.max_dose_mg, c.daily_max_mg),
+            (5.0, 15.0, 30.0)
+        );
+        assert_eq!(c.dose_times_min, vec![480.0, 840.0, 1200.0]);
+        assert_eq!(
+            (c.dose_model, c.operating_point),
+            (DoseModel::Bolus, OperatingPointChoice::Untreated)
+        );
+        assert!(!c.affine_term && !c.circadian_feedforward && c.measurement_times_min.is_none());
+        assert_eq!(c.estimator, EstimatorConfig::default());
+        // Linearized at the untreated equilibrium.
+        let p = Patient::preset(Preset::Secondary);
+        let r = crate::closed_loop::run_closed_loop(
+            &p,
+            &c,
+            &crate::reference::Reference::Constant(10.0),
+            1,
+        )
+        .unwrap();
+        assert_eq!(r.operating_point, equilibrium(&p).unwrap().state);
+        assert_eq!(r.trajectory.x[0], equilibrium(&p).unwrap().state);
+        assert!(c.validate().is_ok() && MpcConfig::recommended().validate().is_ok());
+        assert!(
+            MpcConfig::preset("fast")
+                .unwrap_err()
+                .to_string()
+                .contains("`fast`")
+        );
+    }
+}
