@@ -11,6 +11,8 @@
 //! measurement update is z(k|k) = z(k|k−1) + M·(y − ŷ) with M = P cᵀ(c P cᵀ + R)⁻¹, and the time
 //! update z(k+1|k) = A z(k|k) + B D(k) + w(k).
 
+use std::ops::AddAssign;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{HpaError, Result};
@@ -234,8 +236,6 @@ impl Kalman {
         self.z = z;
     }
 }
-
-use std::ops::AddAssign;
 
 #[cfg(test)]
 mod tests {

@@ -7,6 +7,8 @@
 //! plus w_u·Σ D². Constraints: 0 ≤ D ≤ max per dose, and for every calendar day in the horizon the
 //! doses already given that day plus the planned ones ≤ the daily maximum.
 
+use std::ops::AddAssign;
+
 use nalgebra::{DMatrix, DVector};
 
 use super::qp::Qp;
@@ -286,7 +288,6 @@ pub struct HorizonData<'a> {
 /// Build the QP for the estimate in `kal` and the horizon data `h`.
 pub fn build_problem(kal: &Kalman, cfg: &MpcConfig, h: &HorizonData) -> MpcProblem {
     let np = h.r_dev.len();
-    let na = kal.a.nrows();
     // Free response.
     let mut z = kal.z.clone();
     let mut free = DVector::zeros(np);
@@ -303,7 +304,6 @@ pub fn build_problem(kal: &Kalman, cfg: &MpcConfig, h: &HorizonData) -> MpcProbl
         *m = kal.c.dot(&v);
         v = &kal.a * v;
     }
-    let _ = na;
     let n_opp = h.opportunity_offsets.len();
     let nv = n_opp.min(cfg.control_horizon).max(1);
     let blocking: Vec<usize> = (0..n_opp).map(|o| o.min(nv - 1)).collect();
@@ -352,8 +352,6 @@ pub fn build_problem(kal: &Kalman, cfg: &MpcConfig, h: &HorizonData) -> MpcProbl
         upper: vec![cfg.max_dose_mg; nv],
     }
 }
-
-use std::ops::AddAssign;
 
 #[cfg(test)]
 mod tests {
