@@ -20,11 +20,10 @@ use crate::control::mpc::{
 use crate::control::qp::QpSolution;
 use crate::control::quantize::{Quantize, exact_search, floor_to_step, round_dose};
 use crate::dosing::{DoseModel, format_clock};
+use crate::equilibrium::equilibrium_with_input;
 use crate::error::{HpaError, Result};
 use crate::estimator::Kalman;
-use crate::linearize::{
-    DesignModel, linearize_at, linearize_untreated, robust_equilibrium, treated_operating_point,
-};
+use crate::linearize::{DesignModel, linearize_at, linearize_untreated, treated_operating_point};
 use crate::metrics::{Metrics, metrics};
 use crate::model::CORTISOL;
 use crate::noise::GaussianNoise;
@@ -142,7 +141,10 @@ pub fn highest_sustainable_cortisol(
     dose_model: DoseModel,
     daily_max_mg: f64,
 ) -> Result<f64> {
-    Ok(robust_equilibrium(patient, input_rate(patient, dose_model, daily_max_mg))?[CORTISOL])
+    Ok(
+        equilibrium_with_input(patient, input_rate(patient, dose_model, daily_max_mg))?.state
+            [CORTISOL],
+    )
 }
 
 /// Run the closed loop for `days` days.
@@ -212,7 +214,7 @@ pub fn run_closed_loop(
     let plant = Plant::new(patient, cfg.dose_model);
     let x0 = match cfg.initial_state {
         Some(x) => x,
-        None => robust_equilibrium(patient, 0.0)?,
+        None => equilibrium_with_input(patient, 0.0)?.state,
     };
     let mut state = PlantState::new(x0);
     let mut noise = GaussianNoise::new(cfg.noise_seed, cfg.assay_noise_sd_ug_dl);

@@ -205,62 +205,8 @@ pub fn linearize_untreated(
     dose_model: DoseModel,
     ts_min: f64,
 ) -> Result<DesignModel> {
-    let x = robust_equilibrium(patient, 0.0)?;
-    linearize_at(patient, x, 0.0, dose_model, ts_min)
-}
-
-/// The equilibrium of the averaged model with constant input `u` [µg/dL/min]: Newton
-/// ([`equilibrium_with_input`]) first; if it fails (it can for patients far from the presets,
-/// and for a large input that puts the root next to the edge of the reduced equation's domain,
-/// e.g. primary AI at 30 mg/day: cortisol 11.136 against the edge u/w3 = 11.134 µg/dL),
-/// the averaged ODE is marched to rest by classical RK4 (step 0.5/|fastest eigenvalue| at the
-/// model's guess) and accepted when max|f| < 1e-12·scale, scale = the largest term J·x.
-pub fn robust_equilibrium(patient: &Patient, u: f64) -> Result<State> {
-    if let Ok(eq) = equilibrium_with_input(patient, u) {
-        return Ok(eq.state);
-    }
-    let cm = patient.circadian.daily_mean();
-    let f = |x: &State| {
-        let mut f = patient.model.rhs(x, cm);
-        f[CORTISOL] += u;
-        f
-    };
-    let mut x = patient.model.equilibrium_guess();
-    let rate = crate::equilibrium::eigenvalues(&patient.model.jacobian(&x, cm))
-        .iter()
-        .fold(1e-6f64, |m, (re, im)| m.max(re.hypot(*im)));
-    let h = 0.5 / rate;
-    for _ in 0..5_000_000 {
-        let k1 = f(&x);
-        let at = |k: &State, c: f64| [x[0] + c * k[0], x[1] + c * k[1], x[2] + c * k[2]];
-        let k2 = f(&at(&k1, h / 2.0));
-        let k3 = f(&at(&k2, h / 2.0));
-        let k4 = f(&at(&k3, h));
-        for i in 0..3 {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-        if !x.iter().all(|v| v.is_finite() && *v >= 0.0) {
-            break;
-        }
-        let r = f(&x).iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let j = patient.model.jacobian(&x, cm);
-        let mut scale = cm.abs() + u.abs();
-        for row in &j {
-            for (jc, xc) in row.iter().zip(&x) {
-                scale = scale.max((jc * xc).abs());
-            }
-        }
-        if r < 1e-12 * scale.max(1e-12) {
-            return Ok(x);
-        }
-    }
-    Err(HpaError::numerical(
-        "equilibrium",
-        format!(
-            "neither Newton nor time-marching found a positive equilibrium of the {} patient with input {u} µg/dL/min",
-            patient.preset.name()
-        ),
-    ))
+    let eq = equilibrium_with_input(patient, 0.0)?;
+    linearize_at(patient, eq.state, 0.0, dose_model, ts_min)
 }
 
 /// CRH, ACTH and the constant input u that hold cortisol at `x3` in the averaged model:
@@ -300,7 +246,7 @@ pub fn treated_operating_point(
     cortisol_ug_dl: f64,
     u_max: f64,
 ) -> Result<(State, f64)> {
-    let cort = |u: f64| robust_equilibrium(patient, u).map(|x| (x, x[CORTISOL]));
+    let cort = |u: f64| equilibrium_with_input(patient, u).map(|e| (e.state, e.state[CORTISOL]));
     let (x0, c0) = cort(0.0)?;
     if cortisol_ug_dl <= c0 {
         return Ok((x0, 0.0));
@@ -435,7 +381,7 @@ mod tests {
     }
 
     #[test]
-    fn robust_equilibrium_is_a_root_for_a_patient_far_from_the_presets() {
+    fn design_model_exists_for_a_patient_far_from_the_presets() {
         // A primary-AI patient with scaled parameters (found by the property tests) where an
         // earlier equilibrium solver had failed.
         let mut p = Patient::preset(Preset::Primary);
@@ -447,7 +393,9 @@ mod tests {
             let v = p.specs().iter().find(|x| x.name == *n).unwrap().value;
             p.set_param(n, v * s).unwrap();
         }
-        let x = robust_equilibrium(&p, 0.0).unwrap();
+        let x = linearize_untreated(&p, DoseModel::Bolus, 60.0)
+            .unwrap()
+            .x_op;
         let f = p.model.rhs(&x, p.circadian.daily_mean());
         assert!(f.iter().all(|v| v.abs() < 1e-9), "{x:?} {f:?}");
         assert!(x.iter().all(|v| *v > 0.0));
@@ -458,7 +406,8 @@ mod tests {
         // The root sits 0.002 µg/dL from the edge u/w3 of the reduced equation's domain.
         let p = Patient::preset(Preset::Primary);
         let u = 30.0 / 1440.0;
-        let x = robust_equilibrium(&p, u).unwrap();
+        let (x, uc) = treated_operating_point(&p, 20.0, u).unwrap();
+        assert_eq!(uc, u);
         let f = p.rhs(0.0, &x, u);
         let fm = p.model.rhs(&x, p.circadian.daily_mean());
         assert!((fm[CORTISOL] + u).abs() < 1e-12 && fm[0].abs() < 1e-9 && fm[1].abs() < 1e-9);
