@@ -3,6 +3,7 @@
 
 mod cli;
 mod io;
+mod plot;
 
 use std::process::ExitCode;
 

@@ -13,6 +13,9 @@ use hpa_core::simulate::{Method, Plant, PlantState, Trajectory, simulate};
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;
 use crate::io::output::write_atomic;
+use crate::plot::figures::{RunView, doses_of, run_figure};
+use crate::plot::style::Case;
+use crate::plot::{Format, save};
 
 /// Longest simulation accepted [days].
 pub const MAX_DAYS: u32 = 730;
@@ -55,6 +58,10 @@ pub struct Args {
     /// Output CSV file (stdout without it).
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
+    /// Also draw the run (doses, CRH, ACTH, cortisol) to a figure; the format follows the
+    /// extension (.svg or .png).
+    #[arg(long, value_name = "FILE.{svg,png}")]
+    pub plot: Option<PathBuf>,
 }
 
 pub fn parse_dose_model(s: &str) -> Result<DoseModel, String> {
@@ -113,6 +120,9 @@ pub fn trajectory_csv(tr: &Trajectory) -> String {
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
     let t_end = check_days(a.days)?;
+    if let Some(p) = &a.plot {
+        Format::from_path(p)?;
+    }
     let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
     if let Some(f) = &a.doses {
@@ -122,6 +132,34 @@ pub fn run(a: Args) -> Result<()> {
     let mut plant = Plant::new(&patient, a.dose_model);
     plant.options.method = a.method;
     let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
+    if let Some(path) = &a.plot {
+        let doses = doses_of(&tr);
+        let run = RunView {
+            case: if doses.is_empty() {
+                Case::Untreated
+            } else {
+                Case::Other
+            },
+            label: if doses.is_empty() {
+                "untreated"
+            } else {
+                "simulated"
+            },
+            trajectory: &tr,
+            reference: None,
+            doses: &doses,
+        };
+        let subtitle = format!(
+            "patient {}, regimen {}, {} days, dose model {} (kappa = {} µg/dL per mg)",
+            patient.preset.name(),
+            a.regimen,
+            a.days,
+            a.dose_model.name(),
+            patient.dose.kappa
+        );
+        let fig = run_figure("hpa simulate", Some(subtitle), &run, true);
+        save(&fig.into(), path)?;
+    }
     let csv = trajectory_csv(&tr);
     match &a.out {
         Some(path) => write_atomic(path, csv.as_bytes())?,

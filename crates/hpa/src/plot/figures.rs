@@ -1,0 +1,213 @@
+//! The figures of hpa, built from run records: a run's hormones (with its doses and a reference),
+//! comparisons of several runs of one patient, dose charts, the circadian drive.
+
+use hpa_core::circadian::{Circadian, DAY_MIN};
+use hpa_core::simulate::Trajectory;
+
+use super::stack::{Bars, Line, Marks, Panel, StackFigure, TimeAxis};
+use super::style::{
+    ACTH_RANGE_PG_ML, CIRCADIAN, CORTISOL_RANGE_UG_DL, CRH_RANGE_PG_ML, Case, REFERENCE,
+};
+
+/// One run as the figures see it: a trajectory, its doses and optionally a reference.
+#[derive(Debug, Clone, Copy)]
+pub struct RunView<'a> {
+    pub case: Case,
+    /// Legend label (defaults to the case's label when empty).
+    pub label: &'a str,
+    pub trajectory: &'a Trajectory,
+    /// Reference cortisol at the trajectory's samples [µg/dL].
+    pub reference: Option<&'a [f64]>,
+    /// Dosing opportunities `(t_min, dose_mg)` (a 0 dose is an opportunity not taken).
+    pub doses: &'a [(f64, f64)],
+}
+
+impl RunView<'_> {
+    fn label(&self) -> String {
+        if self.label.is_empty() {
+            self.case.label().to_string()
+        } else {
+            self.label.to_string()
+        }
+    }
+}
+
+/// Column `i` (0 CRH, 1 ACTH, 2 cortisol) of a trajectory.
+pub fn column(tr: &Trajectory, i: usize) -> Vec<f64> {
+    tr.x.iter().map(|x| x[i]).collect()
+}
+
+/// The dose events of a trajectory (samples with a dose), as `(t_min, dose_mg)`.
+pub fn doses_of(tr: &Trajectory) -> Vec<(f64, f64)> {
+    tr.t_min
+        .iter()
+        .zip(&tr.dose_mg)
+        .filter(|(_, d)| **d > 0.0)
+        .map(|(t, d)| (*t, *d))
+        .collect()
+}
+
+fn end_of(tr: &Trajectory) -> f64 {
+    tr.t_min.last().copied().unwrap_or(DAY_MIN)
+}
+
+fn hormone_panels(runs: &[RunView], first_letter: u8, height: u32) -> Vec<Panel> {
+    let names = [
+        ("CRH", "CRH [pg/mL]", CRH_RANGE_PG_ML),
+        ("ACTH", "ACTH [pg/mL]", ACTH_RANGE_PG_ML),
+        ("Cortisol", "Cortisol [µg/dL]", CORTISOL_RANGE_UG_DL),
+    ];
+    let mut panels = Vec::new();
+    for (i, (name, unit, range)) in names.iter().enumerate() {
+        let mut p = Panel::new(
+            format!("({}) {name}", (first_letter + i as u8) as char),
+            *unit,
+            height,
+        );
+        p.range = Some(*range);
+        if i == 2 {
+            // Cortisol: always show the whole normal range.
+            p.y_top_min = range.1;
+        }
+        for r in runs {
+            p.lines.push(Line::new(
+                r.label(),
+                r.case.color(),
+                r.trajectory.t_min.clone(),
+                column(r.trajectory, i),
+            ));
+        }
+        if i == 2 {
+            for r in runs {
+                if let Some(reference) = r.reference {
+                    let mut l = Line::new(
+                        "reference",
+                        REFERENCE,
+                        r.trajectory.t_min.clone(),
+                        reference.to_vec(),
+                    )
+                    .dashed();
+                    l.width = 2;
+                    p.lines.push(l);
+                }
+            }
+        }
+        for r in runs {
+            let given: Vec<f64> = r.doses.iter().filter(|d| d.1 > 0.0).map(|d| d.0).collect();
+            if !given.is_empty() {
+                p.marks.push(Marks {
+                    label: format!("dose taken ({})", r.case.short()),
+                    color: r.case.color(),
+                    t_min: given,
+                });
+            }
+        }
+        panels.push(p);
+    }
+    panels
+}
+
+/// A bar panel of doses.
+fn dose_panel(title: &str, run: &RunView, height: u32) -> Panel {
+    let mut p = Panel::new(title, "Hydrocortisone [mg]", height);
+    p.bars.push(Bars {
+        label: format!("dose ({})", run.case.short()),
+        color: run.case.color(),
+        t_min: run.doses.iter().map(|d| d.0).collect(),
+        value: run.doses.iter().map(|d| d.1).collect(),
+        annotate: true,
+    });
+    p.y_top_min = 5.0;
+    p
+}
+
+/// One run: (doses,) CRH, ACTH and cortisol with the reference over cortisol and the dosing
+/// instants marked. Serves `hpa simulate --plot`, `hpa mpc --plot` and the reproduction.
+pub fn run_figure(
+    title: &str,
+    subtitle: Option<String>,
+    run: &RunView,
+    with_doses: bool,
+) -> StackFigure {
+    let mut fig = StackFigure::new(title, TimeAxis::Days, 0.0, end_of(run.trajectory));
+    fig.subtitle = subtitle;
+    let mut letter = b'a';
+    if with_doses && !run.doses.is_empty() {
+        fig.panels.push(dose_panel("(a) Doses", run, 230));
+        letter += 1;
+    }
+    fig.panels
+        .extend(hormone_panels(std::slice::from_ref(run), letter, 280));
+    fig
+}
+
+/// Several runs of one patient: (a) C(t), (b) CRH, (c) ACTH, (d) cortisol, one legend
+/// (the seed's open-loop comparison figures).
+pub fn comparison_figure(
+    title: &str,
+    subtitle: Option<String>,
+    circadian: &Circadian,
+    runs: &[RunView],
+) -> StackFigure {
+    let t_end = runs.first().map_or(DAY_MIN, |r| end_of(r.trajectory));
+    let mut fig = StackFigure::new(title, TimeAxis::Days, 0.0, t_end);
+    fig.subtitle = subtitle;
+    let t: Vec<f64> = (0..=(t_end as usize)).map(|m| m as f64).collect();
+    let c: Vec<f64> = t.iter().map(|&m| circadian.value(m)).collect();
+    let mut pc = Panel::new("(a) Circadian drive C(t)", "C(t) [–]", 190);
+    pc.lines.push(Line::new("C(t)", CIRCADIAN, t, c));
+    pc.y_top_min = 1.0;
+    fig.panels.push(pc);
+    let mut hormones = hormone_panels(runs, b'b', 260);
+    // Every treated run here doses at the same instants: mark them once, neutrally.
+    let mut instants: Vec<f64> = Vec::new();
+    for p in &mut hormones {
+        for m in p.marks.drain(..) {
+            instants.extend(m.t_min);
+        }
+    }
+    instants.sort_by(f64::total_cmp);
+    instants.dedup();
+    if !instants.is_empty() {
+        for p in &mut hormones {
+            p.marks.push(Marks {
+                label: "dosing instant".into(),
+                color: plotters::style::RGBColor(110, 110, 110),
+                t_min: instants.clone(),
+            });
+        }
+    }
+    fig.panels.extend(hormones);
+    fig
+}
+
+/// A dose-versus-time chart of one schedule over `t_end_min`.
+pub fn dose_figure(
+    title: &str,
+    subtitle: Option<String>,
+    run: &RunView,
+    t_end_min: f64,
+) -> StackFigure {
+    let mut fig = StackFigure::new(title, TimeAxis::Days, 0.0, t_end_min);
+    fig.subtitle = subtitle;
+    fig.panels.push(dose_panel("", run, 380));
+    fig
+}
+
+/// The circadian drive over one day, on a clock axis.
+pub fn circadian_figure(
+    title: &str,
+    subtitle: Option<String>,
+    circadian: &Circadian,
+) -> StackFigure {
+    let mut fig = StackFigure::new(title, TimeAxis::ClockHours, 0.0, DAY_MIN);
+    fig.subtitle = subtitle;
+    let t: Vec<f64> = (0..=1440).map(f64::from).collect();
+    let c: Vec<f64> = t.iter().map(|&m| circadian.value(m)).collect();
+    let mut p = Panel::new("", "C(t) [–]", 460);
+    p.lines.push(Line::new("C(t), seed eq. 4", CIRCADIAN, t, c));
+    p.lines[0].width = 3;
+    p.y_top_min = 1.0;
+    fig.panels.push(p);
+    fig
+}
