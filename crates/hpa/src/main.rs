@@ -4,6 +4,7 @@
 mod cli;
 mod io;
 mod plot;
+mod reproduce;
 
 use std::process::ExitCode;
 
@@ -28,6 +29,8 @@ enum Command {
     Linearize(cli::linearize::Args),
     /// Recommend hydrocortisone doses by MPC in closed loop with the simulated patient.
     Mpc(cli::mpc::Args),
+    /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
+    Reproduce(cli::reproduce::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +40,7 @@ fn main() -> ExitCode {
         Command::Equilibrium(a) => cli::equilibrium::run(a),
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(a),
+        Command::Reproduce(a) => cli::reproduce::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

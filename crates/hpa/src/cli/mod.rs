@@ -4,4 +4,5 @@ pub mod equilibrium;
 pub mod linearize;
 pub mod mpc;
 pub mod patient_args;
+pub mod reproduce;
 pub mod simulate;

@@ -132,6 +132,13 @@ impl BarFigure {
         let y_top = p
             .y_max
             .unwrap_or(if data_max > 0.0 { data_max * 1.2 } else { 1.0 });
+        let fmt_y = |v: &f64| {
+            if y_top < 5.0 {
+                format!("{v:.1}")
+            } else {
+                format!("{v:.0}")
+            }
+        };
         let mut chart = ChartBuilder::on(area)
             .margin_left(14)
             .margin_right(36)
@@ -147,7 +154,9 @@ impl BarFigure {
             .x_labels(0)
             .bold_line_style(GRID.stroke_width(1))
             .light_line_style(RGBColor(245, 245, 245).stroke_width(1))
+            .y_max_light_lines(1)
             .y_labels(6)
+            .y_label_formatter(&fmt_y)
             .y_desc(p.y_label.clone())
             .label_style((FONT, 18).into_font().color(&INK))
             .axis_desc_style((FONT, 20).into_font().color(&INK))

@@ -92,7 +92,8 @@ fn hormone_panels(runs: &[RunView], first_letter: u8, height: u32) -> Vec<Panel>
                 }
             }
         }
-        for r in runs {
+        // Dosing instants: marked once, on the cortisol panel the doses act on.
+        for r in runs.iter().filter(|_| i == 2) {
             let given: Vec<f64> = r.doses.iter().filter(|d| d.1 > 0.0).map(|d| d.0).collect();
             if !given.is_empty() {
                 p.marks.push(Marks {
@@ -148,6 +149,7 @@ pub fn comparison_figure(
     subtitle: Option<String>,
     circadian: &Circadian,
     runs: &[RunView],
+    log_crh_acth: bool,
 ) -> StackFigure {
     let t_end = runs.first().map_or(DAY_MIN, |r| end_of(r.trajectory));
     let mut fig = StackFigure::new(title, TimeAxis::Days, 0.0, t_end);
@@ -156,9 +158,14 @@ pub fn comparison_figure(
     let c: Vec<f64> = t.iter().map(|&m| circadian.value(m)).collect();
     let mut pc = Panel::new("(a) Circadian drive C(t)", "C(t) [–]", 190);
     pc.lines.push(Line::new("C(t)", CIRCADIAN, t, c));
-    pc.y_top_min = 1.0;
     fig.panels.push(pc);
     let mut hormones = hormone_panels(runs, b'b', 260);
+    if log_crh_acth {
+        for p in hormones.iter_mut().take(2) {
+            p.log_y = true;
+            p.title.push_str(" (log scale)");
+        }
+    }
     // Every treated run here doses at the same instants: mark them once, neutrally.
     let mut instants: Vec<f64> = Vec::new();
     for p in &mut hormones {
@@ -169,7 +176,7 @@ pub fn comparison_figure(
     instants.sort_by(f64::total_cmp);
     instants.dedup();
     if !instants.is_empty() {
-        for p in &mut hormones {
+        for p in hormones.iter_mut().skip(2) {
             p.marks.push(Marks {
                 label: "dosing instant".into(),
                 color: plotters::style::RGBColor(110, 110, 110),
@@ -207,7 +214,6 @@ pub fn circadian_figure(
     let mut p = Panel::new("", "C(t) [–]", 460);
     p.lines.push(Line::new("C(t), seed eq. 4", CIRCADIAN, t, c));
     p.lines[0].width = 3;
-    p.y_top_min = 1.0;
     fig.panels.push(p);
     fig
 }

@@ -5,6 +5,8 @@
 
 use anyhow::Result;
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::types::RangedCoordf64;
 use plotters::element::{DashedPathElement, PathElement};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -97,6 +99,8 @@ pub struct Panel {
     pub y_top_min: f64,
     /// Height in pixels.
     pub height: u32,
+    /// Logarithmic y axis (whole decades around the data).
+    pub log_y: bool,
 }
 
 impl Panel {
@@ -353,6 +357,19 @@ impl StackFigure {
         if top <= 0.0 { 1.0 } else { top * 1.08 }
     }
 
+    /// Lowest positive value of the panel's lines (for a log axis).
+    fn y_low_positive(&self, p: &Panel) -> f64 {
+        let mut lo = f64::INFINITY;
+        for l in &p.lines {
+            for (t, v) in l.t_min.iter().zip(&l.y) {
+                if *t >= self.t0_min && *t <= self.t1_min && v.is_finite() && *v > 0.0 {
+                    lo = lo.min(*v);
+                }
+            }
+        }
+        if lo.is_finite() { lo } else { 1e-3 }
+    }
+
     fn draw_panel<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
@@ -364,16 +381,42 @@ impl StackFigure {
         let (x0, x1) = (ax.x(self.t0_min), ax.x(self.t1_min));
         let y_top = self.y_top(p);
         let caption = (FONT, CAPTION_PX).into_font().style(FontStyle::Bold);
-        let mut chart = ChartBuilder::on(area)
+        let mut builder = ChartBuilder::on(area);
+        builder
             .margin_left(14)
             .margin_right(MARGIN_RIGHT)
             .margin_top(6)
             .caption(&p.title, caption)
             .x_label_area_size(if last { X_AXIS_PX } else { 0 })
-            .y_label_area_size(Y_AXIS_PX)
-            .build_cartesian_2d(x0..x1, 0.0..y_top)
-            .map_err(draw_err)?;
+            .y_label_area_size(Y_AXIS_PX);
+        if p.log_y {
+            // Whole decades around the data.
+            let lo = 10f64.powf(self.y_low_positive(p).log10().floor());
+            let hi = 10f64.powf((y_top / 1.08).log10().ceil());
+            let chart = builder
+                .build_cartesian_2d(x0..x1, (lo..hi).log_scale())
+                .map_err(draw_err)?;
+            self.fill_panel(chart, p, last, joinless, lo, hi)
+        } else {
+            let chart = builder
+                .build_cartesian_2d(x0..x1, 0.0..y_top)
+                .map_err(draw_err)?;
+            self.fill_panel(chart, p, last, joinless, 0.0, y_top)
+        }
+    }
 
+    #[allow(clippy::too_many_arguments)]
+    fn fill_panel<DB: DrawingBackend, Y: Ranged<ValueType = f64> + ValueFormatter<f64>>(
+        &self,
+        mut chart: ChartContext<'_, DB, Cartesian2d<RangedCoordf64, Y>>,
+        p: &Panel,
+        last: bool,
+        joinless: bool,
+        y_lo: f64,
+        y_top: f64,
+    ) -> Result<()> {
+        let ax = self.axis;
+        let (x0, x1) = (ax.x(self.t0_min), ax.x(self.t1_min));
         let days = (self.t1_min - self.t0_min) / DAY_MIN;
         let x_labels = match ax {
             TimeAxis::Days => (days.round() as usize + 1).clamp(2, 16),
@@ -386,7 +429,14 @@ impl StackFigure {
             TimeAxis::ClockHours => "Time of day [h]",
         };
         let fmt_y = |v: &f64| {
-            if y_top < 0.5 {
+            if p.log_y {
+                if *v >= 1.0 {
+                    format!("{v:.0}")
+                } else {
+                    let d = (-v.log10()).ceil().max(0.0) as usize;
+                    format!("{v:.d$}")
+                }
+            } else if y_top < 0.5 {
                 format!("{v:.2}")
             } else if y_top < 5.0 {
                 format!("{v:.1}")
@@ -417,7 +467,7 @@ impl StackFigure {
         mesh.draw().map_err(draw_err)?;
 
         if let Some((lo, hi)) = p.range {
-            let (lo, hi) = (lo.max(0.0), hi.min(y_top));
+            let (lo, hi) = (lo.max(y_lo), hi.min(y_top));
             if hi > lo {
                 chart
                     .draw_series(std::iter::once(Rectangle::new(
@@ -494,7 +544,11 @@ impl StackFigure {
         }
 
         for m in &p.marks {
-            let yy = y_top * 0.035;
+            let yy = if p.log_y {
+                y_lo * (y_top / y_lo).powf(0.035)
+            } else {
+                y_top * 0.035
+            };
             chart
                 .draw_series(
                     m.t_min

@@ -1,0 +1,199 @@
+//! The seed's experiments, computed (no I/O): the circadian drive, the standard schedules, the
+//! open-loop comparisons for secondary and primary AI, and the closed loops of the MPC.
+
+use anyhow::{Context, Result};
+use hpa_core::circadian::DAY_MIN;
+use hpa_core::dosing::{DoseModel, Regimen};
+use hpa_core::equilibrium::equilibrium;
+use hpa_core::model::CORTISOL;
+use hpa_core::patient::{Patient, Preset};
+use hpa_core::simulate::{Plant, PlantState, Trajectory, simulate};
+
+use crate::plot::style::Case;
+
+/// Length of every six-day experiment [days] (seed sections 3 and 4.2).
+pub const DAYS: u32 = 6;
+/// Sampling of every trajectory [min].
+pub const SAMPLE_MIN: f64 = 1.0;
+
+/// The references of the seed's MPC experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RefCase {
+    /// Constant 10 µg/dL.
+    C10,
+    /// Constant 15 µg/dL.
+    C15,
+    /// 10 + 5·cos(2π(t − 840)/1440) µg/dL.
+    Sin,
+}
+
+impl RefCase {
+    pub const ALL: [RefCase; 3] = [RefCase::C10, RefCase::C15, RefCase::Sin];
+
+    /// As on the command line (`--reference`).
+    pub fn spec(self) -> &'static str {
+        match self {
+            RefCase::C10 => "10",
+            RefCase::C15 => "15",
+            RefCase::Sin => "sin",
+        }
+    }
+
+    /// For tables and figures.
+    pub fn describe(self) -> &'static str {
+        match self {
+            RefCase::C10 => "10 µg/dL",
+            RefCase::C15 => "15 µg/dL",
+            RefCase::Sin => "sinusoid",
+        }
+    }
+
+    /// Reference cortisol at `t_min` [µg/dL].
+    pub fn value(self, t_min: f64) -> f64 {
+        match self {
+            RefCase::C10 => 10.0,
+            RefCase::C15 => 15.0,
+            RefCase::Sin => {
+                10.0 + 5.0 * (2.0 * std::f64::consts::PI * (t_min - 840.0) / DAY_MIN).cos()
+            }
+        }
+    }
+
+    /// The reference at every sample of `tr`.
+    pub fn series(self, tr: &Trajectory) -> Vec<f64> {
+        tr.t_min.iter().map(|&t| self.value(t)).collect()
+    }
+}
+
+/// Cortisol statistics from t ≥ 1440 min (day 2 to the end).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Metrics {
+    pub rmse_ug_dl: f64,
+    pub mean_cortisol_ug_dl: f64,
+    pub min_cortisol_ug_dl: f64,
+    pub max_cortisol_ug_dl: f64,
+    pub time_in_range: f64,
+    pub samples: usize,
+}
+
+/// Metrics start at 24:00 of day 1 [min].
+pub const METRICS_FROM_MIN: f64 = DAY_MIN;
+
+/// Metrics of `tr` against `reference` (one value per sample) from day 2.
+pub fn metrics(tr: &Trajectory, reference: &[f64]) -> Metrics {
+    let mut m = Metrics {
+        min_cortisol_ug_dl: f64::INFINITY,
+        max_cortisol_ug_dl: f64::NEG_INFINITY,
+        ..Default::default()
+    };
+    let (mut se, mut sum, mut inr) = (0.0, 0.0, 0usize);
+    for ((t, x), r) in tr.t_min.iter().zip(&tr.x).zip(reference) {
+        if *t < METRICS_FROM_MIN {
+            continue;
+        }
+        let c = x[CORTISOL];
+        se += (c - r) * (c - r);
+        sum += c;
+        m.min_cortisol_ug_dl = m.min_cortisol_ug_dl.min(c);
+        m.max_cortisol_ug_dl = m.max_cortisol_ug_dl.max(c);
+        if (3.0..=25.0).contains(&c) {
+            inr += 1;
+        }
+        m.samples += 1;
+    }
+    let n = m.samples.max(1) as f64;
+    m.rmse_ug_dl = (se / n).sqrt();
+    m.mean_cortisol_ug_dl = sum / n;
+    m.time_in_range = inr as f64 / n;
+    m
+}
+
+/// Mean daily total of the doses given on days 2..=days [mg/day].
+pub fn mean_daily_dose_mg(doses: &[(f64, f64)], days: u32) -> f64 {
+    if days < 2 {
+        return doses.iter().map(|d| d.1).sum();
+    }
+    let total: f64 = doses
+        .iter()
+        .filter(|d| d.0 >= METRICS_FROM_MIN)
+        .map(|d| d.1)
+        .sum();
+    // `+ 0.0` turns the -0.0 of an empty sum into 0.
+    total / f64::from(days - 1) + 0.0
+}
+
+/// One simulated run of a figure.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub case: Case,
+    pub trajectory: Trajectory,
+    /// Dosing opportunities `(t_min, dose_mg)`.
+    pub doses: Vec<(f64, f64)>,
+}
+
+/// The open-loop comparison of one AI type (seed figs. 5 and 6).
+#[derive(Debug, Clone)]
+pub struct OpenLoop {
+    pub preset: Preset,
+    pub patient: Patient,
+    /// Untreated equilibrium the AI runs start from.
+    pub x0_ai: [f64; 3],
+    /// Equilibrium the normal individual starts from.
+    pub x0_normal: [f64; 3],
+    /// Normal individual, untreated AI, HC 20 mg/day, HC 25 mg/day.
+    pub runs: Vec<Run>,
+}
+
+fn run_regimen(patient: &Patient, x0: [f64; 3], regimen: &Regimen, case: Case) -> Result<Run> {
+    let plant = Plant::new(patient, DoseModel::Bolus);
+    let events = regimen.events(DAYS);
+    let tr = simulate(
+        &plant,
+        PlantState::new(x0),
+        &events,
+        f64::from(DAYS) * DAY_MIN,
+        SAMPLE_MIN,
+    )
+    .with_context(|| format!("simulating {} ({})", patient.preset.name(), case.label()))?;
+    Ok(Run {
+        case,
+        trajectory: tr,
+        doses: events.iter().map(|e| (e.t_min, e.dose_mg)).collect(),
+    })
+}
+
+/// Normal individual, untreated AI and the two standard therapies over six days, every run from
+/// its untreated equilibrium.
+pub fn open_loop(preset: Preset) -> Result<OpenLoop> {
+    let patient = Patient::preset(preset);
+    let normal = Patient::preset(Preset::Normal);
+    let x0_ai = equilibrium(&patient)
+        .with_context(|| format!("equilibrium of {}", preset.name()))?
+        .state;
+    let x0_normal = equilibrium(&normal)
+        .context("equilibrium of the normal individual")?
+        .state;
+    let none = Regimen { items: vec![] };
+    let runs = vec![
+        run_regimen(&normal, x0_normal, &none, Case::Normal)?,
+        run_regimen(&patient, x0_ai, &none, Case::Untreated)?,
+        run_regimen(&patient, x0_ai, &Regimen::hc20(), Case::Hc20)?,
+        run_regimen(&patient, x0_ai, &Regimen::hc25(), Case::Hc25)?,
+    ];
+    Ok(OpenLoop {
+        preset,
+        patient,
+        x0_ai,
+        x0_normal,
+        runs,
+    })
+}
+
+/// The name of an AI type in prose.
+pub fn ai_name(p: Preset) -> &'static str {
+    match p {
+        Preset::Primary => "primary AI",
+        Preset::Secondary => "secondary AI",
+        Preset::Normal => "normal individual",
+    }
+}

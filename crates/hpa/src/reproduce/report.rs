@@ -1,0 +1,453 @@
+//! `report.md`: every figure, the settings of every experiment, the results table, and where the
+//! results differ from the paper's text and why. Every number is computed from the runs.
+
+use std::fmt::Write;
+
+use hpa_core::circadian::{Circadian, DAY_MIN};
+use hpa_core::dosing::format_clock;
+use hpa_core::patient::{Patient, Preset};
+
+use super::experiments::{DAYS, METRICS_FROM_MIN, OpenLoop, RefCase, Run, ai_name};
+use super::{MpcRun, REPORT_MARK, Results, Row, open_loop_stem};
+use crate::plot::Figure;
+use crate::plot::style::Case;
+
+fn param(p: &Patient, name: &str) -> f64 {
+    p.specs()
+        .iter()
+        .find(|s| s.name == name)
+        .map_or(f64::NAN, |s| s.value)
+}
+
+/// Statistics of hormone `i` of `run` over `[t0, t1)`: (mean, min, max, fraction in `range`).
+fn stats(run: &Run, i: usize, t0: f64, t1: f64, range: (f64, f64)) -> (f64, f64, f64, f64) {
+    let tr = &run.trajectory;
+    let (mut s, mut lo, mut hi, mut inr, mut n) = (0.0, f64::INFINITY, f64::NEG_INFINITY, 0, 0);
+    for (t, x) in tr.t_min.iter().zip(&tr.x) {
+        if *t >= t0 && *t < t1 {
+            let v = x[i];
+            s += v;
+            lo = lo.min(v);
+            hi = hi.max(v);
+            if v >= range.0 && v <= range.1 {
+                inr += 1;
+            }
+            n += 1;
+        }
+    }
+    let n = n.max(1) as f64;
+    (s / n, lo, hi, inr as f64 / n)
+}
+
+fn run_of(ol: &OpenLoop, c: Case) -> &Run {
+    ol.runs
+        .iter()
+        .find(|r| r.case == c)
+        .expect("every open-loop case is run")
+}
+
+fn figure_md(s: &mut String, stem: &str, caption: &str) {
+    let _ = writeln!(
+        s,
+        "![{caption}]({stem}.png)\n\n*{caption}* — [SVG]({stem}.svg), [data]({stem}.csv)\n"
+    );
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.1} %", 100.0 * x)
+}
+
+/// The results table (markdown).
+pub fn table(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| Patient | Reference | Strategy | Daily dose [mg] | Mean cortisol [µg/dL] | Min [µg/dL] | Max [µg/dL] | Time in 3–25 µg/dL | RMSE vs reference [µg/dL] | Data |\n|---|---|---|---:|---:|---:|---:|---:|---:|---|\n",
+    );
+    for r in rows {
+        let m = &r.metrics;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2} | {:.1} % | {} | [{}]({}) |",
+            ai_name(r.patient),
+            r.reference.map_or("–", |x| x.describe()),
+            r.case.short(),
+            r.daily_dose_mg,
+            m.mean_cortisol_ug_dl,
+            m.min_cortisol_ug_dl,
+            m.max_cortisol_ug_dl,
+            100.0 * m.time_in_range,
+            r.reference
+                .map_or("–".to_string(), |_| format!("{:.2}", m.rmse_ug_dl)),
+            r.data,
+            r.data
+        );
+    }
+    s
+}
+
+fn settings(s: &mut String, res: &Results) {
+    let p = &res.primary.patient;
+    let q = &res.secondary.patient;
+    let c = Circadian::default();
+    let _ = writeln!(s, "## Settings common to every experiment\n");
+    let _ = writeln!(
+        s,
+        "- **Model**: the seed's eqs. 1–4 (CRH x1, ACTH x2, cortisol x3; the replacement u enters eq. 3). \
+Parameters, seed Table 2 — primary AI: k0 = {}, k1 = {}, k2 = {}; secondary AI: k0 = {}, k1 = {}, k2 = {}; \
+both: w1 = {}, w2 = {}, w3 = {} 1/min, rho = {}, psi = {}, alpha = {}, gamma = {}, c = {}, c3 = {}.",
+        param(p, "k0"),
+        param(p, "k1"),
+        param(p, "k2"),
+        param(q, "k0"),
+        param(q, "k1"),
+        param(q, "k2"),
+        param(p, "w1"),
+        param(p, "w2"),
+        param(p, "w3"),
+        param(p, "rho"),
+        param(p, "psi"),
+        param(p, "alpha"),
+        param(p, "gamma"),
+        param(p, "c"),
+        param(p, "c3"),
+    );
+    let _ = writeln!(
+        s,
+        "- **Circadian drive** C(t), seed eq. 4 and Table 1: delta = {} min, alpha1 = {} min, beta = {} min, k = {}, l = {}, eps = {}, Nc = {}.",
+        c.delta, c.alpha1, c.beta, c.k, c.l, c.epsilon, c.Nc
+    );
+    let _ = writeln!(
+        s,
+        "- **Normal individual**: Bangsgaard & Ottesen (2017), healthy subject f (their model structure, the same C(t)), started at its own circadian-averaged equilibrium ({:.3} pg/mL, {:.3} pg/mL, {:.3} µg/dL).",
+        res.primary.x0_normal[0], res.primary.x0_normal[1], res.primary.x0_normal[2]
+    );
+    let _ = writeln!(
+        s,
+        "- **Initial state**: every AI run starts at 00:00 of day 1 at the untreated equilibrium of the circadian-averaged model — primary AI ({:.3}, {:.3}, {:.4}), secondary AI ({:.4}, {:.4}, {:.4}) (CRH pg/mL, ACTH pg/mL, cortisol µg/dL).",
+        res.primary.x0_ai[0],
+        res.primary.x0_ai[1],
+        res.primary.x0_ai[2],
+        res.secondary.x0_ai[0],
+        res.secondary.x0_ai[1],
+        res.secondary.x0_ai[2]
+    );
+    let _ = writeln!(
+        s,
+        "- **Dose model**: `bolus` — a dose of D mg raises cortisol at once by kappa·D with kappa = {} µg/dL per mg (hpa's default; the paper gives no mg → concentration map).",
+        p.dose.kappa
+    );
+    let _ = writeln!(
+        s,
+        "- **Integration**: Dormand–Prince 5(4) (the ode45 method), rtol 1e-10, atol 1e-12, restarted at every dose; output every minute; {DAYS} days."
+    );
+    let _ = writeln!(
+        s,
+        "- **Metrics** (table and summary): from day 2 (t ≥ {METRICS_FROM_MIN} min) to the end of day {DAYS}, over the minute samples. Daily dose = mean of the daily totals of days 2–{DAYS}. Time in range = share of minutes with cortisol in 3–25 µg/dL (inclusive). RMSE = root-mean-square of cortisol − reference. References: 10 µg/dL, 15 µg/dL, and the sinusoid 10 + 5·cos(2π(t − 840 min)/1440 min) (peak 15 µg/dL at 14:00, trough 5 at 02:00).\n"
+    );
+}
+
+fn open_loop_text(s: &mut String, ol: &OpenLoop) {
+    let t1 = f64::from(DAYS) * DAY_MIN;
+    let un = run_of(ol, Case::Untreated);
+    let h20 = run_of(ol, Case::Hc20);
+    let h25 = run_of(ol, Case::Hc25);
+    let (_, ulo, uhi, _) = stats(un, 2, 0.0, t1, (3.0, 25.0));
+    let (_, _, p1_20, _) = stats(h20, 2, 0.0, DAY_MIN, (3.0, 25.0));
+    let (_, _, pl_20, _) = stats(h20, 2, DAY_MIN, t1, (3.0, 25.0));
+    let (_, _, p1_25, _) = stats(h25, 2, 0.0, DAY_MIN, (3.0, 25.0));
+    let (_, _, pl_25, _) = stats(h25, 2, DAY_MIN, t1, (3.0, 25.0));
+    let _ = writeln!(
+        s,
+        "Untreated, cortisol stays at {ulo:.3}–{uhi:.3} µg/dL. With therapy the highest cortisol on day 1 is {p1_20:.2} (20 mg) and {p1_25:.2} µg/dL (25 mg); on days 2–{DAYS} {pl_20:.2} and {pl_25:.2} µg/dL.\n"
+    );
+}
+
+/// Claims of the paper's text checked against the runs: (claim, hpa's result, verdict).
+fn claims(res: &Results) -> Vec<(String, String, &'static str)> {
+    let mut v = Vec::new();
+    let t1 = f64::from(DAYS) * DAY_MIN;
+    let d2 = METRICS_FROM_MIN;
+    for ol in [&res.secondary, &res.primary] {
+        let name = ai_name(ol.preset);
+        let h20 = run_of(ol, Case::Hc20);
+        let h25 = run_of(ol, Case::Hc25);
+        // First-day spikes lower than later ones.
+        let (_, _, p1, _) = stats(h20, 2, 0.0, DAY_MIN, (3.0, 25.0));
+        let (_, _, pl, _) = stats(h20, 2, DAY_MIN, t1, (3.0, 25.0));
+        v.push((
+            format!("{name}: \"cortisol spikes are lower on the first day than on the subsequent five days\""),
+            format!("highest cortisol under 20 mg/day: day 1 {p1:.2}, days 2–{DAYS} {pl:.2} µg/dL"),
+            if p1 < pl { "agrees" } else { "differs" },
+        ));
+        // 25 mg inhibits CRH and ACTH more than 20 mg.
+        let (c20, _, _, _) = stats(h20, 0, d2, t1, (2.0, 28.0));
+        let (c25, _, _, _) = stats(h25, 0, d2, t1, (2.0, 28.0));
+        let (a20, _, _, _) = stats(h20, 1, d2, t1, (5.0, 50.0));
+        let (a25, _, _, _) = stats(h25, 1, d2, t1, (5.0, 50.0));
+        v.push((
+            format!("{name}: 25 mg/day inhibits CRH and ACTH more than 20 mg/day"),
+            format!(
+                "mean CRH days 2–{DAYS}: {c20:.3} (20 mg) vs {c25:.3} pg/mL (25 mg); mean ACTH {a20:.3} vs {a25:.3} pg/mL"
+            ),
+            if c25 < c20 && a25 < a20 { "agrees" } else { "differs" },
+        ));
+        // Cortisol reaches the normal range under therapy.
+        let (_, _, _, f20) = stats(h20, 2, d2, t1, (3.0, 25.0));
+        let (_, _, _, f25) = stats(h25, 2, d2, t1, (3.0, 25.0));
+        v.push((
+            format!("{name}: with therapy \"the cortisol level increases to a normal range\""),
+            format!(
+                "time in 3–25 µg/dL on days 2–{DAYS}: {} (20 mg), {} (25 mg)",
+                pct(f20),
+                pct(f25)
+            ),
+            if f20 > 0.9 && f25 > 0.9 {
+                "agrees"
+            } else {
+                "partly: cortisol leaves the range for part of each day"
+            },
+        ));
+        match ol.preset {
+            Preset::Secondary => {
+                let (_, _, chi, cin) = stats(h20, 0, d2, t1, (2.0, 28.0));
+                let (_, _, ahi, ain) = stats(h20, 1, d2, t1, (5.0, 50.0));
+                v.push((
+                    format!("{name}: \"ACTH and CRH remain low\" under therapy"),
+                    format!(
+                        "under 20 mg/day CRH ≤ {chi:.3} pg/mL ({} of the time in 2–28), ACTH ≤ {ahi:.3} pg/mL ({} in 5–50)",
+                        pct(cin),
+                        pct(ain)
+                    ),
+                    if chi < 28.0 && ahi < 5.0 { "agrees" } else { "differs" },
+                ));
+            }
+            _ => {
+                let (_, alo, ahi, ain) = stats(h20, 1, d2, t1, (5.0, 50.0));
+                v.push((
+                    format!("{name}: ACTH \"drops down suddenly to a certain value that is in the normal range\""),
+                    format!(
+                        "ACTH falls at the first dose; on days 2–{DAYS} under 20 mg/day it ranges {alo:.3}–{ahi:.2} pg/mL and is in 5–50 pg/mL {} of the time",
+                        pct(ain)
+                    ),
+                    if ain > 0.5 { "agrees" } else { "differs: in this model the treated primary patient's ACTH lies mostly below 5 pg/mL; the paper's plotted level depends on its unstated dose scaling" },
+                ));
+            }
+        }
+    }
+    // Sustainable mean cortisol under the daily maximum.
+    let p = &res.primary.patient;
+    let w3 = param(p, "w3");
+    let kappa = p.dose.kappa;
+    let sustain = kappa * 30.0 / (w3 * DAY_MIN);
+    let mut mpc15 = String::new();
+    for m in res.mpc.iter().filter(|m| m.reference == RefCase::C15) {
+        let r = res.rows.iter().find(|r| {
+            r.patient == m.preset && r.reference == Some(RefCase::C15) && r.strategy == m.config
+        });
+        if let Some(r) = r {
+            let _ = write!(
+                mpc15,
+                " MPC {} on {}: {:.1} mg/day, mean cortisol {:.2} µg/dL.",
+                m.config,
+                ai_name(m.preset),
+                r.daily_dose_mg,
+                r.metrics.mean_cortisol_ug_dl
+            );
+        }
+    }
+    v.push((
+        "MPC: cortisol tracks a constant 15 µg/dL reference (\"effective tracking of the reference\")".into(),
+        format!(
+            "impossible under 30 mg/day in this model: a bolus of D mg/day adds on average kappa·D/(w3·1440 min) = {sustain:.2} µg/dL for D = 30 mg (kappa = {kappa} µg/dL per mg, w3 = {w3} 1/min), plus the patient's own small production.{mpc15}"
+        ),
+        "differs",
+    ));
+    v
+}
+
+fn mpc_section(s: &mut String, res: &Results) {
+    let _ = writeln!(
+        s,
+        "## 5. The MPC: primary and secondary AI × references 10, 15 µg/dL and sinusoid, presets `paper` and `recommended`\n"
+    );
+    if let Some(why) = &res.mpc_missing {
+        let _ = writeln!(s, "Not reproduced in this build: {why}.\n");
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "Settings: `paper` — Ts 60 min, prediction horizon Np = 10, control horizon Nc = 4, design model linearized at the untreated equilibrium, MATLAB-default Kalman filter (output-disturbance integrator), w_y = 1, w_u = 0, first optimal dose rounded to 5 mg and lowered to fit the limits, ≤ 15 mg per dose, ≤ 30 mg per day, doses at 08:00/14:00/20:00. \
+`recommended` — the same limits and dosing times, linearized at the treated operating point with affine and circadian terms in the prediction, Np = 30 (sees the night after 20:00), Nc = 6, exact quantized optimum. Both: bolus dose model, cortisol measured every hour, {DAYS} days from the untreated equilibrium (see `hpa mpc --help` and docs/mpc.md).\n"
+    );
+    for m in &res.mpc {
+        let stem = m.stem();
+        let _ = writeln!(
+            s,
+            "### {}, reference {}, preset `{}`\n",
+            ai_name(m.preset),
+            m.reference.describe(),
+            m.config
+        );
+        let totals: Vec<String> = m
+            .daily_totals_mg
+            .iter()
+            .map(|d| format!("{d:.0}"))
+            .collect();
+        let doses: Vec<String> = m
+            .run
+            .doses
+            .iter()
+            .filter(|d| d.1 > 0.0)
+            .take(6)
+            .map(|d| format!("{} {:.0} mg", format_clock(d.0), d.1))
+            .collect();
+        let _ = writeln!(
+            s,
+            "Daily totals {} mg (days 1–{DAYS}); first doses: {}.{}{}\n",
+            totals.join(", "),
+            doses.join(", "),
+            if m.feasible {
+                ""
+            } else {
+                " The reference is not sustainable under the limits."
+            },
+            if m.notes.is_empty() {
+                String::new()
+            } else {
+                format!(" Notes: {}", m.notes.join(" "))
+            }
+        );
+        let _ = writeln!(
+            s,
+            "![doses]({stem}_doses.png)\n\n![hormones]({stem}_hormones.png)\n\n[doses SVG]({stem}_doses.svg), [hormones SVG]({stem}_hormones.svg), [trajectory data]({stem}_trajectory.csv), [dose data]({stem}_doses.csv)\n"
+        );
+    }
+}
+
+/// The whole report.
+pub fn markdown(res: &Results, figs: &[(String, Figure)], elapsed_s: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "{REPORT_MARK}");
+    let _ = writeln!(s, "# Reproduction of the seed paper\n");
+    let _ = writeln!(
+        s,
+        "Joshi, Saha, Srinivasan, Żak and Mariash, *Model Predictive Controller to Regulate Cortisol Levels in Individuals With Adrenal Insufficiency*, reproduced by `hpa reproduce` (hpa {}) on the embedded defaults: {} figures (each as PNG and SVG, with its data as CSV), computed in {:.2} s, {:.1} s in all.\n",
+        env!("CARGO_PKG_VERSION"),
+        figs.len(),
+        res.compute_s,
+        elapsed_s
+    );
+    settings(&mut s, res);
+
+    let _ = writeln!(s, "## 1. Circadian drive C(t) (seed eq. 4)\n");
+    let c = Circadian::default();
+    let (mut tmax, mut cmax, mut cmin) = (0.0, f64::NEG_INFINITY, f64::INFINITY);
+    for m in 0..1440 {
+        let v = c.value(f64::from(m));
+        if v > cmax {
+            cmax = v;
+            tmax = f64::from(m);
+        }
+        cmin = cmin.min(v);
+    }
+    let _ = writeln!(
+        s,
+        "C(t) rises in the early morning and peaks at {cmax:.3} at {}; it is at its floor {cmin:.4} in the evening and at night.\n",
+        format_clock(tmax)
+    );
+    figure_md(
+        &mut s,
+        "fig1_circadian",
+        "Fig. 1 — the circadian drive over one day",
+    );
+
+    let _ = writeln!(s, "## 2. Standard therapy schedules\n");
+    let _ = writeln!(
+        s,
+        "20 mg/day as 12/4/4 mg and 25 mg/day as 15/5/5 mg at 08:00, 14:00 and 20:00 (60/20/20 %), every day for {DAYS} days (seed section 3).\n"
+    );
+    figure_md(&mut s, "fig2a_schedule_hc20", "Fig. 2a — 20 mg/day");
+    figure_md(&mut s, "fig2b_schedule_hc25", "Fig. 2b — 25 mg/day");
+
+    for (n, ol) in [(3, &res.secondary), (4, &res.primary)] {
+        let _ = writeln!(
+            s,
+            "## {n}. {}: normal individual, untreated, 20 and 25 mg/day\n",
+            match ol.preset {
+                Preset::Secondary => "Secondary AI",
+                _ => "Primary AI",
+            }
+        );
+        let _ = writeln!(
+            s,
+            "Four stacked panels — C(t), CRH, ACTH, cortisol — with one legend; the normal ranges (CRH 2–28, ACTH 5–50 pg/mL, cortisol 3–25 µg/dL) are shaded and the dosing instants marked (▲). {DAYS} days, 1-minute output.\n"
+        );
+        open_loop_text(&mut s, ol);
+        let stem = open_loop_stem(ol.preset);
+        figure_md(
+            &mut s,
+            &stem,
+            &format!("Fig. {n} — {}, open loop", ai_name(ol.preset)),
+        );
+    }
+
+    mpc_section(&mut s, res);
+
+    let _ = writeln!(s, "## 6. Summary\n");
+    let _ = writeln!(
+        s,
+        "Per case (AI type × reference): standard therapy{} — daily dose, time in range and RMSE against the reference, days 2–{DAYS}.\n",
+        if res.mpc.is_empty() {
+            ""
+        } else {
+            ", MPC `paper` and MPC `recommended`"
+        }
+    );
+    figure_md(&mut s, "fig6_summary", "Fig. 6 — summary");
+
+    let _ = writeln!(s, "## Results\n");
+    let _ = writeln!(
+        s,
+        "Days 2–{DAYS}, minute samples. The normal individual and the untreated patient have no reference; standard therapy is scored against each reference.\n"
+    );
+    s.push_str(&table(&res.rows));
+    s.push('\n');
+
+    let _ = writeln!(
+        s,
+        "## Where the results differ from the paper's text, and why\n"
+    );
+    let _ = writeln!(
+        s,
+        "- **Dose scale.** The paper gives doses in mg but no map from mg to concentration. hpa names its choice: the `bolus` dose model, a dose of D mg raises cortisol at once by kappa·D, kappa = 1 µg/dL per mg. Every absolute cortisol level after a dose scales with kappa; with the `oral` dose model (gut absorption, peak about 1 h after a tablet) the peaks are lower and later.\n\
+- **Initial state.** The paper does not say where its six days start; hpa starts at the untreated equilibrium at 00:00 of day 1, so day 1 is a start-up and the metrics skip it.\n\
+- **The normal individual** comes from a different model (Bangsgaard & Ottesen 2017, subject f), as in the paper; it is not the seed model with other parameters.\n"
+    );
+    let _ = writeln!(
+        s,
+        "Claims of the paper's text, checked against these runs:\n"
+    );
+    let _ = writeln!(
+        s,
+        "| Paper's text | hpa's result | Verdict |\n|---|---|---|"
+    );
+    for (claim, result, verdict) in claims(res) {
+        let _ = writeln!(s, "| {claim} | {result} | {verdict} |");
+    }
+    s.push('\n');
+    let _ = writeln!(
+        s,
+        "The figures of the paper are not included in its source, so the comparison is with its text; the shapes (a dose's jump and exponential decay with the 6.2-hour half-life of w3, suppression of CRH and ACTH by the feedback, the first day lower than the next) follow from the model as printed.\n"
+    );
+    let _ = mpc_note(&mut s, &res.mpc);
+    s
+}
+
+fn mpc_note(s: &mut String, mpc: &[MpcRun]) -> std::fmt::Result {
+    if mpc.is_empty() {
+        return Ok(());
+    }
+    writeln!(
+        s,
+        "The MPC runs use the nonlinear seed model as the plant and the linearized, discretized model only for prediction, as the paper does; its MATLAB toolbox internals (estimator gains, QP solver) are re-implemented, so doses can differ by a tablet step from the paper's plots where the optimum is near a rounding boundary.\n"
+    )
+}

@@ -1,0 +1,393 @@
+//! `hpa reproduce` and `--plot`, run through the binary into temporary folders.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+fn hpa() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hpa"))
+}
+
+/// One reproduction shared by the tests of this file.
+fn reproduction() -> &'static Path {
+    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    &DIR.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("results");
+        let o = hpa()
+            .args(["reproduce", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "reproduce failed: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let progress = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            progress.contains("computed") && progress.contains("wrote"),
+            "{progress}"
+        );
+        (tmp, out)
+    })
+    .1
+}
+
+fn report() -> String {
+    std::fs::read_to_string(reproduction().join("report.md")).unwrap()
+}
+
+/// Targets of `![..](X.png)` in the report.
+fn figure_stems(md: &str) -> Vec<String> {
+    let mut v = Vec::new();
+    let mut rest = md;
+    while let Some(i) = rest.find("](") {
+        rest = &rest[i + 2..];
+        let end = rest.find(')').unwrap();
+        let target = &rest[..end];
+        if let Some(stem) = target.strip_suffix(".png") {
+            v.push(stem.to_string());
+        }
+    }
+    v
+}
+
+/// Width and height from a PNG's IHDR chunk, after checking the signature.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "PNG signature");
+    assert_eq!(&bytes[12..16], b"IHDR");
+    let be = |b: &[u8]| u32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    (be(&bytes[16..20]), be(&bytes[20..24]))
+}
+
+/// Share of pixels that are not white, from a full decode.
+fn ink_fraction(bytes: &[u8]) -> f64 {
+    let dec = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let px = &buf[..info.buffer_size()];
+    let ch = info.color_type.samples();
+    let n = px.len() / ch;
+    let ink = px
+        .chunks(ch)
+        .filter(|p| p[..3].iter().any(|&c| c < 250))
+        .count();
+    ink as f64 / n as f64
+}
+
+/// A minimal well-formedness check: one root `<svg>`, every element closed in order.
+fn check_svg(text: &str) {
+    assert!(text.contains("<svg") && text.trim_end().ends_with("</svg>"));
+    let mut stack: Vec<String> = Vec::new();
+    let mut rest = text;
+    while let Some(i) = rest.find('<') {
+        rest = &rest[i + 1..];
+        let end = rest.find('>').expect("unterminated tag");
+        let tag = &rest[..end];
+        rest = &rest[end + 1..];
+        if tag.starts_with('?') || tag.starts_with('!') {
+            continue;
+        }
+        if let Some(name) = tag.strip_prefix('/') {
+            assert_eq!(
+                stack.pop().as_deref(),
+                Some(name.trim()),
+                "mismatched </{name}>"
+            );
+        } else if !tag.ends_with('/') {
+            let name = tag.split_whitespace().next().unwrap().to_string();
+            stack.push(name);
+        }
+    }
+    assert!(stack.is_empty(), "unclosed elements {stack:?}");
+    assert!(text.contains("<text"), "an SVG figure without text");
+}
+
+#[test]
+fn every_figure_of_the_report_exists_as_valid_svg_and_png_of_a_sensible_size() {
+    let md = report();
+    let stems = figure_stems(&md);
+    let mpc = !md.contains("Not reproduced in this build");
+    // 1, 2a, 2b, 3, 4, 6; and two figures for each of the 12 MPC cases.
+    assert_eq!(stems.len(), if mpc { 30 } else { 6 }, "{stems:?}");
+    for stem in &stems {
+        let dir = reproduction();
+        let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
+        let (w, h) = png_size(&png);
+        assert!(
+            (1000..=3000).contains(&w) && (400..=3000).contains(&h),
+            "{stem}.png {w}×{h}"
+        );
+        let ink = ink_fraction(&png);
+        assert!(
+            (0.01..0.6).contains(&ink),
+            "{stem}.png: {ink} of the pixels inked"
+        );
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+        check_svg(&svg);
+        assert!(
+            svg.contains(&format!("width=\"{w}\"")) && svg.contains(&format!("height=\"{h}\""))
+        );
+        assert!(
+            dir.join(format!("{stem}.csv")).exists()
+                || dir
+                    .join(format!(
+                        "{}_trajectory.csv",
+                        stem.trim_end_matches("_doses")
+                            .trim_end_matches("_hormones")
+                    ))
+                    .exists(),
+            "{stem}: no data"
+        );
+    }
+}
+
+/// Rows of a CSV file as maps column → value.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+struct Recomputed {
+    daily_dose_mg: f64,
+    mean: f64,
+    min: f64,
+    max: f64,
+    in_range: f64,
+    rmse: f64,
+}
+
+/// Metrics from day 2 of one strategy in a CSV, computed here from the raw columns.
+fn recompute(path: &Path, strategy: &str, reference: &str) -> Recomputed {
+    let (header, rows) = read_csv(path);
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("{name} not in {header:?}"))
+    };
+    let open_loop = header.iter().any(|h| h == "ref_10");
+    let (c, d, r) = if open_loop {
+        let key = match strategy {
+            "normal" => "normal",
+            "untreated" => "untreated",
+            "HC 20 mg/day" => "hc20",
+            "HC 25 mg/day" => "hc25",
+            s => panic!("strategy {s}"),
+        };
+        let rc = match reference {
+            "10 µg/dL" => Some(col("ref_10")),
+            "15 µg/dL" => Some(col("ref_15")),
+            "sinusoid" => Some(col("ref_sin")),
+            _ => None,
+        };
+        (
+            col(&format!("{key}_cortisol")),
+            col(&format!("{key}_dose_mg")),
+            rc,
+        )
+    } else {
+        (col("cortisol"), col("dose_mg"), Some(col("reference")))
+    };
+    let t = col("t_min");
+    let days = (rows.last().unwrap()[t] / 1440.0).round();
+    let day2: Vec<&Vec<f64>> = rows.iter().filter(|row| row[t] >= 1440.0).collect();
+    let n = day2.len() as f64;
+    let cort: Vec<f64> = day2.iter().map(|row| row[c]).collect();
+    Recomputed {
+        daily_dose_mg: day2.iter().map(|row| row[d]).sum::<f64>() / (days - 1.0),
+        mean: cort.iter().sum::<f64>() / n,
+        min: cort.iter().copied().fold(f64::INFINITY, f64::min),
+        max: cort.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        in_range: cort.iter().filter(|&&x| (3.0..=25.0).contains(&x)).count() as f64 / n,
+        rmse: r.map_or(f64::NAN, |r| {
+            (day2
+                .iter()
+                .map(|row| (row[c] - row[r]).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt()
+        }),
+    }
+}
+
+#[test]
+fn the_report_table_agrees_with_the_csvs_it_was_made_from() {
+    let md = report();
+    let dir = reproduction();
+    let mut checked = HashMap::new();
+    let section = md
+        .split("\n## Results\n")
+        .nth(1)
+        .expect("a Results section");
+    let section = section.split("\n## ").next().unwrap();
+    for line in section
+        .lines()
+        .filter(|l| l.starts_with("| primary AI") || l.starts_with("| secondary AI"))
+    {
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        assert_eq!(cells.len(), 10, "{line}");
+        let num = |s: &str| s.trim_end_matches(" %").parse::<f64>().unwrap();
+        let data = cells[9].split("](").nth(1).unwrap().trim_end_matches(')');
+        let r = recompute(&dir.join(data), cells[2], cells[1]);
+        let close = |printed: f64, exact: f64, half_unit: f64, what: &str| {
+            assert!(
+                (printed - exact).abs() <= half_unit + 1e-9,
+                "{line}: {what} printed {printed}, CSV gives {exact}"
+            );
+        };
+        close(num(cells[3]), r.daily_dose_mg, 0.05, "daily dose");
+        close(num(cells[4]), r.mean, 0.005, "mean");
+        close(num(cells[5]), r.min, 0.005, "min");
+        close(num(cells[6]), r.max, 0.005, "max");
+        close(num(cells[7]), 100.0 * r.in_range, 0.05, "time in range");
+        if cells[8] == "–" {
+            assert!(r.rmse.is_nan(), "{line}: a reference but no RMSE");
+        } else {
+            close(num(cells[8]), r.rmse, 0.005, "RMSE");
+        }
+        *checked.entry(cells[0].to_string()).or_insert(0) += 1;
+    }
+    // Per AI type: normal, untreated, and 2 standard therapies × 3 references (+ 2 presets × 3).
+    let mpc = !md.contains("Not reproduced in this build");
+    let per_type = if mpc { 14 } else { 8 };
+    assert_eq!(checked.get("primary AI"), Some(&per_type), "{checked:?}");
+    assert_eq!(checked.get("secondary AI"), Some(&per_type), "{checked:?}");
+}
+
+#[test]
+fn each_figures_data_covers_the_stated_days() {
+    let dir = reproduction();
+    let (h, rows) = read_csv(&dir.join("fig1_circadian.csv"));
+    assert_eq!(h[0], "t_min");
+    assert_eq!(
+        (rows.len(), rows[0][0], rows.last().unwrap()[0]),
+        (1441, 0.0, 1440.0)
+    );
+    for f in ["fig2a_schedule_hc20.csv", "fig2b_schedule_hc25.csv"] {
+        let (h, rows) = read_csv(&dir.join(f));
+        let day = h.iter().position(|c| c == "day").unwrap();
+        let days: Vec<f64> = rows.iter().map(|r| r[day]).collect();
+        assert_eq!(rows.len(), 18, "{f}: three doses a day for six days");
+        assert_eq!((days[0], days[17]), (1.0, 6.0), "{f}");
+    }
+    let mut trajectories = vec![
+        "fig3_secondary_open_loop.csv".to_string(),
+        "fig4_primary_open_loop.csv".to_string(),
+    ];
+    for e in std::fs::read_dir(dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().to_string();
+        if name.ends_with("_trajectory.csv") {
+            trajectories.push(name);
+        }
+    }
+    for f in &trajectories {
+        let (h, rows) = read_csv(&dir.join(f));
+        assert_eq!(h[0], "t_min", "{f}");
+        // Six days, one row per minute, 00:00 of day 1 to 24:00 of day 6.
+        assert_eq!(rows.len(), 6 * 1440 + 1, "{f}");
+        assert!(
+            rows.iter().enumerate().all(|(i, r)| r[0] == i as f64),
+            "{f}: not minute-sampled"
+        );
+        assert!(
+            rows.iter().all(|r| r.iter().all(|v| v.is_finite())),
+            "{f}: non-finite value"
+        );
+    }
+}
+
+#[test]
+fn reproduce_replaces_its_own_report_but_refuses_a_foreign_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let foreign = tmp.path().join("mine");
+    std::fs::create_dir(&foreign).unwrap();
+    std::fs::write(foreign.join("notes.txt"), "keep me").unwrap();
+    let o = hpa()
+        .args(["reproduce", "--quiet", "--out"])
+        .arg(&foreign)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("choose a new or empty folder"));
+    assert_eq!(
+        std::fs::read_to_string(foreign.join("notes.txt")).unwrap(),
+        "keep me"
+    );
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        1,
+        "no temporary folder left"
+    );
+}
+
+#[test]
+fn plot_writes_the_format_its_extension_names_and_rejects_other_extensions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let csv = tmp.path().join("run.csv");
+    for bad in ["run.pdf", "run", "run.svg.txt"] {
+        let o = hpa()
+            .args([
+                "simulate",
+                "--patient",
+                "primary",
+                "--regimen",
+                "hc20",
+                "--days",
+                "2",
+                "--out",
+            ])
+            .arg(&csv)
+            .arg("--plot")
+            .arg(tmp.path().join(bad))
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{bad}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(".svg or .png"), "{bad}: {err}");
+        assert_eq!(
+            std::fs::read_dir(tmp.path()).unwrap().count(),
+            0,
+            "{bad}: a file was written"
+        );
+    }
+    for good in ["run.png", "run.SVG"] {
+        let path = tmp.path().join(good);
+        let o = hpa()
+            .args([
+                "simulate",
+                "--patient",
+                "secondary",
+                "--regimen",
+                "hc25",
+                "--days",
+                "3",
+                "--out",
+            ])
+            .arg(&csv)
+            .arg("--plot")
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let bytes = std::fs::read(&path).unwrap();
+        if good.ends_with("png") {
+            let (w, h) = png_size(&bytes);
+            assert!(w >= 1000 && h >= 600, "{w}×{h}");
+        } else {
+            check_svg(&String::from_utf8(bytes).unwrap());
+        }
+    }
+}
