@@ -581,7 +581,8 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
         let r = render(fig, fmt).with_context(|| format!("rendering {name}"));
         let mut k = done.lock().expect("counter lock");
         *k += 1;
-        if *k % 10 == 0 || *k == n {
+        // A line at every quarter of the work.
+        if (*k * 4) / n != ((*k - 1) * 4) / n {
             progress.say(&format!("rendered {:2}/{n} figure files", *k));
         }
         r.map(|b| (name, b))
