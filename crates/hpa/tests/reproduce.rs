@@ -110,9 +110,18 @@ fn check_svg(text: &str) {
 fn every_figure_of_the_report_exists_as_valid_svg_and_png_of_a_sensible_size() {
     let md = report();
     let stems = figure_stems(&md);
-    let mpc = !md.contains("Not reproduced in this build");
-    // 1, 2a, 2b, 3, 4, 6; and two figures for each of the 12 MPC cases.
-    assert_eq!(stems.len(), if mpc { 30 } else { 6 }, "{stems:?}");
+    // 1, 2a, 2b, 3, 4, 6; and two figures (doses, hormones) for each of the 12 MPC cases.
+    assert_eq!(stems.len(), 30, "{stems:?}");
+    for ai in ["primary", "secondary"] {
+        for r in ["10", "15", "sin"] {
+            for preset in ["paper", "recommended"] {
+                for kind in ["doses", "hormones"] {
+                    let stem = format!("fig5_{ai}_ref{r}_{preset}_{kind}");
+                    assert!(stems.contains(&stem), "{stem} missing from the report");
+                }
+            }
+        }
+    }
     for stem in &stems {
         let dir = reproduction();
         let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
@@ -260,9 +269,8 @@ fn the_report_table_agrees_with_the_csvs_it_was_made_from() {
         }
         *checked.entry(cells[0].to_string()).or_insert(0) += 1;
     }
-    // Per AI type: normal, untreated, and 2 standard therapies × 3 references (+ 2 presets × 3).
-    let mpc = !md.contains("Not reproduced in this build");
-    let per_type = if mpc { 14 } else { 8 };
+    // Per AI type: normal, untreated, and (2 standard therapies + 2 MPC presets) × 3 references.
+    let per_type = 2 + 4 * 3;
     assert_eq!(checked.get("primary AI"), Some(&per_type), "{checked:?}");
     assert_eq!(checked.get("secondary AI"), Some(&per_type), "{checked:?}");
 }
@@ -390,4 +398,46 @@ fn plot_writes_the_format_its_extension_names_and_rejects_other_extensions() {
             check_svg(&String::from_utf8(bytes).unwrap());
         }
     }
+}
+
+#[test]
+fn mpc_plot_draws_the_closed_loop_and_a_bad_extension_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let mpc = |plot: &Path| {
+        hpa()
+            .args([
+                "mpc",
+                "--patient",
+                "secondary",
+                "--reference",
+                "sin",
+                "--preset",
+                "paper",
+                "--days",
+                "2",
+                "--out",
+            ])
+            .arg(&out)
+            .arg("--plot")
+            .arg(plot)
+            .output()
+            .unwrap()
+    };
+    let o = mpc(&tmp.path().join("run.jpg"));
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains(".svg or .png"));
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        0,
+        "a file was written"
+    );
+    let png = tmp.path().join("run.png");
+    let o = mpc(&png);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(&png).unwrap();
+    let (w, h) = png_size(&bytes);
+    assert!(w >= 1000 && h >= 800, "{w}×{h}");
+    assert!((0.01..0.6).contains(&ink_fraction(&bytes)));
+    assert!(out.join("trajectory.csv").exists());
 }

@@ -75,6 +75,10 @@ pub struct Args {
     /// Output folder (created; trajectory.csv, doses.csv, summary.json).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Also draw the run (doses, CRH, ACTH, cortisol with the reference) to a figure; the format
+    /// follows the extension (.svg or .png).
+    #[arg(long, value_name = "FILE.{svg,png}")]
+    pub plot: Option<PathBuf>,
 }
 
 fn parse_quantize(s: &str) -> Result<Quantize, String> {
@@ -236,6 +240,9 @@ fn check_out(out: &Path) -> Result<()> {
 
 pub fn run(a: Args) -> Result<()> {
     check_out(&a.out)?;
+    if let Some(p) = &a.plot {
+        crate::plot::Format::from_path(p)?;
+    }
     if a.days == 0 || a.days > MAX_DAYS {
         bail!(
             "--days {}: expected a whole number of days from 1 to {MAX_DAYS}",
@@ -257,8 +264,15 @@ pub fn run(a: Args) -> Result<()> {
     ];
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
+    let figure = a
+        .plot
+        .as_ref()
+        .map(|_| crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference));
     for (name, text) in files {
         write_atomic(&a.out.join(name), text.as_bytes())?;
+    }
+    if let (Some(path), Some(fig)) = (&a.plot, figure) {
+        crate::plot::save(&fig.into(), path)?;
     }
     for n in &r.notes {
         eprintln!("hpa: note: {n}");

@@ -97,7 +97,7 @@ fn hormone_panels(runs: &[RunView], first_letter: u8, height: u32) -> Vec<Panel>
             let given: Vec<f64> = r.doses.iter().filter(|d| d.1 > 0.0).map(|d| d.0).collect();
             if !given.is_empty() {
                 p.marks.push(Marks {
-                    label: format!("dose taken ({})", r.case.short()),
+                    label: "dose taken".into(),
                     color: r.case.color(),
                     t_min: given,
                 });
@@ -112,13 +112,14 @@ fn hormone_panels(runs: &[RunView], first_letter: u8, height: u32) -> Vec<Panel>
 fn dose_panel(title: &str, run: &RunView, height: u32) -> Panel {
     let mut p = Panel::new(title, "Hydrocortisone [mg]", height);
     p.bars.push(Bars {
-        label: format!("dose ({})", run.case.short()),
+        label: "hydrocortisone dose".into(),
         color: run.case.color(),
         t_min: run.doses.iter().map(|d| d.0).collect(),
         value: run.doses.iter().map(|d| d.1).collect(),
         annotate: true,
     });
-    p.y_top_min = 5.0;
+    // Up to the largest single dose of the seed (15 mg), so dose charts compare at a glance.
+    p.y_top_min = 15.0;
     p
 }
 
@@ -216,4 +217,44 @@ pub fn circadian_figure(
     p.lines[0].width = 3;
     fig.panels.push(p);
     fig
+}
+
+/// The figure of one closed loop (`hpa mpc --plot`): doses, CRH, ACTH, cortisol with reference.
+pub fn closed_loop_figure(
+    r: &hpa_core::closed_loop::ClosedLoopResult,
+    patient: &str,
+    reference: &str,
+) -> StackFigure {
+    let c = &r.config;
+    let case = match c.preset.as_str() {
+        "paper" => Case::MpcPaper,
+        _ => Case::MpcRecommended,
+    };
+    let doses: Vec<(f64, f64)> = r.decisions.iter().map(|d| (d.t_min, d.dose_mg)).collect();
+    let view = RunView {
+        case,
+        label: "",
+        trajectory: &r.trajectory,
+        reference: Some(&r.reference_ug_dl),
+        doses: &doses,
+    };
+    let m = &r.metrics;
+    let subtitle = format!(
+        "patient {patient}, reference {reference}; Ts {} min, Np {}, Nc {}, {} to {} mg, ≤ {} mg/dose, ≤ {} mg/day; from day 2: RMSE {:.2} µg/dL, {:.0} % in 3–25 µg/dL",
+        c.ts_min,
+        c.horizon,
+        c.control_horizon,
+        c.quantize.name(),
+        c.dose_step_mg,
+        c.max_dose_mg,
+        c.daily_max_mg,
+        m.rmse_ug_dl,
+        100.0 * m.time_in_range
+    );
+    run_figure(
+        &format!("hpa mpc: {} preset", c.preset),
+        Some(subtitle),
+        &view,
+        true,
+    )
 }

@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseModel, Regimen};
 use hpa_core::equilibrium::equilibrium;
-use hpa_core::model::CORTISOL;
 use hpa_core::patient::{Patient, Preset};
+use hpa_core::reference::Reference;
 use hpa_core::simulate::{Plant, PlantState, Trajectory, simulate};
 
 use crate::plot::style::Case;
@@ -48,15 +48,18 @@ impl RefCase {
         }
     }
 
+    /// The reference of hpa-core.
+    pub fn reference(self) -> Reference {
+        match self {
+            RefCase::C10 => Reference::Constant(10.0),
+            RefCase::C15 => Reference::Constant(15.0),
+            RefCase::Sin => Reference::Sin,
+        }
+    }
+
     /// Reference cortisol at `t_min` [µg/dL].
     pub fn value(self, t_min: f64) -> f64 {
-        match self {
-            RefCase::C10 => 10.0,
-            RefCase::C15 => 15.0,
-            RefCase::Sin => {
-                10.0 + 5.0 * (2.0 * std::f64::consts::PI * (t_min - 840.0) / DAY_MIN).cos()
-            }
-        }
+        self.reference().value(t_min)
     }
 
     /// The reference at every sample of `tr`.
@@ -65,48 +68,7 @@ impl RefCase {
     }
 }
 
-/// Cortisol statistics from t ≥ 1440 min (day 2 to the end).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Metrics {
-    pub rmse_ug_dl: f64,
-    pub mean_cortisol_ug_dl: f64,
-    pub min_cortisol_ug_dl: f64,
-    pub max_cortisol_ug_dl: f64,
-    pub time_in_range: f64,
-    pub samples: usize,
-}
-
-/// Metrics start at 24:00 of day 1 [min].
-pub const METRICS_FROM_MIN: f64 = DAY_MIN;
-
-/// Metrics of `tr` against `reference` (one value per sample) from day 2.
-pub fn metrics(tr: &Trajectory, reference: &[f64]) -> Metrics {
-    let mut m = Metrics {
-        min_cortisol_ug_dl: f64::INFINITY,
-        max_cortisol_ug_dl: f64::NEG_INFINITY,
-        ..Default::default()
-    };
-    let (mut se, mut sum, mut inr) = (0.0, 0.0, 0usize);
-    for ((t, x), r) in tr.t_min.iter().zip(&tr.x).zip(reference) {
-        if *t < METRICS_FROM_MIN {
-            continue;
-        }
-        let c = x[CORTISOL];
-        se += (c - r) * (c - r);
-        sum += c;
-        m.min_cortisol_ug_dl = m.min_cortisol_ug_dl.min(c);
-        m.max_cortisol_ug_dl = m.max_cortisol_ug_dl.max(c);
-        if (3.0..=25.0).contains(&c) {
-            inr += 1;
-        }
-        m.samples += 1;
-    }
-    let n = m.samples.max(1) as f64;
-    m.rmse_ug_dl = (se / n).sqrt();
-    m.mean_cortisol_ug_dl = sum / n;
-    m.time_in_range = inr as f64 / n;
-    m
-}
+pub use hpa_core::metrics::{METRICS_FROM_MIN, Metrics, metrics};
 
 /// Mean daily total of the doses given on days 2..=days [mg/day].
 pub fn mean_daily_dose_mg(doses: &[(f64, f64)], days: u32) -> f64 {

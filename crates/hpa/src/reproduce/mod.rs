@@ -16,6 +16,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use hpa_core::circadian::DAY_MIN;
+use hpa_core::closed_loop::run_closed_loop;
+use hpa_core::control::MpcConfig;
 use hpa_core::dosing::Regimen;
 use hpa_core::patient::{Patient, Preset};
 
@@ -53,6 +55,10 @@ pub struct MpcRun {
     pub daily_totals_mg: Vec<f64>,
     pub feasible: bool,
     pub notes: Vec<String>,
+    /// Highest daily-mean cortisol sustainable under the daily maximum [µg/dL].
+    pub highest_sustainable_ug_dl: f64,
+    /// Decisions taken by the fallback instead of the QP.
+    pub fallbacks: usize,
 }
 
 impl MpcRun {
@@ -140,13 +146,42 @@ enum Done {
     Mpc(Box<MpcRun>),
 }
 
-/// The MPC closed loop of one case.
-fn mpc_case(_preset: Preset, _reference: RefCase, _config: &'static str) -> Result<MpcRun> {
-    bail!("the MPC (issue 3) is not in this build yet")
+/// The MPC closed loop of one case, from the untreated equilibrium, on the preset's settings.
+fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<MpcRun> {
+    let patient = Patient::preset(preset);
+    let cfg = MpcConfig::preset(config)?;
+    let r = run_closed_loop(&patient, &cfg, &reference.reference(), DAYS).with_context(|| {
+        format!(
+            "MPC {config}, {}, reference {}",
+            ai_name(preset),
+            reference.describe()
+        )
+    })?;
+    let doses = r.decisions.iter().map(|d| (d.t_min, d.dose_mg)).collect();
+    Ok(MpcRun {
+        preset,
+        reference,
+        config,
+        run: Run {
+            case: if config == "paper" {
+                Case::MpcPaper
+            } else {
+                Case::MpcRecommended
+            },
+            trajectory: r.trajectory,
+            doses,
+        },
+        reference_ug_dl: r.reference_ug_dl,
+        daily_totals_mg: r.daily_totals_mg,
+        feasible: r.feasible,
+        notes: r.notes,
+        highest_sustainable_ug_dl: r.highest_sustainable_ug_dl,
+        fallbacks: r.solver.fallbacks,
+    })
 }
 
 /// Whether this build has the MPC.
-pub const MPC_AVAILABLE: bool = false;
+pub const MPC_AVAILABLE: bool = true;
 
 /// Run every experiment.
 pub fn compute(progress: &Progress) -> Result<Results> {
