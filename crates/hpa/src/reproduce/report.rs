@@ -162,8 +162,8 @@ fn open_loop_text(s: &mut String, ol: &OpenLoop) {
 }
 
 /// Claims of the paper's text checked against the runs: (claim, hpa's result, verdict).
-fn claims(res: &Results) -> Vec<(String, String, &'static str)> {
-    let mut v = Vec::new();
+fn claims(res: &Results) -> Vec<(String, String, String)> {
+    let mut v: Vec<(String, String, &'static str)> = Vec::new();
     let t1 = f64::from(DAYS) * DAY_MIN;
     let d2 = METRICS_FROM_MIN;
     for ol in [&res.secondary, &res.primary] {
@@ -255,15 +255,19 @@ fn claims(res: &Results) -> Vec<(String, String, &'static str)> {
             );
         }
     }
-    mpc_claims(res, &mut v);
-    v.push((
+    let mut out: Vec<(String, String, String)> = v
+        .into_iter()
+        .map(|(a, b, c)| (a, b, c.to_string()))
+        .collect();
+    mpc_claims(res, &mut out);
+    out.push((
         "MPC: cortisol tracks a constant 15 µg/dL reference (\"effective tracking of the reference\")".into(),
         format!(
             "impossible under 30 mg/day in this model: a bolus of D mg/day adds on average kappa·D/(w3·1440 min) = {sustain:.2} µg/dL for D = 30 mg (kappa = {kappa} µg/dL per mg, w3 = {w3} 1/min), plus the patient's own small production.{mpc15}"
         ),
-        "differs",
+        "differs".to_string(),
     ));
-    v
+    out
 }
 
 /// Lag [min] in 0..720 that best aligns cortisol with the reference (cortisol later), days 2–end.
@@ -296,60 +300,83 @@ fn row_of<'a>(res: &'a Results, m: &MpcRun) -> Option<&'a Row> {
     })
 }
 
-fn mpc_claims(res: &Results, v: &mut Vec<(String, String, &'static str)>) {
+fn mpc_claims(res: &Results, v: &mut Vec<(String, String, String)>) {
     if res.mpc.is_empty() {
         return;
     }
     let t1 = f64::from(DAYS) * DAY_MIN;
     // Constant 10 µg/dL.
     let mut parts = Vec::new();
-    let mut ok = true;
+    let mut off = Vec::new();
+    let mut half_ranges = Vec::new();
     for m in res.mpc.iter().filter(|m| m.reference == RefCase::C10) {
         if let Some(r) = row_of(res, m) {
+            let x = &r.metrics;
             parts.push(format!(
                 "{} `{}`: mean {:.2}, range {:.2}–{:.2} µg/dL, RMSE {:.2}",
                 ai_name(m.preset),
                 m.config,
-                r.metrics.mean_cortisol_ug_dl,
-                r.metrics.min_cortisol_ug_dl,
-                r.metrics.max_cortisol_ug_dl,
-                r.metrics.rmse_ug_dl
+                x.mean_cortisol_ug_dl,
+                x.min_cortisol_ug_dl,
+                x.max_cortisol_ug_dl,
+                x.rmse_ug_dl
             ));
-            ok &= (r.metrics.mean_cortisol_ug_dl - 10.0).abs() < 1.5;
+            half_ranges.push((x.max_cortisol_ug_dl - x.min_cortisol_ug_dl) / 2.0);
+            if (x.mean_cortisol_ug_dl - 10.0).abs() > 1.0 {
+                off.push(format!(
+                    "{} `{}` holds a mean of {:.2} µg/dL",
+                    ai_name(m.preset),
+                    m.config,
+                    x.mean_cortisol_ug_dl
+                ));
+            }
         }
     }
+    let swing = half_ranges.iter().sum::<f64>() / half_ranges.len().max(1) as f64;
     v.push((
         "MPC, reference 10 µg/dL: \"the controller forces the cortisol to track the reference cortisol profile accurately\"".into(),
         format!(
-            "{}. The daily mean is held; with three boluses a day cortisol still swings by about ±5 µg/dL around it",
+            "{}. With three boluses a day cortisol swings by about ±{swing:.1} µg/dL around its mean whatever the controller",
             parts.join("; ")
         ),
-        if ok { "agrees on the mean; the swing is the dosing's, not the controller's" } else { "differs" },
+        if off.is_empty() {
+            "partly: the daily mean is held within 1 µg/dL, not the level at every hour".to_string()
+        } else {
+            format!("partly: {}; the others hold the daily mean within 1 µg/dL, none the level at every hour", off.join(", "))
+        },
     ));
     // Sinusoid: phase lag.
-    let lags: Vec<String> = res
+    let lags: Vec<(String, f64)> = res
         .mpc
         .iter()
         .filter(|m| m.reference == RefCase::Sin)
         .map(|m| {
-            format!(
-                "{} `{}` {:.1} h",
-                ai_name(m.preset),
-                m.config,
-                phase_lag_min(m) / 60.0
+            (
+                format!("{} `{}`", ai_name(m.preset), m.config),
+                phase_lag_min(m) / 60.0,
             )
         })
+        .collect();
+    let none: Vec<&str> = lags
+        .iter()
+        .filter(|l| l.1 <= 0.0)
+        .map(|l| l.0.as_str())
         .collect();
     v.push((
         "MPC, sinusoidal reference: \"a slight phase lag is observed between the administered cortisol and the reference\"".into(),
         format!(
-            "lag of cortisol behind the reference that best aligns the two (cross-correlation, days 2–{DAYS}): {}",
-            lags.join(", ")
+            "lag of cortisol behind the reference that best aligns the two (cross-correlation, 5-min steps, days 2–{DAYS}): {}",
+            lags.iter().map(|l| format!("{} {:.1} h", l.0, l.1)).collect::<Vec<_>>().join(", ")
         ),
-        "agrees: the lag follows from dosing only at 08:00, 14:00 and 20:00",
+        if none.is_empty() {
+            "agrees".to_string()
+        } else {
+            format!("partly: no lag for {}", none.join(", "))
+        },
     ));
     // Primary AI: CRH and ACTH fall after the doses.
     let mut parts = Vec::new();
+    let mut all_fall = true;
     for m in res
         .mpc
         .iter()
@@ -359,6 +386,7 @@ fn mpc_claims(res: &Results, v: &mut Vec<(String, String, &'static str)>) {
         let (c, _, _, _) = stats(&m.run, 0, METRICS_FROM_MIN, t1, (2.0, 28.0));
         let (a0, _, _, _) = stats(&m.run, 1, 0.0, 480.0, (5.0, 50.0));
         let (a, _, _, _) = stats(&m.run, 1, METRICS_FROM_MIN, t1, (5.0, 50.0));
+        all_fall &= c < c0 && a < a0;
         parts.push(format!(
             "reference {}: CRH {c0:.0} → {c:.1}, ACTH {a0:.0} → {a:.1} pg/mL",
             m.reference.describe()
@@ -367,7 +395,7 @@ fn mpc_claims(res: &Results, v: &mut Vec<(String, String, &'static str)>) {
     v.push((
         "MPC, primary AI: CRH and ACTH \"are elevated in the absence of cortisol but decline following administration of MPC-prescribed doses\"".into(),
         format!("mean before the first dose → mean on days 2–{DAYS}, preset `paper`: {}", parts.join("; ")),
-        "agrees",
+        if all_fall { "agrees" } else { "differs" }.to_string(),
     ));
     // Recommended beats paper.
     let mut wins = 0;
@@ -387,7 +415,7 @@ fn mpc_claims(res: &Results, v: &mut Vec<(String, String, &'static str)>) {
     v.push((
         "hpa's `recommended` preset improves on the paper's controller (issue 3's requirement, not a claim of the paper)".into(),
         format!("lower RMSE than `paper` in {wins} of {n} cases, with every limit kept (see the table)"),
-        if wins == n { "holds" } else { "does not hold in every case" },
+        if wins == n { "holds" } else { "does not hold in every case" }.to_string(),
     ));
 }
 
