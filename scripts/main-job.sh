@@ -1,15 +1,13 @@
 #!/usr/bin/env bash
-# The main job on embedded defaults: the seed's standard therapy (hc20, hc25) and the untreated
-# course for both AI conditions and the healthy individual, six days, into results/.
+# The main job on embedded defaults: every experiment and figure of the seed paper (`hpa
+# reproduce`) — circadian drive, standard schedules, open-loop comparisons for secondary and
+# primary AI, the 12 MPC cases and the summary — as CSV, SVG, PNG and results/report.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked -p hpa
-mkdir -p results
-for patient in primary secondary normal; do
-  for regimen in none hc20 hc25; do
-    [ "$patient" = normal ] && [ "$regimen" != none ] && continue
-    out="results/simulate_${patient}_${regimen}.csv"
-    ./target/release/hpa simulate --patient "$patient" --regimen "$regimen" --days 6 --out "$out"
-    echo "wrote $out"
-  done
-done
+# results/ is this script's output folder; an earlier report there is replaced as a whole.
+if [ -d results ] && [ ! -f results/report.md ]; then
+  rm -rf results
+fi
+./target/release/hpa reproduce --out results
+echo "open results/report.md"

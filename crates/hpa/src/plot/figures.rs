@@ -118,8 +118,9 @@ fn dose_panel(title: &str, run: &RunView, height: u32) -> Panel {
         value: run.doses.iter().map(|d| d.1).collect(),
         annotate: true,
     });
-    // Up to the largest single dose of the seed (15 mg), so dose charts compare at a glance.
-    p.y_top_min = 15.0;
+    // Room above the largest single dose of the seed (15 mg) and its label for the daily
+    // totals; the same scale in every dose chart, so they compare at a glance.
+    p.y_top_min = 18.0;
     p
 }
 

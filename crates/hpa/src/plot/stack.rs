@@ -213,11 +213,45 @@ impl StackFigure {
         rows
     }
 
+    /// The subtitle, wrapped at word boundaries to the figure's width.
+    fn subtitle_lines(&self) -> Vec<String> {
+        let Some(sub) = &self.subtitle else {
+            return Vec::new();
+        };
+        super::register_fonts();
+        let font = (FONT, SUBTITLE_PX).into_font();
+        let avail = self.width.saturating_sub(140);
+        let fits = |t: &str| font.box_size(t).map_or(true, |b| b.0 <= avail);
+        // Break at the " · " between settings when that suffices, else between words.
+        let sep = if sub.split(" · ").all(|seg| fits(seg)) {
+            " · "
+        } else {
+            " "
+        };
+        let mut lines: Vec<String> = Vec::new();
+        let mut cur = String::new();
+        for word in sub.split(sep) {
+            let trial = if cur.is_empty() {
+                word.to_string()
+            } else {
+                format!("{cur}{sep}{word}")
+            };
+            if fits(&trial) || cur.is_empty() {
+                cur = trial;
+            } else {
+                lines.push(std::mem::take(&mut cur));
+                cur = word.to_string();
+            }
+        }
+        if !cur.is_empty() {
+            lines.push(cur);
+        }
+        lines
+    }
+
     fn header_px(&self) -> u32 {
         let mut h = 16 + TITLE_PX + 10;
-        if self.subtitle.is_some() {
-            h += SUBTITLE_PX + 8;
-        }
+        h += self.subtitle_lines().len() as u32 * (SUBTITLE_PX + 8);
         h + self.legend_rows().len() as u32 * LEGEND_ROW + 8
     }
 
@@ -248,12 +282,12 @@ impl StackFigure {
         ))
         .map_err(draw_err)?;
         y += (TITLE_PX + 10) as i32;
-        if let Some(sub) = &self.subtitle {
+        for line in self.subtitle_lines() {
             let st = (FONT, SUBTITLE_PX)
                 .into_font()
                 .color(&RGBColor(90, 90, 90))
                 .pos(Pos::new(HPos::Center, VPos::Top));
-            root.draw(&Text::new(sub.clone(), (w as i32 / 2, y), st))
+            root.draw(&Text::new(line, (w as i32 / 2, y), st))
                 .map_err(draw_err)?;
             y += (SUBTITLE_PX + 8) as i32;
         }
@@ -514,6 +548,30 @@ impl StackFigure {
                     )
                 });
                 chart.draw_series(labels).map_err(draw_err)?;
+                if ax == TimeAxis::Days {
+                    // The daily total over each day.
+                    let days = ((self.t1_min - self.t0_min) / DAY_MIN).round() as usize;
+                    let mut totals = vec![0.0; days];
+                    for (t, v) in b.t_min.iter().zip(&b.value) {
+                        let d = ((t - self.t0_min) / DAY_MIN).floor() as usize;
+                        if d < days {
+                            totals[d] += v;
+                        }
+                    }
+                    let font = (FONT, 16).into_font().color(&RGBColor(90, 90, 90));
+                    chart
+                        .draw_series(totals.iter().enumerate().map(|(d, tot)| {
+                            Text::new(
+                                format!("day {}: {tot:.0} mg", d + 1),
+                                (
+                                    ax.x(self.t0_min + (d as f64 + 0.5) * DAY_MIN),
+                                    y_top * 0.955,
+                                ),
+                                font.clone().pos(Pos::new(HPos::Center, VPos::Center)),
+                            )
+                        }))
+                        .map_err(draw_err)?;
+                }
             }
         }
 

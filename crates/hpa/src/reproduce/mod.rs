@@ -423,7 +423,7 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
             m.reference.describe()
         );
         let sub = format!(
-            "{DAYS} days from the untreated equilibrium; doses at 08:00/14:00/20:00, multiples of 5 mg, at most 15 mg per dose and 30 mg per day; bolus, kappa = 1 µg/dL per mg"
+            "{DAYS} days from the untreated equilibrium · doses at 08:00/14:00/20:00 in 5-mg steps, ≤ 15 mg per dose, ≤ 30 mg per day · bolus dose model, kappa = 1 µg/dL per mg"
         );
         figs.push((
             format!("{}_doses", m.stem()),
