@@ -223,7 +223,7 @@ impl StackFigure {
         let avail = self.width.saturating_sub(140);
         let fits = |t: &str| font.box_size(t).map_or(true, |b| b.0 <= avail);
         // Break at the " · " between settings when that suffices, else between words.
-        let sep = if sub.split(" · ").all(|seg| fits(seg)) {
+        let sep = if sub.split(" · ").all(&fits) {
             " · "
         } else {
             " "
