@@ -4,6 +4,7 @@
 use std::fmt::Write;
 
 use hpa_core::circadian::{Circadian, DAY_MIN};
+use hpa_core::control::MpcConfig;
 use hpa_core::dosing::format_clock;
 use hpa_core::patient::{Patient, Preset};
 
@@ -430,8 +431,81 @@ fn mpc_section(s: &mut String, res: &Results) {
     }
     let _ = writeln!(
         s,
-        "Settings: `paper` — Ts 60 min, prediction horizon Np = 10, control horizon Nc = 4, design model linearized at the untreated equilibrium, MATLAB-default Kalman filter (output-disturbance integrator), w_y = 1, w_u = 0, first optimal dose rounded to 5 mg and lowered to fit the limits, ≤ 15 mg per dose, ≤ 30 mg per day, doses at 08:00/14:00/20:00. \
-`recommended` — the same limits and dosing times, linearized at the treated operating point with affine and circadian terms in the prediction, Np = 30 (sees the night after 20:00), Nc = 6, exact quantized optimum. Both: bolus dose model, cortisol measured every hour, {DAYS} days from the untreated equilibrium (see `hpa mpc --help` and docs/mpc.md).\n"
+        "Settings of the two presets (from `MpcConfig`; every run: {DAYS} days from the untreated equilibrium, cortisol measured every sample, no assay noise):\n"
+    );
+    let _ = writeln!(s, "| Setting | `paper` | `recommended` |\n|---|---|---|");
+    let (p, r) = (MpcConfig::paper(), MpcConfig::recommended());
+    let clocks = |c: &MpcConfig| {
+        c.dose_times_min
+            .iter()
+            .map(|t| format_clock(*t))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let rows: Vec<(&str, String, String)> = vec![
+        (
+            "sample time Ts [min]",
+            p.ts_min.to_string(),
+            r.ts_min.to_string(),
+        ),
+        (
+            "prediction horizon Np [samples]",
+            p.horizon.to_string(),
+            r.horizon.to_string(),
+        ),
+        (
+            "control horizon Nc [free doses]",
+            p.control_horizon.to_string(),
+            r.control_horizon.to_string(),
+        ),
+        (
+            "design model linearized at",
+            p.operating_point.name().into(),
+            r.operating_point.name().into(),
+        ),
+        (
+            "affine term in the prediction",
+            p.affine_term.to_string(),
+            r.affine_term.to_string(),
+        ),
+        (
+            "circadian feed-forward",
+            p.circadian_feedforward.to_string(),
+            r.circadian_feedforward.to_string(),
+        ),
+        (
+            "weights w_y, w_u",
+            format!("{}, {}", p.w_y, p.w_u),
+            format!("{}, {}", r.w_y, r.w_u),
+        ),
+        (
+            "quantization, step [mg]",
+            format!("{}, {}", p.quantize.name(), p.dose_step_mg),
+            format!("{}, {}", r.quantize.name(), r.dose_step_mg),
+        ),
+        (
+            "max per dose / per day [mg]",
+            format!("{} / {}", p.max_dose_mg, p.daily_max_mg),
+            format!("{} / {}", r.max_dose_mg, r.daily_max_mg),
+        ),
+        ("dosing times", clocks(&p), clocks(&r)),
+        (
+            "dose model",
+            p.dose_model.name().into(),
+            r.dose_model.name().into(),
+        ),
+    ];
+    for (k, a, b) in rows {
+        let _ = writeln!(s, "| {k} | {a} | {b} |");
+    }
+    let _ = writeln!(
+        s,
+        "\nEstimator: a Kalman filter with an output-disturbance integrator (MATLAB's default: no process noise on the plant states, unit variances on the disturbance and the measurement){}; see `hpa mpc --help`.\n",
+        if p.estimator == r.estimator {
+            ", the same for both presets"
+        } else {
+            " for `paper`; `recommended` tunes it"
+        }
     );
     for m in &res.mpc {
         let stem = m.stem();
