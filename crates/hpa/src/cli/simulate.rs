@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::equilibrium::equilibrium;
-use hpa_core::patient::Patient;
+use hpa_core::patient::{Patient, Preset};
 use hpa_core::simulate::{Method, Plant, PlantState, Trajectory, simulate};
 
 use super::patient_args::PatientArgs;
@@ -134,17 +134,18 @@ pub fn run(a: Args) -> Result<()> {
     let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
     if let Some(path) = &a.plot {
         let doses = doses_of(&tr);
+        // The colours of the reproduction's cases where the run is one of them.
+        let case = match (patient.preset, a.regimen.trim(), doses.is_empty()) {
+            (Preset::Normal, _, true) => Case::Normal,
+            (_, _, true) => Case::Untreated,
+            (_, "hc20", _) if a.doses.is_none() => Case::Hc20,
+            (_, "hc25", _) if a.doses.is_none() => Case::Hc25,
+            _ => Case::Other,
+        };
+        let label = format!("{} patient", patient.preset.name());
         let run = RunView {
-            case: if doses.is_empty() {
-                Case::Untreated
-            } else {
-                Case::Other
-            },
-            label: if doses.is_empty() {
-                "untreated"
-            } else {
-                "simulated"
-            },
+            case,
+            label: &label,
             trajectory: &tr,
             reference: None,
             doses: &doses,

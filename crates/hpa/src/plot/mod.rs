@@ -171,3 +171,73 @@ pub fn save(fig: &Figure, path: &Path) -> Result<()> {
     let bytes = render(fig, format)?;
     write_atomic(path, &bytes)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::stack::{Line, Panel, TimeAxis};
+    use super::*;
+
+    fn tiny() -> Figure {
+        let mut f = StackFigure::new("Title text", TimeAxis::Days, 0.0, 1440.0);
+        let mut p = Panel::new("(a) x", "x [unit]", 200);
+        p.lines.push(Line::new(
+            "line",
+            RGBColor(0, 0, 0),
+            vec![0.0, 720.0, 1440.0],
+            vec![1.0, 2.0, 1.0],
+        ));
+        f.panels.push(p);
+        f.into()
+    }
+
+    #[test]
+    fn the_format_follows_the_extension_and_anything_else_is_an_error() {
+        assert_eq!(
+            Format::from_path(Path::new("a/b.svg")).unwrap(),
+            Format::Svg
+        );
+        assert_eq!(Format::from_path(Path::new("b.PNG")).unwrap(), Format::Png);
+        for bad in ["b.pdf", "b", "b.svg.txt", ".png"] {
+            let e = Format::from_path(Path::new(bad)).unwrap_err().to_string();
+            assert!(e.contains(".svg or .png"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn png_title_text_is_drawn_with_the_embedded_font() {
+        let fig = tiny();
+        let (w, h) = fig.size();
+        let bytes = render(&fig, Format::Png).unwrap();
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!((info.width, info.height), (w, h));
+        // The title band (rows 16..46) holds dark glyph pixels, centred.
+        let dark_columns: Vec<usize> = (0..w as usize)
+            .filter(|&x| (16..46).any(|y| buf[(y * w as usize + x) * 3] < 100))
+            .collect();
+        assert!(
+            dark_columns.len() > 60,
+            "{} dark columns",
+            dark_columns.len()
+        );
+        let mid = dark_columns.iter().sum::<usize>() / dark_columns.len();
+        assert!(
+            (mid as i64 - i64::from(w) / 2).abs() < 40,
+            "title centred at {mid}"
+        );
+    }
+
+    #[test]
+    fn svg_is_text_with_the_registered_family_and_the_figure_size() {
+        let fig = tiny();
+        let (w, h) = fig.size();
+        let svg = String::from_utf8(render(&fig, Format::Svg).unwrap()).unwrap();
+        assert!(
+            svg.contains(&format!("width=\"{w}\"")) && svg.contains(&format!("height=\"{h}\""))
+        );
+        assert!(svg.contains("font-family=\"sans-serif\"") && svg.contains("Title text"));
+    }
+}

@@ -50,7 +50,7 @@ impl Case {
             Case::Hc25 => RGBColor(0, 158, 115),
             Case::MpcPaper => RGBColor(230, 159, 0),
             Case::MpcRecommended => RGBColor(204, 121, 167),
-            Case::Other => RGBColor(0, 114, 178),
+            Case::Other => RGBColor(80, 80, 160),
         }
     }
 
