@@ -484,7 +484,7 @@ pub fn summary_figure(res: &Results) -> BarFigure {
     BarFigure {
         title: "Summary: standard therapy and MPC, per case".into(),
         subtitle: Some(format!(
-            "days 2–{DAYS}; daily dose = mean daily total; time in range = share of minutes with cortisol in 3–25 µg/dL"
+            "days 2–{DAYS}; daily dose = mean daily total (MPC limits: ≤ 15 mg per dose, ≤ 30 mg per day); time in range = share of minutes with cortisol in 3–25 µg/dL"
         )),
         categories,
         groups: strategies
