@@ -110,6 +110,16 @@ fn check_svg(text: &str) {
 fn every_figure_of_the_report_exists_as_valid_svg_and_png_of_a_sensible_size() {
     let md = report();
     let stems = figure_stems(&md);
+    // The report shows every PNG the folder holds, and no other.
+    let mut pngs: Vec<String> = std::fs::read_dir(reproduction())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter_map(|n| n.strip_suffix(".png").map(String::from))
+        .collect();
+    pngs.sort();
+    let mut shown = stems.clone();
+    shown.sort();
+    assert_eq!(pngs, shown);
     // 1, 2a, 2b, 3, 4, 6; and two figures (doses, hormones) for each of the 12 MPC cases.
     assert_eq!(stems.len(), 30, "{stems:?}");
     for ai in ["primary", "secondary"] {
@@ -301,6 +311,31 @@ fn each_figures_data_covers_the_stated_days() {
             trajectories.push(name);
         }
     }
+    let mut dose_files = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().to_string();
+        if name.starts_with("fig5_") && name.ends_with("_doses.csv") {
+            let (h, rows) = read_csv(&dir.join(&name));
+            assert_eq!(h, ["day", "clock", "t_min", "dose_mg"], "{name}");
+            // Every opportunity at 08:00, 14:00, 20:00 of days 1–6, taken or not.
+            assert_eq!(rows.len(), 18, "{name}");
+            for (i, r) in rows.iter().enumerate() {
+                let expect_t = (i / 3) as f64 * 1440.0 + [480.0, 840.0, 1200.0][i % 3];
+                assert_eq!(
+                    (r[0], r[2]),
+                    ((i / 3 + 1) as f64, expect_t),
+                    "{name} row {i}"
+                );
+                assert!(
+                    (0.0..=15.0).contains(&r[3]) && r[3] % 5.0 == 0.0,
+                    "{name}: dose {}",
+                    r[3]
+                );
+            }
+            dose_files += 1;
+        }
+    }
+    assert_eq!(dose_files, 12);
     for f in &trajectories {
         let (h, rows) = read_csv(&dir.join(f));
         assert_eq!(h[0], "t_min", "{f}");
@@ -440,4 +475,30 @@ fn mpc_plot_draws_the_closed_loop_and_a_bad_extension_writes_nothing() {
     assert!(w >= 1000 && h >= 800, "{w}×{h}");
     assert!((0.01..0.6).contains(&ink_fraction(&bytes)));
     assert!(out.join("trajectory.csv").exists());
+}
+
+#[test]
+fn the_report_states_the_settings_and_where_it_differs_from_the_paper() {
+    let md = report();
+    let (p, r) = (
+        hpa_core::control::MpcConfig::paper(),
+        hpa_core::control::MpcConfig::recommended(),
+    );
+    let np = format!(
+        "| prediction horizon Np [samples] | {} | {} |",
+        p.horizon, r.horizon
+    );
+    for needle in [
+        "## Settings common to every experiment",
+        "kappa = 1 µg/dL per mg",
+        "## Where the results differ from the paper's text, and why",
+        &np,
+    ] {
+        assert!(md.contains(needle), "report lacks {needle:?}");
+    }
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| MPC: cortisol tracks a constant 15 µg/dL"))
+        .expect("the 15 µg/dL claim");
+    assert!(row.trim_end().ends_with("| differs |"), "{row}");
 }
