@@ -110,6 +110,13 @@ fn check_svg(text: &str) {
 fn every_figure_of_the_report_exists_as_valid_svg_and_png_of_a_sensible_size() {
     let md = report();
     let stems = figure_stems(&md);
+    // Every relative link of the report resolves.
+    let mut rest = md.as_str();
+    while let Some(i) = rest.find("](") {
+        rest = &rest[i + 2..];
+        let target = &rest[..rest.find(')').unwrap()];
+        assert!(reproduction().join(target).is_file(), "dead link {target}");
+    }
     // The report shows every PNG the folder holds, and no other.
     let mut pngs: Vec<String> = std::fs::read_dir(reproduction())
         .unwrap()
