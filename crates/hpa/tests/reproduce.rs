@@ -381,6 +381,38 @@ fn reproduce_replaces_its_own_report_but_refuses_a_foreign_folder() {
         1,
         "no temporary folder left"
     );
+    // An impossible --out (under a file) fails with a message and leaves nothing behind.
+    let file = tmp.path().join("file.txt");
+    std::fs::write(&file, "x").unwrap();
+    let o = hpa()
+        .args(["reproduce", "--quiet", "--out"])
+        .arg(file.join("results"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("hpa: error:"));
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        2,
+        "only mine/ and file.txt"
+    );
+    std::fs::remove_file(&file).unwrap();
+    // Its own earlier report is replaced as a whole, leaving no temporary folder.
+    let ours = tmp.path().join("ours");
+    for _ in 0..2 {
+        let o = hpa()
+            .args(["reproduce", "--quiet", "--out"])
+            .arg(&ours)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert!(ours.join("report.md").is_file() && ours.join("fig6_summary.png").is_file());
+    assert_eq!(
+        std::fs::read_dir(tmp.path()).unwrap().count(),
+        2,
+        "mine/ and ours/ only"
+    );
 }
 
 #[test]
