@@ -5,6 +5,7 @@ mod cli;
 mod io;
 mod plot;
 mod reproduce;
+mod web;
 
 use std::process::ExitCode;
 
@@ -31,6 +32,8 @@ enum Command {
     Mpc(cli::mpc::Args),
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
     Reproduce(cli::reproduce::Args),
+    /// Serve the physician's web assistant on a local port (loopback by default).
+    Serve(web::Args),
 }
 
 fn main() -> ExitCode {
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(a),
         Command::Reproduce(a) => cli::reproduce::run(a),
+        Command::Serve(a) => web::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,166 @@
+//! `GET /api/presets`: the patient presets with every parameter (value, unit, valid range), the
+//! standard regimens, the normal ranges and the API's limits, so the page builds its form from
+//! the same tables the library validates with.
+
+use hpa_core::Domain;
+use hpa_core::dosing::{Regimen, format_clock};
+use hpa_core::patient::{Patient, Preset};
+use serde::Serialize;
+
+use super::request::{DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_SAMPLE_MIN};
+use super::tablets::TABLET_STRENGTHS_MG;
+
+/// Parameters the page shows first (the rest sit under "all parameters").
+pub const KEY_PARAMETERS: [&str; 6] = ["k0", "k1", "k2", "w3", "kappa", "delta"];
+
+/// Normal ranges quoted by the seed: CRH 2–28 pg/mL, ACTH 5–50 pg/mL, cortisol 3–25 µg/dL.
+pub const NORMAL_CRH_PG_ML: [f64; 2] = [2.0, 28.0];
+pub const NORMAL_ACTH_PG_ML: [f64; 2] = [5.0, 50.0];
+pub const NORMAL_CORTISOL_UG_DL: [f64; 2] = [3.0, 25.0];
+
+#[derive(Serialize)]
+pub struct PresetsResponse {
+    presets: Vec<PresetInfo>,
+    regimens: Vec<RegimenInfo>,
+    normal_ranges: NormalRanges,
+    tablets_mg: Vec<f64>,
+    limits: Limits,
+}
+
+#[derive(Serialize)]
+struct PresetInfo {
+    name: &'static str,
+    description: &'static str,
+    model: &'static str,
+    parameters: Vec<ParamInfo>,
+}
+
+#[derive(Serialize)]
+struct ParamInfo {
+    name: &'static str,
+    value: f64,
+    unit: &'static str,
+    description: &'static str,
+    /// The valid range in words, e.g. "a number in [0, 1]".
+    range: String,
+    /// Lower bound (`null` if none) and whether it is excluded.
+    min: Option<f64>,
+    min_exclusive: bool,
+    max: Option<f64>,
+    key: bool,
+}
+
+#[derive(Serialize)]
+struct RegimenInfo {
+    name: &'static str,
+    label: &'static str,
+    daily_total_mg: f64,
+    doses: Vec<ClockDoseOut>,
+}
+
+#[derive(Serialize)]
+struct ClockDoseOut {
+    clock: String,
+    dose_mg: f64,
+}
+
+#[derive(Serialize)]
+struct NormalRanges {
+    crh_pg_ml: [f64; 2],
+    acth_pg_ml: [f64; 2],
+    cortisol_ug_dl: [f64; 2],
+}
+
+#[derive(Serialize)]
+struct Limits {
+    max_days: u32,
+    default_days: u32,
+    max_list_items: usize,
+    max_sample_min: f64,
+    max_body_bytes: usize,
+}
+
+fn bounds(d: Domain) -> (Option<f64>, bool, Option<f64>) {
+    match d {
+        Domain::Finite => (None, false, None),
+        Domain::Positive => (Some(0.0), true, None),
+        Domain::NonNegative => (Some(0.0), false, None),
+        Domain::Closed(lo, hi) => (Some(lo), false, Some(hi)),
+        Domain::LeftOpen(lo, hi) => (Some(lo), true, Some(hi)),
+    }
+}
+
+fn description(p: Preset) -> &'static str {
+    match p {
+        Preset::Normal => "Healthy individual (Bangsgaard & Ottesen 2017, subject f)",
+        Preset::Primary => "Primary adrenal insufficiency (seed Table 2)",
+        Preset::Secondary => "Secondary adrenal insufficiency (seed Table 2)",
+    }
+}
+
+/// The response (independent of the request; built once per call, cheaply).
+pub fn presets() -> PresetsResponse {
+    let presets = Preset::ALL
+        .into_iter()
+        .map(|p| {
+            let patient = Patient::preset(p);
+            let parameters = patient
+                .specs()
+                .into_iter()
+                .map(|s| {
+                    let (min, min_exclusive, max) = bounds(s.domain);
+                    ParamInfo {
+                        name: s.name,
+                        value: s.value,
+                        unit: s.unit,
+                        description: s.description,
+                        range: s.domain.describe(),
+                        min,
+                        min_exclusive,
+                        max,
+                        key: KEY_PARAMETERS.contains(&s.name),
+                    }
+                })
+                .collect();
+            PresetInfo {
+                name: p.name(),
+                description: description(p),
+                model: patient.model.name(),
+                parameters,
+            }
+        })
+        .collect();
+    let regimen = |name, label, r: Regimen| RegimenInfo {
+        name,
+        label,
+        daily_total_mg: r.daily_total_mg(),
+        doses: r
+            .items
+            .iter()
+            .map(|&(t, mg)| ClockDoseOut {
+                clock: format_clock(t),
+                dose_mg: mg,
+            })
+            .collect(),
+    };
+    PresetsResponse {
+        presets,
+        regimens: vec![
+            regimen("hc20", "Standard 20 mg/day (12/4/4 mg)", Regimen::hc20()),
+            regimen("hc25", "Standard 25 mg/day (15/5/5 mg)", Regimen::hc25()),
+        ],
+        normal_ranges: NormalRanges {
+            crh_pg_ml: NORMAL_CRH_PG_ML,
+            acth_pg_ml: NORMAL_ACTH_PG_ML,
+            cortisol_ug_dl: NORMAL_CORTISOL_UG_DL,
+        },
+        tablets_mg: TABLET_STRENGTHS_MG.iter().rev().copied().collect(),
+        limits: Limits {
+            max_days: MAX_DAYS,
+            default_days: DEFAULT_DAYS,
+            max_list_items: MAX_LIST_ITEMS,
+            max_sample_min: MAX_SAMPLE_MIN,
+            max_body_bytes: super::MAX_BODY_BYTES,
+        },
+    }
+}

@@ -1,0 +1,428 @@
+//! Request pieces shared by `/api/simulate` and `/api/recommend`: the patient, days, dose model,
+//! clock-timed doses and measurements, with their validation, and the curves sent back.
+
+use std::collections::BTreeMap;
+
+use hpa_core::circadian::DAY_MIN;
+use hpa_core::dosing::{DoseEvent, DoseModel, Regimen, check_dose_mg, parse_clock};
+use hpa_core::equilibrium::equilibrium;
+use hpa_core::patient::{Patient, Preset};
+use hpa_core::simulate::{Plant, PlantState, Trajectory, simulate};
+use serde::{Deserialize, Serialize};
+
+use super::error::ApiError;
+
+/// Longest simulated or planned period accepted by the API [days].
+pub const MAX_DAYS: u32 = 14;
+/// Default number of days (the CLI's default).
+pub const DEFAULT_DAYS: u32 = 6;
+/// Most one-off doses, measurements or reference points in one request.
+pub const MAX_LIST_ITEMS: usize = 1440;
+/// Coarsest output sampling accepted [min].
+pub const MAX_SAMPLE_MIN: f64 = 60.0;
+
+/// A patient: preset name plus parameter overrides by the paper's names.
+pub fn build_patient(preset: &str, params: &BTreeMap<String, f64>) -> Result<Patient, ApiError> {
+    let preset: Preset = preset
+        .parse()
+        .map_err(|e: hpa_core::HpaError| ApiError::field("patient", e.to_string()))?;
+    let mut p = Patient::preset(preset);
+    for (k, v) in params {
+        p.set_param(k, *v)
+            .map_err(|e| ApiError::from_hpa(format!("params.{k}"), &e))?;
+    }
+    Ok(p)
+}
+
+/// `days`: 1..=14, default 6.
+pub fn check_days(days: Option<u32>) -> Result<u32, ApiError> {
+    let d = days.unwrap_or(DEFAULT_DAYS);
+    if d == 0 || d > MAX_DAYS {
+        return Err(ApiError::field(
+            "days",
+            format!("days = {d}: expected a whole number of days from 1 to {MAX_DAYS}"),
+        ));
+    }
+    Ok(d)
+}
+
+/// `sample_min`: output sampling in (0, 60] minutes, at least 1 (default 1, the CLI's).
+pub fn check_sample_min(s: Option<f64>) -> Result<f64, ApiError> {
+    let s = s.unwrap_or(1.0);
+    if !(s.is_finite() && (1.0..=MAX_SAMPLE_MIN).contains(&s)) {
+        return Err(ApiError::field(
+            "sample_min",
+            format!("sample_min = {s}: expected a number of minutes from 1 to {MAX_SAMPLE_MIN}"),
+        ));
+    }
+    Ok(s)
+}
+
+/// `dose_model`: "bolus" (default) or "oral".
+pub fn parse_dose_model(s: Option<&str>) -> Result<DoseModel, ApiError> {
+    match s {
+        None => Ok(DoseModel::Bolus),
+        Some(s) => s
+            .parse()
+            .map_err(|e: hpa_core::HpaError| ApiError::field("dose_model", e.to_string())),
+    }
+}
+
+/// A daily regimen: `"hc20"`, `"hc25"`, `"none"`, `"HH:MM=mg,…"` or a list of
+/// `{"clock": "HH:MM", "dose_mg": x}`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum RegimenSpec {
+    Text(String),
+    Items(Vec<ClockDose>),
+}
+
+/// One dose at a clock time, every day.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClockDose {
+    pub clock: String,
+    pub dose_mg: f64,
+}
+
+/// Parse a regimen named by `field`.
+pub fn parse_regimen(field: &str, spec: Option<&RegimenSpec>) -> Result<Regimen, ApiError> {
+    match spec {
+        None => Ok(Regimen { items: vec![] }),
+        Some(RegimenSpec::Text(s)) => {
+            Regimen::parse(s).map_err(|e| ApiError::field(field, e.to_string()))
+        }
+        Some(RegimenSpec::Items(items)) => {
+            if items.len() > 48 {
+                return Err(ApiError::field(field, "at most 48 doses a day"));
+            }
+            let mut v = Vec::with_capacity(items.len());
+            for (i, it) in items.iter().enumerate() {
+                let f = format!("{field}[{i}]");
+                let t = parse_clock(&it.clock)
+                    .map_err(|e| ApiError::field(format!("{f}.clock"), e.to_string()))?;
+                let mg = check_dose_mg(&f, it.dose_mg)
+                    .map_err(|e| ApiError::field(format!("{f}.dose_mg"), e.to_string()))?;
+                v.push((t, mg));
+            }
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            Ok(Regimen { items: v })
+        }
+    }
+}
+
+/// A one-off dose on a given day (from 1) at a clock time.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DayDose {
+    pub day: u32,
+    pub clock: String,
+    pub dose_mg: f64,
+}
+
+/// Minutes from 00:00 of day 1 for `day` (from 1, up to `days`) at `clock`.
+fn day_clock(field: &str, day: u32, clock: &str, days: u32) -> Result<f64, ApiError> {
+    if day == 0 || day > days {
+        return Err(ApiError::field(
+            format!("{field}.day"),
+            format!("day {day}: expected a day from 1 to {days} (the simulated days)"),
+        ));
+    }
+    let c =
+        parse_clock(clock).map_err(|e| ApiError::field(format!("{field}.clock"), e.to_string()))?;
+    Ok(f64::from(day - 1) * DAY_MIN + c)
+}
+
+/// One-off doses as events.
+pub fn parse_doses(doses: &[DayDose], days: u32) -> Result<Vec<DoseEvent>, ApiError> {
+    if doses.len() > MAX_LIST_ITEMS {
+        return Err(ApiError::field(
+            "doses",
+            format!(
+                "{} doses: at most {MAX_LIST_ITEMS} are accepted",
+                doses.len()
+            ),
+        ));
+    }
+    doses
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            let f = format!("doses[{i}]");
+            let t_min = day_clock(&f, d.day, &d.clock, days)?;
+            let dose_mg = check_dose_mg(&f, d.dose_mg)
+                .map_err(|e| ApiError::field(format!("{f}.dose_mg"), e.to_string()))?;
+            Ok(DoseEvent { t_min, dose_mg })
+        })
+        .collect()
+}
+
+/// A measured serum cortisol on a given day (from 1) at a clock time.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Measurement {
+    pub day: u32,
+    pub clock: String,
+    pub cortisol_ug_dl: f64,
+}
+
+/// Measurements as `(t_min, cortisol)`, sorted by time.
+pub fn parse_measurements(ms: &[Measurement], days: u32) -> Result<Vec<(f64, f64)>, ApiError> {
+    if ms.len() > MAX_LIST_ITEMS {
+        return Err(ApiError::field(
+            "measurements",
+            format!(
+                "{} measurements: at most {MAX_LIST_ITEMS} are accepted",
+                ms.len()
+            ),
+        ));
+    }
+    let mut v = ms
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let f = format!("measurements[{i}]");
+            let t = day_clock(&f, m.day, &m.clock, days)?;
+            if !(m.cortisol_ug_dl.is_finite() && (0.0..=200.0).contains(&m.cortisol_ug_dl)) {
+                return Err(ApiError::field(
+                    format!("{f}.cortisol_ug_dl"),
+                    format!(
+                        "cortisol {} µg/dL: expected a serum cortisol from 0 to 200 µg/dL",
+                        m.cortisol_ug_dl
+                    ),
+                ));
+            }
+            Ok((t, m.cortisol_ug_dl))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(v)
+}
+
+/// Initial state: `"equilibrium"` (default) or `[CRH, ACTH, cortisol]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum InitialSpec {
+    Named(String),
+    State([f64; 3]),
+}
+
+/// The initial plant state of `patient`.
+pub fn initial_state(
+    patient: &Patient,
+    spec: Option<&InitialSpec>,
+) -> Result<PlantState, ApiError> {
+    match spec {
+        None => equilibrium_state(patient),
+        Some(InitialSpec::Named(s)) if s == "equilibrium" => equilibrium_state(patient),
+        Some(InitialSpec::Named(s)) => Err(ApiError::field(
+            "initial",
+            format!("`{s}`: expected \"equilibrium\" or [CRH, ACTH, cortisol]"),
+        )),
+        Some(InitialSpec::State(x)) => {
+            if x.iter().all(|v| v.is_finite() && (0.0..=1e4).contains(v)) {
+                Ok(PlantState::new(*x))
+            } else {
+                Err(ApiError::field(
+                    "initial",
+                    format!("{x:?}: expected three concentrations from 0 to 10000"),
+                ))
+            }
+        }
+    }
+}
+
+fn equilibrium_state(patient: &Patient) -> Result<PlantState, ApiError> {
+    equilibrium(patient)
+        .map(|e| PlantState::new(e.state))
+        .map_err(|e| ApiError::from_hpa("params", &e))
+}
+
+/// Simulate a patient under `events` from `x0` for `days`, sampled every `sample_min`.
+pub fn run_simulation(
+    patient: &Patient,
+    dose_model: DoseModel,
+    x0: PlantState,
+    events: &[DoseEvent],
+    days: u32,
+    sample_min: f64,
+) -> Result<Trajectory, ApiError> {
+    let plant = Plant::new(patient, dose_model);
+    simulate(&plant, x0, events, f64::from(days) * DAY_MIN, sample_min)
+        .map_err(|e| ApiError::from_hpa("params", &e))
+}
+
+/// Round to `digits` significant digits (keeps the JSON short; the model is not that precise).
+pub fn round_sig(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale
+}
+
+/// Curves as columns, ready for a chart.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Curves {
+    pub t_min: Vec<f64>,
+    pub crh: Vec<f64>,
+    pub acth: Vec<f64>,
+    pub cortisol: Vec<f64>,
+    pub dose_mg: Vec<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<Vec<f64>>,
+}
+
+impl Curves {
+    /// Every `step`-th sample of a trajectory (plus the last); doses in between are added to the
+    /// kept sample at or after them, so the dose column still sums to the doses given.
+    pub fn from_trajectory(tr: &Trajectory, step: usize, reference: Option<&[f64]>) -> Self {
+        let step = step.max(1);
+        let n = tr.t_min.len();
+        let mut c = Curves {
+            reference: reference.map(|_| Vec::new()),
+            ..Default::default()
+        };
+        let mut pending = 0.0;
+        for i in 0..n {
+            pending += tr.dose_mg[i];
+            if i % step == 0 || i + 1 == n {
+                c.t_min.push(tr.t_min[i]);
+                c.crh.push(round_sig(tr.x[i][0], 5));
+                c.acth.push(round_sig(tr.x[i][1], 5));
+                c.cortisol.push(round_sig(tr.x[i][2], 5));
+                c.dose_mg.push(round_sig(pending, 6));
+                pending = 0.0;
+                if let (Some(r), Some(out)) = (reference, c.reference.as_mut()) {
+                    out.push(r.get(i).map_or(f64::NAN, |v| round_sig(*v, 5)));
+                }
+            }
+        }
+        c
+    }
+}
+
+/// Linear interpolation of a sampled trajectory's cortisol at `t_min`.
+pub fn cortisol_at(tr: &Trajectory, t_min: f64) -> f64 {
+    let t = &tr.t_min;
+    let i = t.partition_point(|&s| s <= t_min);
+    if i == 0 {
+        return tr.x[0][2];
+    }
+    if i >= t.len() {
+        return tr.x[t.len() - 1][2];
+    }
+    let (t0, t1) = (t[i - 1], t[i]);
+    let w = if t1 > t0 {
+        (t_min - t0) / (t1 - t0)
+    } else {
+        0.0
+    };
+    tr.x[i - 1][2] * (1.0 - w) + tr.x[i][2] * w
+}
+
+/// Measured against predicted cortisol.
+#[derive(Debug, Clone, Serialize)]
+pub struct MeasurementComparison {
+    /// What the prediction is: the curve the measurements were compared with.
+    pub compared_with: String,
+    pub points: Vec<MeasuredPoint>,
+    /// Mean of measured minus predicted [µg/dL].
+    pub mean_difference_ug_dl: f64,
+    /// Root mean square of measured minus predicted [µg/dL].
+    pub rmse_ug_dl: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MeasuredPoint {
+    pub day: u32,
+    pub clock: String,
+    pub t_min: f64,
+    pub measured_ug_dl: f64,
+    pub predicted_ug_dl: f64,
+}
+
+/// Mismatch above which the API warns that the model may not fit the patient [µg/dL].
+pub const MISMATCH_WARN_UG_DL: f64 = 3.0;
+
+/// Compare measurements with the trajectory `tr` (named `what`); `None` without measurements.
+pub fn compare_measurements(
+    measured: &[(f64, f64)],
+    tr: &Trajectory,
+    what: &str,
+) -> Option<MeasurementComparison> {
+    if measured.is_empty() {
+        return None;
+    }
+    let points: Vec<MeasuredPoint> = measured
+        .iter()
+        .map(|&(t, y)| MeasuredPoint {
+            day: (t / DAY_MIN).floor() as u32 + 1,
+            clock: hpa_core::dosing::format_clock(t),
+            t_min: t,
+            measured_ug_dl: y,
+            predicted_ug_dl: round_sig(cortisol_at(tr, t), 5),
+        })
+        .collect();
+    let n = points.len() as f64;
+    let diffs = points.iter().map(|p| p.measured_ug_dl - p.predicted_ug_dl);
+    let mean = diffs.clone().sum::<f64>() / n;
+    let rmse = (diffs.map(|d| d * d).sum::<f64>() / n).sqrt();
+    Some(MeasurementComparison {
+        compared_with: what.to_string(),
+        points,
+        mean_difference_ug_dl: round_sig(mean, 4),
+        rmse_ug_dl: round_sig(rmse, 4),
+    })
+}
+
+/// The warning for a measurement mismatch, if it is large.
+pub fn mismatch_warning(c: &MeasurementComparison) -> Option<String> {
+    (c.rmse_ug_dl > MISMATCH_WARN_UG_DL).then(|| {
+        format!(
+            "The measured cortisol differs from the model's prediction ({}) by {} µg/dL RMS \
+             (measured minus predicted on average {} µg/dL): the model may not fit this patient; \
+             check the measurements and consider adjusting the patient's parameters (for \
+             example kappa, the rise of cortisol per mg) before following the recommendation.",
+            c.compared_with, c.rmse_ug_dl, c.mean_difference_ug_dl
+        )
+    })
+}
+
+/// Sum of doses per day (day 1 first) for `days` days.
+pub fn daily_totals(events: &[DoseEvent], days: u32) -> Vec<f64> {
+    let mut v = vec![0.0; days as usize];
+    for e in events {
+        let d = (e.t_min / DAY_MIN).floor() as usize;
+        if let Some(slot) = v.get_mut(d.min(days as usize - 1)) {
+            *slot += e.dose_mg;
+        }
+    }
+    v
+}
+
+/// One dose of a schedule, as a patient takes it.
+#[derive(Debug, Clone, Serialize)]
+pub struct ScheduleItem {
+    /// Day from 1.
+    pub day: u32,
+    /// Clock time `HH:MM`.
+    pub clock: String,
+    /// Minutes from 00:00 of day 1.
+    pub t_min: f64,
+    pub dose_mg: f64,
+    /// The dose as whole and half 5/10/20 mg tablets ("1½ × 10 mg"); `null` if no tablets make it.
+    pub tablets: Option<String>,
+}
+
+impl ScheduleItem {
+    pub fn new(t_min: f64, dose_mg: f64) -> Self {
+        ScheduleItem {
+            day: (t_min / DAY_MIN).floor() as u32 + 1,
+            clock: hpa_core::dosing::format_clock(t_min),
+            t_min,
+            dose_mg: round_sig(dose_mg, 6),
+            tablets: super::tablets::format_tablets(dose_mg),
+        }
+    }
+}

@@ -1,0 +1,316 @@
+//! API tests: the router answered in-process with `tower::ServiceExt::oneshot`.
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use http_body_util::BodyExt;
+use serde_json::{Value, json};
+use tower::ServiceExt;
+
+use super::router;
+
+async fn call(method: &str, uri: &str, body: Option<String>) -> (StatusCode, Value, String) {
+    let req = Request::builder()
+        .method(method)
+        .uri(uri)
+        .header("content-type", "application/json")
+        .body(body.map_or_else(Body::empty, Body::from))
+        .unwrap();
+    let resp = router().oneshot(req).await.unwrap();
+    let status = resp.status();
+    let ctype = resp
+        .headers()
+        .get("content-type")
+        .map(|v| v.to_str().unwrap().to_string())
+        .unwrap_or_default();
+    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+    let v = if ctype.starts_with("application/json") {
+        serde_json::from_slice(&bytes).unwrap()
+    } else {
+        Value::String(String::from_utf8_lossy(&bytes).into_owned())
+    };
+    (status, v, ctype)
+}
+
+async fn post(uri: &str, body: Value) -> (StatusCode, Value) {
+    let (s, v, _) = call("POST", uri, Some(body.to_string())).await;
+    (s, v)
+}
+
+/// Assert a 400 naming `field`.
+async fn bad(uri: &str, body: Value, field: &str) -> Value {
+    let (s, v) = post(uri, body.clone()).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{body} -> {v}");
+    assert_eq!(v["field"], field, "{body} -> {v}");
+    assert!(v["error"].as_str().is_some_and(|e| !e.is_empty()), "{v}");
+    v
+}
+
+#[tokio::test]
+async fn presets_list_every_preset_with_parameter_ranges() {
+    let (s, v, _) = call("GET", "/api/presets", None).await;
+    assert_eq!(s, StatusCode::OK);
+    let names: Vec<&str> = v["presets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["normal", "primary", "secondary"]);
+    let primary = &v["presets"][1]["parameters"];
+    let k0 = primary
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "k0")
+        .unwrap();
+    assert_eq!(k0["value"], 43.809);
+    assert_eq!(k0["key"], true);
+    let rho = primary
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "rho")
+        .unwrap();
+    assert_eq!(
+        (rho["min"].as_f64(), rho["max"].as_f64()),
+        (Some(0.0), Some(1.0))
+    );
+    assert_eq!(v["normal_ranges"]["cortisol_ug_dl"], json!([3.0, 25.0]));
+    assert_eq!(v["normal_ranges"]["acth_pg_ml"], json!([5.0, 50.0]));
+    assert_eq!(v["normal_ranges"]["crh_pg_ml"], json!([2.0, 28.0]));
+    assert_eq!(v["regimens"][0]["daily_total_mg"], 20.0);
+}
+
+#[tokio::test]
+async fn simulate_minimal_request_uses_cli_defaults() {
+    let (s, v) = post("/api/simulate", json!({"patient": "primary"})).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["days"], 6);
+    assert_eq!(v["dose_model"], "bolus");
+    // 6 days sampled every minute, both ends included.
+    assert_eq!(
+        v["trajectory"]["t_min"].as_array().unwrap().len(),
+        6 * 1440 + 1
+    );
+    assert_eq!(v["daily_totals_mg"], json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+}
+
+#[tokio::test]
+async fn simulate_regimen_gives_schedule_totals_and_the_bolus_jump() {
+    let (s, v) = post(
+        "/api/simulate",
+        json!({"patient": "primary", "regimen": [{"clock": "08:00", "dose_mg": 15}],
+               "doses": [{"day": 2, "clock": "14:00", "dose_mg": 5}],
+               "days": 2, "sample_min": 10}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["daily_totals_mg"], json!([15.0, 20.0]));
+    let sched = v["schedule"].as_array().unwrap();
+    assert_eq!(sched.len(), 3);
+    assert_eq!(sched[0]["clock"], "08:00");
+    assert_eq!(sched[0]["tablets"], "1½ × 10 mg");
+    assert_eq!(sched[2]["day"], 2);
+    assert_eq!(sched[2]["tablets"], "1 × 5 mg");
+    // kappa = 1 µg/dL per mg: the 08:00 sample carries the dose and cortisol jumped by 15.
+    let t = v["trajectory"]["t_min"].as_array().unwrap();
+    let i = t.iter().position(|x| x == 480.0).unwrap();
+    let c = v["trajectory"]["cortisol"].as_array().unwrap();
+    let jump = c[i].as_f64().unwrap() - c[i - 1].as_f64().unwrap();
+    assert!((jump - 15.0).abs() < 0.2, "jump {jump}");
+    assert_eq!(v["trajectory"]["dose_mg"][i], 15.0);
+}
+
+#[tokio::test]
+async fn simulate_compares_measurements_with_the_prediction() {
+    let (s, v) = post(
+        "/api/simulate",
+        json!({"patient": "primary", "regimen": "hc20", "days": 2,
+               "measurements": [{"day": 1, "clock": "09:00", "cortisol_ug_dl": 60.0},
+                                {"day": 2, "clock": "09:00", "cortisol_ug_dl": 55.0}]}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let m = &v["measurements"];
+    assert_eq!(m["points"].as_array().unwrap().len(), 2);
+    let p0 = &m["points"][0];
+    let diff = p0["measured_ug_dl"].as_f64().unwrap() - p0["predicted_ug_dl"].as_f64().unwrap();
+    assert!(diff > 30.0, "{m}");
+    assert!(m["rmse_ug_dl"].as_f64().unwrap() > 30.0);
+    assert!(
+        v["warnings"][0].as_str().unwrap().contains("may not fit"),
+        "{v}"
+    );
+}
+
+#[tokio::test]
+async fn bad_fields_are_named() {
+    let u = "/api/simulate";
+    bad(u, json!({"patient": "tertiary"}), "patient").await;
+    bad(u, json!({}), "patient").await;
+    bad(u, json!({"patient": "primary", "days": 0}), "days").await;
+    bad(u, json!({"patient": "primary", "days": 15}), "days").await;
+    bad(u, json!({"patient": "primary", "days": -1}), "days").await;
+    bad(u, json!({"patient": "primary", "days": "six"}), "days").await;
+    bad(
+        u,
+        json!({"patient": "primary", "sample_min": 0.01}),
+        "sample_min",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "params": {"k9": 1.0}}),
+        "params.k9",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "params": {"rho": 2.0}}),
+        "params.rho",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "params": {"k0": "x"}}),
+        "params.k0",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "regimen": "08:00=abc"}),
+        "regimen",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "regimen": [{"clock": "25:00", "dose_mg": 5}]}),
+        "regimen[0].clock",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "doses": [{"day": 9, "clock": "08:00", "dose_mg": 5}], "days": 2}),
+        "doses[0].day",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "doses": [{"day": 1, "clock": "08:00", "dose_mg": 1e6}]}),
+        "doses[0].dose_mg",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "measurements": [{"day": 1, "clock": "08:00", "cortisol_ug_dl": -1}]}),
+        "measurements[0].cortisol_ug_dl",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "dose_model": "iv"}),
+        "dose_model",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "initial": "now"}),
+        "initial",
+    )
+    .await;
+    bad(
+        u,
+        json!({"patient": "primary", "initial": [1.0, -2.0, 3.0]}),
+        "initial",
+    )
+    .await;
+    let v = bad(u, json!({"patient": "primary", "colour": "red"}), "colour").await;
+    assert!(
+        v["error"].as_str().unwrap().contains("unknown field"),
+        "{v}"
+    );
+    bad(
+        u,
+        json!({"patient": "primary", "doses": [{"day": 1, "clock": "08:00", "dose_mg": 5, "x": 1}]}),
+        "doses[0].x",
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn malformed_json_and_empty_bodies_are_400_json() {
+    for body in ["{", "", "[1,2]", "null", "{\"patient\": \"primary\",}"] {
+        let (s, v, ctype) = call("POST", "/api/simulate", Some(body.into())).await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{body:?} -> {v}");
+        assert!(ctype.starts_with("application/json"), "{body:?}");
+        assert!(v["error"].is_string(), "{body:?} -> {v}");
+    }
+}
+
+#[tokio::test]
+async fn bodies_over_the_limit_are_413_json() {
+    let big = format!(
+        "{{\"patient\": \"primary\", \"pad\": \"{}\"}}",
+        "x".repeat(super::MAX_BODY_BYTES)
+    );
+    let (s, v, _) = call("POST", "/api/simulate", Some(big)).await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
+    assert!(v["error"].as_str().unwrap().contains("too large"), "{v}");
+}
+
+#[tokio::test]
+async fn lists_longer_than_the_limit_are_refused() {
+    let doses: Vec<Value> = (0..1500)
+        .map(|_| json!({"day": 1, "clock": "08:00", "dose_mg": 0}))
+        .collect();
+    bad(
+        "/api/simulate",
+        json!({"patient": "primary", "doses": doses}),
+        "doses",
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn wrong_methods_and_paths_answer_json() {
+    let (s, v, _) = call("GET", "/api/simulate", None).await;
+    assert_eq!(s, StatusCode::METHOD_NOT_ALLOWED);
+    assert!(v["error"].is_string());
+    let (s, v, _) = call("GET", "/api/nothing", None).await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+    assert!(v["error"].is_string());
+}
+
+#[tokio::test]
+async fn the_page_and_its_assets_are_embedded() {
+    for (path, ctype) in [
+        ("/", "text/html"),
+        ("/app.js", "text/javascript"),
+        ("/style.css", "text/css"),
+        ("/vendor/uPlot.iife.min.js", "text/javascript"),
+        ("/vendor/uPlot.min.css", "text/css"),
+    ] {
+        let (s, v, c) = call("GET", path, None).await;
+        assert_eq!(s, StatusCode::OK, "{path}");
+        assert!(c.starts_with(ctype), "{path}: {c}");
+        assert!(!v.as_str().unwrap().is_empty(), "{path}");
+    }
+    let (s, _, _) = call("GET", "/secret.txt", None).await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+}
+
+#[test]
+fn vendored_uplot_is_the_locked_version() {
+    let lock: Value = serde_json::from_str(include_str!("../../../../web/package-lock.json"))
+        .expect("web/package-lock.json is JSON");
+    let version = lock["packages"]["node_modules/uplot"]["version"]
+        .as_str()
+        .expect("uplot is locked");
+    let js = include_str!("static/vendor/uPlot.iife.min.js");
+    let banner = js.lines().next().unwrap_or_default();
+    assert_eq!(
+        banner,
+        format!("/*! https://github.com/leeoniya/uPlot (v{version}) */"),
+        "run `npm ci && npm run vendor` in web/"
+    );
+}
