@@ -9,6 +9,7 @@
 mod assets;
 mod error;
 mod presets;
+pub mod recommend;
 mod request;
 mod simulate;
 pub mod tablets;
@@ -186,14 +187,13 @@ async fn simulate_handler(
 }
 
 async fn recommend_handler(
-    State(_state): State<AppState>,
+    State(state): State<AppState>,
     body: Result<Bytes, BytesRejection>,
-) -> Result<Response, ApiError> {
-    let _: serde_json::Value = error::parse_json(body)?;
-    Err(ApiError::status(
-        StatusCode::SERVICE_UNAVAILABLE,
-        "the dose recommendation is not available in this build yet",
-    ))
+) -> Result<Json<recommend::RecommendResponse>, ApiError> {
+    let req: recommend::RecommendRequest = error::parse_json(body)?;
+    compute(&state, move || recommend::recommend(&req))
+        .await
+        .map(Json)
 }
 
 /// Bind and serve until Ctrl-C or SIGTERM.

@@ -314,3 +314,177 @@ fn vendored_uplot_is_the_locked_version() {
         "run `npm ci && npm run vendor` in web/"
     );
 }
+
+#[tokio::test]
+async fn recommend_minimal_request_works_as_is_and_keeps_every_limit() {
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["days"], 6);
+    assert_eq!(v["settings"]["preset"], "recommended");
+    assert_eq!(
+        v["settings"]["dose_times"],
+        json!(["08:00", "14:00", "20:00"])
+    );
+    let sched = v["schedule"].as_array().unwrap();
+    assert_eq!(sched.len(), 18, "three opportunities a day for 6 days");
+    for d in sched {
+        let mg = d["dose_mg"].as_f64().unwrap();
+        assert!(
+            (0.0..=15.0).contains(&mg) && (mg / 5.0).fract() == 0.0,
+            "{d}"
+        );
+        assert!(d["tablets"].is_string(), "{d}");
+    }
+    let days = v["days_summary"].as_array().unwrap();
+    assert_eq!(days.len(), 6);
+    for (i, d) in days.iter().enumerate() {
+        let total: f64 = sched
+            .iter()
+            .filter(|s| s["day"] == i as u64 + 1)
+            .map(|s| s["dose_mg"].as_f64().unwrap())
+            .sum();
+        assert_eq!(d["total_mg"].as_f64().unwrap(), total);
+        assert!(total <= 30.0);
+    }
+    assert_eq!(v["feasible"], true);
+    let tr = &v["trajectory"];
+    assert_eq!(tr["t_min"].as_array().unwrap().len(), 6 * 1440 + 1);
+    assert_eq!(tr["reference"][100], 10.0);
+    let names: Vec<&str> = v["comparison"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["hc20", "hc25"]);
+    // The recommendation tracks the goal better than either standard regimen.
+    let rmse = v["metrics"]["rmse_ug_dl"].as_f64().unwrap();
+    for c in v["comparison"].as_array().unwrap() {
+        assert!(
+            rmse < c["metrics"]["rmse_ug_dl"].as_f64().unwrap(),
+            "{rmse} vs {c}"
+        );
+    }
+    assert!(!v["assumptions"].as_array().unwrap().is_empty());
+}
+
+#[tokio::test]
+async fn recommend_takes_every_kind_of_goal() {
+    for (reference, kind) in [
+        (json!("sin"), "sin"),
+        (json!("healthy"), "healthy"),
+        (json!("12.5"), "constant"),
+        (json!([[0, 6], [480, 14], [1200, 8]]), "table"),
+    ] {
+        let (s, v) = post(
+            "/api/recommend",
+            json!({"patient": "secondary", "reference": reference, "days": 2,
+                   "compare": false, "sample_min": 30, "dose_step_mg": 2.5}),
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK, "{reference}: {v}");
+        assert_eq!(v["goal"]["kind"], kind);
+        assert_eq!(v["comparison"], json!([]));
+        assert_eq!(
+            v["trajectory"]["t_min"].as_array().unwrap().len(),
+            2 * 48 + 1
+        );
+        for d in v["schedule"].as_array().unwrap() {
+            let mg = d["dose_mg"].as_f64().unwrap();
+            assert_eq!((mg / 2.5).fract(), 0.0, "{d}");
+        }
+    }
+}
+
+#[tokio::test]
+async fn recommend_says_when_the_goal_is_not_reachable() {
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 15, "days": 2, "compare": false}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["feasible"], false);
+    let w = v["warnings"].as_array().unwrap();
+    assert!(
+        w.iter()
+            .any(|w| w.as_str().unwrap().contains("not reachable")),
+        "{v}"
+    );
+    assert!(v["highest_sustainable_ug_dl"].as_f64().unwrap() < 15.0);
+}
+
+#[tokio::test]
+async fn recommend_compares_measurements_with_the_current_regimen() {
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 2, "current_regimen": "hc25",
+               "measurements": [{"day": 1, "clock": "10:00", "cortisol_ug_dl": 12.0}]}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let m = &v["measurements"];
+    assert_eq!(m["compared_with"], "Standard 25 mg/day (15/5/5 mg)");
+    assert_eq!(m["points"][0]["clock"], "10:00");
+    assert!(
+        m["points"][0]["predicted_ug_dl"].as_f64().unwrap() > 5.0,
+        "{m}"
+    );
+}
+
+#[tokio::test]
+async fn recommend_bad_fields_are_named() {
+    let u = "/api/recommend";
+    let base = |extra: Value| {
+        let mut b = json!({"patient": "primary", "reference": 10});
+        for (k, v) in extra.as_object().unwrap() {
+            b[k] = v.clone();
+        }
+        b
+    };
+    bad(u, json!({"patient": "primary"}), "reference").await;
+    bad(u, json!({"reference": 10}), "patient").await;
+    bad(u, base(json!({"reference": "abc"})), "reference").await;
+    bad(u, base(json!({"reference": -3})), "reference").await;
+    bad(
+        u,
+        base(json!({"reference": [[600, 5], [300, 6]]})),
+        "reference",
+    )
+    .await;
+    bad(u, base(json!({"reference": {"level": 10}})), "reference").await;
+    bad(u, base(json!({"dose_step_mg": 3})), "dose_step_mg").await;
+    bad(u, base(json!({"max_dose_mg": -1})), "max_dose_mg").await;
+    bad(u, base(json!({"daily_max_mg": 1000})), "daily_max_mg").await;
+    bad(u, base(json!({"dose_times": "8h"})), "dose_times").await;
+    bad(u, base(json!({"dose_times": ["08:30"]})), "dose_times").await;
+    bad(u, base(json!({"dose_times": []})), "dose_times").await;
+    bad(u, base(json!({"days": 15})), "days").await;
+    bad(u, base(json!({"horizon": 1000})), "horizon").await;
+    bad(u, base(json!({"control_horizon": 0})), "control_horizon").await;
+    bad(u, base(json!({"ts_min": 7})), "ts_min").await;
+    bad(u, base(json!({"preset": "best"})), "preset").await;
+    bad(u, base(json!({"quantize": "floor"})), "quantize").await;
+    bad(u, base(json!({"sample_min": 0})), "sample_min").await;
+    bad(u, base(json!({"params": {"kappa": 0}})), "params.kappa").await;
+    bad(
+        u,
+        base(json!({"current_regimen": "hc30"})),
+        "current_regimen",
+    )
+    .await;
+    bad(u, base(json!({"weight_kg": 70})), "weight_kg").await;
+}
+
+#[test]
+fn day_lists_collapse_runs() {
+    use super::recommend::days_text;
+    assert_eq!(days_text(&[1, 2, 3, 5]), "1–3, 5");
+    assert_eq!(days_text(&[1, 2]), "1, 2");
+    assert_eq!(days_text(&[4]), "4");
+    assert_eq!(days_text(&[]), "");
+}

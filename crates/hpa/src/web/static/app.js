@@ -57,9 +57,8 @@ function fillParams() {
       if (p.min !== null && !p.min_exclusive) input.min = String(p.min);
       if (p.max !== null) input.max = String(p.max);
       tbody.append(el("tr", {},
-        el("td", { title: p.description }, el("code", { text: p.name }), " ", el("span", { class: "hint", text: p.description })),
-        el("td", {}, input),
-        el("td", { class: "hint", text: rangeText(p) })));
+        el("td", { title: p.description }, el("code", { text: p.name }), el("br"), el("span", { class: "hint", text: p.description })),
+        el("td", {}, input, el("br"), el("span", { class: "hint range", text: rangeText(p) }))));
     }
   }
 }
@@ -273,6 +272,7 @@ function renderCharts(r) {
     makeChart($("chart-acth"), "ACTH", "pg/mL", "acth", nr.acth_pg_ml, r, false),
     makeChart($("chart-crh"), "CRH", "pg/mL", "crh", nr.crh_pg_ml, r, false),
   ];
+  window.hpaCharts = charts; // for the end-to-end test
 }
 
 // ---------- exports ----------

@@ -1,0 +1,680 @@
+//! `POST /api/recommend`: the MPC's dose schedule for the next days (the closed loop of
+//! `hpa mpc`, from `hpa_core::run_closed_loop`), as a table a patient can follow, with the
+//! predicted curves, the standard 20 and 25 mg/day regimens for comparison, warnings, and the
+//! physician's measured cortisol compared with the model's prediction.
+//!
+//! Measured values are compared, not assimilated: the closed loop's Kalman filter reads the
+//! simulated patient's cortisol at every sample (as in the paper), and the library has no entry
+//! for outside measurements. The comparison is made against the regimen the patient was on when
+//! measured (`current_regimen`, default hc20), and a large mismatch is a warning that the model's
+//! parameters may not fit the patient.
+
+use std::collections::BTreeMap;
+use std::sync::OnceLock;
+
+use hpa_core::circadian::DAY_MIN;
+use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
+use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::dosing::{DoseModel, Regimen, format_clock, parse_clock};
+use hpa_core::metrics::{Metrics, metrics};
+use hpa_core::patient::{Patient, Preset};
+use hpa_core::reference::Reference;
+use hpa_core::simulate::Trajectory;
+use hpa_core::{HpaError, equilibrium::equilibrium};
+use serde::{Deserialize, Serialize};
+
+use super::error::ApiError;
+use super::presets::NORMAL_CORTISOL_UG_DL;
+use super::request::{
+    Curves, MAX_LIST_ITEMS, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem,
+    build_patient, check_days, compare_measurements, mismatch_warning, parse_dose_model,
+    parse_measurements, parse_regimen, round_sig, run_simulation,
+};
+
+/// Dose steps offered: the half 5 mg tablet and the whole one.
+pub const DOSE_STEPS_MG: [f64; 2] = [2.5, 5.0];
+/// Largest single dose the web assistant plans [mg].
+pub const MAX_DOSE_LIMIT_MG: f64 = 100.0;
+/// Largest daily maximum the web assistant plans with [mg].
+pub const DAILY_MAX_LIMIT_MG: f64 = 200.0;
+/// Most dosing times per day.
+pub const MAX_DOSE_TIMES: usize = 8;
+/// Longest prediction horizon [min] (2 days; the CLI allows 7).
+pub const MAX_HORIZON_MIN: f64 = 2.0 * DAY_MIN;
+/// Most free doses in the control horizon (the CLI allows 64).
+pub const MAX_CONTROL_HORIZON: usize = 12;
+/// Cap on the nodes of one `exact` search (the CLI's is 2 000 000); beyond it `round` decides.
+pub const MAX_EXACT_NODES: usize = 200_000;
+
+/// `reference`: a level in µg/dL, `"sin"`, `"healthy"`, or `[[t_min, cortisol], …]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum ReferenceSpec {
+    Level(f64),
+    Name(String),
+    Table(Vec<[f64; 2]>),
+}
+
+/// `dose_times`: `"08:00,14:00,20:00"` or `["08:00", "14:00", "20:00"]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum ClockList {
+    Text(String),
+    List(Vec<String>),
+}
+
+/// The request body. Only `patient` and `reference` are required.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecommendRequest {
+    pub patient: String,
+    #[serde(default)]
+    pub params: BTreeMap<String, f64>,
+    pub reference: ReferenceSpec,
+    pub preset: Option<String>,
+    pub days: Option<u32>,
+    pub dose_step_mg: Option<f64>,
+    pub max_dose_mg: Option<f64>,
+    pub daily_max_mg: Option<f64>,
+    pub dose_times: Option<ClockList>,
+    pub quantize: Option<String>,
+    pub horizon: Option<usize>,
+    pub control_horizon: Option<usize>,
+    pub ts_min: Option<f64>,
+    pub dose_model: Option<String>,
+    #[serde(default)]
+    pub measurements: Vec<Measurement>,
+    pub current_regimen: Option<RegimenSpec>,
+    pub compare: Option<bool>,
+    pub sample_min: Option<u32>,
+}
+
+/// The settings that ran (defaults filled in).
+#[derive(Debug, Clone, Serialize)]
+pub struct Settings {
+    pub preset: String,
+    pub dose_step_mg: f64,
+    pub max_dose_mg: f64,
+    pub daily_max_mg: f64,
+    pub dose_times: Vec<String>,
+    pub quantize: &'static str,
+    pub horizon: usize,
+    pub control_horizon: usize,
+    pub ts_min: f64,
+    pub dose_model: &'static str,
+    pub sample_min: u32,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Goal {
+    /// `constant`, `sin`, `healthy` or `table`.
+    pub kind: &'static str,
+    pub description: String,
+    /// Daily mean of the goal [µg/dL].
+    pub daily_mean_ug_dl: f64,
+}
+
+/// One dose of the recommended schedule.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlannedDose {
+    #[serde(flatten)]
+    pub item: ScheduleItem,
+    /// The optimizer's continuous dose before rounding to the step [mg] (`null` if it failed).
+    pub continuous_mg: Option<f64>,
+    /// The optimizer failed and the documented safe fallback decided.
+    pub fallback: bool,
+    /// The dose equals the per-dose maximum.
+    pub at_dose_limit: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct DaySummary {
+    pub day: u32,
+    pub total_mg: f64,
+    pub tablets: Vec<String>,
+    pub daily_max_reached: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricsOut {
+    pub rmse_ug_dl: f64,
+    pub mean_cortisol_ug_dl: f64,
+    pub min_cortisol_ug_dl: f64,
+    pub max_cortisol_ug_dl: f64,
+    pub time_in_range: f64,
+}
+
+impl From<Metrics> for MetricsOut {
+    fn from(m: Metrics) -> Self {
+        MetricsOut {
+            rmse_ug_dl: round_sig(m.rmse_ug_dl, 5),
+            mean_cortisol_ug_dl: round_sig(m.mean_cortisol_ug_dl, 5),
+            min_cortisol_ug_dl: round_sig(m.min_cortisol_ug_dl, 5),
+            max_cortisol_ug_dl: round_sig(m.max_cortisol_ug_dl, 5),
+            time_in_range: round_sig(m.time_in_range, 5),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub name: &'static str,
+    pub label: &'static str,
+    pub daily_total_mg: f64,
+    pub metrics: MetricsOut,
+    pub trajectory: Curves,
+}
+
+/// The response body.
+#[derive(Debug, Clone, Serialize)]
+pub struct RecommendResponse {
+    pub patient: String,
+    pub days: u32,
+    pub settings: Settings,
+    pub goal: Goal,
+    pub schedule: Vec<PlannedDose>,
+    pub days_summary: Vec<DaySummary>,
+    pub feasible: bool,
+    /// Highest daily-mean cortisol sustainable under the daily maximum [µg/dL].
+    pub highest_sustainable_ug_dl: f64,
+    pub warnings: Vec<String>,
+    /// The controller's own notes (also among the warnings).
+    pub notes: Vec<String>,
+    pub assumptions: Vec<String>,
+    pub metrics: MetricsOut,
+    pub trajectory: Curves,
+    pub comparison: Vec<Comparison>,
+    pub measurements: Option<MeasurementComparison>,
+}
+
+/// Map a library error from the MPC settings to the request field it came from.
+fn config_error(e: &HpaError) -> ApiError {
+    let field = match e {
+        HpaError::InvalidInput { what, .. } => match what.as_str() {
+            "dose-times" => "dose_times",
+            "dose-step-mg" => "dose_step_mg",
+            "max-dose-mg" => "max_dose_mg",
+            "daily-max-mg" => "daily_max_mg",
+            "control-horizon" => "control_horizon",
+            "horizon" => "horizon",
+            "ts-min" | "ts_min" | "sample time" => "ts_min",
+            "days" => "days",
+            w if w.starts_with("reference") => "reference",
+            _ => "params",
+        },
+        _ => "params",
+    };
+    ApiError::from_hpa(field, e)
+}
+
+/// The healthy individual's daily cortisol profile: the normal preset simulated from its
+/// equilibrium for 6 days without doses, day 6 sampled every 10 minutes (periodic by then).
+pub fn healthy_profile() -> Result<&'static [(f64, f64)], ApiError> {
+    static PROFILE: OnceLock<Result<Vec<(f64, f64)>, String>> = OnceLock::new();
+    let r = PROFILE.get_or_init(|| {
+        let p = Patient::preset(Preset::Normal);
+        let x0 = equilibrium(&p).map_err(|e| e.to_string())?.state;
+        let tr = run_simulation(
+            &p,
+            DoseModel::Bolus,
+            hpa_core::simulate::PlantState::new(x0),
+            &[],
+            6,
+            10.0,
+        )
+        .map_err(|e| e.error)?;
+        Ok(tr
+            .t_min
+            .iter()
+            .zip(&tr.x)
+            .filter(|(t, _)| **t >= 5.0 * DAY_MIN && **t < 6.0 * DAY_MIN)
+            .map(|(t, x)| (t - 5.0 * DAY_MIN, x[2]))
+            .collect())
+    });
+    r.as_deref().map_err(|e| {
+        ApiError::status(
+            axum::http::StatusCode::INTERNAL_SERVER_ERROR,
+            format!("cannot compute the healthy profile: {e}"),
+        )
+    })
+}
+
+fn parse_reference(spec: &ReferenceSpec) -> Result<(Reference, Goal), ApiError> {
+    let bad = |e: HpaError| ApiError::field("reference", e.to_string());
+    let (r, kind, description) = match spec {
+        ReferenceSpec::Level(v) => (
+            Reference::constant(*v).map_err(bad)?,
+            "constant",
+            format!("constant {v} µg/dL"),
+        ),
+        ReferenceSpec::Name(s) if s == "sin" => (
+            Reference::Sin,
+            "sin",
+            "sinusoid 10 + 5·cos(2π(t − 14:00)/24 h) µg/dL: 15 at 14:00, 5 at 02:00".to_string(),
+        ),
+        ReferenceSpec::Name(s) if s == "healthy" => (
+            Reference::table(healthy_profile()?.to_vec()).map_err(bad)?,
+            "healthy",
+            "the healthy individual's daily profile (normal preset, day 6 from equilibrium)"
+                .to_string(),
+        ),
+        ReferenceSpec::Name(s) => match s.trim().parse::<f64>() {
+            Ok(v) => (
+                Reference::constant(v).map_err(bad)?,
+                "constant",
+                format!("constant {v} µg/dL"),
+            ),
+            Err(_) => {
+                return Err(ApiError::field(
+                    "reference",
+                    format!(
+                        "`{s}`: expected a level in µg/dL, \"sin\", \"healthy\" or a list of \
+                         [t_min, cortisol] points"
+                    ),
+                ));
+            }
+        },
+        ReferenceSpec::Table(points) => {
+            if points.len() > MAX_LIST_ITEMS {
+                return Err(ApiError::field(
+                    "reference",
+                    format!("{} points: at most {MAX_LIST_ITEMS}", points.len()),
+                ));
+            }
+            let n = points.len();
+            (
+                Reference::table(points.iter().map(|p| (p[0], p[1])).collect()).map_err(bad)?,
+                "table",
+                format!("daily table of {n} points, interpolated linearly"),
+            )
+        }
+    };
+    let mean = r.daily_mean();
+    Ok((
+        r,
+        Goal {
+            kind,
+            description,
+            daily_mean_ug_dl: round_sig(mean, 4),
+        },
+    ))
+}
+
+fn parse_clock_list(spec: &ClockList) -> Result<Vec<f64>, ApiError> {
+    let items: Vec<String> = match spec {
+        ClockList::Text(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
+        ClockList::List(v) => v.clone(),
+    };
+    if items.is_empty() || items.len() > MAX_DOSE_TIMES {
+        return Err(ApiError::field(
+            "dose_times",
+            format!(
+                "{} times: expected 1 to {MAX_DOSE_TIMES} clock times",
+                items.len()
+            ),
+        ));
+    }
+    let mut v = items
+        .iter()
+        .map(|s| parse_clock(s).map_err(|e| ApiError::field("dose_times", e.to_string())))
+        .collect::<Result<Vec<_>, _>>()?;
+    v.sort_by(f64::total_cmp);
+    Ok(v)
+}
+
+fn check_limit(field: &str, v: f64, max: f64) -> Result<f64, ApiError> {
+    if v.is_finite() && (0.0..=max).contains(&v) {
+        Ok(v)
+    } else {
+        Err(ApiError::field(
+            field,
+            format!("{v} mg: expected a number of mg from 0 to {max}"),
+        ))
+    }
+}
+
+/// The MPC settings from the preset and the request's overrides, checked.
+fn build_config(req: &RecommendRequest) -> Result<MpcConfig, ApiError> {
+    let mut cfg = MpcConfig::preset(req.preset.as_deref().unwrap_or("recommended"))
+        .map_err(|e| ApiError::field("preset", e.to_string()))?;
+    if let Some(q) = req.dose_step_mg {
+        if !DOSE_STEPS_MG.contains(&q) {
+            return Err(ApiError::field(
+                "dose_step_mg",
+                format!("{q} mg: expected 2.5 (half a 5 mg tablet) or 5"),
+            ));
+        }
+        cfg.dose_step_mg = q;
+    }
+    if let Some(v) = req.max_dose_mg {
+        cfg.max_dose_mg = check_limit("max_dose_mg", v, MAX_DOSE_LIMIT_MG)?;
+    }
+    if let Some(v) = req.daily_max_mg {
+        cfg.daily_max_mg = check_limit("daily_max_mg", v, DAILY_MAX_LIMIT_MG)?;
+    }
+    if let Some(t) = &req.dose_times {
+        cfg.dose_times_min = parse_clock_list(t)?;
+    }
+    if let Some(q) = &req.quantize {
+        cfg.quantize = q
+            .parse::<Quantize>()
+            .map_err(|e| ApiError::field("quantize", e.to_string()))?;
+    }
+    if let Some(ts) = req.ts_min {
+        if !(ts.is_finite() && (5.0..=240.0).contains(&ts)) {
+            return Err(ApiError::field(
+                "ts_min",
+                format!("{ts} min: expected a sample time from 5 to 240 min that divides 1440"),
+            ));
+        }
+        cfg.ts_min = ts;
+    }
+    if let Some(h) = req.horizon {
+        cfg.horizon = h;
+    }
+    if cfg.horizon == 0 || cfg.horizon as f64 * cfg.ts_min > MAX_HORIZON_MIN {
+        return Err(ApiError::field(
+            "horizon",
+            format!(
+                "{} samples of {} min: expected 1 to {} samples (at most 2 days)",
+                cfg.horizon,
+                cfg.ts_min,
+                (MAX_HORIZON_MIN / cfg.ts_min) as usize
+            ),
+        ));
+    }
+    if let Some(nc) = req.control_horizon {
+        if nc == 0 || nc > MAX_CONTROL_HORIZON {
+            return Err(ApiError::field(
+                "control_horizon",
+                format!("{nc}: expected 1 to {MAX_CONTROL_HORIZON} free doses"),
+            ));
+        }
+        cfg.control_horizon = nc;
+    }
+    cfg.dose_model = parse_dose_model(req.dose_model.as_deref())?;
+    cfg.max_exact_nodes = cfg.max_exact_nodes.min(MAX_EXACT_NODES);
+    cfg.validate().map_err(|e| config_error(&e))?;
+    Ok(cfg)
+}
+
+/// Days as text with runs collapsed: [1, 2, 3, 5] → "1–3, 5".
+pub fn days_text(days: &[u32]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < days.len() {
+        let mut j = i;
+        while j + 1 < days.len() && days[j + 1] == days[j] + 1 {
+            j += 1;
+        }
+        parts.push(match j - i {
+            0 => days[i].to_string(),
+            1 => format!("{}, {}", days[i], days[j]),
+            _ => format!("{}–{}", days[i], days[j]),
+        });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+fn is_at(v: f64, limit: f64) -> bool {
+    limit > 0.0 && v >= limit - 1e-9
+}
+
+fn warnings_for(
+    res: &ClosedLoopResult,
+    cfg: &MpcConfig,
+    goal: &Goal,
+    patient_edited: bool,
+) -> Vec<String> {
+    let mut w = Vec::new();
+    if !res.feasible {
+        w.push(format!(
+            "Goal not reachable: its daily mean of {} µg/dL cannot be sustained with at most {} mg \
+             a day; the highest sustainable daily-mean cortisol is about {:.1} µg/dL. Lower the \
+             goal or, if clinically justified, raise the daily maximum.",
+            goal.daily_mean_ug_dl, cfg.daily_max_mg, res.highest_sustainable_ug_dl
+        ));
+    }
+    let mut at_dose: BTreeMap<String, Vec<u32>> = BTreeMap::new();
+    for d in res
+        .decisions
+        .iter()
+        .filter(|d| is_at(d.dose_mg, cfg.max_dose_mg))
+    {
+        at_dose
+            .entry(format_clock(d.clock_min))
+            .or_default()
+            .push(d.day);
+    }
+    if !at_dose.is_empty() {
+        let places: Vec<String> = at_dose
+            .iter()
+            .map(|(clock, days)| format!("{clock} on day {}", days_text(days)))
+            .collect();
+        w.push(format!(
+            "Per-dose limit of {} mg reached at {}: the limit is binding there.",
+            cfg.max_dose_mg,
+            places.join("; ")
+        ));
+    }
+    let at_day: Vec<u32> = res
+        .daily_totals_mg
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| is_at(**t, cfg.daily_max_mg))
+        .map(|(i, _)| i as u32 + 1)
+        .collect();
+    if !at_day.is_empty() {
+        w.push(format!(
+            "Daily maximum of {} mg reached on day {}.",
+            cfg.daily_max_mg,
+            days_text(&at_day)
+        ));
+    }
+    let fallbacks = res.decisions.iter().filter(|d| d.fallback).count();
+    if fallbacks > 0 {
+        w.push(format!(
+            "The optimizer failed {fallbacks} time(s); those doses come from the safe fallback \
+             (the dose of the same time the day before, within every limit)."
+        ));
+    }
+    let m = &res.metrics;
+    let [lo, hi] = NORMAL_CORTISOL_UG_DL;
+    if m.min_cortisol_ug_dl < lo {
+        w.push(format!(
+            "Predicted cortisol falls to {:.1} µg/dL, below the normal range ({lo}–{hi} µg/dL), \
+             from day 2 on.",
+            m.min_cortisol_ug_dl
+        ));
+    }
+    if m.max_cortisol_ug_dl > hi {
+        w.push(format!(
+            "Predicted cortisol peaks at {:.1} µg/dL, above the normal range ({lo}–{hi} µg/dL).",
+            m.max_cortisol_ug_dl
+        ));
+    }
+    if patient_edited {
+        w.push(
+            "The patient's parameters were edited: the schedule is only as good as those values."
+                .to_string(),
+        );
+    }
+    for n in &res.notes {
+        if !w.contains(n) {
+            w.push(n.clone());
+        }
+    }
+    w
+}
+
+fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str) -> Vec<String> {
+    vec![
+        format!(
+            "Patient model: the {preset} preset of the seed paper's HPA-axis model, with the \
+             listed parameters; individual patients differ."
+        ),
+        "Day 1 starts at 00:00 from the untreated steady state (no hydrocortisone on board); \
+         day 1 is the start-up, so metrics count from day 2."
+            .to_string(),
+        format!(
+            "Doses are taken exactly at {} and act as the {} dose model describes{}.",
+            cfg.dose_times_min
+                .iter()
+                .map(|t| format_clock(*t))
+                .collect::<Vec<_>>()
+                .join(", "),
+            cfg.dose_model.name(),
+            if cfg.dose_model == DoseModel::Bolus {
+                " (an immediate rise of cortisol by kappa µg/dL per mg)"
+            } else {
+                " (first-order absorption from the gut)"
+            }
+        ),
+        format!(
+            "Goal: {}; the controller ({} preset) re-plans at every dose from the model's own \
+             cortisol, sampled every {} min; no stress, illness or missed doses are modelled.",
+            goal.description, cfg.preset, cfg.ts_min
+        ),
+        "Tablets: hydrocortisone 5, 10 and 20 mg, scored, so halves (2.5, 5, 10 mg) can be taken."
+            .to_string(),
+    ]
+}
+
+fn daily_tablets(res: &ClosedLoopResult, day: u32) -> Vec<String> {
+    res.decisions
+        .iter()
+        .filter(|d| d.day == day && d.dose_mg > 0.0)
+        .map(|d| {
+            format!(
+                "{} {}",
+                format_clock(d.clock_min),
+                super::tablets::format_tablets(d.dose_mg)
+                    .unwrap_or_else(|| format!("{} mg", round_sig(d.dose_mg, 4)))
+            )
+        })
+        .collect()
+}
+
+fn reference_values(tr: &Trajectory, r: &Reference) -> Vec<f64> {
+    tr.t_min.iter().map(|t| r.value(*t)).collect()
+}
+
+/// Validate, run the closed loop and the comparisons, and build the response.
+pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> {
+    let patient = build_patient(&req.patient, &req.params)?;
+    let (reference, goal) = parse_reference(&req.reference)?;
+    let days = check_days(req.days)?;
+    let sample_min = req.sample_min.unwrap_or(1);
+    if !(1..=60).contains(&sample_min) {
+        return Err(ApiError::field(
+            "sample_min",
+            format!("{sample_min}: expected a whole number of minutes from 1 to 60"),
+        ));
+    }
+    let cfg = build_config(req)?;
+    let measured = parse_measurements(&req.measurements, days)?;
+    let current = match &req.current_regimen {
+        None => Regimen::hc20(),
+        some => parse_regimen("current_regimen", some.as_ref())?,
+    };
+
+    let res = run_closed_loop(&patient, &cfg, &reference, days).map_err(|e| config_error(&e))?;
+    let step = sample_min as usize;
+
+    let mut comparison = Vec::new();
+    let mut measured_cmp = None;
+    let x0 = hpa_core::simulate::PlantState::new(res.trajectory.x[0]);
+    if req.compare.unwrap_or(true) {
+        for (name, label, reg) in [
+            ("hc20", "Standard 20 mg/day (12/4/4 mg)", Regimen::hc20()),
+            ("hc25", "Standard 25 mg/day (15/5/5 mg)", Regimen::hc25()),
+        ] {
+            let tr = run_simulation(&patient, cfg.dose_model, x0, &reg.events(days), days, 1.0)?;
+            let r = reference_values(&tr, &reference);
+            if !measured.is_empty() && reg == current {
+                measured_cmp = compare_measurements(&measured, &tr, label);
+            }
+            comparison.push(Comparison {
+                name,
+                label,
+                daily_total_mg: reg.daily_total_mg(),
+                metrics: metrics(&tr, &r).into(),
+                trajectory: Curves::from_trajectory(&tr, step, None),
+            });
+        }
+    }
+    if !measured.is_empty() && measured_cmp.is_none() {
+        let tr = run_simulation(
+            &patient,
+            cfg.dose_model,
+            x0,
+            &current.events(days),
+            days,
+            1.0,
+        )?;
+        measured_cmp = compare_measurements(&measured, &tr, "the current regimen");
+    }
+
+    let mut warnings = warnings_for(&res, &cfg, &goal, !req.params.is_empty());
+    warnings.extend(measured_cmp.iter().filter_map(mismatch_warning));
+
+    let schedule = res
+        .decisions
+        .iter()
+        .map(|d| PlannedDose {
+            item: ScheduleItem::new(d.t_min, d.dose_mg),
+            continuous_mg: d
+                .continuous_mg
+                .is_finite()
+                .then(|| round_sig(d.continuous_mg, 4)),
+            fallback: d.fallback,
+            at_dose_limit: is_at(d.dose_mg, cfg.max_dose_mg),
+        })
+        .collect();
+    let days_summary = res
+        .daily_totals_mg
+        .iter()
+        .enumerate()
+        .map(|(i, &t)| DaySummary {
+            day: i as u32 + 1,
+            total_mg: round_sig(t, 6),
+            tablets: daily_tablets(&res, i as u32 + 1),
+            daily_max_reached: is_at(t, cfg.daily_max_mg),
+        })
+        .collect();
+
+    Ok(RecommendResponse {
+        patient: req.patient.clone(),
+        days,
+        settings: Settings {
+            preset: cfg.preset.clone(),
+            dose_step_mg: cfg.dose_step_mg,
+            max_dose_mg: cfg.max_dose_mg,
+            daily_max_mg: cfg.daily_max_mg,
+            dose_times: cfg
+                .dose_times_min
+                .iter()
+                .map(|t| format_clock(*t))
+                .collect(),
+            quantize: cfg.quantize.name(),
+            horizon: cfg.horizon,
+            control_horizon: cfg.control_horizon,
+            ts_min: cfg.ts_min,
+            dose_model: cfg.dose_model.name(),
+            sample_min,
+        },
+        assumptions: assumptions(&cfg, &goal, patient.preset.name()),
+        goal,
+        schedule,
+        days_summary,
+        feasible: res.feasible,
+        highest_sustainable_ug_dl: round_sig(res.highest_sustainable_ug_dl, 4),
+        warnings,
+        notes: res.notes.clone(),
+        metrics: res.metrics.into(),
+        trajectory: Curves::from_trajectory(&res.trajectory, step, Some(&res.reference_ug_dl)),
+        comparison,
+        measurements: measured_cmp,
+    })
+}
