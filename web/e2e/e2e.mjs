@@ -53,7 +53,7 @@ try {
   await page.waitForSelector("body[data-ready='1']", { timeout: 10000 });
   const presets = await page.$$eval("#patient option", (os) => os.map((o) => o.value));
   check(presets.join() === "normal,primary,secondary", `patient presets listed (${presets})`);
-  const ranges = await page.$$eval("#key-params tbody tr", (rs) => rs.map((r) => r.cells[2].textContent));
+  const ranges = await page.$$eval("#key-params tbody tr .range", (rs) => rs.map((r) => r.textContent));
   check(ranges.length >= 4 && ranges.every((r) => r.length > 0), `key parameters with their valid range (${ranges.length})`);
 
   await page.selectOption("#patient", "primary");
