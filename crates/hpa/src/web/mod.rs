@@ -50,22 +50,38 @@ pub struct Args {
     pub bind: IpAddr,
 }
 
-/// Shared state: the computation slots.
+/// Shared state: the computation slots and the time limits.
 #[derive(Clone)]
 pub struct AppState {
     slots: Arc<Semaphore>,
+    queue_timeout: Duration,
+    compute_timeout: Duration,
 }
 
 impl Default for AppState {
     fn default() -> Self {
         AppState {
             slots: Arc::new(Semaphore::new(MAX_CONCURRENT)),
+            queue_timeout: QUEUE_TIMEOUT,
+            compute_timeout: COMPUTE_TIMEOUT,
         }
     }
 }
 
 /// The application: API routes, the embedded page, limits and panic catching.
 pub fn router() -> Router {
+    with_layers(routes(), AppState::default())
+}
+
+/// The body limit and the panic catcher around `routes`.
+fn with_layers(routes: Router<AppState>, state: AppState) -> Router {
+    routes
+        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        .layer(CatchPanicLayer::custom(panic_response))
+        .with_state(state)
+}
+
+fn routes() -> Router<AppState> {
     let api_fallback = || any(|| async { method_not_allowed() });
     Router::new()
         .route(
@@ -83,9 +99,6 @@ pub fn router() -> Router {
         .route("/api", api_fallback())
         .route("/api/{*rest}", any(|| async { api_not_found() }))
         .fallback(static_asset)
-        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
-        .layer(CatchPanicLayer::custom(panic_response))
-        .with_state(AppState::default())
 }
 
 fn method_not_allowed() -> ApiError {
@@ -151,7 +164,7 @@ where
             "the server is busy with other computations; try again in a moment",
         )
     };
-    let permit = tokio::time::timeout(QUEUE_TIMEOUT, state.slots.clone().acquire_owned())
+    let permit = tokio::time::timeout(state.queue_timeout, state.slots.clone().acquire_owned())
         .await
         .map_err(|_| busy())?
         .map_err(|_| busy())?;
@@ -159,12 +172,12 @@ where
         let _permit = permit; // released when the computation ends, even after a timeout
         f()
     });
-    match tokio::time::timeout(COMPUTE_TIMEOUT, task).await {
+    match tokio::time::timeout(state.compute_timeout, task).await {
         Err(_) => Err(ApiError::status(
             StatusCode::SERVICE_UNAVAILABLE,
             format!(
-                "the computation took longer than {} s; ask for fewer days or a simpler setup",
-                COMPUTE_TIMEOUT.as_secs()
+                "the computation took longer than {:.1} s; ask for fewer days or a simpler setup",
+                state.compute_timeout.as_secs_f64()
             ),
         )),
         Ok(Err(_join)) => Err(ApiError::status(

@@ -7,6 +7,9 @@ use hpa_core::dosing::{Regimen, format_clock};
 use hpa_core::patient::{Patient, Preset};
 use serde::Serialize;
 
+use hpa_core::control::MpcConfig;
+
+use super::recommend;
 use super::request::{DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_SAMPLE_MIN};
 use super::tablets::TABLET_STRENGTHS_MG;
 
@@ -24,7 +27,23 @@ pub struct PresetsResponse {
     regimens: Vec<RegimenInfo>,
     normal_ranges: NormalRanges,
     tablets_mg: Vec<f64>,
+    controllers: Vec<ControllerInfo>,
     limits: Limits,
+}
+
+/// The MPC presets' settings: the defaults of `/api/recommend`.
+#[derive(Serialize)]
+struct ControllerInfo {
+    name: String,
+    dose_step_mg: f64,
+    max_dose_mg: f64,
+    daily_max_mg: f64,
+    dose_times: Vec<String>,
+    quantize: &'static str,
+    horizon: usize,
+    control_horizon: usize,
+    ts_min: f64,
+    dose_model: &'static str,
 }
 
 #[derive(Serialize)]
@@ -78,6 +97,12 @@ struct Limits {
     max_list_items: usize,
     max_sample_min: f64,
     max_body_bytes: usize,
+    dose_steps_mg: [f64; 2],
+    max_dose_mg: f64,
+    daily_max_mg: f64,
+    max_dose_times: usize,
+    max_horizon_min: f64,
+    max_control_horizon: usize,
 }
 
 fn bounds(d: Domain) -> (Option<f64>, bool, Option<f64>) {
@@ -155,12 +180,33 @@ pub fn presets() -> PresetsResponse {
             cortisol_ug_dl: NORMAL_CORTISOL_UG_DL,
         },
         tablets_mg: TABLET_STRENGTHS_MG.iter().rev().copied().collect(),
+        controllers: [MpcConfig::recommended(), MpcConfig::paper()]
+            .into_iter()
+            .map(|c| ControllerInfo {
+                dose_step_mg: c.dose_step_mg,
+                max_dose_mg: c.max_dose_mg,
+                daily_max_mg: c.daily_max_mg,
+                dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
+                quantize: c.quantize.name(),
+                horizon: c.horizon,
+                control_horizon: c.control_horizon,
+                ts_min: c.ts_min,
+                dose_model: c.dose_model.name(),
+                name: c.preset,
+            })
+            .collect(),
         limits: Limits {
             max_days: MAX_DAYS,
             default_days: DEFAULT_DAYS,
             max_list_items: MAX_LIST_ITEMS,
             max_sample_min: MAX_SAMPLE_MIN,
             max_body_bytes: super::MAX_BODY_BYTES,
+            dose_steps_mg: recommend::DOSE_STEPS_MG,
+            max_dose_mg: recommend::MAX_DOSE_LIMIT_MG,
+            daily_max_mg: recommend::DAILY_MAX_LIMIT_MG,
+            max_dose_times: recommend::MAX_DOSE_TIMES,
+            max_horizon_min: recommend::MAX_HORIZON_MIN,
+            max_control_horizon: recommend::MAX_CONTROL_HORIZON,
         },
     }
 }

@@ -79,6 +79,12 @@ async fn presets_list_every_preset_with_parameter_ranges() {
     assert_eq!(v["normal_ranges"]["acth_pg_ml"], json!([5.0, 50.0]));
     assert_eq!(v["normal_ranges"]["crh_pg_ml"], json!([2.0, 28.0]));
     assert_eq!(v["regimens"][0]["daily_total_mg"], 20.0);
+    let rec = &v["controllers"][0];
+    assert_eq!(rec["name"], "recommended");
+    assert_eq!(rec["max_dose_mg"], 15.0);
+    assert_eq!(rec["daily_max_mg"], 30.0);
+    assert_eq!(rec["dose_times"], json!(["08:00", "14:00", "20:00"]));
+    assert_eq!(v["controllers"][1]["name"], "paper");
 }
 
 #[tokio::test]
@@ -487,4 +493,88 @@ fn day_lists_collapse_runs() {
     assert_eq!(days_text(&[1, 2]), "1, 2");
     assert_eq!(days_text(&[4]), "4");
     assert_eq!(days_text(&[]), "");
+}
+
+fn test_state(queue_ms: u64, compute_ms: u64, slots: usize) -> super::AppState {
+    super::AppState {
+        slots: std::sync::Arc::new(tokio::sync::Semaphore::new(slots)),
+        queue_timeout: std::time::Duration::from_millis(queue_ms),
+        compute_timeout: std::time::Duration::from_millis(compute_ms),
+    }
+}
+
+#[tokio::test]
+async fn a_computation_over_the_time_limit_answers_503() {
+    let state = test_state(1000, 50, 1);
+    let r = super::compute(&state, || {
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        Ok(())
+    })
+    .await;
+    let e = r.unwrap_err();
+    assert_eq!(e.status, StatusCode::SERVICE_UNAVAILABLE);
+    assert!(e.error.contains("longer than"), "{}", e.error);
+}
+
+#[tokio::test]
+async fn a_request_waits_for_a_slot_then_gives_up_with_503() {
+    let state = test_state(50, 5000, 1);
+    let busy = state.clone();
+    let long = tokio::spawn(async move {
+        super::compute(&busy, || {
+            std::thread::sleep(std::time::Duration::from_millis(400));
+            Ok(1)
+        })
+        .await
+    });
+    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    let e = super::compute(&state, || Ok(2)).await.unwrap_err();
+    assert_eq!(e.status, StatusCode::SERVICE_UNAVAILABLE);
+    assert!(e.error.contains("busy"), "{}", e.error);
+    assert_eq!(long.await.unwrap().unwrap(), 1);
+    // The slot is free again.
+    assert_eq!(super::compute(&state, || Ok(3)).await.unwrap(), 3);
+}
+
+#[tokio::test]
+async fn a_panic_in_a_computation_answers_500_json() {
+    let state = test_state(1000, 1000, 1);
+    let e = super::compute::<(), _>(&state, || panic!("boom"))
+        .await
+        .unwrap_err();
+    assert_eq!(e.status, StatusCode::INTERNAL_SERVER_ERROR);
+    assert!(!e.error.contains("boom"), "no internals leak: {}", e.error);
+}
+
+#[tokio::test]
+async fn a_panic_in_a_handler_answers_500_json() {
+    let routes = super::routes().route(
+        "/panic",
+        axum::routing::get(|| async {
+            if true {
+                panic!("boom");
+            }
+        }),
+    );
+    let app = super::with_layers(routes, test_state(1000, 1000, 1));
+    let resp = app
+        .oneshot(Request::get("/panic").body(Body::empty()).unwrap())
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), StatusCode::INTERNAL_SERVER_ERROR);
+    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+    let v: Value = serde_json::from_slice(&bytes).unwrap();
+    assert!(
+        v["error"].as_str().unwrap().contains("internal error"),
+        "{v}"
+    );
+}
+
+#[tokio::test]
+async fn recommend_body_over_the_limit_is_413() {
+    let points: Vec<Value> = (0..6000).map(|i| json!([i as f64 * 0.2, 10.0])).collect();
+    let body = json!({"patient": "primary", "reference": points}).to_string();
+    assert!(body.len() > super::MAX_BODY_BYTES);
+    let (s, v, _) = call("POST", "/api/recommend", Some(body)).await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE, "{v}");
 }

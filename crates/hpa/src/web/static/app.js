@@ -357,6 +357,19 @@ async function init() {
   sel.addEventListener("change", fillParams);
   $("reset-params").addEventListener("click", fillParams);
   $("days").max = String(presets.limits.max_days);
+  $("days").value = String(presets.limits.default_days);
+  $("max-dose").max = String(presets.limits.max_dose_mg);
+  $("daily-max").max = String(presets.limits.daily_max_mg);
+  const fillLimits = () => {
+    const c = presets.controllers.find((x) => x.name === $("preset").value);
+    if (!c) return;
+    $("dose-step").value = String(c.dose_step_mg);
+    $("max-dose").value = String(c.max_dose_mg);
+    $("daily-max").value = String(c.daily_max_mg);
+    $("dose-times").value = c.dose_times.join(",");
+  };
+  fillLimits();
+  $("preset").addEventListener("change", fillLimits);
   $("form").addEventListener("submit", recommend);
   $("export-schedule").addEventListener("click", () => last && download("hpa-schedule.csv", scheduleCsv(last)));
   $("export-curves").addEventListener("click", () => last && download("hpa-curves.csv", curvesCsv(last)));
