@@ -204,7 +204,13 @@ fn config_error(e: &HpaError) -> ApiError {
         },
         _ => "params",
     };
-    ApiError::from_hpa(field, e)
+    match e {
+        // Name the setting as the API spells it, not as the CLI flag.
+        HpaError::InvalidInput { detail, .. } if field != "params" => {
+            ApiError::field(field, format!("invalid {field}: {detail}"))
+        }
+        _ => ApiError::from_hpa(field, e),
+    }
 }
 
 /// The healthy individual's daily cortisol profile: the normal preset simulated from its
