@@ -47,7 +47,12 @@ try {
     return route.abort();
   });
   page.on("pageerror", (e) => errors.push(`page error: ${e.message}`));
-  page.on("console", (m) => { if (m.type() === "error") errors.push(`console: ${m.text()}`); });
+  let expect400 = false; // the deliberate bad request at the end makes chromium log its 400
+  page.on("console", (m) => {
+    if (m.type() !== "error") return;
+    if (expect400 && m.text().includes("status of 400")) return;
+    errors.push(`console: ${m.text()}`);
+  });
 
   await page.goto(url);
   await page.waitForSelector("body[data-ready='1']", { timeout: 10000 });
@@ -135,6 +140,14 @@ try {
   const formShown = await page.isVisible("#form");
   check(!formShown && (await page.isVisible("#schedule")), "print layout hides the form and keeps the schedule");
   await page.emulateMedia({ media: "screen" });
+
+  // A bad input: the API's error, naming the field, is shown next to the button.
+  expect400 = true;
+  await page.fill("#dose-times", "08:15");
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Error"), null, { timeout: 30000 });
+  const err = await page.textContent("#status");
+  check(err.includes("dose_times") && err.includes("08:15"), `a bad dosing time is reported with its field (${err})`);
 
   check(foreign.length === 0, `no request left the server (${foreign.join(", ") || "none"})`);
   check(errors.length === 0, `no page errors (${errors.join("; ") || "none"})`);

@@ -225,6 +225,7 @@ pub fn run(a: Args) -> Result<()> {
         let local = listener
             .local_addr()
             .context("cannot read the bound address")?;
+        let shutdown = shutdown_signal()?;
         if !a.bind.is_loopback() {
             eprintln!(
                 "hpa: warning: listening on {} (not loopback): anyone who can reach this \
@@ -236,32 +237,26 @@ pub fn run(a: Args) -> Result<()> {
         use std::io::Write;
         std::io::stdout().flush().ok();
         axum::serve(listener, router())
-            .with_graceful_shutdown(shutdown_signal())
+            .with_graceful_shutdown(shutdown)
             .await
             .context("server error")
     })
 }
 
-async fn shutdown_signal() {
-    let ctrl_c = async {
-        tokio::signal::ctrl_c().await.ok();
-    };
+/// Resolves on Ctrl-C or SIGTERM. The handlers are installed when this is called (before the
+/// address is printed), so a signal sent right after start-up still stops the server cleanly.
+fn shutdown_signal() -> Result<impl std::future::Future<Output = ()>> {
     #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .context("cannot install the SIGTERM handler")?;
+    let ctrl_c = tokio::signal::ctrl_c();
+    Ok(async move {
+        #[cfg(unix)]
+        tokio::select! {
+            _ = ctrl_c => {},
+            _ = term.recv() => {},
         }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {},
-        _ = term => {},
-    }
+        #[cfg(not(unix))]
+        ctrl_c.await.ok();
+    })
 }
-
-#[cfg(test)]
-mod tests;

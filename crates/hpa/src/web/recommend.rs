@@ -207,6 +207,7 @@ fn config_error(e: &HpaError) -> ApiError {
     match e {
         // Name the setting as the API spells it, not as the CLI flag.
         HpaError::InvalidInput { detail, .. } if field != "params" => {
+            let detail = detail.replace("--ts-min", "ts_min");
             ApiError::field(field, format!("invalid {field}: {detail}"))
         }
         _ => ApiError::from_hpa(field, e),
