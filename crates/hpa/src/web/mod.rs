@@ -260,3 +260,6 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()>> {
         ctrl_c.await.ok();
     })
 }
+
+#[cfg(test)]
+mod tests;

@@ -27,8 +27,8 @@ use super::error::ApiError;
 use super::presets::NORMAL_CORTISOL_UG_DL;
 use super::request::{
     Curves, MAX_LIST_ITEMS, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem,
-    build_patient, check_days, compare_measurements, mismatch_warning, parse_dose_model,
-    parse_measurements, parse_regimen, round_sig, run_simulation,
+    build_patient, check_days, compare_measurements, initial_state, mismatch_warning,
+    parse_dose_model, parse_measurements, parse_regimen, round_sig, run_simulation,
 };
 
 /// Dose steps offered: the half 5 mg tablet and the whole one.
@@ -85,6 +85,7 @@ pub struct RecommendRequest {
     #[serde(default)]
     pub measurements: Vec<Measurement>,
     pub current_regimen: Option<RegimenSpec>,
+    pub start: Option<String>,
     pub compare: Option<bool>,
     pub sample_min: Option<u32>,
 }
@@ -103,6 +104,8 @@ pub struct Settings {
     pub ts_min: f64,
     pub dose_model: &'static str,
     pub sample_min: u32,
+    /// `untreated` or `current_regimen`.
+    pub start: &'static str,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -515,15 +518,25 @@ fn warnings_for(
     w
 }
 
-fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str) -> Vec<String> {
+/// Days on the current regimen before the plan when `start` is `current_regimen`.
+pub const RUN_IN_DAYS: u32 = 6;
+
+fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> Vec<String> {
     vec![
         format!(
             "Patient model: the {preset} preset of the seed paper's HPA-axis model, with the \
              listed parameters; individual patients differ."
         ),
-        "Day 1 starts at 00:00 from the untreated steady state (no hydrocortisone on board); \
-         day 1 is the start-up, so metrics count from day 2."
-            .to_string(),
+        if on_current {
+            format!(
+                "Day 1 starts at 00:00 on the current regimen: the state after {RUN_IN_DAYS} \
+                 days on it from the untreated steady state; metrics count from day 2."
+            )
+        } else {
+            "Day 1 starts at 00:00 from the untreated steady state (no hydrocortisone on board); \
+             day 1 is the start-up, so metrics count from day 2."
+                .to_string()
+        },
         format!(
             "Doses are taken exactly at {} and act as the {} dose model describes{}.",
             cfg.dose_times_min
@@ -579,19 +592,45 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             format!("{sample_min}: expected a whole number of minutes from 1 to 60"),
         ));
     }
-    let cfg = build_config(req)?;
+    let mut cfg = build_config(req)?;
     let measured = parse_measurements(&req.measurements, days)?;
     let current = match &req.current_regimen {
         None => Regimen::hc20(),
         some => parse_regimen("current_regimen", some.as_ref())?,
     };
+    let on_current = match req.start.as_deref() {
+        None | Some("untreated") => false,
+        Some("current_regimen") => true,
+        Some(other) => {
+            return Err(ApiError::field(
+                "start",
+                format!("`{other}`: expected \"untreated\" or \"current_regimen\""),
+            ));
+        }
+    };
+    if on_current {
+        // The state at 00:00 after RUN_IN_DAYS days on the current regimen.
+        let x0 = initial_state(&patient, None)?;
+        let run_in = run_simulation(
+            &patient,
+            cfg.dose_model,
+            x0,
+            &current.events(RUN_IN_DAYS),
+            RUN_IN_DAYS,
+            60.0,
+        )?;
+        cfg.initial_state = run_in.x.last().copied();
+    }
 
     let res = run_closed_loop(&patient, &cfg, &reference, days).map_err(|e| config_error(&e))?;
     let step = sample_min as usize;
 
     let mut comparison = Vec::new();
     let mut measured_cmp = None;
-    let x0 = hpa_core::simulate::PlantState::new(res.trajectory.x[0]);
+    let x0 =
+        hpa_core::simulate::PlantState::new(res.trajectory.x.first().copied().ok_or_else(
+            || config_error(&HpaError::numerical("closed loop", "empty trajectory")),
+        )?);
     if req.compare.unwrap_or(true) {
         for (name, label, reg) in [
             ("hc20", "Standard 20 mg/day (12/4/4 mg)", Regimen::hc20()),
@@ -670,8 +709,13 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             ts_min: cfg.ts_min,
             dose_model: cfg.dose_model.name(),
             sample_min,
+            start: if on_current {
+                "current_regimen"
+            } else {
+                "untreated"
+            },
         },
-        assumptions: assumptions(&cfg, &goal, patient.preset.name()),
+        assumptions: assumptions(&cfg, &goal, patient.preset.name(), on_current),
         goal,
         schedule,
         days_summary,

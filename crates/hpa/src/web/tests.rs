@@ -578,3 +578,25 @@ async fn recommend_body_over_the_limit_is_413() {
     let (s, v, _) = call("POST", "/api/recommend", Some(body)).await;
     assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE, "{v}");
 }
+
+#[tokio::test]
+async fn recommend_can_start_from_the_current_regimen() {
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "compare": false,
+               "start": "current_regimen", "current_regimen": "hc25", "sample_min": 60}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["settings"]["start"], "current_regimen");
+    // Untreated primary AI has cortisol near 0.55 µg/dL at 00:00; after six days on
+    // 15/5/5 mg the 20:00 dose still leaves several µg/dL at midnight.
+    let c0 = v["trajectory"]["cortisol"][0].as_f64().unwrap();
+    assert!(c0 > 3.0, "{c0}");
+    bad(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "start": "now"}),
+        "start",
+    )
+    .await;
+}

@@ -99,10 +99,9 @@ function requestBody() {
   const params = changedParams();
   if (Object.keys(params).length) body.params = params;
   const measurements = parseMeasurements();
-  if (measurements.length) {
-    body.measurements = measurements;
-    body.current_regimen = $("current-regimen").value;
-  }
+  if (measurements.length) body.measurements = measurements;
+  if ($("start-current").checked) body.start = "current_regimen";
+  if (measurements.length || body.start) body.current_regimen = $("current-regimen").value;
   return body;
 }
 
