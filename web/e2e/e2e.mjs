@@ -117,6 +117,8 @@ try {
 
   const measuredRows = await page.$$eval("#measured tbody tr", (rs) => rs.length);
   check(measuredRows === 2, "measured cortisol compared with the prediction");
+  const fitText = await page.textContent("#kappa-fit");
+  check(/Best-fitting kappa/.test(fitText), `a kappa fitted to the measurements is offered (${fitText.slice(0, 70)}…)`);
   const warnings = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
   console.log(`   warnings shown: ${warnings.length}`);
 
@@ -140,6 +142,15 @@ try {
   const formShown = await page.isVisible("#form");
   check(!formShown && (await page.isVisible("#schedule")), "print layout hides the form and keeps the schedule");
   await page.emulateMedia({ media: "screen" });
+
+  // Use the fitted kappa: it goes into the parameters and the recommendation is asked again.
+  const fitted = fitText.match(/kappa \(cortisol rise per mg\): ([0-9.]+)/)[1];
+  await page.evaluate(() => { document.querySelector("#status").textContent = ""; });
+  await page.click("#use-kappa");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  const kappaNow = await page.inputValue("input[data-param=kappa]");
+  const edited = await page.$$eval("#warnings li", (ls) => ls.some((l) => l.textContent.includes("edited")));
+  check(kappaNow === fitted && edited, `"use kappa" recomputes with kappa = ${kappaNow} and warns of edited parameters`);
 
   // A bad input: the API's error, naming the field, is shown next to the button.
   expect400 = true;

@@ -8,6 +8,7 @@
 
 mod assets;
 mod error;
+mod fit;
 mod presets;
 pub mod recommend;
 mod request;

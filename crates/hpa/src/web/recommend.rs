@@ -662,6 +662,18 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         measured_cmp = compare_measurements(&measured, &tr, "the current regimen");
     }
 
+    if let Some(m) = measured_cmp.as_mut() {
+        let run_in = if on_current { RUN_IN_DAYS } else { 0 };
+        m.kappa_fit = super::fit::fit_kappa(
+            &patient,
+            cfg.dose_model,
+            initial_state(&patient, None)?,
+            &current.events(run_in + days),
+            run_in,
+            days,
+            &measured,
+        );
+    }
     let mut warnings = warnings_for(&res, &cfg, &goal, !req.params.is_empty());
     warnings.extend(measured_cmp.iter().filter_map(mismatch_warning));
 

@@ -331,6 +331,8 @@ pub struct MeasurementComparison {
     pub mean_difference_ug_dl: f64,
     /// Root mean square of measured minus predicted [µg/dL].
     pub rmse_ug_dl: f64,
+    /// The kappa that fits the measurements best (from two measurements on; `/api/recommend`).
+    pub kappa_fit: Option<super::fit::KappaFit>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -373,6 +375,7 @@ pub fn compare_measurements(
         points,
         mean_difference_ug_dl: round_sig(mean, 4),
         rmse_ug_dl: round_sig(rmse, 4),
+        kappa_fit: None,
     })
 }
 
@@ -385,7 +388,13 @@ pub fn mismatch_warning(c: &MeasurementComparison) -> Option<String> {
              check the measurements and consider adjusting the patient's parameters (for \
              example kappa, the rise of cortisol per mg) before following the recommendation.",
             c.compared_with, c.rmse_ug_dl, c.mean_difference_ug_dl
-        )
+        ) + &match c.kappa_fit {
+            Some(f) if f.rmse_ug_dl < 0.8 * f.current_rmse_ug_dl => format!(
+                " With kappa = {} instead of {} the model fits them to {} µg/dL RMS.",
+                f.kappa, f.current_kappa, f.rmse_ug_dl
+            ),
+            _ => String::new(),
+        }
     })
 }
 

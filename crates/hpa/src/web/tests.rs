@@ -440,6 +440,34 @@ async fn recommend_compares_measurements_with_the_current_regimen() {
         m["points"][0]["predicted_ug_dl"].as_f64().unwrap() > 5.0,
         "{m}"
     );
+    assert!(
+        m["kappa_fit"].is_null(),
+        "one measurement fits nothing: {m}"
+    );
+}
+
+#[tokio::test]
+async fn recommend_suggests_a_kappa_from_two_measurements_without_applying_it() {
+    // Twice the predicted cortisol an hour after the morning doses: a larger kappa fits better.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 2, "compare": false,
+               "measurements": [{"day": 1, "clock": "09:00", "cortisol_ug_dl": 22.0},
+                                {"day": 2, "clock": "09:00", "cortisol_ug_dl": 22.0}]}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let f = &v["measurements"]["kappa_fit"];
+    assert_eq!(f["current_kappa"], 1.0);
+    assert!(f["kappa"].as_f64().unwrap() > 1.3, "{f}");
+    assert!(f["rmse_ug_dl"].as_f64().unwrap() < f["current_rmse_ug_dl"].as_f64().unwrap());
+    // The schedule itself still comes from the preset's kappa: the same as without measurements.
+    let (_, plain) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 2, "compare": false}),
+    )
+    .await;
+    assert_eq!(v["schedule"], plain["schedule"]);
 }
 
 #[tokio::test]

@@ -174,6 +174,18 @@ function renderComparison(r) {
     box.append(el("h2", { text: "Measured cortisol" }),
       el("p", { text: `Compared with ${m.compared_with}: mean difference (measured − predicted) ` +
         `${fmt(m.mean_difference_ug_dl, 2)} µg/dL, RMS ${fmt(m.rmse_ug_dl, 2)} µg/dL.` }), t);
+    const f = m.kappa_fit;
+    if (f) {
+      const use = el("button", { type: "button", id: "use-kappa", class: "no-print", text: `Use kappa = ${f.kappa} and recompute` });
+      use.addEventListener("click", () => {
+        const input = document.querySelector("input[data-param=kappa]");
+        input.value = String(f.kappa);
+        $("form").requestSubmit();
+      });
+      box.append(el("p", { id: "kappa-fit", text:
+        `Best-fitting kappa (cortisol rise per mg): ${f.kappa} µg/dL per mg, RMS ${fmt(f.rmse_ug_dl, 2)} µg/dL ` +
+        `(with the current kappa = ${f.current_kappa}: ${fmt(f.current_rmse_ug_dl, 2)} µg/dL). A suggestion only; it is not applied unless you choose it. ` }), use);
+    }
   }
   const ul = $("assumptions");
   ul.replaceChildren();
