@@ -92,7 +92,7 @@ try {
   }));
   check(charts.length === 3 && charts.every((c) => c.w > 300 && c.h > 100 && c.ink > 1000), `three charts drawn (${JSON.stringify(charts)})`);
   const legend = await page.$$eval("#chart-cortisol .u-legend th", (ths) => ths.map((t) => t.textContent.trim()));
-  check(["Recommended", "Goal", "20 mg/day", "25 mg/day", "Measured"].every((s) => legend.some((l) => l.includes(s))), `cortisol chart has goal, standard regimens and measurements (${legend})`);
+  check(["Recommended", "Goal", "20 mg/day", "25 mg/day", "Measured", "Dose"].every((s) => legend.some((l) => l.includes(s))), `cortisol chart has goal, standard regimens and measurements (${legend})`);
 
   await page.locator("#chart-cortisol").scrollIntoViewIfNeeded();
   const box = await page.locator("#chart-cortisol .u-over").boundingBox();

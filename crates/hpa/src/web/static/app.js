@@ -194,7 +194,7 @@ function renderComparison(r) {
 
 // ---------- charts ----------
 
-const COLORS = { mpc: "#1f5fbf", goal: "#2a9d3a", hc20: "#d9822b", hc25: "#a63d40", measured: "#000" };
+const COLORS = { dose: "#1f5fbf", mpc: "#1f5fbf", goal: "#2a9d3a", hc20: "#d9822b", hc25: "#a63d40", measured: "#000" };
 
 function dayClock(h) {
   const day = Math.floor(h / 24) + 1;
@@ -257,17 +257,30 @@ function makeChart(target, title, unit, key, range, r, withGoal) {
     data.push(pts);
     series.push({ label: "Measured", stroke: COLORS.measured, width: 0, paths: () => null, points: { show: true, size: 8, fill: COLORS.measured }, value: (u, v) => (v === null ? "–" : `${v.toFixed(2)} ${unit}`) });
   }
+  const axes = [
+    { values: (u, vals) => vals.map((v) => (v % 24 === 0 ? `day ${v / 24 + 1}` : clockOf(v * 60))), incrs: [1, 2, 3, 6, 12, 24, 48, 72] },
+    { label: unit, size: 56 },
+  ];
+  const scales = { x: { time: false } };
+  if (withGoal) {
+    // The recommended doses as bars on their own axis (right), so the curve's jumps are explained.
+    data.push(tr.dose_mg.map((d) => (d > 0 ? d : null)));
+    series.push({
+      label: "Dose", scale: "mg", stroke: COLORS.dose, fill: "rgba(31, 95, 191, 0.25)", width: 1,
+      paths: uPlot.paths.bars({ size: [0.6, 6], align: 0 }), points: { show: false },
+      value: (u, v) => (v === null ? "–" : `${v} mg`),
+    });
+    scales.mg = { range: [0, Math.max(30, ...r.schedule.map((s) => s.dose_mg)) * 2] };
+    axes.push({ scale: "mg", side: 1, label: "dose (mg)", size: 50, grid: { show: false } });
+  }
   const width = Math.max(320, target.clientWidth || 800);
   const opts = {
     title: `${title} (${unit})`,
     width,
     height: 240,
     cursor: { sync: { key: "hpa" }, drag: { x: true, y: false } },
-    scales: { x: { time: false } },
-    axes: [
-      { values: (u, vals) => vals.map((v) => (v % 24 === 0 ? `day ${v / 24 + 1}` : clockOf(v * 60))), incrs: [1, 2, 3, 6, 12, 24, 48, 72] },
-      { label: unit, size: 56 },
-    ],
+    scales,
+    axes,
     series,
     plugins: [bandPlugin(range[0], range[1])],
   };
