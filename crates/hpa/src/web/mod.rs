@@ -210,6 +210,42 @@ async fn recommend_handler(
         .map(Json)
 }
 
+/// Whether a `Host` header names this machine's loopback (`localhost`, `127.x.x.x`, `[::1]`,
+/// any port). A server on loopback answers only those, so a web page elsewhere cannot reach it by
+/// DNS rebinding (pointing its own host name at 127.0.0.1). No header (HTTP/1.0) is allowed.
+pub fn loopback_host(host: Option<&str>) -> bool {
+    let Some(host) = host else { return true };
+    let name = if let Some(rest) = host.strip_prefix('[') {
+        rest.split(']').next().unwrap_or_default()
+    } else {
+        host.rsplit_once(':').map_or(host, |(h, port)| {
+            if port.chars().all(|c| c.is_ascii_digit()) {
+                h
+            } else {
+                host
+            }
+        })
+    };
+    name.eq_ignore_ascii_case("localhost")
+        || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+async fn loopback_host_only(req: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    let host = req
+        .headers()
+        .get(header::HOST)
+        .map(|h| h.to_str().unwrap_or("\u{fffd}"));
+    if loopback_host(host) {
+        next.run(req).await
+    } else {
+        ApiError::status(
+            StatusCode::MISDIRECTED_REQUEST,
+            "this assistant answers only requests addressed to localhost or 127.0.0.1",
+        )
+        .into_response()
+    }
+}
+
 /// Bind and serve until Ctrl-C or SIGTERM.
 pub fn run(a: Args) -> Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -237,7 +273,12 @@ pub fn run(a: Args) -> Result<()> {
         println!("hpa: serving the assistant on http://{local}/ (Ctrl-C to stop)");
         use std::io::Write;
         std::io::stdout().flush().ok();
-        axum::serve(listener, router())
+        let app = if a.bind.is_loopback() {
+            router().layer(axum::middleware::from_fn(loopback_host_only))
+        } else {
+            router()
+        };
+        axum::serve(listener, app)
             .with_graceful_shutdown(shutdown)
             .await
             .context("server error")

@@ -628,3 +628,30 @@ async fn recommend_can_start_from_the_current_regimen() {
     )
     .await;
 }
+
+#[test]
+fn only_loopback_host_names_pass_the_rebinding_guard() {
+    use super::loopback_host;
+    for ok in [
+        None,
+        Some("localhost"),
+        Some("localhost:8080"),
+        Some("LOCALHOST:1"),
+        Some("127.0.0.1:8080"),
+        Some("127.1.2.3"),
+        Some("[::1]:8080"),
+        Some("[::1]"),
+    ] {
+        assert!(loopback_host(ok), "{ok:?}");
+    }
+    for bad in [
+        Some("evil.example:8080"),
+        Some("localhost.evil.example"),
+        Some("10.0.0.1:8080"),
+        Some("127.0.0.1.evil.example"),
+        Some(""),
+        Some("\u{fffd}"),
+    ] {
+        assert!(!loopback_host(bad), "{bad:?}");
+    }
+}
