@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Browser end-to-end test of `hpa serve`: installs what a fresh machine lacks (Debian's chromium,
 # the npm packages locked in web/package-lock.json), builds the binary, starts it on a free
-# loopback port, drives the page in headless chromium (web/e2e/e2e.mjs) and saves the screenshot
-# to docs/screenshot.png. The server is stopped on every exit path.
-#   HPA_PROFILE=debug scripts/e2e.sh   use a debug build (default: release, as scripts/test.sh)
+# loopback port, drives the page in headless chromium (web/e2e/e2e.mjs) and saves a screenshot
+# (target/e2e/screenshot.png). The server is stopped on every exit path.
+#   HPA_PROFILE=debug scripts/e2e.sh                        a debug build (default: release)
+#   HPA_SCREENSHOT=docs/screenshot.png scripts/e2e.sh       refresh the README's screenshot
 set -euo pipefail
 cd "$(dirname "$0")/.."
 start=$(date +%s)
@@ -59,5 +60,7 @@ if [ -z "$url" ]; then
   echo "hpa serve did not print its address:"; cat "$log"; exit 1
 fi
 echo "== e2e against $url"
-HPA_URL="$url" node web/e2e/e2e.mjs docs/screenshot.png
+shot="${HPA_SCREENSHOT:-target/e2e/screenshot.png}"
+mkdir -p "$(dirname "$shot")"
+HPA_URL="$url" node web/e2e/e2e.mjs "$shot"
 echo "== e2e total $(( $(date +%s) - start )) s"
