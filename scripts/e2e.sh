@@ -62,5 +62,5 @@ fi
 echo "== e2e against $url"
 shot="${HPA_SCREENSHOT:-target/e2e/screenshot.png}"
 mkdir -p "$(dirname "$shot")"
+echo "   set-up (installs, build, server start) took $(( $(date +%s) - start )) s"
 HPA_URL="$url" node web/e2e/e2e.mjs "$shot"
-echo "== e2e total $(( $(date +%s) - start )) s"

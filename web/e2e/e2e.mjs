@@ -16,8 +16,10 @@ if (!url) {
   process.exit(2);
 }
 
+let passed = 0;
 function check(cond, what) {
   if (!cond) throw new Error(`check failed: ${what}`);
+  passed += 1;
   console.log(`ok - ${what}`);
 }
 
@@ -170,4 +172,5 @@ try {
   rmSync(profile, { recursive: true, force: true });
 }
 console.log(`e2e ${failed ? "FAILED" : "passed"} in ${((Date.now() - t0) / 1000).toFixed(1)} s`);
+console.log(`e2e: ${passed} passed, ${failed ? 1 : 0} failed`);
 process.exit(failed ? 1 : 0);
