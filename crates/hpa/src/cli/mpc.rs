@@ -15,6 +15,7 @@ use super::patient_args::PatientArgs;
 use super::simulate::parse_dose_model;
 use crate::io::output::write_atomic;
 use crate::io::reference::reference_arg;
+use crate::io::table::trajectory_csv;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -148,21 +149,6 @@ fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
     }
 }
 
-/// `trajectory.csv`: `t_min,crh,acth,cortisol,reference,dose_mg`, one row per minute.
-pub fn trajectory_csv(r: &ClosedLoopResult) -> String {
-    let tr = &r.trajectory;
-    let mut s = String::with_capacity(tr.t_min.len() * 80);
-    s.push_str("t_min,crh,acth,cortisol,reference,dose_mg\n");
-    for i in 0..tr.t_min.len() {
-        let x = tr.x[i];
-        s.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            tr.t_min[i], x[0], x[1], x[2], r.reference_ug_dl[i], tr.dose_mg[i]
-        ));
-    }
-    s
-}
-
 /// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
     let mut s = String::from("day,clock,dose_mg\n");
@@ -254,7 +240,10 @@ pub fn run(a: Args) -> Result<()> {
     let cfg = config(&a)?;
     let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
     let files = [
-        ("trajectory.csv", trajectory_csv(&r)),
+        (
+            "trajectory.csv",
+            trajectory_csv(&r.trajectory, "reference", &r.reference_ug_dl),
+        ),
         ("doses.csv", doses_csv(&r)),
         (
             "summary.json",

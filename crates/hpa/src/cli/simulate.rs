@@ -8,11 +8,12 @@ use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::equilibrium::equilibrium;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Method, Plant, PlantState, Trajectory, simulate};
+use hpa_core::simulate::{Method, Plant, PlantState, simulate};
 
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;
 use crate::io::output::write_atomic;
+use crate::io::table::trajectory_csv;
 use crate::plot::figures::{RunView, doses_of, run_figure};
 use crate::plot::style::Case;
 use crate::plot::{Format, save};
@@ -103,20 +104,6 @@ pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
     Ok(PlantState::new(x))
 }
 
-/// The CSV text of a trajectory.
-pub fn trajectory_csv(tr: &Trajectory) -> String {
-    let mut s = String::with_capacity(tr.t_min.len() * 80);
-    s.push_str("t_min,crh,acth,cortisol,circadian,dose_mg\n");
-    for i in 0..tr.t_min.len() {
-        let x = tr.x[i];
-        s.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            tr.t_min[i], x[0], x[1], x[2], tr.circadian[i], tr.dose_mg[i]
-        ));
-    }
-    s
-}
-
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
     let t_end = check_days(a.days)?;
@@ -161,7 +148,7 @@ pub fn run(a: Args) -> Result<()> {
         let fig = run_figure("hpa simulate", Some(subtitle), &run, true);
         save(&fig.into(), path)?;
     }
-    let csv = trajectory_csv(&tr);
+    let csv = trajectory_csv(&tr, "circadian", &tr.circadian);
     match &a.out {
         Some(path) => write_atomic(path, csv.as_bytes())?,
         None => {

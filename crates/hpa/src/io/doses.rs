@@ -2,25 +2,15 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, check_dose_mg, parse_clock};
 
+use super::table::reader_with_header;
+
 /// Parse the text of a dose file (named `source` in messages).
 pub fn parse_doses_csv(text: &str, source: &str) -> Result<Vec<DoseEvent>> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let headers = rdr
-        .headers()
-        .with_context(|| format!("{source}: cannot read the CSV header"))?
-        .clone();
-    if headers.iter().collect::<Vec<_>>() != ["day", "time", "dose_mg"] {
-        bail!(
-            "{source}: header is `{}`; expected `day,time,dose_mg`",
-            headers.iter().collect::<Vec<_>>().join(",")
-        );
-    }
+    let mut rdr = reader_with_header(text, source, &["day", "time", "dose_mg"])?;
     let mut out = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;

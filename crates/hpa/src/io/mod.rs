@@ -5,3 +5,4 @@ pub mod doses;
 pub mod output;
 pub mod params;
 pub mod reference;
+pub mod table;

@@ -3,24 +3,14 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use hpa_core::reference::Reference;
+
+use super::table::reader_with_header;
 
 /// Parse the text of a reference file (named `source` in messages).
 pub fn parse_reference_csv(text: &str, source: &str) -> Result<Reference> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
-    let headers = rdr
-        .headers()
-        .with_context(|| format!("{source}: cannot read the CSV header"))?
-        .clone();
-    if headers.iter().collect::<Vec<_>>() != ["t_min", "cortisol"] {
-        bail!(
-            "{source}: header is `{}`; expected `t_min,cortisol`",
-            headers.iter().collect::<Vec<_>>().join(",")
-        );
-    }
+    let mut rdr = reader_with_header(text, source, &["t_min", "cortisol"])?;
     let mut points = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;

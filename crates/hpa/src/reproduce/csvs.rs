@@ -66,21 +66,6 @@ pub fn open_loop(ol: &OpenLoop) -> String {
     s
 }
 
-/// One closed loop: `t_min,crh,acth,cortisol,reference,dose_mg` every minute.
-pub fn trajectory(run: &Run, reference: &[f64]) -> String {
-    let tr = &run.trajectory;
-    let mut s = String::from("t_min,crh,acth,cortisol,reference,dose_mg\n");
-    for i in 0..tr.t_min.len() {
-        let x = tr.x[i];
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{}",
-            tr.t_min[i], x[0], x[1], x[2], reference[i], tr.dose_mg[i]
-        );
-    }
-    s
-}
-
 /// The results table as CSV.
 pub fn rows(rows: &[Row]) -> String {
     let mut s = String::from(

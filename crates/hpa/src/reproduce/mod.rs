@@ -667,7 +667,8 @@ fn data_files(res: &Results) -> Vec<(String, Vec<u8>)> {
     for m in &res.mpc {
         v.push((
             format!("{}_trajectory.csv", m.stem()),
-            csvs::trajectory(&m.run, &m.reference_ug_dl).into_bytes(),
+            crate::io::table::trajectory_csv(&m.run.trajectory, "reference", &m.reference_ug_dl)
+                .into_bytes(),
         ));
         v.push((
             format!("{}_doses.csv", m.stem()),
