@@ -24,9 +24,9 @@ pub struct Metrics {
 }
 
 /// Metrics of `traj` against `reference_ug_dl` (one value per sample), from t ≥ 1440 min; if the
-/// run is shorter than that, over all samples.
+/// run ends by 24:00 of day 1 (a one-day run), over all samples.
 pub fn metrics(traj: &Trajectory, reference_ug_dl: &[f64]) -> Metrics {
-    let from = if traj.t_min.last().is_some_and(|&t| t >= METRICS_FROM_MIN) {
+    let from = if traj.t_min.last().is_some_and(|&t| t > METRICS_FROM_MIN) {
         METRICS_FROM_MIN
     } else {
         f64::NEG_INFINITY
@@ -80,5 +80,18 @@ mod tests {
         assert!((m.mean_cortisol_ug_dl - 22.0 / 3.0).abs() < 1e-12);
         assert_eq!((m.min_cortisol_ug_dl, m.max_cortisol_ug_dl), (2.0, 12.0));
         assert!((m.time_in_range - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_one_day_run_uses_every_sample() {
+        let mut tr = Trajectory::default();
+        for (t, c) in [(0.0, 4.0), (720.0, 8.0), (1440.0, 12.0)] {
+            tr.t_min.push(t);
+            tr.x.push([0.0, 0.0, c]);
+        }
+        let m = metrics(&tr, &[10.0; 3]);
+        assert_eq!(m.samples, 3);
+        assert!((m.mean_cortisol_ug_dl - 8.0).abs() < 1e-12);
+        assert!((m.rmse_ug_dl - ((36.0 + 4.0 + 4.0) / 3.0f64).sqrt()).abs() < 1e-12);
     }
 }
