@@ -517,6 +517,68 @@ fn mpc_plot_draws_the_closed_loop_and_a_bad_extension_writes_nothing() {
 }
 
 #[test]
+fn an_output_into_a_missing_folder_writes_no_other_file() {
+    // Each output is refused before the other is written: no figure without its CSV, no
+    // `--out` folder without its figure.
+    let tmp = tempfile::tempdir().unwrap();
+    let missing = tmp.path().join("missing");
+    let simulate = |out: &Path, plot: &Path| {
+        hpa()
+            .args(["simulate", "--patient", "primary", "--days", "1", "--out"])
+            .arg(out)
+            .arg("--plot")
+            .arg(plot)
+            .output()
+            .unwrap()
+    };
+    for (out, plot, flag) in [
+        (missing.join("run.csv"), tmp.path().join("run.png"), "--out"),
+        (
+            tmp.path().join("run.csv"),
+            missing.join("run.png"),
+            "--plot",
+        ),
+    ] {
+        let o = simulate(&out, &plot);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{out:?} {plot:?}");
+        assert!(
+            err.contains(flag) && err.contains("does not exist"),
+            "{err}"
+        );
+        assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0, "{err}");
+    }
+    let mpc = |out: &Path, plot: &Path| {
+        hpa()
+            .args([
+                "mpc",
+                "--patient",
+                "primary",
+                "--reference",
+                "10",
+                "--days",
+                "1",
+            ])
+            .args(["--preset", "paper", "--out"])
+            .arg(out)
+            .arg("--plot")
+            .arg(plot)
+            .output()
+            .unwrap()
+    };
+    let o = mpc(&tmp.path().join("run"), &missing.join("run.svg"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--plot"), "{err}");
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0, "{err}");
+    // A figure inside the folder that `--out` creates is fine.
+    let out = tmp.path().join("new").join("run");
+    let o = mpc(&out, &tmp.path().join("new").join("run.svg"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("summary.json").is_file());
+    assert!(tmp.path().join("new").join("run.svg").is_file());
+}
+
+#[test]
 fn the_report_states_the_settings_and_where_it_differs_from_the_paper() {
     let md = report();
     let (p, r) = (

@@ -13,7 +13,7 @@ use serde_json::json;
 
 use super::patient_args::PatientArgs;
 use super::simulate::parse_dose_model;
-use crate::io::output::write_atomic;
+use crate::io::output::{check_output_path, write_atomic};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
 
@@ -228,6 +228,7 @@ pub fn run(a: Args) -> Result<()> {
     check_out(&a.out)?;
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
+        check_output_path(p, Some(&a.out)).context("--plot")?;
     }
     if a.days == 0 || a.days > MAX_DAYS {
         bail!(
@@ -251,17 +252,23 @@ pub fn run(a: Args) -> Result<()> {
                 + "\n",
         ),
     ];
+    // The figure is rendered before anything is written, so a failure leaves no output folder.
+    let figure = match &a.plot {
+        Some(path) => {
+            let fig =
+                crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference);
+            let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
+            Some((path, bytes))
+        }
+        None => None,
+    };
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    let figure = a
-        .plot
-        .as_ref()
-        .map(|_| crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference));
     for (name, text) in files {
         write_atomic(&a.out.join(name), text.as_bytes())?;
     }
-    if let (Some(path), Some(fig)) = (&a.plot, figure) {
-        crate::plot::save(&fig.into(), path)?;
+    if let Some((path, bytes)) = figure {
+        write_atomic(path, &bytes)?;
     }
     for n in &r.notes {
         eprintln!("hpa: note: {n}");

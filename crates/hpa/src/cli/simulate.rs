@@ -8,15 +8,15 @@ use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::equilibrium::equilibrium;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Method, Plant, PlantState, simulate};
+use hpa_core::simulate::{Method, Plant, PlantState, sample_grid, simulate};
 
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;
-use crate::io::output::write_atomic;
+use crate::io::output::{check_output_path, write_atomic};
 use crate::io::table::trajectory_csv;
 use crate::plot::figures::{RunView, doses_of, run_figure};
 use crate::plot::style::Case;
-use crate::plot::{Format, save};
+use crate::plot::{Format, render};
 
 /// Longest simulation accepted [days].
 pub const MAX_DAYS: u32 = 730;
@@ -109,6 +109,10 @@ pub fn run(a: Args) -> Result<()> {
     let t_end = check_days(a.days)?;
     if let Some(p) = &a.plot {
         Format::from_path(p)?;
+        check_output_path(p, None).context("--plot")?;
+    }
+    if let Some(p) = &a.out {
+        check_output_path(p, None).context("--out")?;
     }
     let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
@@ -118,7 +122,10 @@ pub fn run(a: Args) -> Result<()> {
     let x0 = initial_state(&patient, &a.initial)?;
     let mut plant = Plant::new(&patient, a.dose_model);
     plant.options.method = a.method;
+    sample_grid(t_end, a.sample_min).context("--sample-min")?;
     let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
+    // The figure is rendered before anything is written, so a failure writes nothing.
+    let mut figure = None;
     if let Some(path) = &a.plot {
         let doses = doses_of(&tr);
         // The colours of the reproduction's cases where the run is one of them.
@@ -146,7 +153,7 @@ pub fn run(a: Args) -> Result<()> {
             patient.dose.kappa
         );
         let fig = run_figure("hpa simulate", Some(subtitle), &run, true);
-        save(&fig.into(), path)?;
+        figure = Some((path, render(&fig.into(), Format::from_path(path)?)?));
     }
     let csv = trajectory_csv(&tr, "circadian", &tr.circadian);
     match &a.out {
@@ -158,6 +165,9 @@ pub fn run(a: Args) -> Result<()> {
                 .write_all(csv.as_bytes())
                 .context("cannot write to stdout")?;
         }
+    }
+    if let Some((path, bytes)) = figure {
+        write_atomic(path, &bytes)?;
     }
     Ok(())
 }

@@ -21,8 +21,6 @@ use plotters::prelude::*;
 pub use bars::BarFigure;
 pub use stack::StackFigure;
 
-use crate::io::output::write_atomic;
-
 /// The font family name the figures ask for (registered from the embedded TTF files).
 pub const FONT: &str = "sans-serif";
 
@@ -163,13 +161,6 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
             .map_err(|e| anyhow!("PNG encoding failed: {e}"))?;
     }
     Ok(out)
-}
-
-/// Render `fig` and write it to `path` atomically, in the format its extension names.
-pub fn save(fig: &Figure, path: &Path) -> Result<()> {
-    let format = Format::from_path(path)?;
-    let bytes = render(fig, format)?;
-    write_atomic(path, &bytes)
 }
 
 #[cfg(test)]
