@@ -85,16 +85,30 @@ pub struct ClockDose {
     pub dose_mg: f64,
 }
 
+/// Most doses a day in a regimen (one every half hour).
+pub const MAX_REGIMEN_ITEMS: usize = 48;
+
+fn too_many_regimen_items(field: &str, n: usize) -> ApiError {
+    ApiError::field(
+        field,
+        format!("{n} doses a day: at most {MAX_REGIMEN_ITEMS} are accepted"),
+    )
+}
+
 /// Parse a regimen named by `field`.
 pub fn parse_regimen(field: &str, spec: Option<&RegimenSpec>) -> Result<Regimen, ApiError> {
     match spec {
         None => Ok(Regimen { items: vec![] }),
         Some(RegimenSpec::Text(s)) => {
-            Regimen::parse(s).map_err(|e| ApiError::field(field, e.to_string()))
+            let r = Regimen::parse(s).map_err(|e| ApiError::field(field, e.to_string()))?;
+            if r.items.len() > MAX_REGIMEN_ITEMS {
+                return Err(too_many_regimen_items(field, r.items.len()));
+            }
+            Ok(r)
         }
         Some(RegimenSpec::Items(items)) => {
-            if items.len() > 48 {
-                return Err(ApiError::field(field, "at most 48 doses a day"));
+            if items.len() > MAX_REGIMEN_ITEMS {
+                return Err(too_many_regimen_items(field, items.len()));
             }
             let mut v = Vec::with_capacity(items.len());
             for (i, it) in items.iter().enumerate() {
@@ -398,7 +412,8 @@ pub fn mismatch_warning(c: &MeasurementComparison) -> Option<String> {
     })
 }
 
-/// Sum of doses per day (day 1 first) for `days` days.
+/// Sum of doses per day (day 1 first) for `days` days, to 6 significant digits (the schedule's
+/// precision; the sum of many small doses would otherwise show as 143.9999999999961).
 pub fn daily_totals(events: &[DoseEvent], days: u32) -> Vec<f64> {
     let mut v = vec![0.0; days as usize];
     for e in events {
@@ -407,7 +422,7 @@ pub fn daily_totals(events: &[DoseEvent], days: u32) -> Vec<f64> {
             *slot += e.dose_mg;
         }
     }
-    v
+    v.into_iter().map(|t| round_sig(t, 6)).collect()
 }
 
 /// One dose of a schedule, as a patient takes it.

@@ -265,6 +265,35 @@ async fn bodies_over_the_limit_are_413_json() {
 }
 
 #[tokio::test]
+async fn regimens_of_more_than_48_doses_a_day_are_refused_in_either_form() {
+    // One dose a minute: in text form it once slipped past the list form's limit.
+    let text: Vec<String> = (0..1440)
+        .map(|m| format!("{:02}:{:02}=0.1", m / 60, m % 60))
+        .collect();
+    let v = bad(
+        "/api/simulate",
+        json!({"patient": "primary", "regimen": text.join(",")}),
+        "regimen",
+    )
+    .await;
+    assert!(v["error"].as_str().unwrap().contains("1440 doses"), "{v}");
+    bad(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "current_regimen": text[..49].join(",")}),
+        "current_regimen",
+    )
+    .await;
+    // 48 tenths of a mg make a daily total of 4.8 mg exactly as shown, not 4.799999….
+    let (s, v) = post(
+        "/api/simulate",
+        json!({"patient": "primary", "regimen": text[..48].join(","), "days": 1, "sample_min": 60}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["daily_totals_mg"], json!([4.8]));
+}
+
+#[tokio::test]
 async fn lists_longer_than_the_limit_are_refused() {
     let doses: Vec<Value> = (0..1500)
         .map(|_| json!({"day": 1, "clock": "08:00", "dose_mg": 0}))
