@@ -416,6 +416,23 @@ fn reproduce_replaces_its_own_report_but_refuses_a_foreign_folder() {
 }
 
 #[test]
+fn reproduce_refuses_an_out_without_a_folder_name_before_computing() {
+    let tmp = tempfile::tempdir().unwrap();
+    for out in [tmp.path().join("sub").join(".."), PathBuf::from("/")] {
+        let t0 = std::time::Instant::now();
+        let o = hpa()
+            .args(["reproduce", "--quiet", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("folder name"), "{err}");
+        assert!(t0.elapsed().as_secs_f64() < 1.0, "it computed first");
+    }
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+}
+
+#[test]
 fn plot_writes_the_format_its_extension_names_and_rejects_other_extensions() {
     let tmp = tempfile::tempdir().unwrap();
     let csv = tmp.path().join("run.csv");

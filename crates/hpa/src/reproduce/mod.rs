@@ -524,6 +524,13 @@ pub fn summary_figure(res: &Results) -> BarFigure {
 
 /// Check that `out` may be (re)written: absent, empty, or an earlier report of this command.
 fn check_out(out: &Path) -> Result<()> {
+    // Checked here, before the work, rather than when the finished report is moved into place.
+    if out.file_name().is_none() {
+        bail!(
+            "--out {}: expected a folder name such as results (not `.`, `..` or `/`)",
+            out.display()
+        );
+    }
     if out.exists() {
         if !out.is_dir() {
             bail!(
@@ -585,7 +592,11 @@ fn write_tree(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
             let _ = fs::rename(&old, out);
         }
     }
-    let _ = fs::remove_dir_all(&old);
+    // The earlier report goes only once the new one is in place; if it could not be moved
+    // back, it stays in `old` rather than being lost.
+    if out.exists() {
+        let _ = fs::remove_dir_all(&old);
+    }
     result
 }
 
