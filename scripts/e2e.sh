@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Browser end-to-end test of `hpa serve`: installs what a fresh machine lacks (Debian's chromium,
-# the npm packages locked in web/package-lock.json), builds the binary, starts it on a free
+# Browser end-to-end test of `hpa serve`: installs what a fresh machine lacks (Debian's chromium
+# and nodejs/npm, the npm packages locked in web/package-lock.json), builds the binary, starts it on a free
 # loopback port, drives the page in headless chromium (web/e2e/e2e.mjs) and saves a screenshot
 # (target/e2e/screenshot.png). The server is stopped on every exit path.
 #   HPA_PROFILE=debug scripts/e2e.sh                        a debug build (default: release)
@@ -10,14 +10,19 @@ cd "$(dirname "$0")/.."
 start=$(date +%s)
 profile="${HPA_PROFILE:-release}"
 
-if [ ! -x /usr/bin/chromium ]; then
-  echo "== installing Debian's chromium"
+# Debian packages a fresh machine may lack: chromium (the browser) and node/npm (the test runner).
+missing=()
+[ -x /usr/bin/chromium ] || missing+=(chromium)
+command -v node >/dev/null 2>&1 || missing+=(nodejs)
+command -v npm >/dev/null 2>&1 || missing+=(npm)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "== installing Debian's ${missing[*]}"
   sudo=""
   if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
   t=$(date +%s)
   $sudo apt-get update
-  $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y chromium
-  echo "   chromium installed in $(( $(date +%s) - t )) s"
+  $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y "${missing[@]}"
+  echo "   ${missing[*]} installed in $(( $(date +%s) - t )) s"
 fi
 chromium --version 2>/dev/null || true
 

@@ -6,7 +6,13 @@ cd "$(dirname "$0")/.."
 
 echo "== toolchain"
 cargo --version
-rustup component list --installed 2>/dev/null | grep -q rustfmt || rustup component add rustfmt clippy
+# Each component on its own (a toolchain may have rustfmt but not clippy); without rustup the
+# toolchain's own packaging must provide them.
+if command -v rustup >/dev/null 2>&1; then
+  for c in rustfmt clippy; do
+    rustup component list --installed 2>/dev/null | grep -q "^$c" || rustup component add "$c"
+  done
+fi
 
 echo "== format"
 cargo fmt --all -- --check
