@@ -117,7 +117,7 @@ pub fn run(a: Args) -> Result<()> {
     let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
     if let Some(f) = &a.doses {
-        events.extend(read_doses_file(f)?);
+        events.extend(read_doses_file(f, a.days)?);
     }
     let x0 = initial_state(&patient, &a.initial)?;
     let mut plant = Plant::new(&patient, a.dose_model);

@@ -2,14 +2,15 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, check_dose_mg, parse_clock};
 
 use super::table::reader_with_header;
 
-/// Parse the text of a dose file (named `source` in messages).
-pub fn parse_doses_csv(text: &str, source: &str) -> Result<Vec<DoseEvent>> {
+/// Parse the text of a dose file (named `source` in messages) for a run of `days` days; a dose
+/// after the run's end (the end itself, 00:00 of day `days + 1`, is its last sample) is an error.
+pub fn parse_doses_csv(text: &str, source: &str, days: u32) -> Result<Vec<DoseEvent>> {
     let mut rdr = reader_with_header(text, source, &["day", "time", "dose_mg"])?;
     let mut out = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
@@ -29,17 +30,40 @@ pub fn parse_doses_csv(text: &str, source: &str) -> Result<Vec<DoseEvent>> {
             )
         })?;
         let mg = check_dose_mg(&format!("{source}, line {line}"), mg)?;
-        out.push(DoseEvent {
-            t_min: f64::from(day - 1) * DAY_MIN + clock,
-            dose_mg: mg,
-        });
+        let t_min = f64::from(day - 1) * DAY_MIN + clock;
+        if t_min > f64::from(days) * DAY_MIN {
+            bail!(
+                "{source}, line {line}: a dose on day {day} at {} lies outside the {days} simulated \
+                 days; simulate more days with --days",
+                &rec[1]
+            );
+        }
+        out.push(DoseEvent { t_min, dose_mg: mg });
     }
     Ok(out)
 }
 
-/// Read a dose file.
-pub fn read_doses_file(path: &Path) -> Result<Vec<DoseEvent>> {
+/// Read a dose file for a run of `days` days.
+pub fn read_doses_file(path: &Path, days: u32) -> Result<Vec<DoseEvent>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read dose file {}", path.display()))?;
-    parse_doses_csv(&text, &path.display().to_string())
+    parse_doses_csv(&text, &path.display().to_string(), days)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dose_after_the_last_day_names_the_file_line_and_flag() {
+        let text = "day,time,dose_mg\n1,08:00,5\n3,08:00,5\n";
+        let e = parse_doses_csv(text, "d.csv", 2).unwrap_err().to_string();
+        assert!(
+            e.contains("d.csv, line 3") && e.contains("day 3") && e.contains("--days"),
+            "{e}"
+        );
+        // 00:00 of the day after the last is the run's last sample: still inside.
+        let ok = parse_doses_csv("day,time,dose_mg\n3,00:00,5\n", "d.csv", 2).unwrap();
+        assert_eq!(ok[0].t_min, 2.0 * DAY_MIN);
+    }
 }
