@@ -225,6 +225,17 @@ fn bad_mpc_input_names_the_flag_exits_non_zero_and_writes_nothing() {
         (vec!["--reference", "10", "--quantize", "floor"], "quantize"),
         (vec!["--reference", "10", "--dose-model", "iv"], "dose"),
         (vec!["--reference", "10", "--noise-sd=-1"], "--noise-sd"),
+        // A negative value after a space is the flag's value, not an unknown argument.
+        (
+            vec!["--reference", "10", "--noise-sd", "-1"],
+            "--noise-sd -1",
+        ),
+        (vec!["--reference", "10", "--w-u", "-1"], "--w-u -1"),
+        (
+            vec!["--reference", "10", "--max-dose-mg", "-5"],
+            "--max-dose-mg -5",
+        ),
+        (vec!["--reference", "-5"], "0 to 100"),
     ];
     for (i, (extra, needle)) in cases.iter().enumerate() {
         let out = dir.path().join(format!("out{i}"));

@@ -23,7 +23,7 @@ pub struct Args {
     pub patient: PatientArgs,
     /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
     /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
-    #[arg(long, value_name = "R")]
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
     pub reference: String,
     /// Controller preset: `recommended` (default) or `paper` (the seed's MATLAB controller).
     #[arg(long, default_value = "recommended", value_name = "paper|recommended")]
@@ -32,7 +32,7 @@ pub struct Args {
     #[arg(long, default_value_t = 6)]
     pub days: u32,
     /// Sample time Ts [min] (whole minutes dividing 1440); preset: 60.
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub ts_min: Option<f64>,
     /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
     #[arg(long, value_name = "NP")]
@@ -44,13 +44,13 @@ pub struct Args {
     #[arg(long, value_parser = parse_quantize)]
     pub quantize: Option<Quantize>,
     /// Dose step q [mg]; preset: 5.
-    #[arg(long, value_name = "Q")]
+    #[arg(long, value_name = "Q", allow_negative_numbers = true)]
     pub dose_step_mg: Option<f64>,
     /// Largest single dose [mg]; preset: 15.
-    #[arg(long, value_name = "X")]
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
     pub max_dose_mg: Option<f64>,
     /// Largest total per calendar day [mg]; preset: 30.
-    #[arg(long, value_name = "Y")]
+    #[arg(long, value_name = "Y", allow_negative_numbers = true)]
     pub daily_max_mg: Option<f64>,
     /// Dosing clock times HH:MM,…, on the sample grid; preset: 08:00,14:00,20:00.
     #[arg(long, value_name = "HH:MM,…")]
@@ -62,16 +62,16 @@ pub struct Args {
     #[arg(long, value_name = "HH:MM,…")]
     pub measure_times: Option<String>,
     /// Standard deviation of Gaussian assay noise [µg/dL] (default 0).
-    #[arg(long, value_name = "SD")]
+    #[arg(long, value_name = "SD", allow_negative_numbers = true)]
     pub noise_sd: Option<f64>,
     /// Seed of the assay noise.
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
     /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
-    #[arg(long, value_name = "W")]
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub w_y: Option<f64>,
     /// Weight on the squared dose [1/mg²]; preset: 0.
-    #[arg(long, value_name = "W")]
+    #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub w_u: Option<f64>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json).
     #[arg(long, value_name = "DIR")]
