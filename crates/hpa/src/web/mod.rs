@@ -83,7 +83,6 @@ fn with_layers(routes: Router<AppState>, state: AppState) -> Router {
 }
 
 fn routes() -> Router<AppState> {
-    let api_fallback = || any(|| async { method_not_allowed() });
     Router::new()
         .route(
             "/api/presets",
@@ -97,7 +96,7 @@ fn routes() -> Router<AppState> {
             "/api/recommend",
             post(recommend_handler).fallback(|| async { method_not_allowed() }),
         )
-        .route("/api", api_fallback())
+        .route("/api", any(|| async { api_not_found() }))
         .route("/api/{*rest}", any(|| async { api_not_found() }))
         .fallback(static_asset)
 }

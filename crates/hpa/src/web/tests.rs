@@ -317,6 +317,16 @@ async fn wrong_methods_and_paths_answer_json() {
 }
 
 #[tokio::test]
+async fn the_api_root_is_not_an_endpoint_and_answers_404_json() {
+    for method in ["GET", "POST"] {
+        let (s, v, ctype) = call(method, "/api", None).await;
+        assert_eq!(s, StatusCode::NOT_FOUND, "{method} /api -> {v}");
+        assert!(ctype.starts_with("application/json"));
+        assert!(v["error"].as_str().unwrap().contains("/api/presets"), "{v}");
+    }
+}
+
+#[tokio::test]
 async fn the_page_and_its_assets_are_embedded() {
     for (path, ctype) in [
         ("/", "text/html"),
