@@ -12,7 +12,7 @@ use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
 
 use super::patient_args::PatientArgs;
-use super::simulate::parse_dose_model;
+use super::simulate::{check_days, parse_dose_model};
 use crate::io::output::{check_output_path, write_atomic};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
@@ -230,12 +230,7 @@ pub fn run(a: Args) -> Result<()> {
         crate::plot::Format::from_path(p)?;
         check_output_path(p, Some(&a.out)).context("--plot")?;
     }
-    if a.days == 0 || a.days > MAX_DAYS {
-        bail!(
-            "--days {}: expected a whole number of days from 1 to {MAX_DAYS}",
-            a.days
-        );
-    }
+    check_days(a.days, MAX_DAYS)?;
     let patient = a.patient.build()?;
     let reference = reference_arg(&a.reference)?;
     let cfg = config(&a)?;

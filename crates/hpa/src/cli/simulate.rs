@@ -73,10 +73,10 @@ fn parse_method(s: &str) -> Result<Method, String> {
     s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
 }
 
-/// Check a day count against the accepted range.
-pub fn check_days(days: u32) -> Result<f64> {
-    if days == 0 || days > MAX_DAYS {
-        bail!("--days {days}: expected a whole number of days from 1 to {MAX_DAYS}");
+/// Check `--days` against 1..=`max_days`; the run's length [min].
+pub fn check_days(days: u32, max_days: u32) -> Result<f64> {
+    if days == 0 || days > max_days {
+        bail!("--days {days}: expected a whole number of days from 1 to {max_days}");
     }
     Ok(f64::from(days) * DAY_MIN)
 }
@@ -106,7 +106,7 @@ pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
 
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
-    let t_end = check_days(a.days)?;
+    let t_end = check_days(a.days, MAX_DAYS)?;
     if let Some(p) = &a.plot {
         Format::from_path(p)?;
         check_output_path(p, None).context("--plot")?;
