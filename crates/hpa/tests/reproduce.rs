@@ -416,6 +416,23 @@ fn reproduce_replaces_its_own_report_but_refuses_a_foreign_folder() {
 }
 
 #[test]
+fn reproduce_refuses_an_out_without_a_folder_name_before_computing() {
+    let tmp = tempfile::tempdir().unwrap();
+    for out in [tmp.path().join("sub").join(".."), PathBuf::from("/")] {
+        let t0 = std::time::Instant::now();
+        let o = hpa()
+            .args(["reproduce", "--quiet", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("folder name"), "{err}");
+        assert!(t0.elapsed().as_secs_f64() < 1.0, "it computed first");
+    }
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+}
+
+#[test]
 fn plot_writes_the_format_its_extension_names_and_rejects_other_extensions() {
     let tmp = tempfile::tempdir().unwrap();
     let csv = tmp.path().join("run.csv");
@@ -514,6 +531,68 @@ fn mpc_plot_draws_the_closed_loop_and_a_bad_extension_writes_nothing() {
     assert!(w >= 1000 && h >= 800, "{w}×{h}");
     assert!((0.01..0.6).contains(&ink_fraction(&bytes)));
     assert!(out.join("trajectory.csv").exists());
+}
+
+#[test]
+fn an_output_into_a_missing_folder_writes_no_other_file() {
+    // Each output is refused before the other is written: no figure without its CSV, no
+    // `--out` folder without its figure.
+    let tmp = tempfile::tempdir().unwrap();
+    let missing = tmp.path().join("missing");
+    let simulate = |out: &Path, plot: &Path| {
+        hpa()
+            .args(["simulate", "--patient", "primary", "--days", "1", "--out"])
+            .arg(out)
+            .arg("--plot")
+            .arg(plot)
+            .output()
+            .unwrap()
+    };
+    for (out, plot, flag) in [
+        (missing.join("run.csv"), tmp.path().join("run.png"), "--out"),
+        (
+            tmp.path().join("run.csv"),
+            missing.join("run.png"),
+            "--plot",
+        ),
+    ] {
+        let o = simulate(&out, &plot);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{out:?} {plot:?}");
+        assert!(
+            err.contains(flag) && err.contains("does not exist"),
+            "{err}"
+        );
+        assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0, "{err}");
+    }
+    let mpc = |out: &Path, plot: &Path| {
+        hpa()
+            .args([
+                "mpc",
+                "--patient",
+                "primary",
+                "--reference",
+                "10",
+                "--days",
+                "1",
+            ])
+            .args(["--preset", "paper", "--out"])
+            .arg(out)
+            .arg("--plot")
+            .arg(plot)
+            .output()
+            .unwrap()
+    };
+    let o = mpc(&tmp.path().join("run"), &missing.join("run.svg"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--plot"), "{err}");
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0, "{err}");
+    // A figure inside the folder that `--out` creates is fine.
+    let out = tmp.path().join("new").join("run");
+    let o = mpc(&out, &tmp.path().join("new").join("run.svg"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("summary.json").is_file());
+    assert!(tmp.path().join("new").join("run.svg").is_file());
 }
 
 #[test]

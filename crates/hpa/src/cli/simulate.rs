@@ -8,15 +8,15 @@ use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::equilibrium::equilibrium;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Method, Plant, PlantState, simulate};
+use hpa_core::simulate::{Method, Plant, PlantState, sample_grid, simulate};
 
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;
-use crate::io::output::write_atomic;
+use crate::io::output::{check_output_path, write_atomic};
 use crate::io::table::trajectory_csv;
 use crate::plot::figures::{RunView, doses_of, run_figure};
 use crate::plot::style::Case;
-use crate::plot::{Format, save};
+use crate::plot::{Format, render};
 
 /// Longest simulation accepted [days].
 pub const MAX_DAYS: u32 = 730;
@@ -73,10 +73,10 @@ fn parse_method(s: &str) -> Result<Method, String> {
     s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
 }
 
-/// Check a day count against the accepted range.
-pub fn check_days(days: u32) -> Result<f64> {
-    if days == 0 || days > MAX_DAYS {
-        bail!("--days {days}: expected a whole number of days from 1 to {MAX_DAYS}");
+/// Check `--days` against 1..=`max_days`; the run's length [min].
+pub fn check_days(days: u32, max_days: u32) -> Result<f64> {
+    if days == 0 || days > max_days {
+        bail!("--days {days}: expected a whole number of days from 1 to {max_days}");
     }
     Ok(f64::from(days) * DAY_MIN)
 }
@@ -106,19 +106,26 @@ pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
 
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
-    let t_end = check_days(a.days)?;
+    let t_end = check_days(a.days, MAX_DAYS)?;
     if let Some(p) = &a.plot {
         Format::from_path(p)?;
+        check_output_path(p, None).context("--plot")?;
+    }
+    if let Some(p) = &a.out {
+        check_output_path(p, None).context("--out")?;
     }
     let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
     if let Some(f) = &a.doses {
-        events.extend(read_doses_file(f)?);
+        events.extend(read_doses_file(f, a.days)?);
     }
     let x0 = initial_state(&patient, &a.initial)?;
     let mut plant = Plant::new(&patient, a.dose_model);
     plant.options.method = a.method;
+    sample_grid(t_end, a.sample_min).context("--sample-min")?;
     let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
+    // The figure is rendered before anything is written, so a failure writes nothing.
+    let mut figure = None;
     if let Some(path) = &a.plot {
         let doses = doses_of(&tr);
         // The colours of the reproduction's cases where the run is one of them.
@@ -146,7 +153,7 @@ pub fn run(a: Args) -> Result<()> {
             patient.dose.kappa
         );
         let fig = run_figure("hpa simulate", Some(subtitle), &run, true);
-        save(&fig.into(), path)?;
+        figure = Some((path, render(&fig.into(), Format::from_path(path)?)?));
     }
     let csv = trajectory_csv(&tr, "circadian", &tr.circadian);
     match &a.out {
@@ -158,6 +165,9 @@ pub fn run(a: Args) -> Result<()> {
                 .write_all(csv.as_bytes())
                 .context("cannot write to stdout")?;
         }
+    }
+    if let Some((path, bytes)) = figure {
+        write_atomic(path, &bytes)?;
     }
     Ok(())
 }
