@@ -128,6 +128,70 @@ impl SuffixBounds {
     }
 }
 
+/// The levels 0..=max in order of the distance of l·q from `x0`, the lower level first on a tie
+/// (the order of a stable sort by distance), generated lazily by walking down and up from `x0`:
+/// the search may stop after a few children, and a tiny q must not make it allocate max + 1
+/// levels per node. A non-finite `x0` gives 0, 1, …, max (every distance is then the same).
+struct NearestFirst {
+    q: f64,
+    x0: f64,
+    /// Next candidate at or below x0 (walking down), if any.
+    down: Option<usize>,
+    /// Next candidate above x0 (walking up), if any (≤ max).
+    up: Option<usize>,
+    max: usize,
+}
+
+impl NearestFirst {
+    fn new(max: usize, q: f64, x0: f64) -> Self {
+        let (down, up) = if x0.is_finite() {
+            let below = (x0 / q).floor();
+            if below < 0.0 {
+                (None, Some(0))
+            } else if below >= max as f64 {
+                (Some(max), None)
+            } else {
+                let l = below as usize;
+                (Some(l), Some(l + 1))
+            }
+        } else {
+            (None, Some(0))
+        };
+        NearestFirst {
+            q,
+            x0,
+            down,
+            up,
+            max,
+        }
+    }
+
+    fn distance(&self, l: usize) -> f64 {
+        (l as f64 * self.q - self.x0).abs()
+    }
+}
+
+impl Iterator for NearestFirst {
+    type Item = usize;
+    fn next(&mut self) -> Option<usize> {
+        let take_down = match (self.down, self.up) {
+            (Some(d), Some(u)) => self.distance(d) <= self.distance(u),
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (None, None) => return None,
+        };
+        if take_down {
+            let d = self.down?;
+            self.down = d.checked_sub(1);
+            Some(d)
+        } else {
+            let u = self.up?;
+            self.up = u.checked_add(1).filter(|&next| next <= self.max);
+            Some(u)
+        }
+    }
+}
+
 /// Best `v` with each vᵢ ∈ {0, q, 2q, …, ≤ upperᵢ} and A v ≤ b (1e-9 tolerance), for `qp`'s cost,
 /// by depth-first branch and bound: children in order of distance from the relaxed optimum,
 /// pruned by feasibility (each row's partial sum plus the smallest the rest can add) and by the
@@ -181,13 +245,7 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
             {
                 return true;
             }
-            let mut order: Vec<usize> = (0..=self.levels[j]).collect();
-            order.sort_by(|a, b| {
-                let da = (*a as f64 * self.q - x0).abs();
-                let db = (*b as f64 * self.q - x0).abs();
-                da.total_cmp(&db)
-            });
-            for l in order {
+            for l in NearestFirst::new(self.levels[j], self.q, x0) {
                 let x = l as f64 * self.q;
                 let feasible = self.row_val.iter().enumerate().all(|(i, rv)| {
                     rv + self.qp.a[(i, j)] * x + self.tail_min[i][j + 1] <= self.qp.b[i] + 1e-9
@@ -302,6 +360,53 @@ mod tests {
             );
             assert!(qp.max_violation(&r.v) <= 1e-9);
         }
+    }
+
+    #[test]
+    fn children_come_nearest_first_like_a_stable_sort_by_distance() {
+        for (max, q, x0) in [
+            (3, 5.0, 7.4),
+            (3, 5.0, 7.5),
+            (3, 5.0, 10.0),
+            (3, 5.0, -2.0),
+            (3, 5.0, 40.0),
+            (6, 2.5, 6.25),
+            (0, 5.0, 3.0),
+            (30, 0.5, 14.999_999_999),
+            (4, 5.0, f64::NAN),
+            (4, 5.0, f64::INFINITY),
+        ] {
+            // Independent: sort all levels by distance (stable, so ties keep the lower level).
+            let mut want: Vec<usize> = (0..=max).collect();
+            want.sort_by(|a, b| {
+                let da = (*a as f64 * q - x0).abs();
+                let db = (*b as f64 * q - x0).abs();
+                da.total_cmp(&db)
+            });
+            let got: Vec<usize> = NearestFirst::new(max, q, x0).collect();
+            assert_eq!(got, want, "max {max} q {q} x0 {x0}");
+        }
+    }
+
+    #[test]
+    fn a_tiny_dose_step_hits_the_node_cap_instead_of_allocating_every_level() {
+        // 15 mg in steps of 1e-12 mg is 1.5e13 levels per dose: listing them per node (as an
+        // earlier version did) aborts on allocation; the search must just give up at the cap.
+        let n = 3;
+        let mut a = DMatrix::zeros(2 * n, n);
+        let mut b = DVector::zeros(2 * n);
+        for i in 0..n {
+            a[(i, i)] = -1.0;
+            a[(n + i, i)] = 1.0;
+            b[n + i] = 15.0;
+        }
+        let qp = Qp {
+            h: DMatrix::identity(n, n) * 2.0,
+            g: DVector::from_element(n, -20.0),
+            a,
+            b,
+        };
+        assert!(exact_search(&qp, 1e-12, &[15.0; 3], 10_000).is_none());
     }
 
     #[test]
