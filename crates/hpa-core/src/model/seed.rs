@@ -13,9 +13,9 @@ use crate::params::{Domain, ParamSpec, param_struct};
 param_struct! {
     /// The seed model's parameters (Table 2).
     pub struct SeedModel {
-        k0: "pg/(mL·min)", Domain::NonNegative, "stimulus rate of CRH by cortisol (eq. 1)";
+        k0: "pg·dL/(mL·µg·min)", Domain::NonNegative, "stimulus rate of CRH by cortisol (eq. 1)";
         k1: "1/min", Domain::NonNegative, "stimulus rate of ACTH by CRH (eq. 2)";
-        k2: "1/min", Domain::NonNegative, "stimulus rate of cortisol by ACTH (eq. 3)";
+        k2: "µg·mL/(dL·pg·min)", Domain::NonNegative, "stimulus rate of cortisol by ACTH (eq. 3)";
         w1: "1/min", Domain::Positive, "depletion rate of CRH";
         w2: "1/min", Domain::Positive, "depletion rate of ACTH";
         w3: "1/min", Domain::Positive, "depletion rate of cortisol";
