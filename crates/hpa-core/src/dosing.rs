@@ -66,7 +66,9 @@ pub fn parse_clock(s: &str) -> Result<f64> {
         )
     };
     let (h, m) = s.trim().split_once(':').ok_or_else(bad)?;
-    if h.is_empty() || h.len() > 2 || m.len() != 2 {
+    // Digits only: `u32::from_str` would also take a sign (`+8:00`, `08:+5`).
+    let digits = |x: &str| x.bytes().all(|c| c.is_ascii_digit());
+    if h.is_empty() || h.len() > 2 || m.len() != 2 || !digits(h) || !digits(m) {
         return Err(bad());
     }
     let h: u32 = h.parse().map_err(|_| bad())?;
@@ -232,6 +234,10 @@ mod tests {
         assert_eq!(format_clock(1440.0 + 480.0), "08:00");
         assert!(parse_clock("24:00").is_err());
         assert!(parse_clock("7:5").is_err());
+        assert_eq!(parse_clock("7:05").unwrap(), 425.0);
+        for signed in ["+8:00", "08:+5", "-0:00", "8: 5"] {
+            assert!(parse_clock(signed).is_err(), "{signed}");
+        }
     }
 
     #[test]
