@@ -75,13 +75,9 @@ impl Circadian {
     }
 }
 
-/// Hill function x^n / (x^n + c^n) for x >= 0.
+/// Hill function x^n / (x^n + c^n) for x >= 0 (0 for x <= 0): the models' one implementation.
 fn hill(x: f64, c: f64, n: f64) -> f64 {
-    if x <= 0.0 {
-        return 0.0;
-    }
-    // Written as 1 / (1 + (c/x)^n) to avoid overflow of x^n for large n.
-    1.0 / (1.0 + (c / x).powf(n))
+    crate::model::hill_and_derivative(x, c, n).0
 }
 
 /// Nodes of the 8-point Gauss–Legendre rule on [-1, 1].

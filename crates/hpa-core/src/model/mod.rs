@@ -55,7 +55,8 @@ impl Clone for Box<dyn HpaModel> {
     }
 }
 
-/// Hill function x^n / (x^n + c^n) and its derivative in x, for x >= 0 (0 for x <= 0).
+/// Hill function x^n / (x^n + c^n) and its derivative in x, for x >= 0 (0 for x <= 0), written
+/// as 1 / (1 + (c/x)^n) so that x^n cannot overflow for large n. Also used by the circadian drive.
 pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
     if x <= 0.0 {
         return (0.0, 0.0);
