@@ -312,11 +312,11 @@ pub fn run_closed_loop(
         // (4) dose and integrate to t_{k+1}, recording every minute.
         plant.apply_dose(&mut state, dose);
         daily[day] += dose;
-        push(&mut traj, patient, t_k, state, dose);
+        traj.push(patient, t_k, state, dose);
         let inside: Vec<f64> = (1..ts_i).map(|m| t_k + m as f64).collect();
         let (states, end) = plant.advance(state, t_k, t_k + ts, &inside)?;
         for (t, s) in inside.iter().zip(states) {
-            push(&mut traj, patient, *t, s, 0.0);
+            traj.push(patient, *t, s, 0.0);
         }
         state = end;
         // (5) time update.
@@ -328,7 +328,7 @@ pub fn run_closed_loop(
             ));
         }
     }
-    push(&mut traj, patient, (n_steps * ts_i) as f64, state, 0.0);
+    traj.push(patient, (n_steps * ts_i) as f64, state, 0.0);
     let reference_ug_dl: Vec<f64> = traj.t_min.iter().map(|&t| reference.value(t)).collect();
     let m = metrics(&traj, &reference_ug_dl);
     Ok(ClosedLoopResult {
@@ -420,14 +420,6 @@ fn guard(dose: f64, limit: f64, cfg: &MpcConfig) -> f64 {
         Quantize::None => d,
         _ => floor_to_step(d, cfg.dose_step_mg).min(floor_to_step(limit, cfg.dose_step_mg)),
     }
-}
-
-fn push(out: &mut Trajectory, patient: &Patient, t: f64, s: PlantState, dose_mg: f64) {
-    out.t_min.push(t);
-    out.x.push(s.x);
-    out.gut_mg.push(s.gut_mg);
-    out.circadian.push(patient.circadian.value(t));
-    out.dose_mg.push(dose_mg);
 }
 
 #[cfg(test)]

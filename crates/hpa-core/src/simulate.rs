@@ -232,6 +232,17 @@ pub struct Trajectory {
     pub dose_mg: Vec<f64>,
 }
 
+impl Trajectory {
+    /// Append the sample at `t_min`: state `s`, C(t) of `patient` and the dose taken then [mg].
+    pub fn push(&mut self, patient: &Patient, t_min: f64, s: PlantState, dose_mg: f64) {
+        self.t_min.push(t_min);
+        self.x.push(s.x);
+        self.gut_mg.push(s.gut_mg);
+        self.circadian.push(patient.circadian.value(t_min));
+        self.dose_mg.push(dose_mg);
+    }
+}
+
 /// Largest number of samples a single simulation may produce (about 2 years at 1-minute steps).
 pub const MAX_SAMPLES: usize = 1_100_000;
 
@@ -293,7 +304,7 @@ pub fn simulate(
             } else {
                 0.0
             };
-            push(&mut out, plant, grid[next_sample], state, shown);
+            out.push(plant.patient, grid[next_sample], state, shown);
             next_sample += 1;
         }
         if next_sample == grid.len() {
@@ -309,19 +320,11 @@ pub fn simulate(
             .collect();
         let (states, end) = plant.advance(state, t, t_next, &inside)?;
         for (g, s) in inside.iter().zip(states) {
-            push(&mut out, plant, *g, s, 0.0);
+            out.push(plant.patient, *g, s, 0.0);
         }
         next_sample += inside.len();
         state = end;
         t = t_next;
     }
     Ok(out)
-}
-
-fn push(out: &mut Trajectory, plant: &Plant, t: f64, s: PlantState, dose_mg: f64) {
-    out.t_min.push(t);
-    out.x.push(s.x);
-    out.gut_mg.push(s.gut_mg);
-    out.circadian.push(plant.patient.circadian.value(t));
-    out.dose_mg.push(dose_mg);
 }
