@@ -283,7 +283,9 @@ pub fn run_closed_loop(
                 }
             }
             let problem = build_problem(&kal, cfg, &h);
-            let limit = cfg.max_dose_mg.min(cfg.daily_max_mg - daily[day]).max(0.0);
+            let limit = cfg
+                .max_dose_mg
+                .min(remaining_allowance_mg(cfg.daily_max_mg, daily[day]));
             let clock = t_k % DAY_MIN;
             stats.solves += 1;
             let yesterday = decisions
@@ -409,16 +411,34 @@ fn decide(
     (d, c, false)
 }
 
-/// The final guard: a dose in [0, limit], a multiple of q unless quantization is `none`.
+/// What is left of the day's allowance [mg]: the largest r ≥ 0 with `given_mg + r ≤ daily_max_mg`
+/// in floating point, so that a dose up to r keeps the day's running total (accumulated by
+/// addition, as in the closed loop) within the maximum. With a step such as 0.1 mg,
+/// `daily_max − given` alone can round so that `given + (daily_max − given)` exceeds the maximum
+/// by an ulp (a day total of 30.000000000000004 mg under a 30-mg limit).
+fn remaining_allowance_mg(daily_max_mg: f64, given_mg: f64) -> f64 {
+    let mut r = (daily_max_mg - given_mg).max(0.0);
+    while r > 0.0 && given_mg + r > daily_max_mg {
+        // The next float below r (r is positive and finite here).
+        r = f64::from_bits(r.to_bits() - 1);
+    }
+    r
+}
+
+/// The final guard: a dose in [0, limit], a multiple of q unless quantization is `none` (to
+/// rounding: the multiple is capped at `limit` itself when the two differ by an ulp).
 fn guard(dose: f64, limit: f64, cfg: &MpcConfig) -> f64 {
+    let limit = limit.max(0.0);
     let d = if dose.is_finite() {
-        dose.clamp(0.0, limit.max(0.0))
+        dose.clamp(0.0, limit)
     } else {
         0.0
     };
     match cfg.quantize {
         Quantize::None => d,
-        _ => floor_to_step(d, cfg.dose_step_mg).min(floor_to_step(limit, cfg.dose_step_mg)),
+        _ => floor_to_step(d, cfg.dose_step_mg)
+            .min(floor_to_step(limit, cfg.dose_step_mg))
+            .min(limit),
     }
 }
 
@@ -497,6 +517,67 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn day_totals_stay_within_the_maximum_with_a_decimal_dose_step() {
+        // 0.1 mg is not a binary fraction: before the allowance was computed in floating point,
+        // these runs had day totals of 30.000000000000004 mg and 29.900000000000002 mg.
+        for (preset, r, max_dose, daily_max) in [
+            (Preset::Primary, 15.0, 15.0, 30.0),
+            (Preset::Secondary, 10.0, 15.0, 30.0),
+            (Preset::Primary, 15.0, 13.3, 29.9),
+        ] {
+            for quantize in [Quantize::Round, Quantize::Exact] {
+                let cfg = MpcConfig {
+                    quantize,
+                    dose_step_mg: 0.1,
+                    max_dose_mg: max_dose,
+                    daily_max_mg: daily_max,
+                    max_exact_nodes: 20_000,
+                    ..MpcConfig::recommended()
+                };
+                let res =
+                    run_closed_loop(&Patient::preset(preset), &cfg, &Reference::Constant(r), 3)
+                        .unwrap();
+                for (day, total) in res.daily_totals_mg.iter().enumerate() {
+                    assert!(
+                        *total <= daily_max,
+                        "{preset:?} {quantize:?} day {}: {total:?} > {daily_max}",
+                        day + 1
+                    );
+                }
+                for d in &res.decisions {
+                    let k = d.dose_mg / 0.1;
+                    assert!(
+                        d.dose_mg <= max_dose && (k - k.round()).abs() < 1e-9,
+                        "{d:?}"
+                    );
+                }
+                // The limit is reached, not given away to rounding.
+                assert!(
+                    res.daily_totals_mg.iter().any(|t| daily_max - t < 1e-9),
+                    "{:?}",
+                    res.daily_totals_mg
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn remaining_allowance_never_lets_the_sum_pass_the_maximum() {
+        assert_eq!(remaining_allowance_mg(30.0, 10.0), 20.0);
+        assert_eq!(remaining_allowance_mg(30.0, 35.0), 0.0);
+        let given = 0.1 + 0.2; // 0.30000000000000004
+        let r = remaining_allowance_mg(30.0, given);
+        assert!(given + r <= 30.0 && 30.0 - (given + r) < 1e-14, "{r:?}");
+        // Every running total of tenths that has not passed 30 mg.
+        let mut given = 0.0;
+        while given <= 30.0 {
+            let r = remaining_allowance_mg(30.0, given);
+            assert!(given + r <= 30.0 && r >= 0.0, "{given:?} + {r:?}");
+            given += 0.1;
         }
     }
 
