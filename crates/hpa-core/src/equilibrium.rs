@@ -28,7 +28,8 @@ fn mat(j: &Mat3) -> Matrix3<f64> {
     Matrix3::from_fn(|r, c| j[r][c])
 }
 
-/// Max-norm of the residual of the averaged model with a constant cortisol input `u`.
+/// Residual f(x, C̄) + u·e3 of the averaged model with a constant cortisol input `u`
+/// [µg/dL/min] (the callers take its max-norm).
 fn residual(patient: &Patient, x: &State, c_mean: f64, u: f64) -> Vector3<f64> {
     let mut f = patient.model.rhs(x, c_mean);
     f[CORTISOL] += u;
