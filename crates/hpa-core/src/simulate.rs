@@ -260,16 +260,19 @@ pub fn sample_grid(t_end_min: f64, sample_min: f64) -> Result<Vec<f64>> {
             format!("{sample_min} min; expected a number > 0"),
         ));
     }
-    let n = (t_end_min / sample_min - 1e-9).ceil() as usize;
-    if n + 1 > MAX_SAMPLES {
+    // Count in f64 first: for a tiny interval the ratio is huge or infinite, and `as usize`
+    // would saturate to usize::MAX (then n + 1 overflows and the grid cannot be allocated).
+    let n_f = (t_end_min / sample_min - 1e-9).ceil();
+    if n_f + 1.0 > MAX_SAMPLES as f64 {
         return Err(HpaError::input(
             "sample interval",
             format!(
-                "{} samples over {t_end_min} min; at most {MAX_SAMPLES} are allowed",
-                n + 1
+                "{sample_min} min gives {:.0} samples over {t_end_min} min; at most {MAX_SAMPLES} are allowed",
+                n_f + 1.0
             ),
         ));
     }
+    let n = n_f as usize;
     let mut grid: Vec<f64> = (0..n).map(|i| i as f64 * sample_min).collect();
     grid.push(t_end_min);
     Ok(grid)

@@ -304,3 +304,19 @@ fn coarse_sampling_ends_exactly_at_the_end() {
     assert!(simulate(&plant, PlantState::new(x0), &[], 1000.0, -1.0).is_err());
     assert!(simulate(&plant, PlantState::new(x0), &[], 1000.0, f64::NAN).is_err());
 }
+
+#[test]
+fn a_tiny_sample_interval_is_an_input_error_not_a_panic() {
+    // 1e-300 min: the sample count overflows usize (it used to panic with a capacity overflow).
+    let p = Patient::preset(Preset::Primary);
+    let plant = Plant::new(&p, DoseModel::Bolus);
+    let x0 = PlantState::new(equilibrium(&p).unwrap().state);
+    for sample_min in [1e-300, f64::MIN_POSITIVE, 1e-6] {
+        let e = simulate(&plant, x0, &[], SIX_DAYS_MIN, sample_min).unwrap_err();
+        assert!(e.to_string().contains("sample interval"), "{e}");
+    }
+    // The largest grid allowed still works at its limit: 1 100 000 samples.
+    let ok = hpa_core::simulate::sample_grid(1_099_999.0, 1.0).unwrap();
+    assert_eq!(ok.len(), 1_100_000);
+    assert!(hpa_core::simulate::sample_grid(1_100_000.0, 1.0).is_err());
+}
