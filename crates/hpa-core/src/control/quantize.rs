@@ -140,6 +140,8 @@ struct NearestFirst {
     /// Next candidate above x0 (walking up), if any (≤ max).
     up: Option<usize>,
     max: usize,
+    /// Whether the last level given came from the upward walk.
+    last_up: bool,
 }
 
 impl NearestFirst {
@@ -163,6 +165,42 @@ impl NearestFirst {
             down,
             up,
             max,
+            last_up: false,
+        }
+    }
+
+    /// Give no more levels on the side (up or down) the last one came from.
+    fn stop_last_side(&mut self) {
+        if self.last_up {
+            self.up = None;
+        } else {
+            self.down = None;
+        }
+    }
+
+    /// Skip the downward walk to levels ≤ `level` (a real number; only ever lowers the walk).
+    fn lower_down_to(&mut self, level: f64) {
+        if let Some(cur) = self.down {
+            self.down = if level < 0.0 {
+                None
+            } else if level < cur as f64 {
+                Some(level as usize)
+            } else {
+                Some(cur)
+            };
+        }
+    }
+
+    /// Skip the upward walk to levels ≥ `level` (a real number; only ever raises the walk).
+    fn raise_up_to(&mut self, level: f64) {
+        if let Some(cur) = self.up {
+            self.up = if level > self.max as f64 {
+                None
+            } else if level > cur as f64 {
+                Some(level as usize)
+            } else {
+                Some(cur)
+            };
         }
     }
 
@@ -180,6 +218,7 @@ impl Iterator for NearestFirst {
             (None, Some(_)) => false,
             (None, None) => return None,
         };
+        self.last_up = !take_down;
         if take_down {
             let d = self.down?;
             self.down = d.checked_sub(1);
@@ -245,12 +284,39 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
             {
                 return true;
             }
-            for l in NearestFirst::new(self.levels[j], self.q, x0) {
+            let mut order = NearestFirst::new(self.levels[j], self.q, x0);
+            while let Some(l) = order.next() {
                 let x = l as f64 * self.q;
-                let feasible = self.row_val.iter().enumerate().all(|(i, rv)| {
-                    rv + self.qp.a[(i, j)] * x + self.tail_min[i][j + 1] <= self.qp.b[i] + 1e-9
-                });
+                // Row sums are monotone in x, so a tiny q must not make the search step through
+                // every infeasible level (uncounted by the node cap): a violated row whose
+                // coefficient has the walk's sign stays violated along it (that side is done);
+                // one of the other sign is skipped to one level short of its boundary (the slack
+                // covers the rounding of the division); one without x has no feasible child.
+                let (mut feasible, mut stop_side) = (true, false);
+                for (i, rv) in self.row_val.iter().enumerate() {
+                    let a = self.qp.a[(i, j)];
+                    let rest = rv + self.tail_min[i][j + 1];
+                    if rest + a * x > self.qp.b[i] + 1e-9 {
+                        feasible = false;
+                        if a == 0.0 {
+                            return true;
+                        }
+                        if (a > 0.0) == order.last_up {
+                            stop_side = true;
+                        } else {
+                            let boundary = (self.qp.b[i] + 1e-9 - rest) / a / self.q;
+                            if a > 0.0 {
+                                order.lower_down_to(boundary.floor() + 1.0);
+                            } else {
+                                order.raise_up_to(boundary.ceil() - 1.0);
+                            }
+                        }
+                    }
+                }
                 if !feasible {
+                    if stop_side {
+                        order.stop_last_side();
+                    }
                     continue;
                 }
                 self.v[j] = x;
@@ -407,6 +473,16 @@ mod tests {
             b,
         };
         assert!(exact_search(&qp, 1e-12, &[15.0; 3], 10_000).is_none());
+        // With a day limit below the optimum most levels are infeasible; skipping them must
+        // neither loop over 1e13 levels nor change the answer for an ordinary step.
+        let mut day = qp.clone();
+        day.a = day.a.insert_row(2 * n, 1.0);
+        day.b = day.b.insert_row(2 * n, 12.0);
+        let t0 = std::time::Instant::now();
+        assert!(exact_search(&day, 1e-12, &[15.0; 3], 10_000).is_none());
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
+        let r = exact_search(&day, 1.0, &[15.0; 3], 1_000_000).unwrap();
+        assert_eq!(r.v.as_slice(), &[4.0, 4.0, 4.0]);
     }
 
     #[test]
