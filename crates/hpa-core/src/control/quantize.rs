@@ -128,6 +128,109 @@ impl SuffixBounds {
     }
 }
 
+/// The levels 0..=max in order of the distance of l·q from `x0`, the lower level first on a tie
+/// (the order of a stable sort by distance), generated lazily by walking down and up from `x0`:
+/// the search may stop after a few children, and a tiny q must not make it allocate max + 1
+/// levels per node. A non-finite `x0` gives 0, 1, …, max (every distance is then the same).
+struct NearestFirst {
+    q: f64,
+    x0: f64,
+    /// Next candidate at or below x0 (walking down), if any.
+    down: Option<usize>,
+    /// Next candidate above x0 (walking up), if any (≤ max).
+    up: Option<usize>,
+    max: usize,
+    /// Whether the last level given came from the upward walk.
+    last_up: bool,
+}
+
+impl NearestFirst {
+    fn new(max: usize, q: f64, x0: f64) -> Self {
+        let (down, up) = if x0.is_finite() {
+            let below = (x0 / q).floor();
+            if below < 0.0 {
+                (None, Some(0))
+            } else if below >= max as f64 {
+                (Some(max), None)
+            } else {
+                let l = below as usize;
+                (Some(l), Some(l + 1))
+            }
+        } else {
+            (None, Some(0))
+        };
+        NearestFirst {
+            q,
+            x0,
+            down,
+            up,
+            max,
+            last_up: false,
+        }
+    }
+
+    /// Give no more levels on the side (up or down) the last one came from.
+    fn stop_last_side(&mut self) {
+        if self.last_up {
+            self.up = None;
+        } else {
+            self.down = None;
+        }
+    }
+
+    /// Skip the downward walk to levels ≤ `level` (a real number; only ever lowers the walk).
+    fn lower_down_to(&mut self, level: f64) {
+        if let Some(cur) = self.down {
+            self.down = if level < 0.0 {
+                None
+            } else if level < cur as f64 {
+                Some(level as usize)
+            } else {
+                Some(cur)
+            };
+        }
+    }
+
+    /// Skip the upward walk to levels ≥ `level` (a real number; only ever raises the walk).
+    fn raise_up_to(&mut self, level: f64) {
+        if let Some(cur) = self.up {
+            self.up = if level > self.max as f64 {
+                None
+            } else if level > cur as f64 {
+                Some(level as usize)
+            } else {
+                Some(cur)
+            };
+        }
+    }
+
+    fn distance(&self, l: usize) -> f64 {
+        (l as f64 * self.q - self.x0).abs()
+    }
+}
+
+impl Iterator for NearestFirst {
+    type Item = usize;
+    fn next(&mut self) -> Option<usize> {
+        let take_down = match (self.down, self.up) {
+            (Some(d), Some(u)) => self.distance(d) <= self.distance(u),
+            (Some(_), None) => true,
+            (None, Some(_)) => false,
+            (None, None) => return None,
+        };
+        self.last_up = !take_down;
+        if take_down {
+            let d = self.down?;
+            self.down = d.checked_sub(1);
+            Some(d)
+        } else {
+            let u = self.up?;
+            self.up = u.checked_add(1).filter(|&next| next <= self.max);
+            Some(u)
+        }
+    }
+}
+
 /// Best `v` with each vᵢ ∈ {0, q, 2q, …, ≤ upperᵢ} and A v ≤ b (1e-9 tolerance), for `qp`'s cost,
 /// by depth-first branch and bound: children in order of distance from the relaxed optimum,
 /// pruned by feasibility (each row's partial sum plus the smallest the rest can add) and by the
@@ -181,18 +284,39 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
             {
                 return true;
             }
-            let mut order: Vec<usize> = (0..=self.levels[j]).collect();
-            order.sort_by(|a, b| {
-                let da = (*a as f64 * self.q - x0).abs();
-                let db = (*b as f64 * self.q - x0).abs();
-                da.total_cmp(&db)
-            });
-            for l in order {
+            let mut order = NearestFirst::new(self.levels[j], self.q, x0);
+            while let Some(l) = order.next() {
                 let x = l as f64 * self.q;
-                let feasible = self.row_val.iter().enumerate().all(|(i, rv)| {
-                    rv + self.qp.a[(i, j)] * x + self.tail_min[i][j + 1] <= self.qp.b[i] + 1e-9
-                });
+                // Row sums are monotone in x, so a tiny q must not make the search step through
+                // every infeasible level (uncounted by the node cap): a violated row whose
+                // coefficient has the walk's sign stays violated along it (that side is done);
+                // one of the other sign is skipped to one level short of its boundary (the slack
+                // covers the rounding of the division); one without x has no feasible child.
+                let (mut feasible, mut stop_side) = (true, false);
+                for (i, rv) in self.row_val.iter().enumerate() {
+                    let a = self.qp.a[(i, j)];
+                    let rest = rv + self.tail_min[i][j + 1];
+                    if rest + a * x > self.qp.b[i] + 1e-9 {
+                        feasible = false;
+                        if a == 0.0 {
+                            return true;
+                        }
+                        if (a > 0.0) == order.last_up {
+                            stop_side = true;
+                        } else {
+                            let boundary = (self.qp.b[i] + 1e-9 - rest) / a / self.q;
+                            if a > 0.0 {
+                                order.lower_down_to(boundary.floor() + 1.0);
+                            } else {
+                                order.raise_up_to(boundary.ceil() - 1.0);
+                            }
+                        }
+                    }
+                }
                 if !feasible {
+                    if stop_side {
+                        order.stop_last_side();
+                    }
                     continue;
                 }
                 self.v[j] = x;
@@ -302,6 +426,63 @@ mod tests {
             );
             assert!(qp.max_violation(&r.v) <= 1e-9);
         }
+    }
+
+    #[test]
+    fn children_come_nearest_first_like_a_stable_sort_by_distance() {
+        for (max, q, x0) in [
+            (3, 5.0, 7.4),
+            (3, 5.0, 7.5),
+            (3, 5.0, 10.0),
+            (3, 5.0, -2.0),
+            (3, 5.0, 40.0),
+            (6, 2.5, 6.25),
+            (0, 5.0, 3.0),
+            (30, 0.5, 14.999_999_999),
+            (4, 5.0, f64::NAN),
+            (4, 5.0, f64::INFINITY),
+        ] {
+            // Independent: sort all levels by distance (stable, so ties keep the lower level).
+            let mut want: Vec<usize> = (0..=max).collect();
+            want.sort_by(|a, b| {
+                let da = (*a as f64 * q - x0).abs();
+                let db = (*b as f64 * q - x0).abs();
+                da.total_cmp(&db)
+            });
+            let got: Vec<usize> = NearestFirst::new(max, q, x0).collect();
+            assert_eq!(got, want, "max {max} q {q} x0 {x0}");
+        }
+    }
+
+    #[test]
+    fn a_tiny_dose_step_hits_the_node_cap_instead_of_allocating_every_level() {
+        // 15 mg in steps of 1e-12 mg is 1.5e13 levels per dose: listing them per node (as an
+        // earlier version did) aborts on allocation; the search must just give up at the cap.
+        let n = 3;
+        let mut a = DMatrix::zeros(2 * n, n);
+        let mut b = DVector::zeros(2 * n);
+        for i in 0..n {
+            a[(i, i)] = -1.0;
+            a[(n + i, i)] = 1.0;
+            b[n + i] = 15.0;
+        }
+        let qp = Qp {
+            h: DMatrix::identity(n, n) * 2.0,
+            g: DVector::from_element(n, -20.0),
+            a,
+            b,
+        };
+        assert!(exact_search(&qp, 1e-12, &[15.0; 3], 10_000).is_none());
+        // With a day limit below the optimum most levels are infeasible; skipping them must
+        // neither loop over 1e13 levels nor change the answer for an ordinary step.
+        let mut day = qp.clone();
+        day.a = day.a.insert_row(2 * n, 1.0);
+        day.b = day.b.insert_row(2 * n, 12.0);
+        let t0 = std::time::Instant::now();
+        assert!(exact_search(&day, 1e-12, &[15.0; 3], 10_000).is_none());
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
+        let r = exact_search(&day, 1.0, &[15.0; 3], 1_000_000).unwrap();
+        assert_eq!(r.v.as_slice(), &[4.0, 4.0, 4.0]);
     }
 
     #[test]
