@@ -375,9 +375,8 @@ mod tests {
         let (xc, uc) = treated_operating_point(&p, 15.0, 30.0 / 1440.0).unwrap();
         assert!(uc == 30.0 / 1440.0 && xc[CORTISOL] < 11.2);
         assert!((x[CORTISOL] - 10.0).abs() < 1e-8, "{x:?}");
-        let f = p.rhs(0.0, &x, u);
         let fm = p.model.rhs(&x, p.circadian.daily_mean());
-        assert!((fm[CORTISOL] + u).abs() < 1e-10 && f.len() == 3);
+        assert!((fm[CORTISOL] + u).abs() < 1e-10);
     }
 
     #[test]
@@ -408,10 +407,9 @@ mod tests {
         let u = 30.0 / 1440.0;
         let (x, uc) = treated_operating_point(&p, 20.0, u).unwrap();
         assert_eq!(uc, u);
-        let f = p.rhs(0.0, &x, u);
         let fm = p.model.rhs(&x, p.circadian.daily_mean());
         assert!((fm[CORTISOL] + u).abs() < 1e-12 && fm[0].abs() < 1e-9 && fm[1].abs() < 1e-9);
-        assert!((x[CORTISOL] - 11.136).abs() < 1e-3 && f.len() == 3, "{x:?}");
+        assert!((x[CORTISOL] - 11.136).abs() < 1e-3, "{x:?}");
     }
 
     #[test]

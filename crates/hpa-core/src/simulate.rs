@@ -9,6 +9,7 @@ use differential_equations::prelude::{
     DiagonallyImplicitRungeKutta, ExplicitRungeKutta, IVP, Matrix, ODE,
 };
 
+use crate::circadian::DAY_MIN;
 use crate::dosing::{DoseEvent, DoseModel, validate_events};
 use crate::error::{HpaError, Result};
 use crate::model::{CORTISOL, State};
@@ -313,9 +314,12 @@ pub fn simulate(
         if next_sample == grid.len() {
             break;
         }
+        // Up to the next dose, the end, or one day on: the solver's step budget is per
+        // integration, so long dose-free stretches go in day-long pieces.
         let t_next = doses
             .get(next_dose)
-            .map_or(t_end_min, |d| d.t_min.min(t_end_min));
+            .map_or(t_end_min, |d| d.t_min.min(t_end_min))
+            .min(t + DAY_MIN);
         let inside: Vec<f64> = grid[next_sample..]
             .iter()
             .copied()

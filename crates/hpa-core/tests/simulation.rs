@@ -320,3 +320,25 @@ fn a_tiny_sample_interval_is_an_input_error_not_a_panic() {
     assert_eq!(ok.len(), 1_100_000);
     assert!(hpa_core::simulate::sample_grid(1_100_000.0, 1.0).is_err());
 }
+
+#[test]
+fn long_dose_free_runs_integrate_in_day_long_pieces() {
+    // 30 days of the healthy model without doses (its ultradian ripples need many steps) and of
+    // primary AI; the first 6 days agree with a 6-day run.
+    for preset in [Preset::Normal, Preset::Primary] {
+        let p = Patient::preset(preset);
+        let x0 = equilibrium(&p).unwrap().state;
+        let plant = Plant::new(&p, DoseModel::Bolus);
+        let long = simulate(&plant, PlantState::new(x0), &[], 30.0 * 1440.0, 60.0).unwrap();
+        let short = simulate(&plant, PlantState::new(x0), &[], SIX_DAYS_MIN, 60.0).unwrap();
+        assert_eq!(long.t_min.len(), 30 * 24 + 1);
+        for (a, b) in long.x.iter().zip(&short.x) {
+            for c in 0..3 {
+                assert!(
+                    (a[c] - b[c]).abs() <= 1e-6 * b[c].abs().max(1e-3),
+                    "{preset:?}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+}
