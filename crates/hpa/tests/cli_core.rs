@@ -2,18 +2,10 @@
 //! a clear message, a non-zero exit and no output file.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn hpa(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hpa"))
-        .args(args)
-        .output()
-        .expect("run hpa")
-}
+mod common;
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{hpa, stderr};
 
 #[test]
 fn simulate_defaults_write_six_days_of_minutes_with_the_exact_header() {

@@ -2,18 +2,9 @@
 //! summary's keys, and bad input giving a clear message naming the flag, a non-zero exit and no
 //! output folder.
 
-use std::process::{Command, Output};
+mod common;
 
-fn hpa(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hpa"))
-        .args(args)
-        .output()
-        .expect("run hpa")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{hpa, stderr};
 
 fn csv_rows(text: &str) -> (String, Vec<Vec<String>>) {
     let mut lines = text.lines();
