@@ -38,12 +38,12 @@ fn residual(patient: &Patient, x: &State, c_mean: f64, u: f64) -> Vector3<f64> {
 
 /// Damped Newton from `x0` with a backtracking line search on the max-norm of f that keeps every
 /// concentration positive. `None` if it does not converge.
-fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<(State, usize)> {
+fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<State> {
     let mut x = Vector3::from(x0);
     let mut f = residual(patient, &x.into(), c_mean, u);
-    for it in 0..100 {
+    for _ in 0..100 {
         if f.amax() == 0.0 {
-            return Some((x.into(), it));
+            return Some(x.into());
         }
         let j = mat(&patient.model.jacobian(&x.into(), c_mean));
         let step = j.lu().solve(&(-f))?;
@@ -64,7 +64,7 @@ fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<(State, u
             }
         }
         if (step * lambda).component_div(&x).amax() < 1e-14 {
-            return Some((x.into(), it + 1));
+            return Some(x.into());
         }
     }
     None
@@ -149,11 +149,11 @@ pub fn equilibrium_with_input(patient: &Patient, u_ug_dl_per_min: f64) -> Result
     // Newton from the model's guess if the reduction finds none.
     let mut candidates: Vec<State> = reduced_roots(patient, c_mean, u_ug_dl_per_min)
         .into_iter()
-        .map(|x| newton(patient, x, c_mean, u_ug_dl_per_min).map_or(x, |(p, _)| p))
+        .map(|x| newton(patient, x, c_mean, u_ug_dl_per_min).unwrap_or(x))
         .collect();
     let roots_found = candidates.len();
     if candidates.is_empty()
-        && let Some((x, _)) = newton(
+        && let Some(x) = newton(
             patient,
             patient.model.equilibrium_guess(),
             c_mean,
