@@ -4,8 +4,8 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::MpcConfig;
+use hpa_core::control::reference::Reference;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
 
 fn bench(c: &mut Criterion) {
     let p = Patient::preset(Preset::Primary);

@@ -2,10 +2,10 @@
 //! 08:00/14:00/20:00), 1-minute samples, default Dopri5 at rtol 1e-10.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseModel, Regimen};
-use hpa_core::equilibrium::equilibrium;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Plant, PlantState, simulate};
+use hpa_core::plant::simulate::{Plant, PlantState, simulate};
 
 fn bench(c: &mut Criterion) {
     for preset in [Preset::Primary, Preset::Secondary, Preset::Normal] {

@@ -3,12 +3,12 @@
 //! of minute samples, days 2–6 of 6, from the untreated equilibrium, bolus dose model).
 //! `cargo run --release -p hpa-core --example best_fixed_schedule`
 
+use hpa_core::control::reference::Reference;
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel};
-use hpa_core::equilibrium::equilibrium;
 use hpa_core::metrics::metrics;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
-use hpa_core::simulate::{Plant, PlantState, simulate};
+use hpa_core::plant::simulate::{Plant, PlantState, simulate};
 fn main() {
     for preset in [Preset::Primary, Preset::Secondary] {
         let p = Patient::preset(preset);

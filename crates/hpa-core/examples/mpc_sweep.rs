@@ -2,9 +2,9 @@
 //! variations of the paper's controller. `cargo run --release -p hpa-core --example mpc_sweep`
 
 use hpa_core::closed_loop::run_closed_loop;
+use hpa_core::control::reference::Reference;
 use hpa_core::control::{MpcConfig, OperatingPointChoice, Quantize};
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
 
 fn six(cfg: &MpcConfig) -> Vec<f64> {
     let mut out = vec![];

@@ -7,9 +7,9 @@
 
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::MpcConfig;
+use hpa_core::control::reference::Reference;
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -13,23 +13,25 @@
 
 use nalgebra::DVector;
 
-use crate::circadian::DAY_MIN;
+use crate::control::estimator::Kalman;
 use crate::control::mpc::{
     HorizonData, MpcConfig, MpcProblem, OperatingPointChoice, build_problem,
 };
 use crate::control::qp::QpSolution;
 use crate::control::quantize::{Quantize, exact_search, floor_to_step, round_dose};
+use crate::control::reference::Reference;
+use crate::design::equilibrium::equilibrium_with_input;
+use crate::design::linearize::{
+    DesignModel, linearize_at, linearize_untreated, treated_operating_point,
+};
 use crate::dosing::{DoseModel, format_clock};
-use crate::equilibrium::equilibrium_with_input;
 use crate::error::{HpaError, Result};
-use crate::estimator::Kalman;
-use crate::linearize::{DesignModel, linearize_at, linearize_untreated, treated_operating_point};
 use crate::metrics::{Metrics, metrics};
 use crate::model::CORTISOL;
-use crate::noise::GaussianNoise;
+use crate::model::circadian::DAY_MIN;
 use crate::patient::Patient;
-use crate::reference::Reference;
-use crate::simulate::{Plant, PlantState, Trajectory};
+use crate::plant::noise::GaussianNoise;
+use crate::plant::simulate::{Plant, PlantState, Trajectory};
 
 /// Longest closed loop accepted [days].
 pub const MAX_DAYS: u32 = 730;

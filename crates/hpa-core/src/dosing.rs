@@ -8,8 +8,8 @@
 //! The state at a dose time already includes that dose (right-continuous); doses at one instant
 //! add up.
 
-use crate::circadian::DAY_MIN;
 use crate::error::{HpaError, Result};
+use crate::model::circadian::DAY_MIN;
 
 /// Largest single dose accepted as input [mg]; anything above is an input error, not a regimen.
 pub const MAX_INPUT_DOSE_MG: f64 = 500.0;

@@ -4,30 +4,25 @@
 //! adrenal insufficiency (AI) and for recommending hydrocortisone doses by model predictive
 //! control. The modules follow the data flow:
 //!
-//! patient model ([`circadian`], [`model`], [`patient`]) → dose events ([`dosing`]) →
-//! simulator ([`simulate`]) → equilibrium ([`equilibrium`]) → design model ([`linearize`]) →
-//! estimator ([`estimator`]) → controller ([`control`], [`reference`]) → closed loop
+//! patient model ([`model`], [`patient`]) → dose events ([`dosing`]) → plant, the simulated
+//! patient ([`plant`]) → controller design: equilibrium and linearization ([`design`]) →
+//! controller: estimator, reference, QP, quantizer ([`control`]) → closed loop
 //! ([`closed_loop`]) → metrics ([`metrics`]).
 //!
 //! Units: CRH and ACTH in pg/mL, cortisol in µg/dL, time in minutes from 00:00 of day 1, doses
 //! in mg of hydrocortisone. Equation numbers refer to Joshi et al., "Model Predictive Controller
 //! to Regulate Cortisol Levels in Individuals With Adrenal Insufficiency" (the seed paper).
 
-pub mod circadian;
 pub mod closed_loop;
 pub mod control;
+pub mod design;
 pub mod dosing;
-pub mod equilibrium;
 pub mod error;
-pub mod estimator;
-pub mod linearize;
 pub mod metrics;
 pub mod model;
-pub mod noise;
 pub(crate) mod params;
 pub mod patient;
-pub mod reference;
-pub mod simulate;
+pub mod plant;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
 pub use control::MpcConfig;

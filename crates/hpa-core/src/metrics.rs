@@ -2,7 +2,7 @@
 //! Everything is computed over the samples with t ≥ [`METRICS_FROM_MIN`] (day 2 to the end: day 1
 //! is the start-up from the untreated state), normally minute samples.
 
-use crate::simulate::Trajectory;
+use crate::plant::simulate::Trajectory;
 
 /// Metrics start at 24:00 of day 1 [min].
 pub const METRICS_FROM_MIN: f64 = 1440.0;

@@ -1,8 +1,8 @@
 //! A patient: an HPA-axis model, the circadian drive and the dose-model parameters, with presets
 //! (`normal`, `primary`, `secondary`) and parameter overrides by the paper's names.
 
-use crate::circadian::Circadian;
 use crate::error::{HpaError, Result};
+use crate::model::circadian::Circadian;
 use crate::model::{Bangsgaard2017, HpaModel, SeedModel, State};
 use crate::params::{Domain, ParamSpec, param_struct};
 

@@ -1,7 +1,7 @@
 //! Equilibria against an independent computation: each 3-state model reduces to one scalar
 //! equation in cortisol, whose roots are bracketed on a fine grid and refined by bisection.
 
-use hpa_core::equilibrium::{eigenvalues, equilibrium};
+use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
 use hpa_core::patient::{Patient, Preset};
 
 /// All positive roots of `g` on (lo, hi) by sign changes on a log grid and bisection.
@@ -126,7 +126,7 @@ fn treated_equilibrium_next_to_the_domain_edge_is_found() {
     // sits 0.002 µg/dL above u/w3, where ACTH (and so the reduced equation) starts to exist.
     let p = Patient::preset(Preset::Primary);
     let u = 30.0 / 1440.0;
-    let eq = hpa_core::equilibrium::equilibrium_with_input(&p, u).unwrap();
+    let eq = hpa_core::design::equilibrium::equilibrium_with_input(&p, u).unwrap();
     assert!(eq.residual < 1e-10, "residual {}", eq.residual);
     let edge = u / 0.001871;
     assert!(

@@ -4,10 +4,10 @@
 //! [0, max per dose], only at dosing times, every day's total ≤ the daily maximum, no NaN.
 
 use hpa_core::closed_loop::run_closed_loop;
+use hpa_core::control::reference::Reference;
 use hpa_core::control::{MpcConfig, Quantize};
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
 use proptest::prelude::*;
 
 const SCALED: [&str; 8] = ["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"];

@@ -2,10 +2,10 @@
 //! lists, simulations stay finite and non-negative, show every dose at its minute, and the
 //! equilibrium stays a positive root with a tiny residual.
 
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel};
-use hpa_core::equilibrium::equilibrium;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Plant, PlantState, simulate};
+use hpa_core::plant::simulate::{Plant, PlantState, simulate};
 use proptest::prelude::*;
 
 fn scaled_patient(preset: Preset, scales: &[f64]) -> Patient {

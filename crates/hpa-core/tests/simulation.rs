@@ -3,11 +3,11 @@
 //! absorption of the oral dose model.
 
 use hpa_core::ParamSpec;
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
-use hpa_core::equilibrium::equilibrium;
 use hpa_core::model::{HpaModel, Mat3, State};
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Method, Plant, PlantState, SimOptions, Trajectory, simulate};
+use hpa_core::plant::simulate::{Method, Plant, PlantState, SimOptions, Trajectory, simulate};
 use nalgebra::{Matrix3, Vector3};
 
 const SIX_DAYS_MIN: f64 = 6.0 * 1440.0;
@@ -316,9 +316,9 @@ fn a_tiny_sample_interval_is_an_input_error_not_a_panic() {
         assert!(e.to_string().contains("sample interval"), "{e}");
     }
     // The largest grid allowed still works at its limit: 1 100 000 samples.
-    let ok = hpa_core::simulate::sample_grid(1_099_999.0, 1.0).unwrap();
+    let ok = hpa_core::plant::simulate::sample_grid(1_099_999.0, 1.0).unwrap();
     assert_eq!(ok.len(), 1_100_000);
-    assert!(hpa_core::simulate::sample_grid(1_100_000.0, 1.0).is_err());
+    assert!(hpa_core::plant::simulate::sample_grid(1_100_000.0, 1.0).is_err());
 }
 
 #[test]

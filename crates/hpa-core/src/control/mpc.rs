@@ -13,10 +13,10 @@ use nalgebra::{DMatrix, DVector};
 
 use super::qp::Qp;
 use super::quantize::Quantize;
+use crate::control::estimator::{EstimatorConfig, Kalman};
+use crate::design::linearize::check_ts;
 use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
 use crate::error::{HpaError, Result};
-use crate::estimator::{EstimatorConfig, Kalman};
-use crate::linearize::check_ts;
 use crate::model::State;
 
 /// Where the design model is linearized.
@@ -356,8 +356,8 @@ pub fn build_problem(kal: &Kalman, cfg: &MpcConfig, h: &HorizonData) -> MpcProbl
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::equilibrium::equilibrium;
-    use crate::linearize::{linearize_at, linearize_untreated, treated_operating_point};
+    use crate::design::equilibrium::equilibrium;
+    use crate::design::linearize::{linearize_at, linearize_untreated, treated_operating_point};
     use crate::patient::{Patient, Preset};
 
     /// A horizon of 30 samples from 08:00 of day 1 with opportunities at 08, 14, 20 and 08 next
@@ -483,7 +483,7 @@ mod tests {
         let r = crate::closed_loop::run_closed_loop(
             &p,
             &c,
-            &crate::reference::Reference::Constant(10.0),
+            &crate::control::reference::Reference::Constant(10.0),
             1,
         )
         .unwrap();

@@ -2,10 +2,11 @@
 //!
 //! A model is an autonomous right-hand side f(x, C) of the three hormones given the circadian
 //! drive C, with its analytic Jacobian ∂f/∂x and its parameter table. The circadian drive itself
-//! ([`crate::circadian`]) and the cortisol replacement input (added to the cortisol equation by
+//! ([`crate::model::circadian`]) and the cortisol replacement input (added to the cortisol equation by
 //! the simulator, seed eq. 3) are outside the model, so a new model is one new file here.
 
 mod bangsgaard;
+pub mod circadian;
 mod seed;
 
 pub use bangsgaard::Bangsgaard2017;

@@ -2,7 +2,7 @@
 //! Jacobian and eigenvalues.
 
 use anyhow::{Result, bail};
-use hpa_core::equilibrium::{eigenvalues, equilibrium};
+use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
 use serde_json::json;
 
 use super::patient_args::PatientArgs;

@@ -2,9 +2,9 @@
 //! linearized at the untreated equilibrium and discretized by ZOH at Ts.
 
 use anyhow::{Context, Result, bail};
+use hpa_core::design::equilibrium::eigenvalues;
+use hpa_core::design::linearize::linearize_untreated;
 use hpa_core::dosing::DoseModel;
-use hpa_core::equilibrium::eigenvalues;
-use hpa_core::linearize::linearize_untreated;
 use hpa_core::model::Mat3;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;

@@ -4,11 +4,11 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use hpa_core::circadian::DAY_MIN;
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
-use hpa_core::equilibrium::equilibrium;
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Method, Plant, PlantState, sample_grid, simulate};
+use hpa_core::plant::simulate::{Method, Plant, PlantState, sample_grid, simulate};
 
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;

@@ -3,8 +3,8 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, check_dose_mg, parse_clock};
+use hpa_core::model::circadian::DAY_MIN;
 
 use super::table::reader_with_header;
 

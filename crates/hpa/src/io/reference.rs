@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use hpa_core::reference::Reference;
+use hpa_core::control::reference::Reference;
 
 use super::table::reader_with_header;
 

@@ -2,7 +2,7 @@
 //! trajectory as `t_min,crh,acth,cortisol,<column>,dose_mg`.
 
 use anyhow::{Context, Result, bail};
-use hpa_core::simulate::Trajectory;
+use hpa_core::plant::simulate::Trajectory;
 
 /// A CSV reader over `text` (named `source` in messages) whose header must be `expected`.
 pub fn reader_with_header<'a>(

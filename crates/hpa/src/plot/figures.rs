@@ -1,8 +1,8 @@
 //! The figures of hpa, built from run records: a run's hormones (with its doses and a reference),
 //! comparisons of several runs of one patient, dose charts, the circadian drive.
 
-use hpa_core::circadian::{Circadian, DAY_MIN};
-use hpa_core::simulate::Trajectory;
+use hpa_core::model::circadian::{Circadian, DAY_MIN};
+use hpa_core::plant::simulate::Trajectory;
 
 use super::stack::{Bars, Line, Marks, Panel, StackFigure, TimeAxis};
 use super::style::{

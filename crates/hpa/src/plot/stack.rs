@@ -14,7 +14,7 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::decimate::decimate;
 use super::style::{GRID, INK, RANGE_FILL};
 use super::{FONT, draw_err};
-use hpa_core::circadian::DAY_MIN;
+use hpa_core::model::circadian::DAY_MIN;
 
 /// How the time axis is labelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -2,8 +2,8 @@
 
 use std::fmt::Write;
 
-use hpa_core::circadian::{Circadian, DAY_MIN};
 use hpa_core::dosing::format_clock;
+use hpa_core::model::circadian::{Circadian, DAY_MIN};
 
 use super::Row;
 use super::experiments::{OpenLoop, RefCase, Run};

@@ -2,12 +2,12 @@
 //! open-loop comparisons for secondary and primary AI, and the closed loops of the MPC.
 
 use anyhow::{Context, Result};
-use hpa_core::circadian::DAY_MIN;
+use hpa_core::control::reference::Reference;
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseModel, Regimen};
-use hpa_core::equilibrium::equilibrium;
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
-use hpa_core::simulate::{Plant, PlantState, Trajectory, simulate};
+use hpa_core::plant::simulate::{Plant, PlantState, Trajectory, simulate};
 
 use crate::plot::style::Case;
 

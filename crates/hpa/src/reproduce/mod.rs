@@ -15,10 +15,10 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use hpa_core::circadian::DAY_MIN;
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::MpcConfig;
 use hpa_core::dosing::Regimen;
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
 
 use crate::plot::figures::{RunView, circadian_figure, comparison_figure, dose_figure, run_figure};
@@ -335,7 +335,7 @@ fn ai_subtitle(p: &Patient, x0: [f64; 3]) -> String {
 /// Every figure of the reproduction with its file stem.
 pub fn figures(res: &Results) -> Vec<(String, Figure)> {
     let mut figs: Vec<(String, Figure)> = Vec::new();
-    let circ = hpa_core::circadian::Circadian::default();
+    let circ = hpa_core::model::circadian::Circadian::default();
     figs.push((
         "fig1_circadian".into(),
         circadian_figure(
@@ -365,7 +365,7 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
             .iter()
             .map(|e| (e.t_min, e.dose_mg))
             .collect();
-        let empty = hpa_core::simulate::Trajectory::default();
+        let empty = hpa_core::plant::simulate::Trajectory::default();
         let run = RunView {
             case,
             label: "",
@@ -653,7 +653,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
 /// The CSV files.
 fn data_files(res: &Results) -> Vec<(String, Vec<u8>)> {
     let mut v: Vec<(String, Vec<u8>)> = Vec::new();
-    let circ = hpa_core::circadian::Circadian::default();
+    let circ = hpa_core::model::circadian::Circadian::default();
     v.push((
         "fig1_circadian.csv".into(),
         csvs::circadian(&circ).into_bytes(),

@@ -3,9 +3,9 @@
 
 use std::fmt::Write;
 
-use hpa_core::circadian::{Circadian, DAY_MIN};
 use hpa_core::control::MpcConfig;
 use hpa_core::dosing::format_clock;
+use hpa_core::model::circadian::{Circadian, DAY_MIN};
 use hpa_core::patient::{Patient, Preset};
 
 use super::experiments::{DAYS, METRICS_FROM_MIN, OpenLoop, RefCase, Run, ai_name};

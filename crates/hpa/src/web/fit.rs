@@ -6,10 +6,10 @@
 //! from the tablets, it is the parameter a few measurements can pin down. The search is a
 //! golden-section search on ln kappa over [0.2, 5] minimizing the RMS of measured − predicted.
 
-use hpa_core::circadian::DAY_MIN;
 use hpa_core::dosing::{DoseEvent, DoseModel};
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
-use hpa_core::simulate::{Plant, PlantState, simulate};
+use hpa_core::plant::simulate::{Plant, PlantState, simulate};
 use serde::Serialize;
 
 use super::request::{cortisol_at, round_sig};
@@ -96,8 +96,8 @@ pub fn fit_kappa(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hpa_core::design::equilibrium::equilibrium;
     use hpa_core::dosing::Regimen;
-    use hpa_core::equilibrium::equilibrium;
     use hpa_core::patient::Preset;
 
     #[test]

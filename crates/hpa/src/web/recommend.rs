@@ -12,15 +12,15 @@
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
-use hpa_core::circadian::DAY_MIN;
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
+use hpa_core::control::reference::Reference;
 use hpa_core::control::{MpcConfig, Quantize};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock, parse_clock};
 use hpa_core::metrics::{Metrics, metrics};
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::reference::Reference;
-use hpa_core::simulate::Trajectory;
-use hpa_core::{HpaError, equilibrium::equilibrium};
+use hpa_core::plant::simulate::Trajectory;
+use hpa_core::{HpaError, design::equilibrium::equilibrium};
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
@@ -227,7 +227,7 @@ pub fn healthy_profile() -> Result<&'static [(f64, f64)], ApiError> {
         let tr = run_simulation(
             &p,
             DoseModel::Bolus,
-            hpa_core::simulate::PlantState::new(x0),
+            hpa_core::plant::simulate::PlantState::new(x0),
             &[],
             6,
             10.0,
@@ -628,7 +628,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
     let mut comparison = Vec::new();
     let mut measured_cmp = None;
     let x0 =
-        hpa_core::simulate::PlantState::new(res.trajectory.x.first().copied().ok_or_else(
+        hpa_core::plant::simulate::PlantState::new(res.trajectory.x.first().copied().ok_or_else(
             || config_error(&HpaError::numerical("closed loop", "empty trajectory")),
         )?);
     if req.compare.unwrap_or(true) {

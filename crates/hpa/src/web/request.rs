@@ -3,11 +3,11 @@
 
 use std::collections::BTreeMap;
 
-use hpa_core::circadian::DAY_MIN;
+use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen, check_dose_mg, parse_clock};
-use hpa_core::equilibrium::equilibrium;
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::simulate::{Plant, PlantState, Trajectory, simulate};
+use hpa_core::plant::simulate::{Plant, PlantState, Trajectory, simulate};
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;

@@ -16,10 +16,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::circadian::DAY_MIN;
+use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::DoseModel;
-use crate::equilibrium::equilibrium_with_input;
 use crate::error::{HpaError, Result};
+use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, CRH, State};
 use crate::patient::Patient;
 

@@ -9,9 +9,9 @@ use differential_equations::prelude::{
     DiagonallyImplicitRungeKutta, ExplicitRungeKutta, IVP, Matrix, ODE,
 };
 
-use crate::circadian::DAY_MIN;
 use crate::dosing::{DoseEvent, DoseModel, validate_events};
 use crate::error::{HpaError, Result};
+use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
 

@@ -1,5 +1,5 @@
 //! The state estimator of the controller: a steady-state Kalman filter on the design model
-//! ([`crate::linearize`]) augmented with an integrating output disturbance, as MATLAB's MPC
+//! ([`crate::design::linearize`]) augmented with an integrating output disturbance, as MATLAB's MPC
 //! Toolbox builds by default (seed section 4.2, FACTS "MATLAB MPC Toolbox behaviour"):
 //!
 //! z = [δx; d],  z(k+1) = [Ad 0; 0 1]·z(k) + [Bd; 0]·D(k) + [w(k); 0] + noise,
@@ -15,8 +15,8 @@ use std::ops::AddAssign;
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::design::linearize::DesignModel;
 use crate::error::{HpaError, Result};
-use crate::linearize::DesignModel;
 
 /// Noise model of the estimator (all variances, in squared units of the state or µg/dL²).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -240,8 +240,8 @@ impl Kalman {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::design::linearize::linearize_untreated;
     use crate::dosing::DoseModel;
-    use crate::linearize::linearize_untreated;
     use crate::patient::{Patient, Preset};
 
     #[test]

@@ -3,8 +3,8 @@
 //! 02:00), or a daily table of (clock minute, cortisol) points interpolated linearly and repeated
 //! every day (wrapping from the last point of the day to the first point of the next).
 
-use crate::circadian::DAY_MIN;
 use crate::error::{HpaError, Result};
+use crate::model::circadian::DAY_MIN;
 
 /// A cortisol reference trajectory.
 #[derive(Debug, Clone, PartialEq)]

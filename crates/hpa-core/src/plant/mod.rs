@@ -1,0 +1,6 @@
+//! The plant: the simulated patient. An event-restarted, error-controlled integrator of a
+//! patient's model under doses ([`simulate`]) and a seeded assay-noise source for simulated
+//! measurements ([`noise`]).
+
+pub mod noise;
+pub mod simulate;
