@@ -3,17 +3,21 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::MpcConfig;
 use hpa_core::control::reference::Reference;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::patient::{Patient, Preset};
 
 fn bench(c: &mut Criterion) {
     let p = Patient::preset(Preset::Primary);
     let r = Reference::Constant(10.0);
-    for cfg in [MpcConfig::paper(), MpcConfig::recommended()] {
+    let six_days = Scenario::paper(6);
+    for cfg in [
+        ControllerSettings::paper(),
+        ControllerSettings::recommended(),
+    ] {
         c.bench_function(
-            &format!("closed_loop_6d_primary_ref10_{}", cfg.preset),
-            |b| b.iter(|| run_closed_loop(&p, &cfg, &r, 6).unwrap()),
+            &format!("closed_loop_6d_primary_ref10_{}", cfg.preset.name()),
+            |b| b.iter(|| run_closed_loop(&p, &cfg, &six_days, &r).unwrap()),
         );
     }
 }

@@ -3,10 +3,10 @@
 
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::reference::Reference;
-use hpa_core::control::{MpcConfig, OperatingPointChoice, Quantize};
+use hpa_core::control::{ControllerSettings, OperatingPointChoice, Quantize, Scenario};
 use hpa_core::patient::{Patient, Preset};
 
-fn six(cfg: &MpcConfig) -> Vec<f64> {
+fn six(cfg: &ControllerSettings) -> Vec<f64> {
     let mut out = vec![];
     for preset in [Preset::Primary, Preset::Secondary] {
         let p = Patient::preset(preset);
@@ -15,14 +15,17 @@ fn six(cfg: &MpcConfig) -> Vec<f64> {
             Reference::Constant(15.0),
             Reference::Sin,
         ] {
-            out.push(run_closed_loop(&p, cfg, &r, 6).map_or(f64::NAN, |x| x.metrics.rmse_ug_dl));
+            out.push(
+                run_closed_loop(&p, cfg, &Scenario::paper(6), &r)
+                    .map_or(f64::NAN, |x| x.metrics.rmse_ug_dl),
+            );
         }
     }
     out
 }
 
 fn main() {
-    let base = six(&MpcConfig::paper());
+    let base = six(&ControllerSettings::paper());
     println!("paper: {base:.3?}");
     for op in [
         OperatingPointChoice::Untreated,
@@ -31,14 +34,14 @@ fn main() {
         for ff in [false, true] {
             for q in [Quantize::Round, Quantize::Exact] {
                 for (np, nc) in [(10, 4), (24, 4), (30, 6), (36, 6), (48, 8)] {
-                    let cfg = MpcConfig {
+                    let cfg = ControllerSettings {
                         operating_point: op,
                         affine_term: op == OperatingPointChoice::ReferenceMean,
                         circadian_feedforward: ff,
                         quantize: q,
                         horizon: np,
                         control_horizon: nc,
-                        ..MpcConfig::paper()
+                        ..ControllerSettings::paper()
                     };
                     let r = six(&cfg);
                     let wins = r.iter().zip(&base).filter(|(a, b)| a < b).count();

@@ -6,8 +6,8 @@
 //! 1 µg/dL assay noise (seed 1) instead of every hour without noise.
 
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::MpcConfig;
 use hpa_core::control::reference::Reference;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
 
@@ -26,16 +26,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Reference::Constant(15.0),
             Reference::Sin,
         ] {
-            for mut cfg in [MpcConfig::paper(), MpcConfig::recommended()] {
+            for mut cfg in [
+                ControllerSettings::paper(),
+                ControllerSettings::recommended(),
+            ] {
+                let mut scenario = Scenario::paper(6);
                 if oral {
                     cfg.dose_model = DoseModel::Oral;
                 }
                 if sparse {
-                    cfg.measurement_times_min = Some(vec![420.0, 780.0, 1140.0]);
-                    cfg.assay_noise_sd_ug_dl = 1.0;
+                    scenario.measurement_times_min = Some(vec![420.0, 780.0, 1140.0]);
+                    scenario.assay_noise_sd_ug_dl = 1.0;
                 }
                 let t0 = std::time::Instant::now();
-                let res = run_closed_loop(&patient, &cfg, &r, 6)?;
+                let res = run_closed_loop(&patient, &cfg, &scenario, &r)?;
                 let m = res.metrics;
                 let totals: Vec<String> = res
                     .daily_totals_mg
@@ -46,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     "| {} | {} | {} | {} | {:.2} | {:.2}–{:.2} | {:.3} | {} |",
                     preset.name(),
                     r.label(),
-                    cfg.preset,
+                    cfg.preset.name(),
                     totals.join(" "),
                     m.mean_cortisol_ug_dl,
                     m.min_cortisol_ug_dl,

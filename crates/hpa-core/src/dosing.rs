@@ -10,6 +10,7 @@
 
 use crate::error::{HpaError, Result};
 use crate::model::circadian::DAY_MIN;
+use crate::patient::DoseParams;
 
 /// Largest single dose accepted as input [mg]; anything above is an input error, not a regimen.
 pub const MAX_INPUT_DOSE_MG: f64 = 500.0;
@@ -54,6 +55,46 @@ impl DoseModel {
             DoseModel::Bolus => "bolus",
             DoseModel::Oral => "oral",
         }
+    }
+
+    /// Whether the model has a gut compartment (a fourth state, G [mg]).
+    pub fn has_gut(self) -> bool {
+        self == DoseModel::Oral
+    }
+
+    /// States of the design model: the three hormones, plus G under `oral`.
+    pub fn design_states(self) -> usize {
+        if self.has_gut() { 4 } else { 3 }
+    }
+
+    /// What a dose of `dose_mg` adds at once: (cortisol [µg/dL], gut [mg]) — bolus
+    /// (kappa·D, 0), oral (0, F·D).
+    pub fn jump(self, p: &DoseParams, dose_mg: f64) -> (f64, f64) {
+        match self {
+            DoseModel::Bolus => (p.kappa * dose_mg, 0.0),
+            DoseModel::Oral => (0.0, p.F * dose_mg),
+        }
+    }
+
+    /// Fraction of a dose that reaches the circulation: 1 (bolus) or F (oral).
+    pub fn absorbed_fraction(self, p: &DoseParams) -> f64 {
+        if self.has_gut() { p.F } else { 1.0 }
+    }
+
+    /// Cortisol input u [µg/dL/min] from the gut content `gut_mg` (seed eq. 3): kappa·ka·G
+    /// under `oral`, 0 under `bolus` (its doses are jumps).
+    pub fn input_rate(self, p: &DoseParams, gut_mg: f64) -> f64 {
+        if self.has_gut() {
+            p.kappa * p.ka * gut_mg
+        } else {
+            0.0
+        }
+    }
+
+    /// Average cortisol input [µg/dL/min] of `daily_mg` a day spread evenly:
+    /// kappa·(absorbed fraction)·daily/1440.
+    pub fn mean_input_rate(self, p: &DoseParams, daily_mg: f64) -> f64 {
+        p.kappa * self.absorbed_fraction(p) * daily_mg / DAY_MIN
     }
 }
 

@@ -6,7 +6,8 @@
 //!
 //! patient model ([`model`], [`patient`]) → dose events ([`dosing`]) → plant, the simulated
 //! patient ([`plant`]) → controller design: equilibrium and linearization ([`design`]) →
-//! controller: estimator, reference, QP, quantizer ([`control`]) → closed loop
+//! controller: settings, estimator, reference, QP, quantizer, the stepping controller
+//! ([`control`]) → closed loop: plant, sensor and controller composed
 //! ([`closed_loop`]) → metrics ([`metrics`]).
 //!
 //! Units: CRH and ACTH in pg/mL, cortisol in µg/dL, time in minutes from 00:00 of day 1, doses
@@ -25,6 +26,6 @@ pub mod patient;
 pub mod plant;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
-pub use control::MpcConfig;
+pub use control::{Controller, ControllerPreset, ControllerSettings, Scenario};
 pub use error::{HpaError, Result};
 pub use params::{Domain, ParamSpec};

@@ -5,7 +5,7 @@
 
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::reference::Reference;
-use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
 use proptest::prelude::*;
@@ -55,19 +55,20 @@ proptest! {
             p.set_param(name, v * s).unwrap();
         }
         p.set_param("kappa", kappa).unwrap();
-        let mut cfg = if paper { MpcConfig::paper() } else { MpcConfig::recommended() };
+        let mut cfg = if paper { ControllerSettings::paper() } else { ControllerSettings::recommended() };
+        let mut scenario = Scenario::paper(2);
         cfg.quantize = quantize;
         cfg.dose_step_mg = q;
         cfg.max_dose_mg = max_dose;
         cfg.daily_max_mg = daily_max;
         cfg.dose_times_min = (0..6).filter(|i| dose_mask & (1 << i) != 0).map(|i| 360.0 + 180.0 * i as f64).collect();
-        cfg.measurement_times_min = meas_mask.map(|m| (0..24).filter(|i| m & (1 << i) != 0).map(|i| 60.0 * i as f64).collect());
-        cfg.assay_noise_sd_ug_dl = noise;
-        cfg.noise_seed = seed;
+        scenario.measurement_times_min = meas_mask.map(|m| (0..24).filter(|i| m & (1 << i) != 0).map(|i| 60.0 * i as f64).collect());
+        scenario.assay_noise_sd_ug_dl = noise;
+        scenario.noise_seed = seed;
         if oral {
             cfg.dose_model = DoseModel::Oral;
         }
-        let res = run_closed_loop(&p, &cfg, &r, 2).unwrap();
+        let res = run_closed_loop(&p, &cfg, &scenario, &r).unwrap();
         let tr = &res.trajectory;
         prop_assert_eq!(tr.t_min.len(), 2 * 1440 + 1);
         prop_assert!(tr.x.iter().all(|x| x.iter().all(|v| v.is_finite())), "NaN in the trajectory");

@@ -599,8 +599,8 @@ fn an_output_into_a_missing_folder_writes_no_other_file() {
 fn the_report_states_the_settings_and_where_it_differs_from_the_paper() {
     let md = report();
     let (p, r) = (
-        hpa_core::control::MpcConfig::paper(),
-        hpa_core::control::MpcConfig::recommended(),
+        hpa_core::control::ControllerSettings::paper(),
+        hpa_core::control::ControllerSettings::recommended(),
     );
     let np = format!(
         "| prediction horizon Np [samples] | {} | {} |",

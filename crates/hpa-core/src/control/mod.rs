@@ -1,13 +1,19 @@
-//! The controller (seed section 4.2): the cortisol goal ([`reference`]), the Kalman filter that
-//! estimates the state from measurements ([`estimator`]), the MPC's settings and presets
-//! ([`mpc::MpcConfig`]), the QP built from the design model's prediction ([`mpc`]), its solver
-//! ([`qp`]) and dose quantization ([`quantize`]).
+//! The controller (seed section 4.2): the cortisol goal ([`reference`]), its settings and
+//! presets ([`settings`]), the Kalman filter that estimates the state from measurements
+//! ([`estimator`]), the QP built from the design model's prediction ([`mpc`]), its solver
+//! ([`qp`]), dose quantization ([`quantize`]), and the stepping controller that runs them
+//! ([`controller`]) with its typed events ([`events`]).
 
+pub mod controller;
 pub mod estimator;
+pub mod events;
 pub mod mpc;
 pub mod qp;
 pub mod quantize;
 pub mod reference;
+pub mod settings;
 
-pub use mpc::{MpcConfig, OperatingPointChoice};
+pub use controller::{Controller, DoseDecision, Estimate, SolverStats, Step};
+pub use events::Event;
 pub use quantize::Quantize;
+pub use settings::{ControllerPreset, ControllerSettings, OperatingPointChoice, Scenario};

@@ -91,26 +91,19 @@ pub(crate) fn interval_mean(f: impl Fn(f64) -> f64, t0: f64, len: f64) -> f64 {
 /// Continuous Jacobian of the design states at `x_op` (circadian-averaged), 3×3 or 4×4.
 pub fn continuous_jacobian(patient: &Patient, x_op: &State, dose_model: DoseModel) -> DMatrix<f64> {
     let j = patient.model.jacobian(x_op, patient.circadian.daily_mean());
-    let n = design_states(dose_model);
+    let n = dose_model.design_states();
     let mut a = DMatrix::zeros(n, n);
     for r in 0..3 {
         for c in 0..3 {
             a[(r, c)] = j[r][c];
         }
     }
-    if dose_model == DoseModel::Oral {
+    if dose_model.has_gut() {
         let ka = patient.dose.ka;
         a[(CORTISOL, 3)] = patient.dose.kappa * ka;
         a[(3, 3)] = -ka;
     }
     a
-}
-
-fn design_states(dose_model: DoseModel) -> usize {
-    match dose_model {
-        DoseModel::Bolus => 3,
-        DoseModel::Oral => 4,
-    }
 }
 
 /// Exact zero-order-hold discretization: `expm([A I; 0 0]·Ts) = [Ad Γ; 0 I]`, returns (Ad, Γ).
@@ -165,9 +158,10 @@ pub fn linearize_at(
     let (ad, gamma) = zoh(&a, ts_min);
     let n = a.nrows();
     let mut b_imp = DVector::zeros(n);
-    match dose_model {
-        DoseModel::Bolus => b_imp[CORTISOL] = patient.dose.kappa,
-        DoseModel::Oral => b_imp[3] = patient.dose.F,
+    let (cortisol, gut) = dose_model.jump(&patient.dose, 1.0);
+    b_imp[CORTISOL] = cortisol;
+    if dose_model.has_gut() {
+        b_imp[3] = gut;
     }
     let bd = &ad * b_imp;
     let mut c = DVector::zeros(n);

@@ -1,6 +1,9 @@
 //! The plant: the simulated patient. An event-restarted, error-controlled integrator of a
-//! patient's model under doses ([`simulate`]) and a seeded assay-noise source for simulated
-//! measurements ([`noise`]).
+//! patient's model under doses ([`simulate`]), the same stepped sample by sample as a closed
+//! loop drives it ([`stepping`]), and the simulated assay that measures it ([`sensor`]) with
+//! seeded noise ([`noise`]).
 
 pub mod noise;
+pub mod sensor;
 pub mod simulate;
+pub mod stepping;

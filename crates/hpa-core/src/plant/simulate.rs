@@ -92,10 +92,7 @@ pub struct Plant<'a> {
 impl ODE<f64, [f64; 4]> for Plant<'_> {
     fn diff(&self, t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) {
         let ka = self.patient.dose.ka;
-        let u = match self.dose_model {
-            DoseModel::Bolus => 0.0,
-            DoseModel::Oral => self.patient.dose.kappa * ka * y[3],
-        };
+        let u = self.dose_model.input_rate(&self.patient.dose, y[3]);
         let f = self.patient.rhs(t, &[y[0], y[1], y[2]], u);
         *dydt = [f[0], f[1], f[2], -ka * y[3]];
     }
@@ -112,7 +109,7 @@ impl ODE<f64, [f64; 4]> for Plant<'_> {
         }
         let ka = self.patient.dose.ka;
         j[(3, 3)] = -ka;
-        if self.dose_model == DoseModel::Oral {
+        if self.dose_model.has_gut() {
             j[(CORTISOL, 3)] = self.patient.dose.kappa * ka;
         }
     }
@@ -130,10 +127,9 @@ impl<'a> Plant<'a> {
 
     /// Apply a dose of `dose_mg` to the state (bolus: cortisol jumps; oral: gut fills).
     pub fn apply_dose(&self, s: &mut PlantState, dose_mg: f64) {
-        match self.dose_model {
-            DoseModel::Bolus => s.x[CORTISOL] += self.patient.dose.kappa * dose_mg,
-            DoseModel::Oral => s.gut_mg += self.patient.dose.F * dose_mg,
-        }
+        let (cortisol, gut) = self.dose_model.jump(&self.patient.dose, dose_mg);
+        s.x[CORTISOL] += cortisol;
+        s.gut_mg += gut;
     }
 
     /// Integrate from `(t0_min, s0)` to `t1_min` without doses. Returns the states at

@@ -50,7 +50,7 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     let mut ev: Vec<(f64, f64)> = eigenvalues(&j3);
-    if a.dose_model == DoseModel::Oral {
+    if a.dose_model.has_gut() {
         ev.push((d.a[(3, 3)], 0.0));
         ev.sort_by(|x, y| x.0.total_cmp(&y.0));
     }
@@ -58,7 +58,7 @@ pub fn run(a: Args) -> Result<()> {
         "patient": patient.preset.name(),
         "dose_model": a.dose_model.name(),
         "ts_min": d.ts_min,
-        "states": if a.dose_model == DoseModel::Oral { vec!["crh", "acth", "cortisol", "gut_mg"] } else { vec!["crh", "acth", "cortisol"] },
+        "states": if a.dose_model.has_gut() { vec!["crh", "acth", "cortisol", "gut_mg"] } else { vec!["crh", "acth", "cortisol"] },
         "operating_point": {"crh": d.x_op[0], "acth": d.x_op[1], "cortisol": d.x_op[2]},
         "circadian_mean": d.circadian_mean,
         "a": rows(&d.a),

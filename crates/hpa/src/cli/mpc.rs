@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
-use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::{DoseModel, format_clock, parse_clock};
 use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
@@ -92,9 +92,9 @@ fn clock_list(flag: &str, spec: &str) -> Result<Vec<f64>> {
         .collect()
 }
 
-/// The configuration: the preset with every given flag applied.
-pub fn config(a: &Args) -> Result<MpcConfig> {
-    let mut c = MpcConfig::preset(&a.preset).context("--preset")?;
+/// The controller's settings: the preset with every given flag applied.
+pub fn settings(a: &Args) -> Result<ControllerSettings> {
+    let mut c = ControllerSettings::preset(&a.preset).context("--preset")?;
     if let Some(v) = a.ts_min {
         c.ts_min = v;
     }
@@ -122,15 +122,6 @@ pub fn config(a: &Args) -> Result<MpcConfig> {
     if let Some(v) = a.dose_model {
         c.dose_model = v;
     }
-    if let Some(s) = &a.measure_times {
-        c.measurement_times_min = Some(clock_list("measure-times", s)?);
-    }
-    if let Some(v) = a.noise_sd {
-        c.assay_noise_sd_ug_dl = v;
-    }
-    if let Some(v) = a.seed {
-        c.noise_seed = v;
-    }
     if let Some(v) = a.w_y {
         c.w_y = v;
     }
@@ -139,6 +130,23 @@ pub fn config(a: &Args) -> Result<MpcConfig> {
     }
     c.validate().map_err(as_flag)?;
     Ok(c)
+}
+
+/// The simulated scenario: `--days` from the untreated equilibrium, measured at
+/// `--measure-times` with `--noise-sd` from `--seed`.
+pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
+    let mut s = Scenario::paper(a.days);
+    if let Some(m) = &a.measure_times {
+        s.measurement_times_min = Some(clock_list("measure-times", m)?);
+    }
+    if let Some(v) = a.noise_sd {
+        s.assay_noise_sd_ug_dl = v;
+    }
+    if let Some(v) = a.seed {
+        s.noise_seed = v;
+    }
+    s.validate(ts_min).map_err(as_flag)?;
+    Ok(s)
 }
 
 /// A configuration error names its setting as the flag: `--horizon 0: …`.
@@ -166,10 +174,11 @@ pub fn doses_csv(r: &ClosedLoopResult) -> String {
 /// `summary.json`.
 pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> serde_json::Value {
     let m = r.metrics;
-    let c = &r.config;
+    let c = &r.settings;
+    let sc = &r.scenario;
     let s = &r.solver;
     json!({
-        "preset": c.preset,
+        "preset": c.preset.name(),
         "patient": patient,
         "reference": reference,
         "rmse_ug_dl": m.rmse_ug_dl,
@@ -181,7 +190,7 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
         "daily_totals_mg": r.daily_totals_mg,
         "feasible": r.feasible,
         "highest_sustainable_ug_dl": r.highest_sustainable_ug_dl,
-        "notes": r.notes,
+        "notes": r.notes(),
         "solver": {
             "qp_solver": "clarabel",
             "solves": s.solves,
@@ -210,9 +219,9 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
             "operating_point": c.operating_point.name(),
             "affine_term": c.affine_term,
             "circadian_feedforward": c.circadian_feedforward,
-            "measure_times": c.measurement_times_min.as_ref().map(|v| v.iter().map(|t| format_clock(*t)).collect::<Vec<_>>()),
-            "noise_sd_ug_dl": c.assay_noise_sd_ug_dl,
-            "seed": c.noise_seed,
+            "measure_times": sc.measurement_times_min.as_ref().map(|v| v.iter().map(|t| format_clock(*t)).collect::<Vec<_>>()),
+            "noise_sd_ug_dl": sc.assay_noise_sd_ug_dl,
+            "seed": sc.noise_seed,
         },
     })
 }
@@ -233,8 +242,9 @@ pub fn run(a: Args) -> Result<()> {
     check_days(a.days, MAX_DAYS)?;
     let patient = a.patient.build()?;
     let reference = reference_arg(&a.reference)?;
-    let cfg = config(&a)?;
-    let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
+    let cfg = settings(&a)?;
+    let scenario = scenario(&a, cfg.ts_min)?;
+    let r = run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(as_flag)?;
     let files = [
         (
             "trajectory.csv",
@@ -265,7 +275,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some((path, bytes)) = figure {
         write_atomic(path, &bytes)?;
     }
-    for n in &r.notes {
+    for n in r.notes() {
         eprintln!("hpa: note: {n}");
     }
     Ok(())

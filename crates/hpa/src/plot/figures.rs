@@ -1,6 +1,7 @@
 //! The figures of hpa, built from run records: a run's hormones (with its doses and a reference),
 //! comparisons of several runs of one patient, dose charts, the circadian drive.
 
+use hpa_core::control::ControllerPreset;
 use hpa_core::model::circadian::{Circadian, DAY_MIN};
 use hpa_core::plant::simulate::Trajectory;
 
@@ -226,10 +227,10 @@ pub fn closed_loop_figure(
     patient: &str,
     reference: &str,
 ) -> StackFigure {
-    let c = &r.config;
-    let case = match c.preset.as_str() {
-        "paper" => Case::MpcPaper,
-        _ => Case::MpcRecommended,
+    let c = &r.settings;
+    let case = match c.preset {
+        ControllerPreset::Paper => Case::MpcPaper,
+        ControllerPreset::Recommended => Case::MpcRecommended,
     };
     let doses: Vec<(f64, f64)> = r.decisions.iter().map(|d| (d.t_min, d.dose_mg)).collect();
     let view = RunView {
@@ -253,7 +254,7 @@ pub fn closed_loop_figure(
         100.0 * m.time_in_range
     );
     run_figure(
-        &format!("hpa mpc: {} preset", c.preset),
+        &format!("hpa mpc: {} preset", c.preset.name()),
         Some(subtitle),
         &view,
         true,

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::MpcConfig;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::dosing::Regimen;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
@@ -149,8 +149,14 @@ enum Done {
 /// The MPC closed loop of one case, from the untreated equilibrium, on the preset's settings.
 fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<MpcRun> {
     let patient = Patient::preset(preset);
-    let cfg = MpcConfig::preset(config)?;
-    let r = run_closed_loop(&patient, &cfg, &reference.reference(), DAYS).with_context(|| {
+    let cfg = ControllerSettings::preset(config)?;
+    let r = run_closed_loop(
+        &patient,
+        &cfg,
+        &Scenario::paper(DAYS),
+        &reference.reference(),
+    )
+    .with_context(|| {
         format!(
             "MPC {config}, {}, reference {}",
             ai_name(preset),
@@ -158,6 +164,7 @@ fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<
         )
     })?;
     let doses = r.decisions.iter().map(|d| (d.t_min, d.dose_mg)).collect();
+    let notes = r.notes();
     Ok(MpcRun {
         preset,
         reference,
@@ -174,7 +181,7 @@ fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<
         reference_ug_dl: r.reference_ug_dl,
         daily_totals_mg: r.daily_totals_mg,
         feasible: r.feasible,
-        notes: r.notes,
+        notes,
         highest_sustainable_ug_dl: r.highest_sustainable_ug_dl,
         fallbacks: r.solver.fallbacks,
     })

@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use hpa_core::control::MpcConfig;
+use hpa_core::control::ControllerSettings;
 use hpa_core::dosing::format_clock;
 use hpa_core::model::circadian::{Circadian, DAY_MIN};
 use hpa_core::patient::{Patient, Preset};
@@ -431,11 +431,14 @@ fn mpc_section(s: &mut String, res: &Results) {
     }
     let _ = writeln!(
         s,
-        "Settings of the two presets (from `MpcConfig`; every run: {DAYS} days from the untreated equilibrium, cortisol measured every sample, no assay noise):\n"
+        "Settings of the two presets (from `ControllerSettings`; every run: {DAYS} days from the untreated equilibrium, cortisol measured every sample, no assay noise):\n"
     );
     let _ = writeln!(s, "| Setting | `paper` | `recommended` |\n|---|---|---|");
-    let (p, r) = (MpcConfig::paper(), MpcConfig::recommended());
-    let clocks = |c: &MpcConfig| {
+    let (p, r) = (
+        ControllerSettings::paper(),
+        ControllerSettings::recommended(),
+    );
+    let clocks = |c: &ControllerSettings| {
         c.dose_times_min
             .iter()
             .map(|t| format_clock(*t))

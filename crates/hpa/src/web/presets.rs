@@ -7,7 +7,7 @@ use hpa_core::dosing::{Regimen, format_clock};
 use hpa_core::patient::{Patient, Preset};
 use serde::Serialize;
 
-use hpa_core::control::MpcConfig;
+use hpa_core::control::ControllerSettings;
 
 use super::recommend;
 use super::request::{DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_SAMPLE_MIN};
@@ -180,21 +180,24 @@ pub fn presets() -> PresetsResponse {
             cortisol_ug_dl: NORMAL_CORTISOL_UG_DL,
         },
         tablets_mg: TABLET_STRENGTHS_MG.iter().rev().copied().collect(),
-        controllers: [MpcConfig::recommended(), MpcConfig::paper()]
-            .into_iter()
-            .map(|c| ControllerInfo {
-                dose_step_mg: c.dose_step_mg,
-                max_dose_mg: c.max_dose_mg,
-                daily_max_mg: c.daily_max_mg,
-                dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
-                quantize: c.quantize.name(),
-                horizon: c.horizon,
-                control_horizon: c.control_horizon,
-                ts_min: c.ts_min,
-                dose_model: c.dose_model.name(),
-                name: c.preset,
-            })
-            .collect(),
+        controllers: [
+            ControllerSettings::recommended(),
+            ControllerSettings::paper(),
+        ]
+        .into_iter()
+        .map(|c| ControllerInfo {
+            dose_step_mg: c.dose_step_mg,
+            max_dose_mg: c.max_dose_mg,
+            daily_max_mg: c.daily_max_mg,
+            dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
+            quantize: c.quantize.name(),
+            horizon: c.horizon,
+            control_horizon: c.control_horizon,
+            ts_min: c.ts_min,
+            dose_model: c.dose_model.name(),
+            name: c.preset.name().to_string(),
+        })
+        .collect(),
         limits: Limits {
             max_days: MAX_DAYS,
             default_days: DEFAULT_DAYS,

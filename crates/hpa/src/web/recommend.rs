@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
 use hpa_core::control::reference::Reference;
-use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock, parse_clock};
 use hpa_core::metrics::{Metrics, metrics};
 use hpa_core::model::circadian::DAY_MIN;
@@ -344,8 +344,8 @@ fn check_limit(field: &str, v: f64, max: f64) -> Result<f64, ApiError> {
 }
 
 /// The MPC settings from the preset and the request's overrides, checked.
-fn build_config(req: &RecommendRequest) -> Result<MpcConfig, ApiError> {
-    let mut cfg = MpcConfig::preset(req.preset.as_deref().unwrap_or("recommended"))
+fn build_config(req: &RecommendRequest) -> Result<ControllerSettings, ApiError> {
+    let mut cfg = ControllerSettings::preset(req.preset.as_deref().unwrap_or("recommended"))
         .map_err(|e| ApiError::field("preset", e.to_string()))?;
     if let Some(q) = req.dose_step_mg {
         if !DOSE_STEPS_MG.contains(&q) {
@@ -433,7 +433,7 @@ fn is_at(v: f64, limit: f64) -> bool {
 
 fn warnings_for(
     res: &ClosedLoopResult,
-    cfg: &MpcConfig,
+    cfg: &ControllerSettings,
     goal: &Goal,
     patient_edited: bool,
 ) -> Vec<String> {
@@ -510,9 +510,9 @@ fn warnings_for(
                 .to_string(),
         );
     }
-    for n in &res.notes {
-        if !w.contains(n) {
-            w.push(n.clone());
+    for n in res.notes() {
+        if !w.contains(&n) {
+            w.push(n);
         }
     }
     w
@@ -521,7 +521,12 @@ fn warnings_for(
 /// Days on the current regimen before the plan when `start` is `current_regimen`.
 pub const RUN_IN_DAYS: u32 = 6;
 
-fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> Vec<String> {
+fn assumptions(
+    cfg: &ControllerSettings,
+    goal: &Goal,
+    preset: &str,
+    on_current: bool,
+) -> Vec<String> {
     vec![
         format!(
             "Patient model: the {preset} preset of the seed paper's HPA-axis model, with the \
@@ -545,7 +550,7 @@ fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> 
                 .collect::<Vec<_>>()
                 .join(", "),
             cfg.dose_model.name(),
-            if cfg.dose_model == DoseModel::Bolus {
+            if !cfg.dose_model.has_gut() {
                 " (an immediate rise of cortisol by kappa µg/dL per mg)"
             } else {
                 " (first-order absorption from the gut)"
@@ -554,7 +559,9 @@ fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> 
         format!(
             "Goal: {}; the controller ({} preset) re-plans at every dose from the model's own \
              cortisol, sampled every {} min; no stress, illness or missed doses are modelled.",
-            goal.description, cfg.preset, cfg.ts_min
+            goal.description,
+            cfg.preset.name(),
+            cfg.ts_min
         ),
         "Tablets: hydrocortisone 5, 10 and 20 mg, scored, so halves (2.5, 5, 10 mg) can be taken."
             .to_string(),
@@ -592,7 +599,8 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             format!("{sample_min}: expected a whole number of minutes from 1 to 60"),
         ));
     }
-    let mut cfg = build_config(req)?;
+    let cfg = build_config(req)?;
+    let mut scenario = Scenario::paper(days);
     let measured = parse_measurements(&req.measurements, days)?;
     let current = match &req.current_regimen {
         None => Regimen::hc20(),
@@ -619,10 +627,11 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             RUN_IN_DAYS,
             60.0,
         )?;
-        cfg.initial_state = run_in.x.last().copied();
+        scenario.initial_state = run_in.x.last().copied();
     }
 
-    let res = run_closed_loop(&patient, &cfg, &reference, days).map_err(|e| config_error(&e))?;
+    let res =
+        run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(|e| config_error(&e))?;
     let step = sample_min as usize;
 
     let mut comparison = Vec::new();
@@ -706,7 +715,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         patient: req.patient.clone(),
         days,
         settings: Settings {
-            preset: cfg.preset.clone(),
+            preset: cfg.preset.name().to_string(),
             dose_step_mg: cfg.dose_step_mg,
             max_dose_mg: cfg.max_dose_mg,
             daily_max_mg: cfg.daily_max_mg,
@@ -734,7 +743,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         feasible: res.feasible,
         highest_sustainable_ug_dl: round_sig(res.highest_sustainable_ug_dl, 4),
         warnings,
-        notes: res.notes.clone(),
+        notes: res.notes(),
         metrics: res.metrics.into(),
         trajectory: Curves::from_trajectory(&res.trajectory, step, Some(&res.reference_ug_dl)),
         comparison,

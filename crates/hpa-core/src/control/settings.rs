@@ -1,0 +1,405 @@
+//! What the controller is (its settings, from the `paper` and `recommended` presets) and what it
+//! is run against in a simulation (the scenario: days, initial state, measurement times, assay
+//! noise). The controller never reads the scenario: a real patient has none.
+
+use super::estimator::EstimatorConfig;
+use super::quantize::Quantize;
+use crate::design::linearize::check_ts;
+use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
+use crate::error::{HpaError, Result};
+use crate::model::State;
+use crate::model::circadian::DAY_MIN;
+
+/// Longest closed loop accepted [days].
+pub const MAX_DAYS: u32 = 730;
+
+/// Longest prediction horizon accepted [min] (7 days).
+pub const MAX_HORIZON_MIN: f64 = 7.0 * 1440.0;
+
+/// Where the design model is linearized.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatingPointChoice {
+    /// The untreated equilibrium of the circadian-averaged model (the paper).
+    Untreated,
+    /// The equilibrium of the averaged model under the constant input that holds the reference's
+    /// daily mean cortisol (capped at the daily maximum spread over the day).
+    ReferenceMean,
+}
+
+impl OperatingPointChoice {
+    /// Name for summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            OperatingPointChoice::Untreated => "untreated equilibrium",
+            OperatingPointChoice::ReferenceMean => "treated equilibrium at the reference mean",
+        }
+    }
+}
+
+/// The two controller presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerPreset {
+    /// The seed's controller.
+    Paper,
+    /// The recommended design (docs/mpc.md).
+    Recommended,
+}
+
+impl ControllerPreset {
+    /// Every preset, the default first.
+    pub const ALL: [ControllerPreset; 2] = [ControllerPreset::Recommended, ControllerPreset::Paper];
+
+    /// The name used on the command line and in the API.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerPreset::Paper => "paper",
+            ControllerPreset::Recommended => "recommended",
+        }
+    }
+
+    /// The preset's settings.
+    pub fn settings(self) -> ControllerSettings {
+        match self {
+            ControllerPreset::Paper => ControllerSettings::paper(),
+            ControllerPreset::Recommended => ControllerSettings::recommended(),
+        }
+    }
+}
+
+impl std::str::FromStr for ControllerPreset {
+    type Err = HpaError;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "paper" => Ok(ControllerPreset::Paper),
+            "recommended" => Ok(ControllerPreset::Recommended),
+            _ => Err(HpaError::input(
+                "preset",
+                format!("`{s}`; expected paper or recommended"),
+            )),
+        }
+    }
+}
+
+/// Everything the controller is: design, estimator, QP, quantizer and limits. Build it from a
+/// preset and override any field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSettings {
+    /// The preset it started from.
+    pub preset: ControllerPreset,
+    /// Sample time Ts [min]; must divide 1440.
+    pub ts_min: f64,
+    /// Prediction horizon Np [samples].
+    pub horizon: usize,
+    /// Control horizon Nc [free dosing opportunities].
+    pub control_horizon: usize,
+    /// Weight on the squared output error [1/(µg/dL)²].
+    pub w_y: f64,
+    /// Weight on the squared doses [1/mg²].
+    pub w_u: f64,
+    pub quantize: Quantize,
+    /// Tablet step q [mg].
+    pub dose_step_mg: f64,
+    /// Largest single dose [mg].
+    pub max_dose_mg: f64,
+    /// Largest total per calendar day [mg].
+    pub daily_max_mg: f64,
+    /// Dosing clock times [min after midnight], each a multiple of Ts.
+    pub dose_times_min: Vec<f64>,
+    pub dose_model: DoseModel,
+    pub operating_point: OperatingPointChoice,
+    /// Include f(x_op, C̄) in the prediction (needed off an untreated equilibrium).
+    pub affine_term: bool,
+    /// Include the known circadian deviation C(t) − C̄ in the prediction.
+    pub circadian_feedforward: bool,
+    pub estimator: EstimatorConfig,
+    /// Cap on the nodes of one `exact` search (beyond it: `round`, noted).
+    pub max_exact_nodes: usize,
+}
+
+impl ControllerSettings {
+    /// The seed's controller: Ts 60 min, Np 10, Nc 4, linearized at the untreated equilibrium,
+    /// MATLAB-like estimator, w_y 1, w_u 0, `round` to 5 mg, 15 mg per dose, 30 mg per day,
+    /// doses at 08:00/14:00/20:00, bolus dose model.
+    pub fn paper() -> Self {
+        ControllerSettings {
+            preset: ControllerPreset::Paper,
+            ts_min: 60.0,
+            horizon: 10,
+            control_horizon: 4,
+            w_y: 1.0,
+            w_u: 0.0,
+            quantize: Quantize::Round,
+            dose_step_mg: 5.0,
+            max_dose_mg: 15.0,
+            daily_max_mg: 30.0,
+            dose_times_min: vec![480.0, 840.0, 1200.0],
+            dose_model: DoseModel::Bolus,
+            operating_point: OperatingPointChoice::Untreated,
+            affine_term: false,
+            circadian_feedforward: false,
+            estimator: EstimatorConfig::default(),
+            max_exact_nodes: 2_000_000,
+        }
+    }
+
+    /// The recommended design (see docs/mpc.md for the measurements behind it): the paper's
+    /// limits and timing, but linearized at the treated operating point with the affine and
+    /// circadian terms in the prediction, a 30-hour horizon that sees the night, 6 free doses,
+    /// and the exact quantized optimum.
+    pub fn recommended() -> Self {
+        ControllerSettings {
+            preset: ControllerPreset::Recommended,
+            horizon: 30,
+            control_horizon: 6,
+            quantize: Quantize::Exact,
+            operating_point: OperatingPointChoice::ReferenceMean,
+            affine_term: true,
+            circadian_feedforward: true,
+            ..ControllerSettings::paper()
+        }
+    }
+
+    /// A preset by name.
+    pub fn preset(name: &str) -> Result<Self> {
+        Ok(name.parse::<ControllerPreset>()?.settings())
+    }
+
+    /// Samples per day, 1440 / Ts.
+    pub fn samples_per_day(&self) -> usize {
+        (DAY_MIN / self.ts_min).round() as usize
+    }
+
+    /// Check every field; the error names the setting (as its command-line flag).
+    pub fn validate(&self) -> Result<()> {
+        check_ts(self.ts_min)?;
+        if self.horizon == 0 || self.horizon as f64 * self.ts_min > MAX_HORIZON_MIN {
+            return Err(HpaError::input(
+                "horizon",
+                format!(
+                    "{} samples of {} min; expected 1 to {} samples (at most 7 days)",
+                    self.horizon,
+                    self.ts_min,
+                    (MAX_HORIZON_MIN / self.ts_min) as usize
+                ),
+            ));
+        }
+        if self.control_horizon == 0 || self.control_horizon > 64 {
+            return Err(HpaError::input(
+                "control-horizon",
+                format!("{}; expected 1 to 64 free doses", self.control_horizon),
+            ));
+        }
+        self.validate_weights()?;
+        self.validate_limits()?;
+        check_clock_list("dose-times", &self.dose_times_min, self.ts_min)?;
+        if self.dose_times_min.is_empty() {
+            return Err(HpaError::input(
+                "dose-times",
+                "no dosing time; expected at least one HH:MM",
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_weights(&self) -> Result<()> {
+        if !(self.w_y.is_finite() && self.w_y > 0.0) {
+            return Err(HpaError::input(
+                "w-y",
+                format!("{}; expected a weight > 0", self.w_y),
+            ));
+        }
+        if !(self.w_u.is_finite() && self.w_u >= 0.0) {
+            return Err(HpaError::input(
+                "w-u",
+                format!("{}; expected a weight >= 0", self.w_u),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_limits(&self) -> Result<()> {
+        if !(self.dose_step_mg.is_finite()
+            && self.dose_step_mg > 0.0
+            && self.dose_step_mg <= MAX_INPUT_DOSE_MG)
+        {
+            return Err(HpaError::input(
+                "dose-step-mg",
+                format!(
+                    "{} mg; expected a step > 0 and at most {MAX_INPUT_DOSE_MG} mg",
+                    self.dose_step_mg
+                ),
+            ));
+        }
+        for (flag, v) in [
+            ("max-dose-mg", self.max_dose_mg),
+            ("daily-max-mg", self.daily_max_mg),
+        ] {
+            if !(v.is_finite() && (0.0..=MAX_INPUT_DOSE_MG).contains(&v)) {
+                return Err(HpaError::input(
+                    flag,
+                    format!("{v} mg; expected 0 to {MAX_INPUT_DOSE_MG} mg"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What a simulated closed loop runs against besides the controller: the length, the simulated
+/// patient's start and how its cortisol is measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Days to run, from 00:00 of day 1.
+    pub days: u32,
+    /// Initial plant state; `None` = the untreated equilibrium (the paper).
+    pub initial_state: Option<State>,
+    /// Clock times at which cortisol is measured [min]; `None` = every sample (the paper).
+    pub measurement_times_min: Option<Vec<f64>>,
+    /// Standard deviation of Gaussian assay noise [µg/dL] (0 = none).
+    pub assay_noise_sd_ug_dl: f64,
+    /// Seed of the assay noise.
+    pub noise_seed: u64,
+}
+
+impl Scenario {
+    /// The paper's scenario for `days` days: from the untreated equilibrium, cortisol measured
+    /// at every sample without noise.
+    pub fn paper(days: u32) -> Self {
+        Scenario {
+            days,
+            initial_state: None,
+            measurement_times_min: None,
+            assay_noise_sd_ug_dl: 0.0,
+            noise_seed: 1,
+        }
+    }
+
+    /// Check every field against the controller's sample time `ts_min`.
+    pub fn validate(&self, ts_min: f64) -> Result<()> {
+        if let Some(m) = &self.measurement_times_min {
+            check_clock_list("measure-times", m, ts_min)?;
+        }
+        if !(self.assay_noise_sd_ug_dl.is_finite()
+            && (0.0..=100.0).contains(&self.assay_noise_sd_ug_dl))
+        {
+            return Err(HpaError::input(
+                "noise-sd",
+                format!("{} µg/dL; expected 0 to 100", self.assay_noise_sd_ug_dl),
+            ));
+        }
+        if let Some(x) = self.initial_state
+            && !x.iter().all(|v| v.is_finite() && *v >= 0.0)
+        {
+            return Err(HpaError::input(
+                "initial",
+                format!("{x:?}; expected finite concentrations >= 0"),
+            ));
+        }
+        if self.days == 0 || self.days > MAX_DAYS {
+            return Err(HpaError::input(
+                "days",
+                format!(
+                    "{}; expected a whole number of days from 1 to {MAX_DAYS}",
+                    self.days
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn check_clock_list(flag: &str, times: &[f64], ts_min: f64) -> Result<()> {
+    for (i, &t) in times.iter().enumerate() {
+        if !(t.is_finite() && (0.0..1440.0).contains(&t)) {
+            return Err(HpaError::input(
+                flag,
+                format!("{t} min; expected a clock time 00:00–23:59"),
+            ));
+        }
+        if t % ts_min != 0.0 {
+            return Err(HpaError::input(
+                flag,
+                format!(
+                    "{} is not on the {ts_min}-min sample grid; expected multiples of --ts-min",
+                    format_clock(t)
+                ),
+            ));
+        }
+        if times[..i].contains(&t) {
+            return Err(HpaError::input(
+                flag,
+                format!("{} is given twice", format_clock(t)),
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_preset_is_the_seed_controller() {
+        let c = ControllerSettings::paper();
+        assert_eq!((c.ts_min, c.horizon, c.control_horizon), (60.0, 10, 4));
+        assert_eq!((c.w_y, c.w_u, c.quantize), (1.0, 0.0, Quantize::Round));
+        assert_eq!(
+            (c.dose_step_mg, c.max_dose_mg, c.daily_max_mg),
+            (5.0, 15.0, 30.0)
+        );
+        assert_eq!(c.dose_times_min, vec![480.0, 840.0, 1200.0]);
+        assert_eq!(
+            (c.dose_model, c.operating_point),
+            (DoseModel::Bolus, OperatingPointChoice::Untreated)
+        );
+        assert!(!c.affine_term && !c.circadian_feedforward);
+        assert_eq!(c.estimator, EstimatorConfig::default());
+        let s = Scenario::paper(6);
+        assert!(s.initial_state.is_none() && s.measurement_times_min.is_none());
+        assert_eq!(s.assay_noise_sd_ug_dl, 0.0);
+        assert!(c.validate().is_ok() && ControllerSettings::recommended().validate().is_ok());
+        assert!(s.validate(60.0).is_ok());
+        assert!(
+            ControllerSettings::preset("fast")
+                .unwrap_err()
+                .to_string()
+                .contains("`fast`")
+        );
+        for p in ControllerPreset::ALL {
+            assert_eq!(p.name().parse::<ControllerPreset>().unwrap(), p);
+            assert_eq!(p.settings().preset, p);
+        }
+    }
+
+    #[test]
+    fn scenario_errors_name_the_setting() {
+        let bad = |s: Scenario| match s.validate(60.0).unwrap_err() {
+            HpaError::InvalidInput { what, .. } => what,
+            e => panic!("{e}"),
+        };
+        assert_eq!(bad(Scenario::paper(0)), "days");
+        assert_eq!(bad(Scenario::paper(MAX_DAYS + 1)), "days");
+        assert_eq!(
+            bad(Scenario {
+                measurement_times_min: Some(vec![30.0]),
+                ..Scenario::paper(1)
+            }),
+            "measure-times"
+        );
+        assert_eq!(
+            bad(Scenario {
+                assay_noise_sd_ug_dl: -1.0,
+                ..Scenario::paper(1)
+            }),
+            "noise-sd"
+        );
+        assert_eq!(
+            bad(Scenario {
+                initial_state: Some([1.0, f64::NAN, 1.0]),
+                ..Scenario::paper(1)
+            }),
+            "initial"
+        );
+    }
+}
