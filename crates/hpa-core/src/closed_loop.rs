@@ -283,8 +283,11 @@ mod tests {
             }
         }
         // The measurement at a dosing time is the cortisol before the dose (the minute before
-        // it, continued by the dynamics), not after the jump.
-        for d in r.decisions.iter().filter(|d| d.dose_mg > 0.0) {
+        // it, continued by the dynamics), not after the jump. Doses are given (else the checks
+        // here would pass vacuously).
+        let given: Vec<&DoseDecision> = r.decisions.iter().filter(|d| d.dose_mg > 0.0).collect();
+        assert!(given.len() >= 4, "{:?}", r.decisions);
+        for d in given {
             let m = r.measurements.iter().find(|m| m.t_min == d.t_min).unwrap();
             let i = d.t_min as usize;
             let after = r.trajectory.x[i][CORTISOL];
@@ -303,5 +306,29 @@ mod tests {
         );
         assert_eq!(r.operating_point, equilibrium(&p).unwrap().state);
         assert_eq!(r.trajectory.x[0], equilibrium(&p).unwrap().state);
+    }
+
+    #[test]
+    fn the_noise_seed_changes_a_noisy_run_and_repeats_it() {
+        let p = Patient::preset(Preset::Primary);
+        let s = ControllerSettings::recommended();
+        let run = |seed| {
+            let scenario = Scenario {
+                measurement_times_min: Some(vec![420.0, 780.0, 1140.0]),
+                assay_noise_sd_ug_dl: 1.0,
+                noise_seed: seed,
+                ..Scenario::paper(3)
+            };
+            run_closed_loop(&p, &s, &scenario, &Reference::Sin).unwrap()
+        };
+        let (a, b, c) = (run(1), run(1), run(2));
+        assert_eq!(a.measurements, b.measurements);
+        assert_eq!(a.decisions, b.decisions);
+        assert_eq!(a.measurements.len(), 9);
+        for (x, y) in a.measurements.iter().zip(&c.measurements) {
+            assert_eq!(x.t_min, y.t_min);
+            assert_ne!(x.cortisol_ug_dl, y.cortisol_ug_dl, "{x:?} {y:?}");
+        }
+        assert_ne!(a.estimates, c.estimates);
     }
 }

@@ -10,6 +10,10 @@ use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
 use proptest::prelude::*;
 
+mod common;
+
+use common::scaled_patient;
+
 const SCALED: [&str; 8] = ["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"];
 
 fn reference() -> impl Strategy<Value = Reference> {
@@ -49,11 +53,8 @@ proptest! {
         seed in any::<u64>(),
         oral in any::<bool>(),
     ) {
-        let mut p = Patient::preset(if secondary { Preset::Secondary } else { Preset::Primary });
-        for (name, s) in SCALED.iter().zip(&scales) {
-            let v = p.specs().iter().find(|x| x.name == *name).unwrap().value;
-            p.set_param(name, v * s).unwrap();
-        }
+        let preset = if secondary { Preset::Secondary } else { Preset::Primary };
+        let mut p = scaled_patient(preset, &scales, Some(&SCALED));
         p.set_param("kappa", kappa).unwrap();
         let mut cfg = if paper { ControllerSettings::paper() } else { ControllerSettings::recommended() };
         let mut scenario = Scenario::paper(2);
@@ -94,5 +95,13 @@ proptest! {
             prop_assert!((from_traj - total).abs() < 1e-9);
         }
         prop_assert!(res.metrics.rmse_ug_dl.is_finite());
+        // A reference far above the untreated patient with limits that allow a step: the
+        // controller doses (a run that never doses passes every check above).
+        if r.daily_mean() >= 5.0 && max_dose >= q && daily_max >= q {
+            prop_assert!(
+                res.decisions.iter().any(|d| d.dose_mg > 0.0),
+                "no dose in 2 days for a daily mean of {} µg/dL: {:?}", r.daily_mean(), res.daily_totals_mg
+            );
+        }
     }
 }

@@ -8,22 +8,9 @@ use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::simulate::{Plant, PlantState, simulate};
 use proptest::prelude::*;
 
-fn scaled_patient(preset: Preset, scales: &[f64]) -> Patient {
-    let mut p = Patient::preset(preset);
-    let specs = p.model.specs();
-    for (s, f) in specs.iter().zip(scales.iter().cycle()) {
-        // psi = 1 (full MR inhibition) is what bounds the seed model: with psi < 1 CRH production
-        // grows linearly with cortisol and the model can lose its equilibrium (see the test
-        // below). rho stays a fraction.
-        let v = match s.name {
-            "psi" => continue,
-            "rho" => (s.value * f).min(1.0),
-            _ => s.value * f,
-        };
-        p.set_param(s.name, v).unwrap();
-    }
-    p
-}
+mod common;
+
+use common::scaled_patient;
 
 fn preset_strategy() -> impl Strategy<Value = Preset> {
     prop_oneof![
@@ -43,7 +30,7 @@ proptest! {
         doses in prop::collection::vec((0u32..2880, 0.0f64..30.0), 0..8),
         oral in any::<bool>(),
     ) {
-        let p = scaled_patient(preset, &scales);
+        let p = scaled_patient(preset, &scales, None);
         let eq = equilibrium(&p).unwrap_or_else(|e| panic!("{e}: {:?}", p.specs().iter().map(|s| (s.name, s.value)).collect::<Vec<_>>()));
         prop_assert!(eq.residual < 1e-10 * eq.state.iter().fold(1.0f64, |s, v| s.max(v.abs())));
         let events: Vec<DoseEvent> =

@@ -4,18 +4,7 @@
 
 mod common;
 
-use common::{hpa, stderr};
-
-fn csv_rows(text: &str) -> (String, Vec<Vec<String>>) {
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().to_string();
-    (
-        header,
-        lines
-            .map(|l| l.split(',').map(str::to_string).collect())
-            .collect(),
-    )
-}
+use common::{csv_rows, hpa, stderr};
 
 #[test]
 fn mpc_writes_trajectory_doses_and_summary_that_agree() {
@@ -34,10 +23,10 @@ fn mpc_writes_trajectory_doses_and_summary_that_agree() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let (h, traj) = csv_rows(&std::fs::read_to_string(out.join("trajectory.csv")).unwrap());
-    assert_eq!(h, "t_min,crh,acth,cortisol,reference,dose_mg");
+    assert_eq!(h.join(","), "t_min,crh,acth,cortisol,reference,dose_mg");
     assert_eq!(traj.len(), 2 * 1440 + 1);
     let (h, doses) = csv_rows(&std::fs::read_to_string(out.join("doses.csv")).unwrap());
-    assert_eq!(h, "day,clock,dose_mg");
+    assert_eq!(h.join(","), "day,clock,dose_mg");
     let clocks: Vec<(&str, &str)> = doses
         .iter()
         .map(|r| (r[0].as_str(), r[1].as_str()))
@@ -325,7 +314,7 @@ fn bad_linearize_input_is_a_clear_error() {
 #[test]
 fn mpc_with_sparse_noisy_measurements_and_oral_doses_is_reproducible() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |name: &str| {
+    let run = |name: &str, seed: &str| {
         let out = dir.path().join(name);
         let o = hpa(&[
             "mpc",
@@ -342,7 +331,7 @@ fn mpc_with_sparse_noisy_measurements_and_oral_doses_is_reproducible() {
             "--noise-sd",
             "1.5",
             "--seed",
-            "7",
+            seed,
             "--out",
             out.to_str().unwrap(),
         ]);
@@ -357,10 +346,15 @@ fn mpc_with_sparse_noisy_measurements_and_oral_doses_is_reproducible() {
             summary,
         )
     };
-    let (d1, s1) = run("a");
-    let (d2, s2) = run("b");
+    let (d1, s1) = run("a", "7");
+    let (d2, s2) = run("b", "7");
     assert!(d1 == d2, "same seed, same trajectory and doses");
     assert_eq!(s1, s2);
+    // Another seed: other measurements, so other estimates and doses.
+    let (d3, s3) = run("c", "8");
+    assert!(d1 != d3, "seed 8 gave the run of seed 7");
+    assert_eq!(s3["config"]["seed"], 8);
+    assert_eq!(s1["config"]["seed"], 7);
     let s = s1;
     assert_eq!(s["config"]["dose_model"], "oral");
     assert_eq!(

@@ -6,6 +6,8 @@ use std::net::TcpStream;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
+mod common;
+
 struct Server {
     child: Child,
     addr: String,
@@ -19,7 +21,7 @@ impl Drop for Server {
 }
 
 fn start() -> Server {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hpa"))
+    let mut child = common::command()
         .args(["serve", "--port", "0"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -109,7 +111,7 @@ fn serve_stops_on_sigterm() {
 
 #[test]
 fn serve_rejects_a_bad_bind_address() {
-    let o = Command::new(env!("CARGO_BIN_EXE_hpa"))
+    let o = common::command()
         .args(["serve", "--bind", "localhost:80"])
         .output()
         .unwrap();

@@ -2,12 +2,11 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
 
-fn hpa() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hpa"))
-}
+mod common;
+
+use common::{command as hpa, csv_numbers as read_csv};
 
 /// One reproduction shared by the tests of this file.
 fn reproduction() -> &'static Path {
@@ -169,21 +168,6 @@ fn every_figure_of_the_report_exists_as_valid_svg_and_png_of_a_sensible_size() {
             "{stem}: no data"
         );
     }
-}
-
-/// Rows of a CSV file as maps column → value.
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    (header, rows)
 }
 
 struct Recomputed {

@@ -1,0 +1,27 @@
+//! Helpers shared by the property tests of the core.
+
+#![allow(dead_code)] // each test file uses its own subset
+
+use hpa_core::patient::{Patient, Preset};
+
+/// The preset with its model parameters scaled by `scales` (cycled over the parameters in the
+/// model's order), or only those named in `only`. psi stays 1 (full MR inhibition is what bounds
+/// the seed model: with psi < 1 CRH production grows linearly with cortisol and the model can
+/// lose its equilibrium); rho stays a fraction.
+pub fn scaled_patient(preset: Preset, scales: &[f64], only: Option<&[&str]>) -> Patient {
+    let mut p = Patient::preset(preset);
+    let specs: Vec<_> = p
+        .model
+        .specs()
+        .into_iter()
+        .filter(|s| s.name != "psi" && only.is_none_or(|o| o.contains(&s.name)))
+        .collect();
+    for (s, f) in specs.iter().zip(scales.iter().cycle()) {
+        let v = match s.name {
+            "rho" => (s.value * f).min(1.0),
+            _ => s.value * f,
+        };
+        p.set_param(s.name, v).unwrap();
+    }
+    p
+}
