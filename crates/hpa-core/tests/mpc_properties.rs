@@ -7,7 +7,7 @@ use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::DoseModel;
-use hpa_core::patient::{Patient, Preset};
+use hpa_core::patient::Preset;
 use proptest::prelude::*;
 
 mod common;
