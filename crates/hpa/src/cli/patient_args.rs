@@ -10,7 +10,9 @@ use crate::io::params::apply_params_file;
 /// Which patient to model.
 #[derive(clap::Args, Debug, Clone)]
 pub struct PatientArgs {
-    /// Patient preset: normal (healthy, Bangsgaard & Ottesen 2017), primary or secondary AI.
+    /// Patient preset: normal (healthy, Bangsgaard & Ottesen 2017), primary or secondary AI
+    /// (seed Table 2), primary-hc or secondary-hc (the same with published hydrocortisone
+    /// kinetics: half-life 2 h, V 40 L, F 0.96, ka 1.4 /h).
     #[arg(long, value_parser = parse_preset)]
     pub patient: Preset,
     /// TOML file of parameter overrides, keys named as in the paper (k0 = 40.0, delta = 90, …).

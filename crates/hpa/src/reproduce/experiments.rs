@@ -157,5 +157,7 @@ pub fn ai_name(p: Preset) -> &'static str {
         Preset::Primary => "primary AI",
         Preset::Secondary => "secondary AI",
         Preset::Normal => "normal individual",
+        Preset::PrimaryHc => "primary AI (hydrocortisone kinetics)",
+        Preset::SecondaryHc => "secondary AI (hydrocortisone kinetics)",
     }
 }

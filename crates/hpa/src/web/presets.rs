@@ -120,6 +120,12 @@ fn description(p: Preset) -> &'static str {
         Preset::Normal => "Healthy individual (Bangsgaard & Ottesen 2017, subject f)",
         Preset::Primary => "Primary adrenal insufficiency (seed Table 2)",
         Preset::Secondary => "Secondary adrenal insufficiency (seed Table 2)",
+        Preset::PrimaryHc => {
+            "Primary adrenal insufficiency (seed Table 2) with published hydrocortisone kinetics"
+        }
+        Preset::SecondaryHc => {
+            "Secondary adrenal insufficiency (seed Table 2) with published hydrocortisone kinetics"
+        }
     }
 }
 
