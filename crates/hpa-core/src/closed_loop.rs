@@ -8,7 +8,7 @@
 //! guard.
 
 use crate::control::controller::Controller;
-pub use crate::control::controller::{DoseDecision, Estimate, SolverStats};
+pub use crate::control::controller::{DoseDecision, Estimate, Measurement, SolverStats};
 use crate::control::events::Event;
 use crate::control::reference::Reference;
 pub use crate::control::settings::MAX_DAYS;
@@ -21,14 +21,6 @@ use crate::patient::Patient;
 use crate::plant::sensor::Sensor;
 use crate::plant::simulate::Trajectory;
 use crate::plant::stepping::SteppingPlant;
-
-/// A cortisol measurement the filter used.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measurement {
-    pub t_min: f64,
-    /// Measured value, noise included [µg/dL].
-    pub cortisol_ug_dl: f64,
-}
 
 /// The record of one closed-loop run: what every output (CSV, JSON, plots, web) reads.
 #[derive(Debug, Clone)]

@@ -30,6 +30,8 @@ enum Command {
     Linearize(cli::linearize::Args),
     /// Recommend hydrocortisone doses by MPC in closed loop with the simulated patient.
     Mpc(cli::mpc::Args),
+    /// Recommend the next days' doses from the doses a patient took and the cortisol measured.
+    Next(cli::next::Args),
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
     Reproduce(cli::reproduce::Args),
     /// Serve the physician's web assistant on a local port (loopback by default).
@@ -43,6 +45,7 @@ fn main() -> ExitCode {
         Command::Equilibrium(a) => cli::equilibrium::run(a),
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(a),
+        Command::Next(a) => cli::next::run(a),
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Serve(a) => web::run(a),
     };

@@ -49,6 +49,14 @@ pub struct DoseDecision {
     pub fallback: bool,
 }
 
+/// A cortisol measurement given to the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    pub t_min: f64,
+    /// Measured value, noise included [µg/dL].
+    pub cortisol_ug_dl: f64,
+}
+
 /// The filter's estimate at a sample, after the measurement update (before the dose).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {

@@ -1,8 +1,10 @@
 //! One module per subcommand: its arguments (clap) and its `run`.
 
+pub mod controller_args;
 pub mod equilibrium;
 pub mod linearize;
 pub mod mpc;
+pub mod next;
 pub mod patient_args;
 pub mod reproduce;
 pub mod simulate;

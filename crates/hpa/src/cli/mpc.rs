@@ -5,14 +5,15 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
-use hpa_core::control::{ControllerSettings, Quantize, Scenario};
-use hpa_core::dosing::{DoseModel, format_clock, parse_clock};
+use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed_loop};
+use hpa_core::control::Scenario;
+use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
 
+use super::controller_args::{ControllerArgs, as_flag, clock_list};
 use super::patient_args::PatientArgs;
-use super::simulate::{check_days, parse_dose_model};
+use super::simulate::check_days;
 use crate::io::output::{check_output_path, write_atomic};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
@@ -21,43 +22,11 @@ use crate::io::table::trajectory_csv;
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
-    /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
-    /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
-    pub reference: String,
-    /// Controller preset: `recommended` (default) or `paper` (the seed's MATLAB controller).
-    #[arg(long, default_value = "recommended", value_name = "paper|recommended")]
-    pub preset: String,
+    #[command(flatten)]
+    pub controller: ControllerArgs,
     /// Days to run from the untreated equilibrium (1–730).
     #[arg(long, default_value_t = 6)]
     pub days: u32,
-    /// Sample time Ts [min] (whole minutes dividing 1440); preset: 60.
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
-    pub ts_min: Option<f64>,
-    /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
-    #[arg(long, value_name = "NP")]
-    pub horizon: Option<usize>,
-    /// Control horizon Nc [free dosing opportunities]; presets: paper 4, recommended 6.
-    #[arg(long, value_name = "NC")]
-    pub control_horizon: Option<usize>,
-    /// Quantization: round (paper), exact (recommended) or none.
-    #[arg(long, value_parser = parse_quantize)]
-    pub quantize: Option<Quantize>,
-    /// Dose step q [mg]; preset: 5.
-    #[arg(long, value_name = "Q", allow_negative_numbers = true)]
-    pub dose_step_mg: Option<f64>,
-    /// Largest single dose [mg]; preset: 15.
-    #[arg(long, value_name = "X", allow_negative_numbers = true)]
-    pub max_dose_mg: Option<f64>,
-    /// Largest total per calendar day [mg]; preset: 30.
-    #[arg(long, value_name = "Y", allow_negative_numbers = true)]
-    pub daily_max_mg: Option<f64>,
-    /// Dosing clock times HH:MM,…, on the sample grid; preset: 08:00,14:00,20:00.
-    #[arg(long, value_name = "HH:MM,…")]
-    pub dose_times: Option<String>,
-    /// Dose model: bolus (preset) or oral.
-    #[arg(long, value_parser = parse_dose_model)]
-    pub dose_model: Option<DoseModel>,
     /// Measure cortisol only at these clock times HH:MM,… (default: every sample).
     #[arg(long, value_name = "HH:MM,…")]
     pub measure_times: Option<String>,
@@ -67,12 +36,6 @@ pub struct Args {
     /// Seed of the assay noise.
     #[arg(long, value_name = "N")]
     pub seed: Option<u64>,
-    /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
-    #[arg(long, value_name = "W", allow_negative_numbers = true)]
-    pub w_y: Option<f64>,
-    /// Weight on the squared dose [1/mg²]; preset: 0.
-    #[arg(long, value_name = "W", allow_negative_numbers = true)]
-    pub w_u: Option<f64>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -80,56 +43,6 @@ pub struct Args {
     /// follows the extension (.svg or .png).
     #[arg(long, value_name = "FILE.{svg,png}")]
     pub plot: Option<PathBuf>,
-}
-
-fn parse_quantize(s: &str) -> Result<Quantize, String> {
-    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
-}
-
-fn clock_list(flag: &str, spec: &str) -> Result<Vec<f64>> {
-    spec.split(',')
-        .map(|s| parse_clock(s.trim()).with_context(|| format!("--{flag} `{spec}`")))
-        .collect()
-}
-
-/// The controller's settings: the preset with every given flag applied.
-pub fn settings(a: &Args) -> Result<ControllerSettings> {
-    let mut c = ControllerSettings::preset(&a.preset).context("--preset")?;
-    if let Some(v) = a.ts_min {
-        c.ts_min = v;
-    }
-    if let Some(v) = a.horizon {
-        c.horizon = v;
-    }
-    if let Some(v) = a.control_horizon {
-        c.control_horizon = v;
-    }
-    if let Some(v) = a.quantize {
-        c.quantize = v;
-    }
-    if let Some(v) = a.dose_step_mg {
-        c.dose_step_mg = v;
-    }
-    if let Some(v) = a.max_dose_mg {
-        c.max_dose_mg = v;
-    }
-    if let Some(v) = a.daily_max_mg {
-        c.daily_max_mg = v;
-    }
-    if let Some(s) = &a.dose_times {
-        c.dose_times_min = clock_list("dose-times", s)?;
-    }
-    if let Some(v) = a.dose_model {
-        c.dose_model = v;
-    }
-    if let Some(v) = a.w_y {
-        c.w_y = v;
-    }
-    if let Some(v) = a.w_u {
-        c.w_u = v;
-    }
-    c.validate().map_err(as_flag)?;
-    Ok(c)
 }
 
 /// The simulated scenario: `--days` from the untreated equilibrium, measured at
@@ -149,18 +62,15 @@ pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
     Ok(s)
 }
 
-/// A configuration error names its setting as the flag: `--horizon 0: …`.
-fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
-    match e {
-        hpa_core::HpaError::InvalidInput { what, detail } => anyhow::anyhow!("--{what} {detail}"),
-        e => e.into(),
-    }
-}
-
 /// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
+    decisions_csv(&r.decisions)
+}
+
+/// Decisions as CSV `day,clock,dose_mg`, one row each.
+pub fn decisions_csv(decisions: &[DoseDecision]) -> String {
     let mut s = String::from("day,clock,dose_mg\n");
-    for d in &r.decisions {
+    for d in decisions {
         s.push_str(&format!(
             "{},{},{}\n",
             d.day,
@@ -241,8 +151,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     check_days(a.days, MAX_DAYS)?;
     let patient = a.patient.build()?;
-    let reference = reference_arg(&a.reference)?;
-    let cfg = settings(&a)?;
+    let reference = reference_arg(&a.controller.reference)?;
+    let cfg = a.controller.settings()?;
     let scenario = scenario(&a, cfg.ts_min)?;
     let r = run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(as_flag)?;
     let files = [
@@ -253,15 +163,21 @@ pub fn run(a: Args) -> Result<()> {
         ("doses.csv", doses_csv(&r)),
         (
             "summary.json",
-            serde_json::to_string_pretty(&summary_json(&r, patient.preset.name(), &a.reference))?
-                + "\n",
+            serde_json::to_string_pretty(&summary_json(
+                &r,
+                patient.preset.name(),
+                &a.controller.reference,
+            ))? + "\n",
         ),
     ];
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let fig =
-                crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference);
+            let fig = crate::plot::figures::closed_loop_figure(
+                &r,
+                patient.preset.name(),
+                &a.controller.reference,
+            );
             let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
             Some((path, bytes))
         }

@@ -1,4 +1,5 @@
-//! One-off dose files: CSV with header `day,time,dose_mg` (day counted from 1, time HH:MM).
+//! One-off dose files: CSV with header `day,time,dose_mg` or `day,clock,dose_mg` (the doses.csv
+//! of `hpa mpc`); day counted from 1, time HH:MM.
 
 use std::path::Path;
 
@@ -62,6 +63,13 @@ mod tests {
             e.contains("d.csv, line 3") && e.contains("day 3") && e.contains("--days"),
             "{e}"
         );
+        // `clock` names the time column as well (doses.csv of `hpa mpc`).
+        let c = parse_doses_csv("day,clock,dose_mg\n2,14:00,5\n", "d.csv", 2).unwrap();
+        assert_eq!(c[0].t_min, DAY_MIN + 840.0);
+        let e = parse_doses_csv("day,hour,dose_mg\n", "d.csv", 2)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`clock` may replace `time`"), "{e}");
         // 00:00 of the day after the last is the run's last sample: still inside.
         let ok = parse_doses_csv("day,time,dose_mg\n3,00:00,5\n", "d.csv", 2).unwrap();
         assert_eq!(ok[0].t_min, 2.0 * DAY_MIN);

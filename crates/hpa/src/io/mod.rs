@@ -2,6 +2,7 @@
 //! atomically.
 
 pub mod doses;
+#[allow(dead_code)] // `hpa next` reads only part of it
 pub mod measurements;
 pub mod output;
 pub mod params;

@@ -4,7 +4,8 @@
 use anyhow::{Context, Result, bail};
 use hpa_core::plant::simulate::Trajectory;
 
-/// A CSV reader over `text` (named `source` in messages) whose header must be `expected`.
+/// A CSV reader over `text` (named `source` in messages) whose header must be `expected`; a
+/// `time` column may also be called `clock` (the name `hpa mpc` writes in doses.csv).
 pub fn reader_with_header<'a>(
     text: &'a str,
     source: &str,
@@ -16,9 +17,15 @@ pub fn reader_with_header<'a>(
     let headers = rdr
         .headers()
         .with_context(|| format!("{source}: cannot read the CSV header"))?;
-    if headers.iter().ne(expected.iter().copied()) {
+    let same = |got: &str, want: &str| got == want || (want == "time" && got == "clock");
+    if headers.len() != expected.len() || !headers.iter().zip(expected).all(|(g, w)| same(g, w)) {
+        let alias = if expected.contains(&"time") {
+            " (`clock` may replace `time`)"
+        } else {
+            ""
+        };
         bail!(
-            "{source}: header is `{}`; expected `{}`",
+            "{source}: header is `{}`; expected `{}`{alias}",
             headers.iter().collect::<Vec<_>>().join(","),
             expected.join(",")
         );

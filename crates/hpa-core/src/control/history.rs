@@ -1,0 +1,323 @@
+//! The controller at the bedside: stepped through a real patient's history (the doses taken, the
+//! cortisol measured) up to "now", then asked for the doses of the next days, assuming they are
+//! followed and nothing more is measured.
+//!
+//! The controller lives on its Ts grid, so every time of the history goes to the nearest sample
+//! (t/Ts rounded, a tie to the later one). At a sample the measurement is taken before the dose,
+//! as in the closed loop; a measurement taken after a dose that lands on the same sample moves
+//! to the next one, so the order of the two is never reversed. Doses that land on one sample add
+//! up; measurements that land on one sample are averaged. At a dosing time of the history where
+//! no dose was taken, the dose taken was 0.
+
+use super::controller::{Controller, DoseDecision, Measurement};
+use super::events::Event;
+use super::reference::Reference;
+use super::settings::{ControllerSettings, MAX_DAYS};
+use crate::design::feasibility::Feasibility;
+use crate::dosing::{DoseEvent, check_dose_mg};
+use crate::error::{HpaError, Result};
+use crate::model::circadian::DAY_MIN;
+use crate::patient::Patient;
+
+/// What a patient's history says, on the controller's sample grid.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct GridHistory {
+    /// Dose taken at each sample [mg] (0 where none).
+    dose_mg: Vec<f64>,
+    /// Whether any dose was recorded at the sample.
+    dosed: Vec<bool>,
+    /// Mean of the measurements at each sample [µg/dL].
+    measured: Vec<Option<f64>>,
+}
+
+/// The recommendation from a history.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NextDoses {
+    /// The sample "now" went to [min].
+    pub now_t_min: f64,
+    /// One per dosing opportunity from now (now's own, unless a dose was taken then) for the
+    /// asked number of days.
+    pub doses: Vec<DoseDecision>,
+    pub feasibility: Feasibility,
+    /// What the recommendation must report (design first, then by planned decision).
+    pub events: Vec<Event>,
+}
+
+fn sample_of(t_min: f64, ts_min: f64) -> usize {
+    (t_min / ts_min + 0.5).floor() as usize
+}
+
+/// Place the history on the grid (see the module's doc); `now_t_min` extends it.
+fn grid(
+    doses: &[DoseEvent],
+    measurements: &[Measurement],
+    now_t_min: Option<f64>,
+    ts_min: f64,
+) -> Result<GridHistory> {
+    for m in measurements {
+        if !(m.t_min.is_finite() && m.t_min >= 0.0 && m.cortisol_ug_dl.is_finite()) {
+            return Err(HpaError::input(
+                "measurement",
+                format!("{m:?}; expected a time >= 0 min and a finite cortisol"),
+            ));
+        }
+    }
+    for d in doses {
+        check_dose_mg("dose taken", d.dose_mg)?;
+        if !(d.t_min.is_finite() && d.t_min >= 0.0) {
+            return Err(HpaError::input(
+                "dose taken",
+                format!("at t = {} min; expected a time >= 0", d.t_min),
+            ));
+        }
+    }
+    let dose_sample = |t| sample_of(t, ts_min);
+    let meas_sample = |m: &Measurement| {
+        let k = sample_of(m.t_min, ts_min);
+        let after_a_dose_there = doses
+            .iter()
+            .any(|d| dose_sample(d.t_min) == k && d.t_min < m.t_min);
+        k + usize::from(after_a_dose_there)
+    };
+    let last = doses
+        .iter()
+        .map(|d| dose_sample(d.t_min))
+        .chain(measurements.iter().map(meas_sample))
+        .chain(now_t_min.map(|t| sample_of(t, ts_min)))
+        .max()
+        .ok_or_else(|| {
+            HpaError::input(
+                "history",
+                "no dose, no measurement and no now; expected one",
+            )
+        })?;
+    if last as f64 * ts_min > f64::from(MAX_DAYS) * DAY_MIN {
+        return Err(HpaError::input(
+            "history",
+            format!("longer than {MAX_DAYS} days; expected a shorter history"),
+        ));
+    }
+    let mut h = GridHistory {
+        dose_mg: vec![0.0; last + 1],
+        dosed: vec![false; last + 1],
+        measured: vec![None; last + 1],
+    };
+    for d in doses {
+        let k = dose_sample(d.t_min);
+        h.dose_mg[k] += d.dose_mg;
+        h.dosed[k] = true;
+    }
+    let mut sums = vec![(0.0, 0usize); last + 1];
+    for m in measurements {
+        let s = &mut sums[meas_sample(m)];
+        *s = (s.0 + m.cortisol_ug_dl, s.1 + 1);
+    }
+    for (k, (sum, n)) in sums.into_iter().enumerate() {
+        h.measured[k] = (n > 0).then(|| if n == 1 { sum } else { sum / n as f64 });
+    }
+    Ok(h)
+}
+
+/// Step a controller for `patient` through the history (doses taken, cortisol measured, both
+/// at t_min from 00:00 of day 1) up to now (the last of them, or `now_t_min` if later), and
+/// return its doses for the `days` days from now. Times after `now_t_min` are an error.
+pub fn next_doses(
+    patient: &Patient,
+    settings: ControllerSettings,
+    reference: Reference,
+    doses: &[DoseEvent],
+    measurements: &[Measurement],
+    now_t_min: Option<f64>,
+    days: u32,
+) -> Result<NextDoses> {
+    if let Some(now) = now_t_min {
+        let late = doses
+            .iter()
+            .map(|d| d.t_min)
+            .chain(measurements.iter().map(|m| m.t_min))
+            .find(|t| *t > now);
+        if let Some(t) = late.or((now.is_nan() || now < 0.0).then_some(now)) {
+            return Err(HpaError::input(
+                "now",
+                format!("{now} min is before the history's entry at {t} min"),
+            ));
+        }
+    }
+    let ts = settings.ts_min;
+    let h = grid(doses, measurements, now_t_min, ts)?;
+    let (mut ctl, feasibility) = Controller::new(patient, settings, reference)?;
+    let k_now = h.dose_mg.len() - 1;
+    let end = k_now + days as usize * ctl.settings().samples_per_day();
+    let mut events: Vec<Event> = Event::infeasible_reference(&feasibility)
+        .into_iter()
+        .collect();
+    let mut planned = vec![];
+    for k in 0..end {
+        let history = k < k_now || (k == k_now && h.dosed[k]);
+        let step = ctl.step(k as f64 * ts, h.measured.get(k).copied().flatten())?;
+        if history {
+            if h.dosed[k] || step.decision.is_some() {
+                ctl.record_dose(h.dose_mg[k])?;
+            }
+        } else {
+            planned.extend(step.decision);
+            events.extend(step.events);
+        }
+    }
+    Ok(NextDoses {
+        now_t_min: k_now as f64 * ts,
+        doses: planned,
+        feasibility,
+        events,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::run_closed_loop;
+    use crate::control::settings::Scenario;
+    use crate::patient::Preset;
+
+    #[test]
+    fn times_go_to_the_nearest_sample_and_keep_their_order() {
+        let d = |t_min, dose_mg| DoseEvent { t_min, dose_mg };
+        let m = |t_min, cortisol_ug_dl| Measurement {
+            t_min,
+            cortisol_ug_dl,
+        };
+        let h = grid(
+            &[d(480.0, 10.0), d(490.0, 2.5), d(860.0, 5.0)],
+            &[m(470.0, 3.0), m(500.0, 12.0), m(829.0, 4.0), m(851.0, 6.0)],
+            None,
+            60.0,
+        )
+        .unwrap();
+        // 08:00 and 08:10 doses add up at 08:00; 07:50 is measured before them at 08:00, 08:20
+        // after them, so at 09:00. 14:20 goes to 14:00; 13:49 and 14:11 (before that dose) too.
+        assert_eq!(h.dose_mg.len(), 15);
+        assert_eq!(h.dose_mg[8], 12.5);
+        assert_eq!(h.dose_mg[14], 5.0);
+        assert_eq!(h.measured[8], Some(3.0));
+        assert_eq!(h.measured[9], Some(12.0));
+        assert_eq!(h.measured[14], Some(5.0));
+        assert!(h.dosed[8] && h.dosed[14] && !h.dosed[9]);
+        assert_eq!(grid(&[], &[], Some(600.0), 60.0).unwrap().dose_mg.len(), 11);
+        assert!(grid(&[], &[], None, 60.0).is_err());
+        assert!(grid(&[d(f64::NAN, 1.0)], &[], None, 60.0).is_err());
+        assert!(grid(&[d(60.0, -1.0)], &[], None, 60.0).is_err());
+        assert!(grid(&[], &[m(60.0, f64::INFINITY)], None, 60.0).is_err());
+    }
+
+    #[test]
+    fn replaying_a_closed_loop_gives_its_next_dose() {
+        // Noisy, sparse measurements and the doses the run gave: stepped to a cut, the
+        // controller recommends what the run gave at the next opportunity.
+        let p = Patient::preset(Preset::Primary);
+        for settings in [
+            ControllerSettings::paper(),
+            ControllerSettings::recommended(),
+        ] {
+            let scenario = Scenario {
+                measurement_times_min: Some(vec![0.0, 420.0, 480.0, 780.0, 1140.0, 1260.0]),
+                assay_noise_sd_ug_dl: 0.8,
+                noise_seed: 11,
+                ..Scenario::paper(3)
+            };
+            let r = run_closed_loop(&p, &settings, &scenario, &Reference::Sin).unwrap();
+            for (i, now) in [(0, false), (1, true), (3, false), (4, true), (7, false)] {
+                let t_opp = r.decisions[i].t_min;
+                let doses: Vec<DoseEvent> = r.decisions[..i]
+                    .iter()
+                    .map(|d| DoseEvent {
+                        t_min: d.t_min,
+                        dose_mg: d.dose_mg,
+                    })
+                    .collect();
+                let meas: Vec<Measurement> = r
+                    .measurements
+                    .iter()
+                    .filter(|m| m.t_min <= t_opp)
+                    .copied()
+                    .collect();
+                let next = next_doses(
+                    &p,
+                    settings.clone(),
+                    Reference::Sin,
+                    &doses,
+                    &meas,
+                    now.then_some(t_opp),
+                    1,
+                )
+                .unwrap();
+                assert_eq!(next.doses[0], r.decisions[i], "{:?} {i}", settings.preset);
+                assert_eq!(next.doses.len(), 3);
+            }
+        }
+    }
+
+    #[test]
+    fn a_dose_taken_now_is_history_and_a_missed_one_counts_as_zero() {
+        let p = Patient::preset(Preset::Secondary);
+        let s = ControllerSettings::recommended();
+        let r = Reference::Constant(10.0);
+        let m = |t_min| Measurement {
+            t_min,
+            cortisol_ug_dl: 2.0,
+        };
+        // A measurement at 08:00: the first row is the 08:00 dose.
+        let a = next_doses(&p, s.clone(), r.clone(), &[], &[m(480.0)], None, 1).unwrap();
+        assert_eq!(a.now_t_min, 480.0);
+        assert_eq!(a.doses[0].t_min, 480.0);
+        assert!(a.doses[0].dose_mg > 0.0);
+        // A dose at 08:00 as well: the first row is 14:00.
+        let dose = DoseEvent {
+            t_min: 480.0,
+            dose_mg: 15.0,
+        };
+        let b = next_doses(&p, s.clone(), r.clone(), &[dose], &[m(480.0)], None, 1).unwrap();
+        assert_eq!(b.doses[0].t_min, 840.0);
+        // With 30 mg already taken at 08:00 (the daily maximum) nothing more that day.
+        let big = DoseEvent {
+            t_min: 480.0,
+            dose_mg: 30.0,
+        };
+        let c = next_doses(&p, s.clone(), r.clone(), &[big], &[], None, 1).unwrap();
+        assert!(
+            c.doses
+                .iter()
+                .filter(|d| d.day == 1)
+                .all(|d| d.dose_mg == 0.0)
+        );
+        // Now at 10:00 after a measurement at 07:00: the 08:00 dose was missed (0 taken), so
+        // the 14:00 dose is larger than when 15 mg were taken at 08:00.
+        let missed =
+            next_doses(&p, s.clone(), r.clone(), &[], &[m(420.0)], Some(600.0), 1).unwrap();
+        let taken = next_doses(&p, s, r, &[dose], &[m(420.0)], Some(600.0), 1).unwrap();
+        assert_eq!(missed.doses[0].t_min, 840.0);
+        assert!(
+            missed.doses[0].dose_mg > taken.doses[0].dose_mg,
+            "{missed:?} {taken:?}"
+        );
+    }
+
+    #[test]
+    fn now_before_the_history_is_an_error() {
+        let p = Patient::preset(Preset::Primary);
+        let m = Measurement {
+            t_min: 600.0,
+            cortisol_ug_dl: 2.0,
+        };
+        let e = next_doses(
+            &p,
+            ControllerSettings::paper(),
+            Reference::Constant(10.0),
+            &[],
+            &[m],
+            Some(500.0),
+            1,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("now"), "{e}");
+    }
+}
