@@ -14,7 +14,7 @@ use super::events::Event;
 use super::reference::Reference;
 use super::settings::{ControllerSettings, MAX_DAYS};
 use crate::design::feasibility::Feasibility;
-use crate::dosing::{DoseEvent, check_dose_mg};
+use crate::dosing::{DoseEvent, check_dose_mg, format_clock};
 use crate::error::{HpaError, Result};
 use crate::model::circadian::DAY_MIN;
 use crate::patient::Patient;
@@ -41,6 +41,15 @@ pub struct NextDoses {
     pub feasibility: Feasibility,
     /// What the recommendation must report (design first, then by planned decision).
     pub events: Vec<Event>,
+}
+
+/// `day N HH:MM` of an absolute time.
+fn day_clock(t_min: f64) -> String {
+    if !(t_min.is_finite() && t_min >= 0.0) {
+        return format!("{t_min} min");
+    }
+    let day = (t_min / DAY_MIN).floor();
+    format!("day {} {}", day + 1.0, format_clock(t_min - day * DAY_MIN))
 }
 
 fn sample_of(t_min: f64, ts_min: f64) -> usize {
@@ -139,7 +148,11 @@ pub fn next_doses(
         if let Some(t) = late.or((now.is_nan() || now < 0.0).then_some(now)) {
             return Err(HpaError::input(
                 "now",
-                format!("{now} min is before the history's entry at {t} min"),
+                format!(
+                    "{} is before the history's entry at {}; expected a time at or after the last dose and measurement",
+                    day_clock(now),
+                    day_clock(t)
+                ),
             ));
         }
     }
@@ -318,6 +331,10 @@ mod tests {
             1,
         )
         .unwrap_err();
-        assert!(e.to_string().contains("now"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("day 1 08:20 is before the history's entry at day 1 10:00"),
+            "{e}"
+        );
     }
 }
