@@ -363,3 +363,42 @@ fn mpc_with_sparse_noisy_measurements_and_oral_doses_is_reproducible() {
     );
     assert_eq!(s["config"]["noise_sd_ug_dl"], 1.5);
 }
+
+#[test]
+fn the_case_that_stalled_the_qp_solver_solves_every_decision() {
+    // Before the QP was scaled and Clarabel's settings chosen, two decisions of this run hit the
+    // iteration limit and fell back to the previous day's dose.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary",
+        "--reference",
+        "10",
+        "--preset",
+        "paper",
+        "--dose-times",
+        "16:00,18:00,22:00",
+        "--horizon",
+        "46",
+        "--days",
+        "11",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("fallback"), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["solver"]["failures"], 0);
+    assert_eq!(s["solver"]["fallbacks"], 0);
+    assert_eq!(s["notes"], serde_json::json!([]));
+    let decisions = s["decisions"].as_array().unwrap();
+    assert_eq!(decisions.len(), 33);
+    for d in decisions {
+        assert_eq!(d["qp_status"], "solved", "{d}");
+        assert_eq!(d["fallback"], false);
+        assert!(d["continuous_mg"].as_f64().unwrap().is_finite());
+    }
+}

@@ -18,7 +18,7 @@ use nalgebra::DVector;
 use super::estimator::Kalman;
 use super::events::Event;
 use super::mpc::{HorizonData, MpcProblem, build_problem};
-use super::qp::QpSolution;
+use super::qp::{QpSolution, QpStatus};
 use super::quantize::{Quantize, exact_search, floor_to_step, round_dose};
 use super::reference::Reference;
 use super::settings::{ControllerSettings, OperatingPointChoice};
@@ -47,6 +47,12 @@ pub struct DoseDecision {
     pub continuous_mg: f64,
     /// True if the QP failed and the fallback decided.
     pub fallback: bool,
+    /// How the QP's solve ended.
+    pub qp_status: QpStatus,
+    /// Its interior-point iterations (over both attempts when it took two).
+    pub qp_iterations: u32,
+    /// Solver attempts: 1, or 2 when the first setting failed (see [`crate::control::qp::Qp::solve`]).
+    pub qp_attempts: u8,
 }
 
 /// A cortisol measurement given to the controller.
@@ -74,6 +80,10 @@ pub struct SolverStats {
     pub solves: usize,
     /// QPs that failed (status not solved).
     pub failures: usize,
+    /// QPs solved only at Clarabel's reduced tolerances (constraints verified).
+    pub almost_solved: usize,
+    /// QPs solved on the second attempt (with Clarabel's equilibration).
+    pub retries: usize,
     /// Decisions made by the fallback.
     pub fallbacks: usize,
     /// Interior-point iterations, summed.
@@ -368,6 +378,10 @@ impl Controller {
             clock_min: clock,
         };
         let solved = problem.qp.solve();
+        let (status, iterations, attempts) = match &solved {
+            Ok(s) => (s.status, s.iterations, s.attempts),
+            Err(_) => (QpStatus::Failed, 0, 2),
+        };
         let (raw, continuous, fallback) = decide(
             &self.settings,
             &problem,
@@ -383,6 +397,9 @@ impl Controller {
             dose_mg: guard(raw, limit, &self.settings),
             continuous_mg: continuous,
             fallback,
+            qp_status: status,
+            qp_iterations: iterations,
+            qp_attempts: attempts,
         }
     }
 }
@@ -440,6 +457,8 @@ fn decide(
     };
     stats.iterations += u64::from(sol.iterations);
     stats.solve_time_s += sol.solve_time_s;
+    stats.almost_solved += usize::from(sol.status == QpStatus::AlmostSolved);
+    stats.retries += usize::from(sol.attempts > 1);
     let c = sol.v[0];
     let q = cfg.dose_step_mg;
     let d = match cfg.quantize {

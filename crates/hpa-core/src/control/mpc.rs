@@ -79,21 +79,33 @@ pub fn build_problem(kal: &Kalman, cfg: &ControllerSettings, h: &HorizonData) ->
     let e = &free - DVector::from_column_slice(&h.r_dev);
     let hmat = (gv.transpose() * &gv * cfg.w_y + mtm * cfg.w_u) * 2.0;
     let g = gv.transpose() * e * (2.0 * cfg.w_y);
-    // Constraints: −v ≤ 0, v ≤ max, day sums.
+    let (a, b) = constraints(cfg, h, &blocking, nv);
+    MpcProblem {
+        qp: Qp { h: hmat, g, a, b },
+        blocking,
+        opportunity_offsets: h.opportunity_offsets.clone(),
+        upper: vec![cfg.max_dose_mg; nv],
+    }
+}
+
+/// Constraints `A v ≤ b`: −v ≤ 0, v ≤ max per dose, and one row per calendar day in the horizon
+/// (given that day + planned ≤ daily max) unless the per-dose bounds already imply it. Such a
+/// row is redundant, and one that coincides with a bound (a day with one free dose, `2·v ≤ 30`
+/// beside `v ≤ 15`) makes the optimum degenerate: Clarabel then stalled at its iteration limit.
+fn constraints(
+    cfg: &ControllerSettings,
+    h: &HorizonData,
+    blocking: &[usize],
+    nv: usize,
+) -> (DMatrix<f64>, DVector<f64>) {
     let mut days: Vec<usize> = h.opportunity_days.clone();
     days.dedup();
-    let m = 2 * nv + days.len();
-    let mut a = DMatrix::zeros(m, nv);
-    let mut b = DVector::zeros(m);
-    for i in 0..nv {
-        a[(i, i)] = -1.0;
-        a[(nv + i, i)] = 1.0;
-        b[nv + i] = cfg.max_dose_mg;
-    }
-    for (r, &d) in days.iter().enumerate() {
+    let mut rows: Vec<(Vec<f64>, f64)> = vec![];
+    for &d in &days {
+        let mut row = vec![0.0; nv];
         for (o, &od) in h.opportunity_days.iter().enumerate() {
             if od == d {
-                a[(2 * nv + r, blocking[o])] += 1.0;
+                row[blocking[o]] += 1.0;
             }
         }
         let given = if d == h.current_day {
@@ -101,14 +113,26 @@ pub fn build_problem(kal: &Kalman, cfg: &ControllerSettings, h: &HorizonData) ->
         } else {
             0.0
         };
-        b[2 * nv + r] = (cfg.daily_max_mg - given).max(0.0);
+        let bound = (cfg.daily_max_mg - given).max(0.0);
+        if row.iter().sum::<f64>() * cfg.max_dose_mg > bound {
+            rows.push((row, bound));
+        }
     }
-    MpcProblem {
-        qp: Qp { h: hmat, g, a, b },
-        blocking,
-        opportunity_offsets: h.opportunity_offsets.clone(),
-        upper: vec![cfg.max_dose_mg; nv],
+    let m = 2 * nv + rows.len();
+    let mut a = DMatrix::zeros(m, nv);
+    let mut b = DVector::zeros(m);
+    for i in 0..nv {
+        a[(i, i)] = -1.0;
+        a[(nv + i, i)] = 1.0;
+        b[nv + i] = cfg.max_dose_mg;
     }
+    for (r, (row, bound)) in rows.into_iter().enumerate() {
+        for (j, v) in row.into_iter().enumerate() {
+            a[(2 * nv + r, j)] = v;
+        }
+        b[2 * nv + r] = bound;
+    }
+    (a, b)
 }
 
 #[cfg(test)]

@@ -18,14 +18,94 @@ pub struct Qp {
     pub b: DVector<f64>,
 }
 
+/// How a QP solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpStatus {
+    /// Clarabel's `Solved`: optimal to its tolerances.
+    Solved,
+    /// Clarabel's `AlmostSolved` (reduced tolerances), the constraints verified to 1e-7.
+    AlmostSolved,
+    /// Neither, on every attempt.
+    Failed,
+}
+
+impl QpStatus {
+    /// The name used in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            QpStatus::Solved => "solved",
+            QpStatus::AlmostSolved => "almost_solved",
+            QpStatus::Failed => "failed",
+        }
+    }
+}
+
 /// A solved QP.
 #[derive(Debug, Clone)]
 pub struct QpSolution {
     pub v: DVector<f64>,
     /// Multipliers of `A v ≤ b` (≥ 0).
     pub dual: DVector<f64>,
+    /// Interior-point iterations, summed over the attempts.
     pub iterations: u32,
     pub solve_time_s: f64,
+    pub status: QpStatus,
+    /// Attempts it took: 1, or 2 when the first setting failed (see [`Qp::solve`]).
+    pub attempts: u8,
+}
+
+/// Gap and feasibility tolerance of the scaled problem (Clarabel's default is 1e-8; the scaled
+/// variables are fractions of the per-dose maximum, so 1e-10 keeps doses to about 1e-8 mg).
+const TOL: f64 = 1e-10;
+
+/// Diagonal scaling of a QP: v = D·x, rows multiplied by R, the cost by c.
+struct Scaling {
+    /// D [units of v per unit of x]: the variable's upper bound where a row gives one.
+    d: Vec<f64>,
+    /// R: 1 / the largest coefficient of each row of A·D.
+    r: Vec<f64>,
+    /// c: 1 / the largest entry of D·H·D and D·g.
+    c: f64,
+}
+
+impl Scaling {
+    fn new(qp: &Qp) -> Self {
+        let (m, n) = qp.a.shape();
+        let mut d = vec![f64::INFINITY; n];
+        for i in 0..m {
+            let row = qp.a.row(i);
+            let nz: Vec<usize> = (0..n).filter(|&j| row[j] != 0.0).collect();
+            if let [j] = nz[..]
+                && row[j] > 0.0
+                && qp.b[i] > 0.0
+            {
+                d[j] = d[j].min(qp.b[i] / row[j]);
+            }
+        }
+        let d: Vec<f64> = d
+            .into_iter()
+            .map(|x| if x.is_finite() { x } else { 1.0 })
+            .collect();
+        let r = (0..m)
+            .map(|i| {
+                let big = (0..n).fold(0.0f64, |acc, j| acc.max((qp.a[(i, j)] * d[j]).abs()));
+                if big > 0.0 { 1.0 / big } else { 1.0 }
+            })
+            .collect();
+        let mut big = 0.0f64;
+        for j in 0..n {
+            big = big.max((qp.g[j] * d[j]).abs());
+            for i in 0..n {
+                big = big.max((qp.h[(i, j)] * d[i] * d[j]).abs());
+            }
+        }
+        let c = if big > 0.0 && big.is_finite() {
+            1.0 / big
+        } else {
+            1.0
+        };
+        Scaling { d, r, c }
+    }
 }
 
 impl Qp {
@@ -53,10 +133,14 @@ impl Qp {
         (stat, self.max_violation(v), comp, neg)
     }
 
-    /// Solve with Clarabel.
+    /// Solve with Clarabel, scaled: each variable by its upper bound (doses in units of the
+    /// per-dose maximum), each constraint row to a largest coefficient of 1 and the cost to a
+    /// largest coefficient of 1, so that the units, the weights and the horizon do not reach
+    /// the solver. First without Clarabel's own equilibration (on these small, already scaled
+    /// problems its Ruiz iterations made the interior-point method cycle at its iteration limit,
+    /// e.g. primary AI, paper preset, doses at 16:00/18:00/22:00, Np 46), then, if that fails,
+    /// with it and a higher iteration limit. Gap and feasibility tolerances 1e-10.
     pub fn solve(&self) -> Result<QpSolution> {
-        let n = self.g.len();
-        let m = self.b.len();
         if !self
             .h
             .iter()
@@ -70,10 +154,53 @@ impl Qp {
                 "non-finite problem data",
             ));
         }
+        let sc = Scaling::new(self);
+        let first = DefaultSettings::<f64> {
+            verbose: false,
+            equilibrate_enable: false,
+            max_iter: 200,
+            tol_gap_abs: TOL,
+            tol_gap_rel: TOL,
+            tol_feas: TOL,
+            ..DefaultSettings::default()
+        };
+        let second = DefaultSettings::<f64> {
+            verbose: false,
+            equilibrate_enable: true,
+            max_iter: 500,
+            tol_gap_abs: TOL,
+            tol_gap_rel: TOL,
+            tol_feas: TOL,
+            ..DefaultSettings::default()
+        };
+        let a = self.solve_scaled(&sc, first)?;
+        if a.status != QpStatus::Failed {
+            return Ok(a);
+        }
+        let mut b = self.solve_scaled(&sc, second)?;
+        b.iterations += a.iterations;
+        b.solve_time_s += a.solve_time_s;
+        b.attempts = 2;
+        if b.status == QpStatus::Failed {
+            return Err(HpaError::numerical(
+                "QP (Clarabel)",
+                format!(
+                    "no solution after {} iterations in two attempts (scaled, then equilibrated too)",
+                    b.iterations
+                ),
+            ));
+        }
+        Ok(b)
+    }
+
+    /// One Clarabel solve of the scaled problem, mapped back.
+    fn solve_scaled(&self, sc: &Scaling, settings: DefaultSettings<f64>) -> Result<QpSolution> {
+        let n = self.g.len();
+        let m = self.b.len();
         let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
         for j in 0..n {
             for i in 0..=j {
-                let x = 0.5 * (self.h[(i, j)] + self.h[(j, i)]);
+                let x = 0.5 * (self.h[(i, j)] + self.h[(j, i)]) * sc.d[i] * sc.d[j] * sc.c;
                 if x != 0.0 {
                     pi.push(i);
                     pj.push(j);
@@ -88,47 +215,34 @@ impl Qp {
                 if self.a[(i, j)] != 0.0 {
                     ai.push(i);
                     aj.push(j);
-                    av.push(self.a[(i, j)]);
+                    av.push(self.a[(i, j)] * sc.d[j] * sc.r[i]);
                 }
             }
         }
         let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-        let settings = DefaultSettings::<f64> {
-            verbose: false,
-            ..DefaultSettings::default()
-        };
+        let q: Vec<f64> = (0..n).map(|j| self.g[j] * sc.d[j] * sc.c).collect();
+        let b: Vec<f64> = (0..m).map(|i| self.b[i] * sc.r[i]).collect();
         let cones = [NonnegativeConeT(m)];
-        let mut solver = DefaultSolver::new(
-            &p,
-            self.g.as_slice(),
-            &a,
-            self.b.as_slice(),
-            &cones,
-            settings,
-        )
-        .map_err(|e| HpaError::numerical("QP (Clarabel)", format!("setup: {e}")))?;
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
+            .map_err(|e| HpaError::numerical("QP (Clarabel)", format!("setup: {e}")))?;
         solver.solve();
         let sol = &solver.solution;
-        let v = DVector::from_vec(sol.x.clone());
-        let ok = match sol.status {
-            SolverStatus::Solved => true,
-            SolverStatus::AlmostSolved => self.max_violation(&v) <= 1e-7,
-            _ => false,
+        let v = DVector::from_fn(n, |j, _| sol.x[j] * sc.d[j]);
+        let finite = v.iter().all(|x| x.is_finite());
+        let status = match sol.status {
+            SolverStatus::Solved if finite => QpStatus::Solved,
+            SolverStatus::AlmostSolved if finite && self.max_violation(&v) <= 1e-7 => {
+                QpStatus::AlmostSolved
+            }
+            _ => QpStatus::Failed,
         };
-        if !ok || !v.iter().all(|x| x.is_finite()) {
-            return Err(HpaError::numerical(
-                "QP (Clarabel)",
-                format!(
-                    "status {:?} after {} iterations",
-                    sol.status, sol.iterations
-                ),
-            ));
-        }
         Ok(QpSolution {
             v,
-            dual: DVector::from_vec(sol.z.clone()),
+            dual: DVector::from_fn(m, |i, _| sol.z[i] * sc.r[i] / sc.c),
             iterations: sol.iterations,
             solve_time_s: sol.solve_time,
+            status,
+            attempts: 1,
         })
     }
 }
@@ -190,6 +304,70 @@ mod tests {
         assert!(
             worst[0] < 1e-6 && worst[1] < 1e-7 && worst[2] < 1e-6 && worst[3] < 1e-9,
             "KKT errors {worst:?}"
+        );
+    }
+
+    #[test]
+    fn the_qp_that_stalled_clarabel_is_solved_to_its_unconstrained_optimum() {
+        // A decision of `hpa mpc --patient primary --reference 10 --preset paper --dose-times
+        // 16:00,18:00,22:00 --horizon 46`: Clarabel with its default equilibration cycled to
+        // its iteration limit. Its optimum is interior: H v = −g (no constraint active).
+        let h = DMatrix::from_column_slice(
+            4,
+            4,
+            &[
+                53.19122086672294,
+                48.28588052128332,
+                27.083895481981756,
+                45.025877102916816,
+                48.28588052128332,
+                50.223228220248714,
+                28.162329246265973,
+                46.818729470354185,
+                27.083895481981756,
+                28.162329246265973,
+                33.58667790204647,
+                55.81223727195163,
+                45.025877102916816,
+                46.818729470354185,
+                55.81223727195163,
+                109.11226922157257,
+            ],
+        );
+        let g = DVector::from_column_slice(&[
+            -198.48009144061825,
+            -195.87490744772788,
+            -150.13620109722996,
+            -263.93683781896186,
+        ]);
+        let mut a = DMatrix::zeros(10, 4);
+        let mut b = DVector::zeros(10);
+        for i in 0..4 {
+            a[(i, i)] = -1.0;
+            a[(4 + i, i)] = 1.0;
+            b[4 + i] = 15.0;
+        }
+        (a[(8, 0)], a[(8, 1)], b[8]) = (1.0, 1.0, 20.0);
+        (a[(9, 2)], a[(9, 3)], b[9]) = (1.0, 2.0, 30.0);
+        let qp = Qp { h, g, a, b };
+        let s = qp.solve().unwrap();
+        let exact = qp.h.clone().cholesky().unwrap().solve(&(-&qp.g));
+        assert!(qp.max_violation(&exact) < 0.0 || qp.max_violation(&exact) == 0.0);
+        assert!((&s.v - &exact).amax() < 1e-6, "{} vs {}", s.v, exact);
+        assert_eq!((s.status, s.attempts), (QpStatus::Solved, 1));
+        // Clarabel's own default settings on the unscaled problem still fail on it.
+        let failed = DefaultSettings::<f64> {
+            verbose: false,
+            ..DefaultSettings::default()
+        };
+        let unit = Scaling {
+            d: vec![1.0; 4],
+            r: vec![1.0; 10],
+            c: 1.0,
+        };
+        assert_eq!(
+            qp.solve_scaled(&unit, failed).unwrap().status,
+            QpStatus::Failed
         );
     }
 

@@ -126,6 +126,8 @@ pub struct PlannedDose {
     pub continuous_mg: Option<f64>,
     /// The optimizer failed and the documented safe fallback decided.
     pub fallback: bool,
+    /// How the optimizer's solve ended: `solved`, `almost_solved` or `failed`.
+    pub qp_status: &'static str,
     /// The dose equals the per-dose maximum.
     pub at_dose_limit: bool,
 }
@@ -696,6 +698,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
                 .is_finite()
                 .then(|| round_sig(d.continuous_mg, 4)),
             fallback: d.fallback,
+            qp_status: d.qp_status.name(),
             at_dose_limit: is_at(d.dose_mg, cfg.max_dose_mg),
         })
         .collect();
