@@ -4,6 +4,11 @@
 
 use crate::error::{HpaError, Result};
 
+/// Largest Hill exponent accepted (seed model alpha and gamma, circadian k and l). Measured
+/// cooperativities of hormone–receptor binding lie near 1–4 and the presets use 1–6; beyond about
+/// 20 a Hill function is a step to rounding and the equilibrium and the integrator lose meaning.
+pub const MAX_HILL_EXPONENT: f64 = 20.0;
+
 /// The physical domain of a parameter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Domain {

@@ -2,6 +2,7 @@
 //! equation in cortisol, whose roots are bracketed on a fine grid and refined by bisection.
 
 use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
+use hpa_core::model::SeedModel;
 use hpa_core::patient::{Patient, Preset};
 
 /// All positive roots of `g` on (lo, hi) by sign changes on a log grid and bisection.
@@ -100,7 +101,7 @@ fn newton_finds_the_unique_positive_root_with_tiny_residual() {
 fn untreated_equilibria_are_stable() {
     for preset in Preset::ALL {
         let eq = equilibrium(&Patient::preset(preset)).unwrap();
-        for (re, _) in eigenvalues(&eq.jacobian) {
+        for (re, _) in eigenvalues(&eq.jacobian).unwrap() {
             assert!(re < 0.0, "{preset:?}: eigenvalue real part {re}");
         }
     }
@@ -110,7 +111,7 @@ fn untreated_equilibria_are_stable() {
 fn eigenvalues_of_a_known_matrix() {
     // Block-triangular: eigenvalues -1 and -2 ± 3i.
     let j = [[-2.0, -3.0, 7.0], [3.0, -2.0, 1.0], [0.0, 0.0, -1.0]];
-    let ev = eigenvalues(&j);
+    let ev = eigenvalues(&j).unwrap();
     let expected = [(-2.0, -3.0), (-2.0, 3.0), (-1.0, 0.0)];
     for (a, b) in ev.iter().zip(expected) {
         assert!(
@@ -136,4 +137,69 @@ fn treated_equilibrium_next_to_the_domain_edge_is_found() {
     );
     // Independent check of the cortisol balance: k2·ACTH = w3·cortisol − u.
     assert!((0.00001 * eq.state[1] - (0.001871 * eq.state[2] - u)).abs() < 1e-14);
+}
+
+#[test]
+fn eigenvalues_of_a_non_finite_matrix_are_an_error_not_a_hang() {
+    let j = [[f64::NAN, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]];
+    let e = eigenvalues(&j).unwrap_err().to_string();
+    assert!(e.contains("non-finite"), "{e}");
+    let j = [
+        [f64::INFINITY, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, -1.0],
+    ];
+    assert!(eigenvalues(&j).is_err());
+}
+
+#[test]
+fn eigenvalues_of_a_huge_matrix_scale_with_it() {
+    // The block-triangular matrix of `eigenvalues_of_a_known_matrix` times 1e300: eigenvalues
+    // -1e300 and (-2 ± 3i)·1e300, whose squares would overflow without scaling.
+    let s = 1e300;
+    let j = [
+        [-2.0 * s, -3.0 * s, 7.0 * s],
+        [3.0 * s, -2.0 * s, s],
+        [0.0, 0.0, -s],
+    ];
+    let ev = eigenvalues(&j).unwrap();
+    let expected = [(-2.0, -3.0), (-2.0, 3.0), (-1.0, 0.0)];
+    for (a, b) in ev.iter().zip(expected) {
+        assert!(
+            (a.0 / s - b.0).abs() < 1e-12 && (a.1 / s - b.1).abs() < 1e-12,
+            "{ev:?}"
+        );
+    }
+}
+
+#[test]
+fn hill_exponents_far_beyond_the_domain_end_quickly() {
+    // Built past the parameter check (which stops at 20): gamma or alpha = 1000 made the
+    // Jacobian NaN (∞/∞ in the Hill derivative) and the eigenvalue iteration spin forever.
+    for (gamma, alpha) in [(1000.0, 1.0), (5.0, 1000.0), (1000.0, 1000.0)] {
+        let mut p = Patient::preset(Preset::Primary);
+        p.model = Box::new(SeedModel {
+            gamma,
+            alpha,
+            ..SeedModel::primary()
+        });
+        if let Ok(eq) = equilibrium(&p) {
+            assert!(eq.state.iter().all(|v| v.is_finite() && *v > 0.0));
+            assert!(eq.jacobian.iter().flatten().all(|v| v.is_finite()));
+            assert!(eq.residual < 1e-8, "gamma {gamma}, alpha {alpha}: {eq:?}");
+        }
+    }
+}
+
+#[test]
+fn hill_exponents_above_twenty_are_refused_by_name() {
+    for key in ["gamma", "alpha", "k", "l"] {
+        let mut p = Patient::preset(Preset::Primary);
+        let e = p.set_param(key, 1000.0).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("`{key}`")) && e.contains("(0, 20]"),
+            "{e}"
+        );
+        p.set_param(key, 20.0).unwrap();
+    }
 }

@@ -18,7 +18,21 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Stop a command that runs longer than this many seconds with an error, removing its
+    /// unfinished outputs (not for `serve`, whose requests have their own limit).
+    #[arg(
+        long,
+        global = true,
+        default_value_t = DEFAULT_TIME_LIMIT_S,
+        value_name = "SECONDS",
+        allow_negative_numbers = true
+    )]
+    time_limit: f64,
 }
+
+/// Default `--time-limit` [s]: far above any documented run (`reproduce` takes about 1.5 s, a
+/// 730-day `mpc` a few seconds), short enough that a run that cannot end is stopped.
+const DEFAULT_TIME_LIMIT_S: f64 = 600.0;
 
 #[derive(Subcommand)]
 enum Command {
@@ -39,13 +53,25 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Serve(a) => web::run(a),
+        command => cli::time_limit::run_within(cli.time_limit, move || run(command)),
+    };
+    report(result)
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Equilibrium(a) => cli::equilibrium::run(a),
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(a),
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Serve(a) => web::run(a),
-    };
+    }
+}
+
+/// The exit code of a result, with its message on stderr.
+fn report(result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -41,11 +41,17 @@ fn residual(patient: &Patient, x: &State, c_mean: f64, u: f64) -> Vector3<f64> {
 fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<State> {
     let mut x = Vector3::from(x0);
     let mut f = residual(patient, &x.into(), c_mean, u);
+    if !f.iter().all(|v| v.is_finite()) {
+        return None;
+    }
     for _ in 0..100 {
         if f.amax() == 0.0 {
             return Some(x.into());
         }
         let j = mat(&patient.model.jacobian(&x.into(), c_mean));
+        if !j.iter().all(|v| v.is_finite()) {
+            return None;
+        }
         let step = j.lu().solve(&(-f))?;
         let mut lambda = 1.0;
         loop {
@@ -162,14 +168,21 @@ pub fn equilibrium_with_input(patient: &Patient, u_ug_dl_per_min: f64) -> Result
     {
         candidates.push(x);
     }
+    // Only finite candidates with a finite Jacobian: a decomposition of a NaN matrix may never
+    // end.
+    candidates.retain(|x| {
+        x.iter().all(|v| *v > 0.0 && v.is_finite())
+            && finite_mat(&patient.model.jacobian(x, c_mean))
+            && residual(patient, x, c_mean, u_ug_dl_per_min)
+                .iter()
+                .all(|v| v.is_finite())
+    });
     // Prefer a stable root, then the lowest cortisol.
     let stable = |x: &State| {
-        eigenvalues(&patient.model.jacobian(x, c_mean))
-            .iter()
-            .all(|e| e.0 < 0.0)
+        eigenvalues(&patient.model.jacobian(x, c_mean)).is_ok_and(|ev| ev.iter().all(|e| e.0 < 0.0))
     };
     candidates.sort_by(|a, b| stable(b).cmp(&stable(a)).then(a[2].total_cmp(&b[2])));
-    if let Some(&x) = candidates.iter().find(|x| x.iter().all(|v| *v > 0.0)) {
+    if let Some(&x) = candidates.first() {
         return Ok(Equilibrium {
             state: x,
             circadian_mean: c_mean,
@@ -195,13 +208,30 @@ pub fn equilibrium(patient: &Patient) -> Result<Equilibrium> {
     equilibrium_with_input(patient, 0.0)
 }
 
-/// Eigenvalues of a 3×3 matrix as `(re, im)` pairs, sorted by real part.
-pub fn eigenvalues(j: &Mat3) -> Vec<(f64, f64)> {
-    let mut ev: Vec<(f64, f64)> = mat(j)
+fn finite_mat(j: &Mat3) -> bool {
+    j.iter().flatten().all(|v| v.is_finite())
+}
+
+/// Eigenvalues of a 3×3 matrix as `(re, im)` pairs, sorted by real part. A matrix with a
+/// non-finite entry is an error: the QR iteration would never converge on it.
+pub fn eigenvalues(j: &Mat3) -> Result<Vec<(f64, f64)>> {
+    if !finite_mat(j) {
+        return Err(HpaError::numerical(
+            "eigenvalues",
+            format!("the Jacobian {j:?} has a non-finite entry"),
+        ));
+    }
+    // Scaled to max-norm 1 so that the iteration cannot overflow into NaN on huge entries.
+    let m = mat(j);
+    let scale = m.amax();
+    if scale == 0.0 {
+        return Ok(vec![(0.0, 0.0); 3]);
+    }
+    let mut ev: Vec<(f64, f64)> = (m / scale)
         .complex_eigenvalues()
         .iter()
-        .map(|z| (z.re, z.im))
+        .map(|z| (z.re * scale, z.im * scale))
         .collect();
     ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    ev
+    Ok(ev)
 }

@@ -162,6 +162,16 @@ pub fn linearize_at(
         ));
     }
     let a = continuous_jacobian(patient, &x_op, dose_model);
+    // A matrix exponential of a non-finite matrix may not end: check before.
+    if !a.iter().all(|v| v.is_finite()) {
+        return Err(HpaError::numerical(
+            "linearization",
+            format!(
+                "the Jacobian at the operating point {x_op:?} has a non-finite entry; the \
+                 patient's parameters are outside the range the model can be linearized in"
+            ),
+        ));
+    }
     let (ad, gamma) = zoh(&a, ts_min);
     let n = a.nrows();
     let mut b_imp = DVector::zeros(n);

@@ -6,7 +6,7 @@
 //! The product of the rising and the falling Hill function lies in [0, 1), so C(t) lies in
 //! [Nc·epsilon, Nc·(1 + epsilon)). It is periodic with period T for any t (also negative).
 
-use crate::params::{Domain, param_struct};
+use crate::params::{Domain, MAX_HILL_EXPONENT, param_struct};
 
 /// Length of the day [min].
 pub const DAY_MIN: f64 = 1440.0;
@@ -17,8 +17,8 @@ param_struct! {
         delta: "min", Domain::Finite, "time shift of the circadian drive";
         alpha1: "min", Domain::Positive, "half-saturation time of the rising Hill function";
         beta: "min", Domain::Positive, "half-saturation time (from the end of the day) of the falling Hill function";
-        k: "-", Domain::Positive, "steepness of the rising Hill function";
-        l: "-", Domain::Positive, "steepness of the falling Hill function";
+        k: "-", Domain::LeftOpen(0.0, MAX_HILL_EXPONENT), "steepness of the rising Hill function";
+        l: "-", Domain::LeftOpen(0.0, MAX_HILL_EXPONENT), "steepness of the falling Hill function";
         epsilon: "-", Domain::NonNegative, "floor of the drive";
         Nc: "-", Domain::Positive, "normalization constant";
     }

@@ -64,9 +64,33 @@ pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
     }
     let r = (c / x).powf(n); // c^n / x^n
     let h = 1.0 / (1.0 + r);
-    // d/dx [1/(1+r)] with dr/dx = -n r / x  →  n r / (x (1+r)^2)
-    let dh = n * r / (x * (1.0 + r) * (1.0 + r));
+    // d/dx [1/(1+r)] with dr/dx = -n r / x  →  n r / (x (1+r)^2) = n / (x (1+r) (1+1/r)),
+    // written so that r = ∞ (x far below c, large n) and r = 0 give 0 instead of ∞/∞ = NaN.
+    let dh = n / (x * (1.0 + r) * (1.0 + r.recip()));
     (h, dh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::hill_and_derivative;
+
+    #[test]
+    fn hill_derivative_is_finite_and_matches_a_difference_quotient_for_steep_exponents() {
+        for n in [1.0, 5.0, 20.0, 1000.0] {
+            for x in [1e-6, 0.05, 1.0, 1.42, 3.0, 1e4] {
+                let (h, dh) = hill_and_derivative(x, 1.42, n);
+                assert!(h.is_finite() && dh.is_finite() && dh >= 0.0, "n {n}, x {x}");
+                let step = 1e-6 * x;
+                let fd = (hill_and_derivative(x + step, 1.42, n).0
+                    - hill_and_derivative(x - step, 1.42, n).0)
+                    / (2.0 * step);
+                assert!(
+                    (dh - fd).abs() <= 1e-5 * dh.abs().max(1e-12),
+                    "n {n}, x {x}: {dh} vs {fd}"
+                );
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@
 
 use super::{HpaModel, Mat3, State, hill_and_derivative};
 use crate::error::Result;
-use crate::params::{Domain, ParamSpec, param_struct};
+use crate::params::{Domain, MAX_HILL_EXPONENT, ParamSpec, param_struct};
 
 param_struct! {
     /// The seed model's parameters (Table 2).
@@ -21,8 +21,8 @@ param_struct! {
         w3: "1/min", Domain::Positive, "depletion rate of cortisol";
         rho: "-", Domain::Closed(0.0, 1.0), "receptor-count factor of the ACTH inhibition";
         psi: "-", Domain::Closed(0.0, 1.0), "inhibition constant of CRH by cortisol binding to MR";
-        alpha: "-", Domain::Positive, "Hill exponent of the ACTH inhibition";
-        gamma: "-", Domain::Positive, "Hill exponent of the CRH inhibition";
+        alpha: "-", Domain::LeftOpen(0.0, MAX_HILL_EXPONENT), "Hill exponent of the ACTH inhibition";
+        gamma: "-", Domain::LeftOpen(0.0, MAX_HILL_EXPONENT), "Hill exponent of the CRH inhibition";
         c: "µg/dL", Domain::Positive, "half-saturation cortisol of the ACTH inhibition";
         c3: "µg/dL", Domain::Positive, "half-saturation cortisol of the CRH inhibition";
     }

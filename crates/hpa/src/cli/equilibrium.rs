@@ -1,7 +1,7 @@
 //! `hpa equilibrium`: the equilibrium of the circadian-averaged, untreated patient, its
 //! Jacobian and eigenvalues.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
 use serde_json::json;
 
@@ -22,7 +22,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let patient = a.patient.build()?;
     let eq = equilibrium(&patient)?;
-    let ev: Vec<_> = eigenvalues(&eq.jacobian)
+    let ev: Vec<_> = eigenvalues(&eq.jacobian)?
         .into_iter()
         .map(|(re, im)| json!({"re": re, "im": im}))
         .collect();
@@ -35,6 +35,11 @@ pub fn run(a: Args) -> Result<()> {
         "residual": eq.residual,
         "positive_roots_found": eq.roots_found,
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    let text = serde_json::to_string_pretty(&out)? + "\n";
+    use std::io::Write;
+    std::io::stdout()
+        .lock()
+        .write_all(text.as_bytes())
+        .context("cannot write to stdout")?;
     Ok(())
 }

@@ -49,7 +49,7 @@ pub fn run(a: Args) -> Result<()> {
             *x = d.a[(r, c)];
         }
     }
-    let mut ev: Vec<(f64, f64)> = eigenvalues(&j3);
+    let mut ev: Vec<(f64, f64)> = eigenvalues(&j3)?;
     if a.dose_model == DoseModel::Oral {
         ev.push((d.a[(3, 3)], 0.0));
         ev.sort_by(|x, y| x.0.total_cmp(&y.0));
