@@ -13,7 +13,7 @@ use serde_json::json;
 
 use super::patient_args::PatientArgs;
 use super::simulate::{check_days, parse_dose_model};
-use crate::io::output::{check_output_path, write_atomic};
+use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
 
@@ -217,18 +217,46 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
     })
 }
 
+/// The files of a run written into `--out DIR`.
+pub const OUT_FILES: [&str; 3] = ["trajectory.csv", "doses.csv", "summary.json"];
+
 fn check_out(out: &Path) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: exists and is not a folder", out.display());
+    if let Ok(meta) = std::fs::symlink_metadata(out)
+        && !meta.is_dir()
+    {
+        bail!(
+            "--out {}: exists and is not a folder (hpa writes into a real folder, not through a \
+             link); choose another --out",
+            out.display()
+        );
     }
     Ok(())
 }
 
+/// The files `hpa mpc` reads and writes.
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    if let Some(p) = &a.patient.params {
+        plan.input("--params", p);
+    }
+    let reference = Path::new(&a.reference);
+    if reference.is_file() {
+        plan.input("--reference", reference);
+    }
+    for name in OUT_FILES {
+        plan.output(&format!("--out {}", a.out.display()), &a.out.join(name));
+    }
+    if let Some(p) = &a.plot {
+        plan.output("--plot", p);
+    }
+    plan
+}
+
 pub fn run(a: Args) -> Result<()> {
     check_out(&a.out)?;
+    output_plan(&a).check(Some(&a.out))?;
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
-        check_output_path(p, Some(&a.out)).context("--plot")?;
     }
     check_days(a.days, MAX_DAYS)?;
     let patient = a.patient.build()?;
@@ -237,12 +265,12 @@ pub fn run(a: Args) -> Result<()> {
     let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
     let files = [
         (
-            "trajectory.csv",
+            OUT_FILES[0],
             trajectory_csv(&r.trajectory, "reference", &r.reference_ug_dl),
         ),
-        ("doses.csv", doses_csv(&r)),
+        (OUT_FILES[1], doses_csv(&r)),
         (
-            "summary.json",
+            OUT_FILES[2],
             serde_json::to_string_pretty(&summary_json(&r, patient.preset.name(), &a.reference))?
                 + "\n",
         ),
@@ -257,14 +285,23 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    for (name, text) in files {
-        write_atomic(&a.out.join(name), text.as_bytes())?;
+    let created = create_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    let written = (|| -> Result<()> {
+        let mut staged = Staged::new();
+        for (name, text) in files {
+            staged.add(&a.out.join(name), text.as_bytes())?;
+        }
+        if let Some((path, bytes)) = figure {
+            staged.add(path, &bytes)?;
+        }
+        staged.commit()
+    })();
+    if written.is_err() {
+        remove_created(&created);
+    } else {
+        keep_created(&created);
     }
-    if let Some((path, bytes)) = figure {
-        write_atomic(path, &bytes)?;
-    }
+    written?;
     for n in &r.notes {
         eprintln!("hpa: note: {n}");
     }

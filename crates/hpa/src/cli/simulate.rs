@@ -1,7 +1,7 @@
 //! `hpa simulate`: a patient under a regimen, written as CSV
 //! `t_min,crh,acth,cortisol,circadian,dose_mg`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::design::equilibrium::equilibrium;
@@ -12,7 +12,7 @@ use hpa_core::plant::simulate::{Method, Plant, PlantState, sample_grid, simulate
 
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;
-use crate::io::output::{check_output_path, write_atomic};
+use crate::io::output::{Plan, Staged};
 use crate::io::table::trajectory_csv;
 use crate::plot::figures::{RunView, doses_of, run_figure};
 use crate::plot::style::Case;
@@ -56,7 +56,7 @@ pub struct Args {
     /// Integration method: dopri5 (ode45-class, default), dop853, or kvaerno745 (alias stiff, for stiff parameter sets).
     #[arg(long, default_value = "dopri5", value_parser = parse_method)]
     pub method: Method,
-    /// Output CSV file (stdout without it).
+    /// Output CSV file (standard output without it, or with `-`).
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
     /// Also draw the run (doses, CRH, ACTH, cortisol) to a figure; the format follows the
@@ -107,12 +107,9 @@ pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
     let t_end = check_days(a.days, MAX_DAYS)?;
+    output_plan(&a).check(None)?;
     if let Some(p) = &a.plot {
         Format::from_path(p)?;
-        check_output_path(p, None).context("--plot")?;
-    }
-    if let Some(p) = &a.out {
-        check_output_path(p, None).context("--out")?;
     }
     let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
@@ -156,18 +153,28 @@ pub fn run(a: Args) -> Result<()> {
         figure = Some((path, render(&fig.into(), Format::from_path(path)?)?));
     }
     let csv = trajectory_csv(&tr, "circadian", &tr.circadian);
-    match &a.out {
-        Some(path) => write_atomic(path, csv.as_bytes())?,
-        None => {
-            use std::io::Write;
-            std::io::stdout()
-                .lock()
-                .write_all(csv.as_bytes())
-                .context("cannot write to stdout")?;
-        }
-    }
+    let mut staged = Staged::new();
+    staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
     if let Some((path, bytes)) = figure {
-        write_atomic(path, &bytes)?;
+        staged.add(path, &bytes)?;
     }
-    Ok(())
+    staged.commit()
+}
+
+/// The files `hpa simulate` reads and writes.
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    if let Some(p) = &a.patient.params {
+        plan.input("--params", p);
+    }
+    if let Some(p) = &a.doses {
+        plan.input("--doses", p);
+    }
+    if let Some(p) = &a.out {
+        plan.output("--out", p);
+    }
+    if let Some(p) = &a.plot {
+        plan.output("--plot", p);
+    }
+    plan
 }

@@ -1,11 +1,73 @@
-//! Atomic output: a file is written to a temporary sibling and renamed into place, so an error
-//! never leaves a partial, truncated or corrupt output file behind.
+//! Every file a command writes goes through here, with the semantics of a careful CLI:
+//!
+//! - an output is a regular file or a new name in an existing folder; a symlink, a folder, a FIFO,
+//!   a socket or a device node is refused with a message (nothing is written through a link or
+//!   into a special file, so `--out /dev/null` can never replace `/dev/null`); `-` is standard
+//!   output where a command offers it;
+//! - an output that is also an input of the same command (compared as canonical paths, so
+//!   `./d.csv` and `d.csv` are one file) or another output is refused before any work;
+//! - all outputs of one command are committed together: each is written to a temporary sibling,
+//!   and only when every one of them is written are they renamed into place; if a rename fails
+//!   the files already moved are put back as they were. An error therefore never creates,
+//!   truncates or replaces any output;
+//! - on the CLI's `--time-limit` the pending temporary files are removed before the exit
+//!   ([`abandon`]), and a commit that has begun finishes first.
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
+
+/// Temporary files and folders of the running command, removed by [`abandon`]; also the lock a
+/// commit holds while it renames.
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn pending() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    PENDING.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Temporary folders with content (a report being assembled), removed whole by [`abandon`].
+static TREES: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn trees() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    TREES.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Register a temporary folder that [`abandon`] removes with its content.
+pub fn register_temp_tree(dir: &Path) {
+    trees().push(dir.to_path_buf());
+}
+
+/// Forget a temporary folder registered with [`register_temp_tree`].
+pub fn forget_temp_tree(dir: &Path) {
+    trees().retain(|p| p != dir);
+}
+
+/// Run `f` (a sequence of renames that must not be interrupted) holding the commit lock, so
+/// that [`abandon`] waits for it.
+pub fn while_committing<R>(f: impl FnOnce() -> R) -> R {
+    let _guard = pending();
+    f()
+}
+
+/// Remove every temporary file or created folder of the running command. Called when the
+/// command is stopped by its time limit; waits for a commit in progress to finish.
+pub fn abandon() {
+    let mut p = pending();
+    for dir in trees().drain(..) {
+        let _ = fs::remove_dir_all(dir);
+    }
+    for path in p.drain(..).rev() {
+        if path.is_dir() {
+            let _ = fs::remove_dir(&path);
+        } else {
+            let _ = fs::remove_file(&path);
+        }
+    }
+}
 
 /// The folder an output file goes into (`.` for a bare file name).
 pub fn parent_folder(path: &Path) -> PathBuf {
@@ -15,10 +77,136 @@ pub fn parent_folder(path: &Path) -> PathBuf {
     }
 }
 
-/// Fail unless the folder `path` would be written into exists (or is `to_be_created`, a folder
-/// the command creates itself with its parents, or one of those parents), so a command can refuse
-/// a bad output path before it writes anything else.
+/// Whether `path` means standard output.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// What kind of special file `meta` describes, if it is not a regular file.
+fn special_kind(meta: &fs::Metadata) -> Option<&'static str> {
+    let t = meta.file_type();
+    if t.is_file() {
+        return None;
+    }
+    if t.is_symlink() {
+        return Some("a symbolic link");
+    }
+    if t.is_dir() {
+        return Some("a folder");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return Some("a FIFO (named pipe)");
+        }
+        if t.is_socket() {
+            return Some("a socket");
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return Some("a device node");
+        }
+    }
+    Some("not a regular file")
+}
+
+/// The canonical form of a path that may not exist yet: its folder canonicalized, then its name.
+fn canonical(path: &Path) -> Option<PathBuf> {
+    if let Ok(p) = fs::canonicalize(path) {
+        return Some(p);
+    }
+    let dir = fs::canonicalize(parent_folder(path)).ok()?;
+    Some(dir.join(path.file_name()?))
+}
+
+/// Whether two paths name the same file (or the same place for a new file).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (canonical(a), canonical(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// The inputs and outputs of one command, checked before it does any work.
+#[derive(Debug, Default)]
+pub struct Plan {
+    inputs: Vec<(String, PathBuf)>,
+    outputs: Vec<(String, PathBuf)>,
+}
+
+impl Plan {
+    /// A plan with no files yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Record an input file named by `flag` (e.g. `--doses`).
+    pub fn input(&mut self, flag: &str, path: &Path) -> &mut Self {
+        self.inputs.push((flag.to_string(), path.to_path_buf()));
+        self
+    }
+
+    /// Record an output file named by `what` (e.g. `--out` or `--out run/doses.csv`).
+    pub fn output(&mut self, what: &str, path: &Path) -> &mut Self {
+        self.outputs.push((what.to_string(), path.to_path_buf()));
+        self
+    }
+
+    /// Check every output: a regular file or a new name in an existing (or `to_be_created`)
+    /// folder, not an input and not another output.
+    pub fn check(&self, to_be_created: Option<&Path>) -> Result<()> {
+        for (i, (what, out)) in self.outputs.iter().enumerate() {
+            if is_stdout(out) {
+                continue;
+            }
+            check_output_path(out, to_be_created).with_context(|| what.clone())?;
+            for (flag, input) in &self.inputs {
+                if same_file(out, input) {
+                    bail!(
+                        "{what} {}: this is also the input {flag} {}; hpa never writes over its \
+                         own input — choose another output file",
+                        out.display(),
+                        input.display()
+                    );
+                }
+            }
+            for (other, path) in &self.outputs[..i] {
+                if !is_stdout(path) && same_file(out, path) {
+                    bail!(
+                        "{what} {} and {other} {} are the same file; give each output its own \
+                         name",
+                        out.display(),
+                        path.display()
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Fail unless `path` may be written: its folder exists (or is `to_be_created`, a folder the
+/// command creates itself with its parents, or one of those parents), and it is either absent or
+/// a regular file — never a symlink, folder, FIFO, socket or device node.
 pub fn check_output_path(path: &Path, to_be_created: Option<&Path>) -> Result<()> {
+    if path.file_name().is_none() {
+        bail!("{}: expected a file name", path.display());
+    }
+    if let Ok(meta) = fs::symlink_metadata(path)
+        && let Some(kind) = special_kind(&meta)
+    {
+        bail!(
+            "cannot write {}: it is {kind}; hpa writes only regular files (it never writes \
+             through a link or into a special file){}",
+            path.display(),
+            if kind == "a folder" {
+                ""
+            } else {
+                " — give a regular file's path, or leave the option out (or `-` where offered) \
+                 for standard output"
+            }
+        );
+    }
     let dir = parent_folder(path);
     let plain = |p: &Path| -> PathBuf {
         p.components()
@@ -28,37 +216,189 @@ pub fn check_output_path(path: &Path, to_be_created: Option<&Path>) -> Result<()
     if dir.is_dir() || to_be_created.is_some_and(|c| plain(c).starts_with(plain(&dir))) {
         return Ok(());
     }
-    anyhow::bail!(
+    bail!(
         "cannot write {}: folder {} does not exist",
         path.display(),
         dir.display()
     );
 }
 
-/// Write `bytes` to `path` atomically (temporary file in the same folder, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    check_output_path(path, None)?;
-    let dir = parent_folder(path);
+/// Outputs staged in temporary siblings, waiting to be committed together.
+#[derive(Debug, Default)]
+pub struct Staged {
+    /// `(temporary file, final path)`.
+    files: Vec<(PathBuf, PathBuf)>,
+    /// Bytes for standard output.
+    stdout: Vec<u8>,
+}
+
+impl Staged {
+    /// Nothing staged yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Write `bytes` into a temporary sibling of `path`; for `-`, keep them for standard output,
+    /// written once every file is in place.
+    pub fn add(&mut self, path: &Path, bytes: &[u8]) -> Result<()> {
+        if is_stdout(path) {
+            self.stdout.extend_from_slice(bytes);
+            return Ok(());
+        }
+        check_output_path(path, None)?;
+        let tmp = temp_sibling(path)?;
+        write_new(&tmp, bytes)?;
+        self.files.push((tmp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// Move every staged file into place. If one move fails, the files moved before it are
+    /// restored (earlier contents put back, new files removed) and the temporaries removed.
+    pub fn commit(mut self) -> Result<()> {
+        let mut guard = pending();
+        let files = std::mem::take(&mut self.files);
+        let result = commit_files(&files, &mut guard);
+        for (tmp, _) in &files {
+            let _ = fs::remove_file(tmp);
+            guard.retain(|p| p != tmp);
+        }
+        drop(guard);
+        result?;
+        if !self.stdout.is_empty() {
+            std::io::stdout()
+                .lock()
+                .write_all(&self.stdout)
+                .context("cannot write to standard output")?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    /// Staged files that were never committed are removed.
+    fn drop(&mut self) {
+        let mut guard = pending();
+        for (tmp, _) in self.files.drain(..) {
+            let _ = fs::remove_file(&tmp);
+            guard.retain(|p| *p != tmp);
+        }
+    }
+}
+
+/// A fresh temporary name next to `path`, registered for [`abandon`].
+fn temp_sibling(path: &Path) -> Result<PathBuf> {
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
     let name = path
         .file_name()
-        .with_context(|| format!("output path {} has no file name", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> Result<()> {
-        let mut f =
-            fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
-        f.write_all(bytes)
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
-        f.sync_all().ok();
-        fs::rename(&tmp, path)
-            .with_context(|| format!("cannot move output into {}", path.display()))?;
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        .with_context(|| format!("output path {} has no file name", path.display()))?
+        .to_string_lossy()
+        .to_string();
+    let n = COUNT.fetch_add(1, Ordering::Relaxed);
+    let tmp = parent_folder(path).join(format!(".{name}.tmp-{}-{n}", std::process::id()));
+    pending().push(tmp.clone());
+    Ok(tmp)
+}
+
+/// Create `tmp` (it must not exist) and write `bytes` into it.
+fn write_new(tmp: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(tmp)
+        .with_context(|| format!("cannot create {}", tmp.display()))?;
+    f.write_all(bytes)
+        .with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.sync_all().ok();
+    Ok(())
+}
+
+/// Rename every `(tmp, path)` into place, undoing on failure: an existing file is first kept
+/// as a hard link (or a copy) next to it, and put back if a later rename fails.
+fn commit_files(files: &[(PathBuf, PathBuf)], pending: &mut Vec<PathBuf>) -> Result<()> {
+    let mut done: Vec<(&Path, Option<PathBuf>)> = Vec::new();
+    let mut result = Ok(());
+    for (tmp, path) in files {
+        // Checked again at the last moment: the path may have changed since the command began.
+        if let Err(e) = check_output_path(path, None) {
+            result = Err(e);
+            break;
+        }
+        let backup = if fs::symlink_metadata(path).is_ok() {
+            let b = PathBuf::from(format!("{}.old", tmp.display()));
+            pending.push(b.clone());
+            if let Err(e) = fs::hard_link(path, &b).or_else(|_| fs::copy(path, &b).map(|_| ())) {
+                result =
+                    Err(e).with_context(|| format!("cannot keep a copy of {}", path.display()));
+                break;
+            }
+            Some(b)
+        } else {
+            None
+        };
+        if let Err(e) = fs::rename(tmp, path) {
+            if let Some(b) = backup {
+                let _ = fs::remove_file(b);
+            }
+            result = Err(e).with_context(|| format!("cannot move output into {}", path.display()));
+            break;
+        }
+        done.push((path, backup));
     }
+    let backups: Vec<PathBuf> = done.iter().filter_map(|(_, b)| b.clone()).collect();
+    if result.is_err() {
+        for (path, backup) in done.iter().rev() {
+            match backup {
+                Some(b) => {
+                    let _ = fs::rename(b, path);
+                }
+                None => {
+                    let _ = fs::remove_file(path);
+                }
+            }
+        }
+    }
+    for b in &backups {
+        let _ = fs::remove_file(b);
+    }
+    pending.retain(|p| !backups.contains(p));
     result
+}
+
+/// Create the folder `dir` (and its parents) for outputs; returns the folders it created,
+/// registered for [`abandon`], so that a failed command can remove them again with
+/// [`remove_created`].
+pub fn create_folder(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut missing = Vec::new();
+    let mut p = Some(dir);
+    while let Some(d) = p {
+        if d.as_os_str().is_empty() || d.exists() {
+            break;
+        }
+        missing.push(d.to_path_buf());
+        p = d.parent();
+    }
+    missing.reverse();
+    {
+        let mut guard = pending();
+        guard.extend(missing.iter().cloned());
+    }
+    if let Err(e) = fs::create_dir_all(dir) {
+        remove_created(&missing);
+        return Err(e).with_context(|| format!("cannot create the folder {}", dir.display()));
+    }
+    Ok(missing)
+}
+
+/// Remove folders made by [`create_folder`] (only while empty), deepest first.
+pub fn remove_created(created: &[PathBuf]) {
+    let mut guard = pending();
+    for d in created.iter().rev() {
+        let _ = fs::remove_dir(d);
+        guard.retain(|p| p != d);
+    }
+}
+
+/// Forget folders made by [`create_folder`] once the outputs are in them.
+pub fn keep_created(created: &[PathBuf]) {
+    pending().retain(|p| !created.contains(p));
 }

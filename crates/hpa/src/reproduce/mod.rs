@@ -21,6 +21,7 @@ use hpa_core::dosing::Regimen;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
 
+use crate::io::output::{forget_temp_tree, register_temp_tree, while_committing};
 use crate::plot::figures::{RunView, circadian_figure, comparison_figure, dose_figure, run_figure};
 use crate::plot::style::Case;
 use crate::plot::{BarFigure, Figure, Format, render};
@@ -531,6 +532,13 @@ fn check_out(out: &Path) -> Result<()> {
             out.display()
         );
     }
+    if fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink()) {
+        bail!(
+            "--out {}: is a symbolic link; hpa reproduce writes into a real folder, not through \
+             a link — choose another --out",
+            out.display()
+        );
+    }
     if out.exists() {
         if !out.is_dir() {
             bail!(
@@ -555,6 +563,38 @@ fn check_out(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Refuse to replace an earlier report that holds anything this command does not write now (a
+/// file added by hand, a folder, a link): those would be lost with the folder.
+fn check_only_ours(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
+    let Ok(entries) = fs::read_dir(out) else {
+        return Ok(());
+    };
+    let mut foreign = Vec::new();
+    for e in entries {
+        let e = e.with_context(|| format!("cannot read --out {}", out.display()))?;
+        let name = e.file_name().to_string_lossy().to_string();
+        let regular = e.file_type().is_ok_and(|t| t.is_file());
+        if !regular || !files.iter().any(|(rel, _)| *rel == name) {
+            foreign.push(name);
+        }
+    }
+    if foreign.is_empty() {
+        return Ok(());
+    }
+    foreign.sort();
+    bail!(
+        "--out {}: the earlier report folder also holds {} that `hpa reproduce` does not write \
+         ({}); it replaces only its own files — move those away or choose another --out",
+        out.display(),
+        if foreign.len() == 1 {
+            "an entry"
+        } else {
+            "entries"
+        },
+        foreign.join(", ")
+    );
+}
+
 /// Write `files` into a temporary sibling of `out`, then move it into place.
 fn write_tree(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
     let parent = match out.parent() {
@@ -571,21 +611,24 @@ fn write_tree(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
     let pid = std::process::id();
     let tmp = parent.join(format!(".{name}.tmp-{pid}"));
     let old = parent.join(format!(".{name}.old-{pid}"));
-    let _ = fs::remove_dir_all(&tmp);
+    check_only_ours(out, files)?;
+    register_temp_tree(&tmp);
     let result = (|| -> Result<()> {
         fs::create_dir(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
         for (rel, bytes) in files {
             let path = tmp.join(rel);
             fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
         }
-        if out.exists() {
-            fs::rename(out, &old)
-                .with_context(|| format!("cannot move the earlier {} aside", out.display()))?;
-        }
-        fs::rename(&tmp, out)
-            .with_context(|| format!("cannot move the report into {}", out.display()))?;
-        Ok(())
+        while_committing(|| -> Result<()> {
+            if out.exists() {
+                fs::rename(out, &old)
+                    .with_context(|| format!("cannot move the earlier {} aside", out.display()))?;
+            }
+            fs::rename(&tmp, out)
+                .with_context(|| format!("cannot move the report into {}", out.display()))
+        })
     })();
+    forget_temp_tree(&tmp);
     if result.is_err() {
         let _ = fs::remove_dir_all(&tmp);
         if old.exists() && !out.exists() {
