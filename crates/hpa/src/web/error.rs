@@ -4,7 +4,7 @@
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
-use axum::http::StatusCode;
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use hpa_core::HpaError;
 use serde::Serialize;
@@ -73,10 +73,50 @@ impl IntoResponse for ApiError {
     }
 }
 
-/// Parse a JSON request body into `T`, naming the field of any error. A body over the size limit
-/// answers 413; anything that is not the expected JSON answers 400.
-pub fn parse_json<T: DeserializeOwned>(body: Result<Bytes, BytesRejection>) -> Result<T, ApiError> {
-    let bytes = body.map_err(|e| {
+/// Whether a `Content-Type` value is `application/json` (any case, parameters such as
+/// `charset=utf-8` allowed).
+pub fn is_json_content_type(value: &str) -> bool {
+    value
+        .split(';')
+        .next()
+        .is_some_and(|t| t.trim().eq_ignore_ascii_case("application/json"))
+}
+
+/// The body of a request, read only if it is declared JSON: 415 for another (or no) content
+/// type, 413 over the size limit, 408 if it does not arrive within the body time limit.
+fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> Result<Bytes, ApiError> {
+    let ctype = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok());
+    if !ctype.is_some_and(is_json_content_type) {
+        return Err(ApiError::status(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            format!(
+                "the request body must be sent as JSON with the header `Content-Type: \
+                 application/json` (got {})",
+                ctype.map_or("no content type".to_string(), |c| format!("`{c}`"))
+            ),
+        ));
+    }
+    body.map_err(|e| {
+        let timed_out = {
+            let mut src: Option<&dyn std::error::Error> = Some(&e);
+            let mut found = false;
+            while let Some(s) = src {
+                found |= s.is::<tower_http::timeout::TimeoutError>();
+                src = s.source();
+            }
+            found
+        };
+        if timed_out {
+            return ApiError::status(
+                StatusCode::REQUEST_TIMEOUT,
+                format!(
+                    "the request body did not arrive within {} s",
+                    super::BODY_TIMEOUT.as_secs()
+                ),
+            );
+        }
         let status = e.status();
         let error = if status == StatusCode::PAYLOAD_TOO_LARGE {
             format!(
@@ -87,7 +127,18 @@ pub fn parse_json<T: DeserializeOwned>(body: Result<Bytes, BytesRejection>) -> R
             format!("cannot read the request body: {e}")
         };
         ApiError::status(status, error)
-    })?;
+    })
+}
+
+/// Parse a JSON request body into `T`, naming the field of any error by its full path
+/// (`measurements[0].day`). A body that is not declared JSON answers 415, one over the size
+/// limit 413; anything that is not exactly one expected JSON value (also trailing data after
+/// it) answers 400.
+pub fn parse_json<T: DeserializeOwned>(
+    headers: &HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<T, ApiError> {
+    let bytes = json_body(headers, body)?;
     if bytes.iter().all(u8::is_ascii_whitespace) {
         return Err(ApiError::status(
             StatusCode::BAD_REQUEST,
@@ -95,32 +146,51 @@ pub fn parse_json<T: DeserializeOwned>(body: Result<Bytes, BytesRejection>) -> R
         ));
     }
     let de = &mut serde_json::Deserializer::from_slice(&bytes);
-    serde_path_to_error::deserialize(de).map_err(|e| {
+    let value = serde_path_to_error::deserialize(&mut *de).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner();
         let msg = inner.to_string();
-        // serde names an unknown field in its message but not in the path.
-        let field = if let Some(rest) = msg.strip_prefix("unknown field `") {
-            let name = rest.split('`').next().unwrap_or_default();
-            // serde_path_to_error already ends the path with the unknown field's name.
-            if path == "." { name.to_string() } else { path }
-        } else if let Some(rest) = msg.strip_prefix("missing field `") {
-            rest.split('`').next().unwrap_or_default().to_string()
+        field_error(path, msg)
+    })?;
+    de.end().map_err(|e| {
+        ApiError::status(
+            StatusCode::BAD_REQUEST,
+            format!("invalid JSON request: unexpected data after the JSON object ({e})"),
+        )
+    })?;
+    Ok(value)
+}
+
+/// A 400 for a deserialization error `msg` at `path` (`.` for the top level).
+fn field_error(path: String, msg: String) -> ApiError {
+    let within = |name: &str| {
+        if path == "." {
+            name.to_string()
         } else {
-            path
-        };
-        let field = if field == "." || field.is_empty() {
-            None
-        } else {
-            Some(field)
-        };
-        ApiError {
-            status: StatusCode::BAD_REQUEST,
-            error: match &field {
-                Some(f) => format!("invalid request field `{f}`: {msg}"),
-                None => format!("invalid JSON request: {msg}"),
-            },
-            field,
+            format!("{path}.{name}")
         }
-    })
+    };
+    // serde names an unknown or missing field in its message but not in the path.
+    let field = if let Some(rest) = msg.strip_prefix("unknown field `") {
+        let name = rest.split('`').next().unwrap_or_default();
+        // serde_path_to_error already ends the path with the unknown field's name.
+        if path == "." { name.to_string() } else { path }
+    } else if let Some(rest) = msg.strip_prefix("missing field `") {
+        within(rest.split('`').next().unwrap_or_default())
+    } else {
+        path
+    };
+    let field = if field == "." || field.is_empty() {
+        None
+    } else {
+        Some(field)
+    };
+    ApiError {
+        status: StatusCode::BAD_REQUEST,
+        error: match &field {
+            Some(f) => format!("invalid request field `{f}`: {msg}"),
+            None => format!("invalid JSON request: {msg}"),
+        },
+        field,
+    }
 }

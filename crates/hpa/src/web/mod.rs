@@ -2,8 +2,11 @@
 //! (`GET /api/presets`, `POST /api/simulate`, `POST /api/recommend`, documented in
 //! `docs/web.md`) and one embedded page that calls it.
 //!
-//! Bounded by design: request bodies up to [`MAX_BODY_BYTES`], at most 14 days per request, at
-//! most [`MAX_CONCURRENT`] computations at once, each on a blocking thread with a
+//! Bounded by design against slow, idle or hostile clients: at most [`MAX_CONNECTIONS`] open
+//! connections (more are closed at once); request headers within [`HEADER_TIMEOUT`] (which also
+//! closes a kept-alive connection idle that long); a body within [`BODY_TIMEOUT`] and up to
+//! [`MAX_BODY_BYTES`], read only when it is declared `application/json`; at most 14 days per
+//! request; at most [`MAX_CONCURRENT`] computations at once, each on a blocking thread with a
 //! [`COMPUTE_TIMEOUT`]; a panic becomes a JSON 500, never a dropped connection.
 
 mod assets;
@@ -24,16 +27,28 @@ use axum::Router;
 use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::extract::{DefaultBodyLimit, State};
-use axum::http::{HeaderValue, StatusCode, Uri, header};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Json, Response};
 use axum::routing::{any, get, post};
 use tokio::sync::Semaphore;
 use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::timeout::RequestBodyDeadlineLayer;
 
 pub use error::ApiError;
 
-/// Largest request body accepted [bytes].
-pub const MAX_BODY_BYTES: usize = 64 * 1024;
+/// Largest request body accepted [bytes]: room for every list at its length limit
+/// ([`request::MAX_LIST_ITEMS`] doses, measurements and reference points in one request, each
+/// written out with generous spacing; checked by a test).
+pub const MAX_BODY_BYTES: usize = 512 * 1024;
+/// Open connections at once; a connection beyond them is closed without an answer.
+pub const MAX_CONNECTIONS: usize = 64;
+/// Time a client has to send a request's headers; a kept-alive connection waiting that long for
+/// its next request is closed too.
+pub const HEADER_TIMEOUT: Duration = Duration::from_secs(5);
+/// Time a client has to send a whole request body.
+pub const BODY_TIMEOUT: Duration = Duration::from_secs(10);
+/// Time open connections get to finish after Ctrl-C or SIGTERM.
+pub const SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
 /// Computations running at once; more wait up to [`QUEUE_TIMEOUT`], then get 503.
 pub const MAX_CONCURRENT: usize = 2;
 /// How long a request waits for a free computation slot.
@@ -74,10 +89,12 @@ pub fn router() -> Router {
     with_layers(routes(), AppState::default())
 }
 
-/// The body limit and the panic catcher around `routes`.
+/// The body limits, the Host check and the panic catcher around `routes`.
 fn with_layers(routes: Router<AppState>, state: AppState) -> Router {
     routes
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        .layer(RequestBodyDeadlineLayer::new(BODY_TIMEOUT))
+        .layer(axum::middleware::from_fn(valid_host_only))
         .layer(CatchPanicLayer::custom(panic_response))
         .with_state(state)
 }
@@ -191,9 +208,10 @@ where
 
 async fn simulate_handler(
     State(state): State<AppState>,
+    headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Json<simulate::SimulateResponse>, ApiError> {
-    let req: simulate::SimulateRequest = error::parse_json(body)?;
+    let req: simulate::SimulateRequest = error::parse_json(&headers, body)?;
     compute(&state, move || simulate::simulate(&req))
         .await
         .map(Json)
@@ -201,12 +219,39 @@ async fn simulate_handler(
 
 async fn recommend_handler(
     State(state): State<AppState>,
+    headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Json<recommend::RecommendResponse>, ApiError> {
-    let req: recommend::RecommendRequest = error::parse_json(body)?;
+    let req: recommend::RecommendRequest = error::parse_json(&headers, body)?;
     compute(&state, move || recommend::recommend(&req))
         .await
         .map(Json)
+}
+
+/// The host name of a well-formed `Host` header value (RFC 9110 `uri-host [":" port]`): a name
+/// of letters, digits, `-` and `.`, or a bracketed IPv6 literal, then an optional numeric port.
+/// `None` for anything else (`[::1]evil`, `a b`, `host:port:x`, an empty name).
+pub fn host_name(host: &str) -> Option<&str> {
+    let (name, port) = if let Some(inner) = host.strip_prefix('[') {
+        let (v6, rest) = inner.split_once(']')?;
+        v6.parse::<std::net::Ipv6Addr>().ok()?;
+        (v6, rest)
+    } else {
+        let (name, rest) = host.find(':').map_or((host, ""), |i| host.split_at(i));
+        let name_ok = !name.is_empty()
+            && name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '.');
+        if !name_ok {
+            return None;
+        }
+        (name, rest)
+    };
+    let port_ok = port.is_empty()
+        || port
+            .strip_prefix(':')
+            .is_some_and(|p| (1..=5).contains(&p.len()) && p.chars().all(|c| c.is_ascii_digit()));
+    port_ok.then_some(name)
 }
 
 /// Whether a `Host` header names this machine's loopback (`localhost`, `127.x.x.x`, `[::1]`,
@@ -214,22 +259,42 @@ async fn recommend_handler(
 /// DNS rebinding (pointing its own host name at 127.0.0.1). No header (HTTP/1.0) is allowed.
 pub fn loopback_host(host: Option<&str>) -> bool {
     let Some(host) = host else { return true };
-    let name = if let Some(rest) = host.strip_prefix('[') {
-        rest.split(']').next().unwrap_or_default()
-    } else {
-        host.rsplit_once(':').map_or(host, |(h, port)| {
-            if port.chars().all(|c| c.is_ascii_digit()) {
-                h
-            } else {
-                host
-            }
-        })
+    let Some(name) = host_name(host) else {
+        return false;
     };
     name.eq_ignore_ascii_case("localhost")
         || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
+/// A 400 for a request with more than one `Host` header or a malformed one.
+fn bad_host(headers: &HeaderMap) -> Option<Response> {
+    let hosts: Vec<_> = headers.get_all(header::HOST).iter().collect();
+    let well_formed = match hosts.as_slice() {
+        [] => true,
+        [h] => h.to_str().ok().and_then(host_name).is_some(),
+        _ => false,
+    };
+    (!well_formed).then(|| {
+        ApiError::status(
+            StatusCode::BAD_REQUEST,
+            "the request needs exactly one well-formed Host header (a name or IP address and an \
+             optional port)",
+        )
+        .into_response()
+    })
+}
+
+async fn valid_host_only(req: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    match bad_host(req.headers()) {
+        Some(refusal) => refusal,
+        None => next.run(req).await,
+    }
+}
+
 async fn loopback_host_only(req: axum::extract::Request, next: axum::middleware::Next) -> Response {
+    if let Some(refusal) = bad_host(req.headers()) {
+        return refusal;
+    }
     let host = req
         .headers()
         .get(header::HOST)
@@ -243,6 +308,70 @@ async fn loopback_host_only(req: axum::extract::Request, next: axum::middleware:
         )
         .into_response()
     }
+}
+
+/// The application as served on `bind`: on loopback, only requests addressed to loopback.
+pub fn app_for(bind: IpAddr) -> Router {
+    if bind.is_loopback() {
+        router().layer(axum::middleware::from_fn(loopback_host_only))
+    } else {
+        router()
+    }
+}
+
+/// Serve `app` on `listener` until `shutdown` resolves, within the connection bounds of this
+/// module; then give open connections [`SHUTDOWN_GRACE`] to finish.
+pub async fn serve_bounded(
+    listener: tokio::net::TcpListener,
+    app: Router,
+    shutdown: impl std::future::Future<Output = ()>,
+) -> Result<()> {
+    let connections = Arc::new(Semaphore::new(MAX_CONNECTIONS));
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    tokio::pin!(shutdown);
+    loop {
+        let (stream, _) = tokio::select! {
+            _ = &mut shutdown => break,
+            accepted = listener.accept() => match accepted {
+                Ok(a) => a,
+                // Out of file descriptors and the like: wait a moment rather than spin.
+                Err(_) => {
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+        };
+        let Ok(permit) = connections.clone().try_acquire_owned() else {
+            drop(stream); // over the connection limit: closed at once
+            continue;
+        };
+        let service = hyper_util::service::TowerToHyperService::new(app.clone());
+        let mut stop = stop_rx.clone();
+        tokio::spawn(async move {
+            let _permit = permit;
+            let mut builder = hyper::server::conn::http1::Builder::new();
+            builder
+                .timer(hyper_util::rt::TokioTimer::new())
+                .header_read_timeout(HEADER_TIMEOUT)
+                .max_buf_size(64 * 1024);
+            let conn = builder.serve_connection(hyper_util::rt::TokioIo::new(stream), service);
+            tokio::pin!(conn);
+            tokio::select! {
+                _ = conn.as_mut() => {}
+                _ = async { drop(stop.wait_for(|s| *s).await) } => {
+                    conn.as_mut().graceful_shutdown();
+                    let _ = tokio::time::timeout(SHUTDOWN_GRACE, conn).await;
+                }
+            }
+        });
+    }
+    let _ = stop_tx.send(true);
+    let _ = tokio::time::timeout(
+        SHUTDOWN_GRACE + Duration::from_secs(1),
+        connections.acquire_many(MAX_CONNECTIONS as u32),
+    )
+    .await;
+    Ok(())
 }
 
 /// Bind and serve until Ctrl-C or SIGTERM.
@@ -272,15 +401,7 @@ pub fn run(a: Args) -> Result<()> {
         println!("hpa: serving the assistant on http://{local}/ (Ctrl-C to stop)");
         use std::io::Write;
         std::io::stdout().flush().ok();
-        let app = if a.bind.is_loopback() {
-            router().layer(axum::middleware::from_fn(loopback_host_only))
-        } else {
-            router()
-        };
-        axum::serve(listener, app)
-            .with_graceful_shutdown(shutdown)
-            .await
-            .context("server error")
+        serve_bounded(listener, app_for(a.bind), shutdown).await
     })
 }
 

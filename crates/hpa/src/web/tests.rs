@@ -639,7 +639,9 @@ async fn a_panic_in_a_handler_answers_500_json() {
 
 #[tokio::test]
 async fn recommend_body_over_the_limit_is_413() {
-    let points: Vec<Value> = (0..6000).map(|i| json!([i as f64 * 0.2, 10.0])).collect();
+    let points: Vec<Value> = (0..50_000)
+        .map(|i| json!([i as f64 * 0.02, 10.0]))
+        .collect();
     let body = json!({"patient": "primary", "reference": points}).to_string();
     assert!(body.len() > super::MAX_BODY_BYTES);
     let (s, v, _) = call("POST", "/api/recommend", Some(body)).await;
@@ -690,7 +692,177 @@ fn only_loopback_host_names_pass_the_rebinding_guard() {
         Some("127.0.0.1.evil.example"),
         Some(""),
         Some("\u{fffd}"),
+        Some("[::1]evil"),
+        Some("[::1]evil:80"),
+        Some("[::1]:80x"),
+        Some("localhost:"),
+        Some("localhost:8080:1"),
+        Some("local host"),
+        Some("[127.0.0.1]"),
     ] {
         assert!(!loopback_host(bad), "{bad:?}");
     }
+}
+
+/// Answer one request built by `build` (the router of a loopback server).
+async fn raw(build: axum::http::request::Builder, body: &str) -> (StatusCode, Value) {
+    let req = build.body(Body::from(body.to_string())).unwrap();
+    let resp = super::app_for(std::net::Ipv4Addr::LOCALHOST.into())
+        .oneshot(req)
+        .await
+        .unwrap();
+    let status = resp.status();
+    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+    (
+        status,
+        serde_json::from_slice(&bytes).unwrap_or(Value::Null),
+    )
+}
+
+fn post_with(ctype: Option<&str>) -> axum::http::request::Builder {
+    let b = Request::builder()
+        .method("POST")
+        .uri("/api/simulate")
+        .header("host", "127.0.0.1:8080");
+    match ctype {
+        Some(c) => b.header("content-type", c),
+        None => b,
+    }
+}
+
+const SMALL: &str = r#"{"patient": "primary", "days": 1, "sample_min": 60}"#;
+
+#[tokio::test]
+async fn only_json_bodies_are_read_other_content_types_are_415() {
+    for ctype in [
+        Some("text/plain"),
+        Some("application/x-www-form-urlencoded"),
+        Some("multipart/form-data; boundary=x"),
+        Some("application/jsonx"),
+        None,
+    ] {
+        let (s, v) = raw(post_with(ctype), SMALL).await;
+        assert_eq!(s, StatusCode::UNSUPPORTED_MEDIA_TYPE, "{ctype:?} -> {v}");
+        assert!(
+            v["error"].as_str().unwrap().contains("application/json"),
+            "{v}"
+        );
+    }
+    for ctype in [
+        "application/json",
+        "Application/JSON",
+        "application/json; charset=utf-8",
+    ] {
+        let (s, v) = raw(post_with(Some(ctype)), SMALL).await;
+        assert_eq!(s, StatusCode::OK, "{ctype} -> {v}");
+    }
+}
+
+#[tokio::test]
+async fn trailing_data_after_the_json_object_is_400() {
+    for body in [
+        format!("{SMALL} x"),
+        format!("{SMALL}{{\"patient\": \"secondary\"}}"),
+        format!("{SMALL}]"),
+    ] {
+        let (s, v) = raw(post_with(Some("application/json")), &body).await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{body} -> {v}");
+        assert!(
+            v["error"]
+                .as_str()
+                .unwrap()
+                .contains("after the JSON object"),
+            "{v}"
+        );
+    }
+    let (s, _) = raw(post_with(Some("application/json")), &format!("{SMALL} \n")).await;
+    assert_eq!(s, StatusCode::OK);
+}
+
+#[tokio::test]
+async fn malformed_or_repeated_host_headers_are_refused() {
+    let get = |hosts: &[&str]| {
+        let mut b = Request::builder().method("GET").uri("/api/presets");
+        for h in hosts {
+            b = b.header("host", *h);
+        }
+        b
+    };
+    let (s, _) = raw(get(&["127.0.0.1:8080"]), "").await;
+    assert_eq!(s, StatusCode::OK);
+    for hosts in [
+        &["127.0.0.1:8080", "127.0.0.1:8080"][..],
+        &["localhost", "evil.example"][..],
+        &["[::1]evil"][..],
+        &["local host"][..],
+    ] {
+        let (s, v) = raw(get(hosts), "").await;
+        assert_eq!(s, StatusCode::BAD_REQUEST, "{hosts:?} -> {v}");
+        assert!(v["error"].as_str().unwrap().contains("Host"), "{v}");
+    }
+    // Well-formed but not loopback: the rebinding guard's 421.
+    let (s, _) = raw(get(&["evil.example"]), "").await;
+    assert_eq!(s, StatusCode::MISDIRECTED_REQUEST);
+}
+
+#[tokio::test]
+async fn missing_and_mistyped_fields_are_named_by_their_full_path() {
+    let v = bad(
+        "/api/simulate",
+        json!({"patient": "primary", "measurements": [{"clock": "08:00", "cortisol_ug_dl": 5}]}),
+        "measurements[0].day",
+    )
+    .await;
+    assert!(v["error"].as_str().unwrap().contains("`day`"), "{v}");
+    bad(
+        "/api/simulate",
+        json!({"patient": "primary", "doses": [{"day": 1, "clock": "08:00", "dose_mg": 5},
+                                                {"day": "two", "clock": "08:00", "dose_mg": 5}]}),
+        "doses[1].day",
+    )
+    .await;
+    bad(
+        "/api/simulate",
+        json!({"patient": "primary", "doses": [{"day": 1, "clock": "08:00", "dose_mg": 5, "x": 1}]}),
+        "doses[0].x",
+    )
+    .await;
+    bad("/api/simulate", json!({"days": 2}), "patient").await;
+}
+
+#[tokio::test]
+async fn every_list_at_its_limit_fits_in_the_body_limit() {
+    use super::request::MAX_LIST_ITEMS;
+    let n = MAX_LIST_ITEMS;
+    // Wide numbers and pretty printing: a generous estimate of what a client sends.
+    let doses: Vec<Value> = (0..n)
+        .map(|i| json!({"day": 1 + i / 240, "clock": format!("{:02}:{:02}", (i % 240) / 10, (i % 10) * 6), "dose_mg": 0.123456789}))
+        .collect();
+    let measurements: Vec<Value> = (0..n)
+        .map(|i| json!({"day": 1 + i / 240, "clock": format!("{:02}:{:02}", (i % 240) / 10, (i % 10) * 6), "cortisol_ug_dl": 10.123456789}))
+        .collect();
+    let points: Vec<Value> = (0..n)
+        .map(|i| json!([i as f64 + 0.123456789, 10.123456789]))
+        .collect();
+    let body = json!({"patient": "primary", "days": 6, "sample_min": 60,
+                      "doses": doses, "measurements": measurements, "reference": points});
+    let text = serde_json::to_string_pretty(&body).unwrap();
+    assert!(
+        text.len() < super::MAX_BODY_BYTES,
+        "{} bytes for every list at its limit, body limit {}",
+        text.len(),
+        super::MAX_BODY_BYTES
+    );
+    // The same request with one list item too many is refused by name (400), never as 413.
+    let mut over = body.clone();
+    over["doses"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"day": 1, "clock": "08:00", "dose_mg": 0}));
+    over.as_object_mut().unwrap().remove("reference");
+    let text = serde_json::to_string_pretty(&over).unwrap();
+    assert!(text.len() < super::MAX_BODY_BYTES);
+    let (s, v, _) = call("POST", "/api/simulate", Some(text)).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
+    assert_eq!(v["field"], "doses", "{v}");
 }
