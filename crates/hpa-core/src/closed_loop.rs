@@ -158,8 +158,8 @@ pub fn run_closed_loop(
 ) -> Result<ClosedLoopResult> {
     cfg.validate()?;
     if days == 0 || days > MAX_DAYS {
-        return Err(HpaError::input(
-            "days",
+        return Err(HpaError::setting(
+            crate::error::Setting::Days,
             format!("{days}; expected a whole number of days from 1 to {MAX_DAYS}"),
         ));
     }

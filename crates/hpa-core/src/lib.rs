@@ -26,5 +26,5 @@ pub mod plant;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
 pub use control::MpcConfig;
-pub use error::{HpaError, Result};
+pub use error::{HpaError, Result, Setting, num};
 pub use params::{Domain, ParamSpec};

@@ -8,6 +8,12 @@ use crate::plant::simulate::Trajectory;
 pub const METRICS_FROM_MIN: f64 = 1440.0;
 /// Normal cortisol range quoted by the seed [µg/dL].
 pub const NORMAL_RANGE_UG_DL: (f64, f64) = (3.0, 25.0);
+/// Normal ranges quoted by the seed, as `[low, high]`: CRH [pg/mL].
+pub const NORMAL_CRH_PG_ML: [f64; 2] = [2.0, 28.0];
+/// ACTH [pg/mL].
+pub const NORMAL_ACTH_PG_ML: [f64; 2] = [5.0, 50.0];
+/// Cortisol [µg/dL] (the same as [`NORMAL_RANGE_UG_DL`]).
+pub const NORMAL_CORTISOL_UG_DL: [f64; 2] = [NORMAL_RANGE_UG_DL.0, NORMAL_RANGE_UG_DL.1];
 
 /// Cortisol statistics against a reference.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

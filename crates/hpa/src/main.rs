@@ -1,6 +1,7 @@
 //! `hpa`: the command-line edge of hpa. Parses arguments, reads and writes files, and turns
 //! errors into one clear message; all the science is in `hpa-core`.
 
+mod app;
 mod cli;
 mod io;
 mod plot;
@@ -43,7 +44,7 @@ enum Command {
     /// Print the paper's design model: linearization at the untreated equilibrium, ZOH at Ts.
     Linearize(cli::linearize::Args),
     /// Recommend hydrocortisone doses by MPC in closed loop with the simulated patient.
-    Mpc(cli::mpc::Args),
+    Mpc(Box<cli::mpc::Args>),
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
     Reproduce(cli::reproduce::Args),
     /// Serve the physician's web assistant on a local port (loopback by default).
@@ -64,7 +65,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Equilibrium(a) => cli::equilibrium::run(a),
         Command::Linearize(a) => cli::linearize::run(a),
-        Command::Mpc(a) => cli::mpc::run(a),
+        Command::Mpc(a) => cli::mpc::run(*a),
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Serve(a) => web::run(a),
     }

@@ -16,7 +16,7 @@ use super::quantize::Quantize;
 use crate::control::estimator::{EstimatorConfig, Kalman};
 use crate::design::linearize::check_ts;
 use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, Setting};
 use crate::model::State;
 
 /// Where the design model is linearized.
@@ -138,19 +138,19 @@ impl MpcConfig {
         match name {
             "paper" => Ok(Self::paper()),
             "recommended" => Ok(Self::recommended()),
-            _ => Err(HpaError::input(
-                "preset",
+            _ => Err(HpaError::setting(
+                Setting::Preset,
                 format!("`{name}`; expected paper or recommended"),
             )),
         }
     }
 
-    /// Check every field; the error names the setting (as its command-line flag).
+    /// Check every field; the error names the setting ([`Setting`]).
     pub fn validate(&self) -> Result<()> {
         check_ts(self.ts_min)?;
         if self.horizon == 0 || self.horizon as f64 * self.ts_min > MAX_HORIZON_MIN {
-            return Err(HpaError::input(
-                "horizon",
+            return Err(HpaError::setting(
+                Setting::Horizon,
                 format!(
                     "{} samples of {} min; expected 1 to {} samples (at most 7 days)",
                     self.horizon,
@@ -160,20 +160,20 @@ impl MpcConfig {
             ));
         }
         if self.control_horizon == 0 || self.control_horizon > 64 {
-            return Err(HpaError::input(
-                "control-horizon",
+            return Err(HpaError::setting(
+                Setting::ControlHorizon,
                 format!("{}; expected 1 to 64 free doses", self.control_horizon),
             ));
         }
         if !(self.w_y.is_finite() && self.w_y > 0.0) {
-            return Err(HpaError::input(
-                "w-y",
+            return Err(HpaError::setting(
+                Setting::WY,
                 format!("{}; expected a weight > 0", self.w_y),
             ));
         }
         if !(self.w_u.is_finite() && self.w_u >= 0.0) {
-            return Err(HpaError::input(
-                "w-u",
+            return Err(HpaError::setting(
+                Setting::WU,
                 format!("{}; expected a weight >= 0", self.w_u),
             ));
         }
@@ -181,8 +181,8 @@ impl MpcConfig {
             && self.dose_step_mg > 0.0
             && self.dose_step_mg <= MAX_INPUT_DOSE_MG)
         {
-            return Err(HpaError::input(
-                "dose-step-mg",
+            return Err(HpaError::setting(
+                Setting::DoseStepMg,
                 format!(
                     "{} mg; expected a step > 0 and at most {MAX_INPUT_DOSE_MG} mg",
                     self.dose_step_mg
@@ -190,39 +190,39 @@ impl MpcConfig {
             ));
         }
         for (flag, v) in [
-            ("max-dose-mg", self.max_dose_mg),
-            ("daily-max-mg", self.daily_max_mg),
+            (Setting::MaxDoseMg, self.max_dose_mg),
+            (Setting::DailyMaxMg, self.daily_max_mg),
         ] {
             if !(v.is_finite() && (0.0..=MAX_INPUT_DOSE_MG).contains(&v)) {
-                return Err(HpaError::input(
+                return Err(HpaError::setting(
                     flag,
                     format!("{v} mg; expected 0 to {MAX_INPUT_DOSE_MG} mg"),
                 ));
             }
         }
-        check_clock_list("dose-times", &self.dose_times_min, self.ts_min)?;
+        check_clock_list(Setting::DoseTimes, &self.dose_times_min, self.ts_min)?;
         if self.dose_times_min.is_empty() {
-            return Err(HpaError::input(
-                "dose-times",
+            return Err(HpaError::setting(
+                Setting::DoseTimes,
                 "no dosing time; expected at least one HH:MM",
             ));
         }
         if let Some(m) = &self.measurement_times_min {
-            check_clock_list("measure-times", m, self.ts_min)?;
+            check_clock_list(Setting::MeasureTimes, m, self.ts_min)?;
         }
         if !(self.assay_noise_sd_ug_dl.is_finite()
             && (0.0..=100.0).contains(&self.assay_noise_sd_ug_dl))
         {
-            return Err(HpaError::input(
-                "noise-sd",
+            return Err(HpaError::setting(
+                Setting::NoiseSd,
                 format!("{} µg/dL; expected 0 to 100", self.assay_noise_sd_ug_dl),
             ));
         }
         if let Some(x) = self.initial_state
             && !x.iter().all(|v| v.is_finite() && *v >= 0.0)
         {
-            return Err(HpaError::input(
-                "initial",
+            return Err(HpaError::setting(
+                Setting::Initial,
                 format!("{x:?}; expected finite concentrations >= 0"),
             ));
         }
@@ -230,25 +230,25 @@ impl MpcConfig {
     }
 }
 
-fn check_clock_list(flag: &str, times: &[f64], ts_min: f64) -> Result<()> {
+fn check_clock_list(flag: Setting, times: &[f64], ts_min: f64) -> Result<()> {
     for (i, &t) in times.iter().enumerate() {
         if !(t.is_finite() && (0.0..1440.0).contains(&t)) {
-            return Err(HpaError::input(
+            return Err(HpaError::setting(
                 flag,
                 format!("{t} min; expected a clock time 00:00–23:59"),
             ));
         }
         if t % ts_min != 0.0 {
-            return Err(HpaError::input(
+            return Err(HpaError::setting(
                 flag,
                 format!(
-                    "{} is not on the {ts_min}-min sample grid; expected multiples of --ts-min",
+                    "{} is not on the {ts_min}-min sample grid; expected multiples of the sample time Ts",
                     format_clock(t)
                 ),
             ));
         }
         if times[..i].contains(&t) {
-            return Err(HpaError::input(
+            return Err(HpaError::setting(
                 flag,
                 format!("{} is given twice", format_clock(t)),
             ));

@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::DoseModel;
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, Setting};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, CRH, State};
 use crate::patient::Patient;
@@ -136,8 +136,8 @@ pub fn check_ts(ts_min: f64) -> Result<f64> {
     if ok {
         Ok(ts_min)
     } else {
-        Err(HpaError::input(
-            "ts-min",
+        Err(HpaError::setting(
+            Setting::TsMin,
             format!(
                 "{ts_min} min; expected a whole number of minutes that divides 1440 (e.g. 15, 30, 60, 120)"
             ),
@@ -423,10 +423,19 @@ mod tests {
     }
 
     #[test]
-    fn bad_sample_time_is_rejected_by_flag_name() {
+    fn bad_sample_time_is_rejected_as_the_sample_time_setting() {
         for ts in [0.0, -5.0, 7.0, 45.5, f64::NAN, 2000.0] {
-            let e = check_ts(ts).unwrap_err().to_string();
-            assert!(e.contains("ts-min"), "{e}");
+            let e = check_ts(ts).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    HpaError::InvalidSetting {
+                        setting: Setting::TsMin,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
         }
         assert!(check_ts(60.0).is_ok());
     }

@@ -10,7 +10,7 @@ use differential_equations::prelude::{
 };
 
 use crate::dosing::{DoseEvent, DoseModel, validate_events};
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, num, num4};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
@@ -168,12 +168,7 @@ impl<'a> Plant<'a> {
                 )
                 .solve(),
         }
-        .map_err(|e| {
-            HpaError::numerical(
-                "ODE integration",
-                format!("{e:?} on [{t0_min}, {t1_min}] min"),
-            )
-        })?;
+        .map_err(|e| integration_error(&e, t0_min, t1_min, &s0))?;
         if sol.y.len() != eval.len() {
             return Err(HpaError::numerical(
                 "ODE integration",
@@ -211,11 +206,60 @@ impl<'a> Plant<'a> {
         {
             return Err(HpaError::numerical(
                 "ODE integration",
-                format!("non-finite state on [{t0_min}, {t1_min}] min"),
+                format!(
+                    "the state became non-finite between t = {} and {} min: a parameter is \
+                     probably far outside its physiological range — check the patient's \
+                     parameter values",
+                    num(t0_min),
+                    num(t1_min)
+                ),
             ));
         }
         Ok((states, end))
     }
+}
+
+/// The integrator's failure in the patient's terms: where it failed, the likely cause and what to
+/// change, instead of the solver's own advice (its options are not hpa's).
+fn integration_error<T, Y>(
+    e: &differential_equations::error::Error<T, Y>,
+    t0_min: f64,
+    t1_min: f64,
+    s0: &PlantState,
+) -> HpaError
+where
+    T: differential_equations::traits::Real + std::fmt::Debug,
+    Y: differential_equations::traits::State<T>,
+{
+    use differential_equations::error::Error as E;
+    let span = format!("between t = {} and {} min", num(t0_min), num(t1_min));
+    let state = format!(
+        "CRH {} pg/mL, ACTH {} pg/mL, cortisol {} µg/dL",
+        num4(s0.x[0]),
+        num4(s0.x[1]),
+        num4(s0.x[2])
+    );
+    let detail = match e {
+        E::BadInput { .. } => format!(
+            "the rates of change are too large to take a first step {span} (state {state}); a \
+             rate or gain parameter (k0, k1, k2, w1–w3, a0–a5, Nc, kappa, ka) is probably far \
+             outside its physiological range — check the patient's parameter values"
+        ),
+        E::MaxSteps { t, .. } => format!(
+            "more than 10 000 steps {span} without reaching its end (stopped near t = {t:?} min): \
+             the equations change too fast at these parameters; try the stiff method \
+             (kvaerno745), or bring rate parameters closer to their presets"
+        ),
+        E::StepSize { t, .. } | E::Stiffness { t, .. } => format!(
+            "the step size collapsed near t = {t:?} min ({span}): the equations are stiff at \
+             these parameters; try the stiff method (kvaerno745), or bring rate parameters \
+             closer to their presets"
+        ),
+        _ => format!(
+            "the integrator stopped {span} (state {state}); check the patient's parameter values"
+        ),
+    };
+    HpaError::numerical("simulation", detail)
 }
 
 /// A sampled trajectory: one row per sample.
@@ -234,6 +278,31 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// Cortisol at `t_min`, interpolated linearly between samples (the first or last sample
+    /// outside them) [µg/dL].
+    pub fn cortisol_at(&self, t_min: f64) -> f64 {
+        let t = &self.t_min;
+        let i = t.partition_point(|&s| s <= t_min);
+        if i == 0 {
+            return self.x[0][CORTISOL];
+        }
+        if i >= t.len() {
+            return self.x[t.len() - 1][CORTISOL];
+        }
+        let (t0, t1) = (t[i - 1], t[i]);
+        let w = if t1 > t0 {
+            (t_min - t0) / (t1 - t0)
+        } else {
+            0.0
+        };
+        self.x[i - 1][CORTISOL] * (1.0 - w) + self.x[i][CORTISOL] * w
+    }
+
+    /// `f` (a reference, the circadian drive) at every sample time.
+    pub fn sample(&self, f: impl Fn(f64) -> f64) -> Vec<f64> {
+        self.t_min.iter().map(|&t| f(t)).collect()
+    }
+
     /// Append the sample at `t_min`: state `s`, C(t) of `patient` and the dose taken then [mg].
     pub fn push(&mut self, patient: &Patient, t_min: f64, s: PlantState, dose_mg: f64) {
         self.t_min.push(t_min);

@@ -21,7 +21,7 @@ pub fn run(a: Args) -> Result<()> {
         bail!("hpa equilibrium prints JSON only: add --json");
     }
     let patient = a.patient.build()?;
-    let eq = equilibrium(&patient)?;
+    let eq = equilibrium(&patient).map_err(|e| a.patient.explain(e))?;
     let ev: Vec<_> = eigenvalues(&eq.jacobian)?
         .into_iter()
         .map(|(re, im)| json!({"re": re, "im": im}))

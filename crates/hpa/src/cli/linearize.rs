@@ -9,18 +9,24 @@ use hpa_core::model::Mat3;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
+use super::flags::clap_parser;
 use super::patient_args::PatientArgs;
-use super::simulate::parse_dose_model;
+use crate::app::parse;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
     /// Sample time Ts [min]; a whole number of minutes dividing 1440.
-    #[arg(long, default_value_t = 60.0, value_name = "M")]
+    #[arg(
+        long,
+        default_value_t = 60.0,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
     pub ts_min: f64,
     /// Dose model of the design model: bolus (3 states) or oral (adds the gut, 4 states).
-    #[arg(long, default_value = "bolus", value_parser = parse_dose_model)]
+    #[arg(long, default_value = "bolus", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: DoseModel,
     /// Print one JSON object (the only output format).
     #[arg(long)]
@@ -42,7 +48,8 @@ pub fn run(a: Args) -> Result<()> {
         bail!("hpa linearize prints JSON only: add --json");
     }
     let patient = a.patient.build()?;
-    let d = linearize_untreated(&patient, a.dose_model, a.ts_min)?;
+    let d =
+        linearize_untreated(&patient, a.dose_model, a.ts_min).map_err(|e| a.patient.explain(e))?;
     let mut j3: Mat3 = [[0.0; 3]; 3];
     for (r, row) in j3.iter_mut().enumerate() {
         for (c, x) in row.iter_mut().enumerate() {

@@ -7,12 +7,15 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
 use hpa_core::control::{MpcConfig, Quantize};
-use hpa_core::dosing::{DoseModel, format_clock, parse_clock};
+use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
 
+use super::flags::{cli_error, whole};
 use super::patient_args::PatientArgs;
-use super::simulate::{check_days, parse_dose_model};
+use crate::app::numbers::DoseDisplay;
+use crate::app::parse;
+use crate::app::settings::{Bounds, SettingsInput, SettingsView};
 use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
@@ -29,20 +32,20 @@ pub struct Args {
     #[arg(long, default_value = "recommended", value_name = "paper|recommended")]
     pub preset: String,
     /// Days to run from the untreated equilibrium (1–730).
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
     /// Sample time Ts [min] (whole minutes dividing 1440); preset: 60.
     #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub ts_min: Option<f64>,
     /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
-    #[arg(long, value_name = "NP")]
+    #[arg(long, value_name = "NP", value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub horizon: Option<usize>,
     /// Control horizon Nc [free dosing opportunities]; presets: paper 4, recommended 6.
-    #[arg(long, value_name = "NC")]
+    #[arg(long, value_name = "NC", value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub control_horizon: Option<usize>,
     /// Quantization: round (paper), exact (recommended) or none.
-    #[arg(long, value_parser = parse_quantize)]
-    pub quantize: Option<Quantize>,
+    #[arg(long, value_name = "round|exact|none")]
+    pub quantize: Option<String>,
     /// Dose step q [mg]; preset: 5.
     #[arg(long, value_name = "Q", allow_negative_numbers = true)]
     pub dose_step_mg: Option<f64>,
@@ -56,8 +59,8 @@ pub struct Args {
     #[arg(long, value_name = "HH:MM,…")]
     pub dose_times: Option<String>,
     /// Dose model: bolus (preset) or oral.
-    #[arg(long, value_parser = parse_dose_model)]
-    pub dose_model: Option<DoseModel>,
+    #[arg(long, value_name = "bolus|oral")]
+    pub dose_model: Option<String>,
     /// Measure cortisol only at these clock times HH:MM,… (default: every sample).
     #[arg(long, value_name = "HH:MM,…")]
     pub measure_times: Option<String>,
@@ -65,7 +68,7 @@ pub struct Args {
     #[arg(long, value_name = "SD", allow_negative_numbers = true)]
     pub noise_sd: Option<f64>,
     /// Seed of the assay noise.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
     #[arg(long, value_name = "W", allow_negative_numbers = true)]
@@ -82,82 +85,54 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-fn parse_quantize(s: &str) -> Result<Quantize, String> {
-    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
-}
-
-fn clock_list(flag: &str, spec: &str) -> Result<Vec<f64>> {
-    spec.split(',')
-        .map(|s| parse_clock(s.trim()).with_context(|| format!("--{flag} `{spec}`")))
-        .collect()
+/// The settings as the command line gave them.
+pub fn settings_input(a: &Args) -> SettingsInput {
+    let list = |s: &Option<String>| {
+        s.as_deref()
+            .map(|t| parse::comma_list(t).into_iter().map(String::from).collect())
+    };
+    SettingsInput {
+        preset: Some(a.preset.clone()),
+        ts_min: a.ts_min,
+        horizon: a.horizon,
+        control_horizon: a.control_horizon,
+        quantize: a.quantize.clone(),
+        dose_step_mg: a.dose_step_mg,
+        max_dose_mg: a.max_dose_mg,
+        daily_max_mg: a.daily_max_mg,
+        dose_times: list(&a.dose_times),
+        dose_model: a.dose_model.clone(),
+        measure_times: list(&a.measure_times),
+        noise_sd_ug_dl: a.noise_sd,
+        seed: a.seed,
+        w_y: a.w_y,
+        w_u: a.w_u,
+    }
 }
 
 /// The configuration: the preset with every given flag applied.
 pub fn config(a: &Args) -> Result<MpcConfig> {
-    let mut c = MpcConfig::preset(&a.preset).context("--preset")?;
-    if let Some(v) = a.ts_min {
-        c.ts_min = v;
-    }
-    if let Some(v) = a.horizon {
-        c.horizon = v;
-    }
-    if let Some(v) = a.control_horizon {
-        c.control_horizon = v;
-    }
-    if let Some(v) = a.quantize {
-        c.quantize = v;
-    }
-    if let Some(v) = a.dose_step_mg {
-        c.dose_step_mg = v;
-    }
-    if let Some(v) = a.max_dose_mg {
-        c.max_dose_mg = v;
-    }
-    if let Some(v) = a.daily_max_mg {
-        c.daily_max_mg = v;
-    }
-    if let Some(s) = &a.dose_times {
-        c.dose_times_min = clock_list("dose-times", s)?;
-    }
-    if let Some(v) = a.dose_model {
-        c.dose_model = v;
-    }
-    if let Some(s) = &a.measure_times {
-        c.measurement_times_min = Some(clock_list("measure-times", s)?);
-    }
-    if let Some(v) = a.noise_sd {
-        c.assay_noise_sd_ug_dl = v;
-    }
-    if let Some(v) = a.seed {
-        c.noise_seed = v;
-    }
-    if let Some(v) = a.w_y {
-        c.w_y = v;
-    }
-    if let Some(v) = a.w_u {
-        c.w_u = v;
-    }
-    c.validate().map_err(as_flag)?;
-    Ok(c)
+    settings_input(a)
+        .config(&Bounds::default())
+        .map_err(cli_error)
 }
 
-/// A configuration error names its setting as the flag: `--horizon 0: …`.
-fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
-    match e {
-        hpa_core::HpaError::InvalidInput { what, detail } => anyhow::anyhow!("--{what} {detail}"),
-        e => e.into(),
-    }
+/// How the doses of a run are shown: to the dose step's precision.
+pub fn dose_display(c: &MpcConfig) -> DoseDisplay {
+    DoseDisplay::new(c.dose_step_mg, c.quantize != Quantize::None)
 }
 
-/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
+/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity, doses to the dose step's
+/// precision.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
+    let shown = dose_display(&r.config);
     let mut s = String::from("day,clock,dose_mg\n");
     for d in &r.decisions {
         s.push_str(&format!(
             "{},{},{}\n",
             d.day,
             format_clock(d.clock_min),
-            d.dose_mg
+            shown.text(d.dose_mg)
         ));
     }
     s
@@ -178,7 +153,7 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
         "max_cortisol_ug_dl": m.max_cortisol_ug_dl,
         "time_in_range": m.time_in_range,
         "metrics_from_min": METRICS_FROM_MIN,
-        "daily_totals_mg": r.daily_totals_mg,
+        "daily_totals_mg": r.daily_totals_mg.iter().map(|t| dose_display(c).value(*t)).collect::<Vec<_>>(),
         "feasible": r.feasible,
         "highest_sustainable_ug_dl": r.highest_sustainable_ug_dl,
         "notes": r.notes,
@@ -195,25 +170,7 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
             "dare_iterations": s.dare_iterations,
         },
         "operating_point": {"crh": r.operating_point[0], "acth": r.operating_point[1], "cortisol": r.operating_point[2]},
-        "config": {
-            "ts_min": c.ts_min,
-            "horizon": c.horizon,
-            "control_horizon": c.control_horizon,
-            "w_y": c.w_y,
-            "w_u": c.w_u,
-            "quantize": c.quantize.name(),
-            "dose_step_mg": c.dose_step_mg,
-            "max_dose_mg": c.max_dose_mg,
-            "daily_max_mg": c.daily_max_mg,
-            "dose_times": c.dose_times_min.iter().map(|t| format_clock(*t)).collect::<Vec<_>>(),
-            "dose_model": c.dose_model.name(),
-            "operating_point": c.operating_point.name(),
-            "affine_term": c.affine_term,
-            "circadian_feedforward": c.circadian_feedforward,
-            "measure_times": c.measurement_times_min.as_ref().map(|v| v.iter().map(|t| format_clock(*t)).collect::<Vec<_>>()),
-            "noise_sd_ug_dl": c.assay_noise_sd_ug_dl,
-            "seed": c.noise_seed,
-        },
+        "config": SettingsView::from(c),
     })
 }
 
@@ -258,15 +215,21 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
     }
-    check_days(a.days, MAX_DAYS)?;
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let patient = a.patient.build()?;
     let reference = reference_arg(&a.reference)?;
     let cfg = config(&a)?;
-    let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
+    let r =
+        run_closed_loop(&patient, &cfg, &reference, a.days).map_err(|e| a.patient.explain(e))?;
     let files = [
         (
             OUT_FILES[0],
-            trajectory_csv(&r.trajectory, "reference", &r.reference_ug_dl),
+            trajectory_csv(
+                &r.trajectory,
+                "reference",
+                &r.reference_ug_dl,
+                Some(dose_display(&cfg)),
+            ),
         ),
         (OUT_FILES[1], doses_csv(&r)),
         (

@@ -2,33 +2,60 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use hpa_core::patient::{Patient, Preset};
 
-use crate::io::params::apply_params_file;
+use super::flags::clap_parser;
+use crate::app::patient::{PatientSpec, blame, parse_preset};
+use crate::io::params::read_params_file;
 
 /// Which patient to model.
 #[derive(clap::Args, Debug, Clone)]
 pub struct PatientArgs {
     /// Patient preset: normal (healthy, Bangsgaard & Ottesen 2017), primary or secondary AI.
-    #[arg(long, value_parser = parse_preset)]
+    #[arg(long, value_parser = clap_parser(parse_preset))]
     pub patient: Preset,
     /// TOML file of parameter overrides, keys named as in the paper (k0 = 40.0, delta = 90, …).
     #[arg(long, value_name = "FILE.toml")]
     pub params: Option<PathBuf>,
 }
 
-fn parse_preset(s: &str) -> Result<Preset, String> {
-    s.parse::<Preset>().map_err(|e| e.to_string())
-}
-
 impl PatientArgs {
+    /// The preset and the overrides of `--params`.
+    pub fn spec(&self) -> Result<PatientSpec> {
+        let mut spec = PatientSpec::new(self.patient);
+        if let Some(file) = &self.params {
+            spec.overrides = read_params_file(file)?;
+        }
+        Ok(spec)
+    }
+
     /// The preset with any overrides applied.
     pub fn build(&self) -> Result<Patient> {
-        let mut p = Patient::preset(self.patient);
-        if let Some(file) = &self.params {
-            apply_params_file(&mut p, file)?;
+        let spec = self.spec()?;
+        spec.build().with_context(|| self.source())
+    }
+
+    /// Where the patient came from, for messages: `--params FILE` or the preset.
+    pub fn source(&self) -> String {
+        match &self.params {
+            Some(f) => f.display().to_string(),
+            None => format!("the {} preset", self.patient.name()),
         }
-        Ok(p)
+    }
+
+    /// A library error of a computation on this patient as the command line shows it: a
+    /// numerical failure names the parameter file and its likeliest parameter.
+    pub fn explain(&self, e: hpa_core::HpaError) -> anyhow::Error {
+        let numerical = matches!(e, hpa_core::HpaError::Numerical { .. });
+        let e = match self.spec() {
+            Ok(spec) => blame(&spec, e),
+            Err(_) => e,
+        };
+        let e = super::flags::cli_error(e);
+        match (&self.params, numerical) {
+            (Some(f), true) => e.context(format!("with the parameters of {}", f.display())),
+            _ => e,
+        }
     }
 }

@@ -3,14 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
-use hpa_core::design::equilibrium::equilibrium;
-use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
-use hpa_core::model::circadian::DAY_MIN;
-use hpa_core::patient::{Patient, Preset};
-use hpa_core::plant::simulate::{Method, Plant, PlantState, sample_grid, simulate};
+use anyhow::{Context, Result};
+use hpa_core::dosing::{DoseEvent, DoseModel};
+use hpa_core::patient::Preset;
+use hpa_core::plant::simulate::{Method, Plant, sample_grid, simulate};
 
+use super::flags::{clap_parser, cli_error, whole};
 use super::patient_args::PatientArgs;
+use crate::app::parse;
 use crate::io::doses::read_doses_file;
 use crate::io::output::{Plan, Staged};
 use crate::io::table::trajectory_csv;
@@ -33,10 +33,10 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv")]
     pub doses: Option<PathBuf>,
     /// Number of days to simulate (1–730).
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
     /// How a dose enters the model: bolus (instant rise kappa·D) or oral (gut absorption).
-    #[arg(long, default_value = "bolus", value_parser = parse_dose_model)]
+    #[arg(long, default_value = "bolus", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: DoseModel,
     /// Initial state: `equilibrium` (of the circadian-averaged, untreated model) or CRH,ACTH,cortisol.
     #[arg(
@@ -54,7 +54,7 @@ pub struct Args {
     )]
     pub sample_min: f64,
     /// Integration method: dopri5 (ode45-class, default), dop853, or kvaerno745 (alias stiff, for stiff parameter sets).
-    #[arg(long, default_value = "dopri5", value_parser = parse_method)]
+    #[arg(long, default_value = "dopri5", value_parser = clap_parser(parse::method))]
     pub method: Method,
     /// Output CSV file (standard output without it, or with `-`).
     #[arg(long, value_name = "FILE.csv")]
@@ -65,62 +65,25 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-pub fn parse_dose_model(s: &str) -> Result<DoseModel, String> {
-    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
-}
-
-fn parse_method(s: &str) -> Result<Method, String> {
-    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
-}
-
-/// Check `--days` against 1..=`max_days`; the run's length [min].
-pub fn check_days(days: u32, max_days: u32) -> Result<f64> {
-    if days == 0 || days > max_days {
-        bail!("--days {days}: expected a whole number of days from 1 to {max_days}");
-    }
-    Ok(f64::from(days) * DAY_MIN)
-}
-
-/// Parse `--initial`: `equilibrium` or three positive numbers.
-pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
-    if spec.trim() == "equilibrium" {
-        return Ok(PlantState::new(equilibrium(patient)?.state));
-    }
-    let parts: Vec<&str> = spec.split(',').collect();
-    if parts.len() != 3 {
-        bail!("--initial `{spec}`: expected `equilibrium` or three numbers CRH,ACTH,cortisol");
-    }
-    let mut x = [0.0; 3];
-    for (i, (p, name)) in parts.iter().zip(["CRH", "ACTH", "cortisol"]).enumerate() {
-        let v: f64 = p
-            .trim()
-            .parse()
-            .with_context(|| format!("--initial `{spec}`: {name} `{p}` is not a number"))?;
-        if !v.is_finite() || v < 0.0 {
-            bail!("--initial `{spec}`: {name} = {v}; expected a finite concentration >= 0");
-        }
-        x[i] = v;
-    }
-    Ok(PlantState::new(x))
-}
-
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
-    let t_end = check_days(a.days, MAX_DAYS)?;
+    let t_end = parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     output_plan(&a).check(None)?;
     if let Some(p) = &a.plot {
         Format::from_path(p)?;
     }
-    let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
+    let regimen = parse::regimen(&a.regimen).map_err(cli_error)?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
     if let Some(f) = &a.doses {
         events.extend(read_doses_file(f, a.days)?);
     }
-    let x0 = initial_state(&patient, &a.initial)?;
+    let given = parse::initial_text(&a.initial).map_err(cli_error)?;
+    let x0 = parse::initial_state(&patient, given).map_err(|e| a.patient.explain(e))?;
     let mut plant = Plant::new(&patient, a.dose_model);
     plant.options.method = a.method;
     sample_grid(t_end, a.sample_min).context("--sample-min")?;
-    let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
+    let tr =
+        simulate(&plant, x0, &events, t_end, a.sample_min).map_err(|e| a.patient.explain(e))?;
     // The figure is rendered before anything is written, so a failure writes nothing.
     let mut figure = None;
     if let Some(path) = &a.plot {
@@ -152,7 +115,7 @@ pub fn run(a: Args) -> Result<()> {
         let fig = run_figure("hpa simulate", Some(subtitle), &run, true);
         figure = Some((path, render(&fig.into(), Format::from_path(path)?)?));
     }
-    let csv = trajectory_csv(&tr, "circadian", &tr.circadian);
+    let csv = trajectory_csv(&tr, "circadian", &tr.circadian, None);
     let mut staged = Staged::new();
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
     if let Some((path, bytes)) = figure {

@@ -1,4 +1,5 @@
-//! One-off dose files: CSV with header `day,time,dose_mg` (day counted from 1, time HH:MM).
+//! One-off dose files: CSV with header `day,time,dose_mg` (day counted from 1, time HH:MM), or
+//! `day,clock,dose_mg` as `hpa mpc` writes its `doses.csv`.
 
 use std::path::Path;
 
@@ -6,12 +7,12 @@ use anyhow::{Context, Result, bail};
 use hpa_core::dosing::{DoseEvent, check_dose_mg, parse_clock};
 use hpa_core::model::circadian::DAY_MIN;
 
-use super::table::reader_with_header;
+use super::table::reader_with_columns;
 
 /// Parse the text of a dose file (named `source` in messages) for a run of `days` days; a dose
 /// after the run's end (the end itself, 00:00 of day `days + 1`, is its last sample) is an error.
 pub fn parse_doses_csv(text: &str, source: &str, days: u32) -> Result<Vec<DoseEvent>> {
-    let mut rdr = reader_with_header(text, source, &["day", "time", "dose_mg"])?;
+    let mut rdr = reader_with_columns(text, source, &[&["day"], &["time", "clock"], &["dose_mg"]])?;
     let mut out = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;
@@ -65,5 +66,19 @@ mod tests {
         // 00:00 of the day after the last is the run's last sample: still inside.
         let ok = parse_doses_csv("day,time,dose_mg\n3,00:00,5\n", "d.csv", 2).unwrap();
         assert_eq!(ok[0].t_min, 2.0 * DAY_MIN);
+    }
+
+    #[test]
+    fn a_clock_column_reads_like_a_time_column() {
+        let a = parse_doses_csv("day,time,dose_mg\n1,08:00,5\n2,14:00,2.5\n", "a", 2).unwrap();
+        let b = parse_doses_csv("day,clock,dose_mg\n1,08:00,5\n2,14:00,2.5\n", "b", 2).unwrap();
+        assert_eq!(a, b);
+        let e = parse_doses_csv("day,hour,dose_mg\n", "c", 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("expected `day,time,dose_mg` (or `clock` for `time`)"),
+            "{e}"
+        );
     }
 }

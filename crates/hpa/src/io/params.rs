@@ -3,13 +3,13 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use hpa_core::patient::Patient;
 
-/// Apply overrides from the TOML text `text` (named `source` in messages) to `patient`.
-pub fn apply_params_toml(patient: &mut Patient, text: &str, source: &str) -> Result<()> {
+/// The overrides in the TOML text `text` (named `source` in messages), in file order.
+pub fn parse_params_toml(text: &str, source: &str) -> Result<Vec<(String, f64)>> {
     let table: toml::Table = text
         .parse()
         .with_context(|| format!("{source}: not a valid TOML file"))?;
+    let mut out = Vec::with_capacity(table.len());
     for (key, value) in &table {
         let v = match value {
             toml::Value::Float(f) => *f,
@@ -19,16 +19,14 @@ pub fn apply_params_toml(patient: &mut Patient, text: &str, source: &str) -> Res
                 other.type_str()
             ),
         };
-        patient
-            .set_param(key, v)
-            .with_context(|| source.to_string())?;
+        out.push((key.clone(), v));
     }
-    Ok(())
+    Ok(out)
 }
 
-/// Apply overrides from the TOML file at `path`.
-pub fn apply_params_file(patient: &mut Patient, path: &Path) -> Result<()> {
+/// The overrides in the TOML file at `path`.
+pub fn read_params_file(path: &Path) -> Result<Vec<(String, f64)>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read parameter file {}", path.display()))?;
-    apply_params_toml(patient, &text, &path.display().to_string())
+    parse_params_toml(&text, &path.display().to_string())
 }

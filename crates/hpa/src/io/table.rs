@@ -2,7 +2,10 @@
 //! trajectory as `t_min,crh,acth,cortisol,<column>,dose_mg`.
 
 use anyhow::{Context, Result, bail};
+use hpa_core::num;
 use hpa_core::plant::simulate::Trajectory;
+
+use crate::app::numbers::DoseDisplay;
 
 /// A CSV reader over `text` (named `source` in messages) whose header must be `expected`.
 pub fn reader_with_header<'a>(
@@ -10,33 +13,102 @@ pub fn reader_with_header<'a>(
     source: &str,
     expected: &[&str],
 ) -> Result<csv::Reader<&'a [u8]>> {
+    let columns: Vec<&[&str]> = expected.iter().map(std::slice::from_ref).collect();
+    reader_with_columns(text, source, &columns)
+}
+
+/// A CSV reader over `text` whose header names each column by one of its accepted names
+/// (`&[&["day"], &["time", "clock"], &["dose_mg"]]`), the first being the documented one.
+pub fn reader_with_columns<'a>(
+    text: &'a str,
+    source: &str,
+    columns: &[&[&str]],
+) -> Result<csv::Reader<&'a [u8]>> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(text.as_bytes());
     let headers = rdr
         .headers()
         .with_context(|| format!("{source}: cannot read the CSV header"))?;
-    if headers.iter().ne(expected.iter().copied()) {
+    let ok = headers.len() == columns.len()
+        && headers
+            .iter()
+            .zip(columns)
+            .all(|(h, names)| names.contains(&h));
+    if !ok {
+        let documented: Vec<&str> = columns.iter().map(|c| c[0]).collect();
+        let aliases: Vec<String> = columns
+            .iter()
+            .filter(|c| c.len() > 1)
+            .map(|c| format!("`{}` for `{}`", c[1..].join("`, `"), c[0]))
+            .collect();
         bail!(
-            "{source}: header is `{}`; expected `{}`",
+            "{source}: header is `{}`; expected `{}`{}",
             headers.iter().collect::<Vec<_>>().join(","),
-            expected.join(",")
+            documented.join(","),
+            if aliases.is_empty() {
+                String::new()
+            } else {
+                format!(" (or {})", aliases.join(", "))
+            }
         );
     }
     Ok(rdr)
 }
 
 /// The CSV text of a trajectory with one extra column `name` (e.g. `circadian` or `reference`)
-/// between cortisol and the dose: one row per sample.
-pub fn trajectory_csv(tr: &Trajectory, name: &str, column: &[f64]) -> String {
+/// between cortisol and the dose: one row per sample, numbers as [`num`] writes them (exponent
+/// form when huge or tiny), doses as `doses` shows them (as given without it).
+pub fn trajectory_csv(
+    tr: &Trajectory,
+    name: &str,
+    column: &[f64],
+    doses: Option<DoseDisplay>,
+) -> String {
     let mut s = String::with_capacity(tr.t_min.len() * 80);
     s.push_str(&format!("t_min,crh,acth,cortisol,{name},dose_mg\n"));
     for i in 0..tr.t_min.len() {
         let x = tr.x[i];
+        let dose = match doses {
+            Some(d) => d.text(tr.dose_mg[i]),
+            None => num(tr.dose_mg[i]),
+        };
         s.push_str(&format!(
-            "{},{},{},{},{},{}\n",
-            tr.t_min[i], x[0], x[1], x[2], column[i], tr.dose_mg[i]
+            "{},{},{},{},{},{dose}\n",
+            num(tr.t_min[i]),
+            num(x[0]),
+            num(x[1]),
+            num(x[2]),
+            num(column[i])
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_and_tiny_values_are_written_in_exponent_form_and_read_back() {
+        let tr = Trajectory {
+            t_min: vec![0.0, 60.0],
+            x: vec![[1e300, 2.5e-20, 7.5], [0.1, 12.25, 0.0]],
+            gut_mg: vec![0.0, 0.0],
+            circadian: vec![0.005, 0.5],
+            dose_mg: vec![0.0, (12.2f64 / 0.1).round() * 0.1],
+        };
+        let csv = trajectory_csv(
+            &tr,
+            "circadian",
+            &tr.circadian,
+            Some(DoseDisplay::new(0.1, true)),
+        );
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines[1], "0,1e300,2.5e-20,7.5,0.005,0");
+        assert_eq!(lines[2], "60,0.1,12.25,0,0.5,12.2");
+        for l in &lines[1..] {
+            assert!(l.split(',').all(|v| v.parse::<f64>().is_ok()), "{l}");
+        }
+    }
 }

@@ -23,7 +23,7 @@ pub fn doses(doses: &[(f64, f64)]) -> String {
     let mut s = String::from("day,clock,t_min,dose_mg\n");
     for (t, d) in doses {
         let day = (t / DAY_MIN).floor() as u32 + 1;
-        let _ = writeln!(s, "{day},{},{t},{d}", format_clock(*t));
+        let _ = writeln!(s, "{day},{},{t},{}", format_clock(*t), hpa_core::num(*d));
     }
     s
 }

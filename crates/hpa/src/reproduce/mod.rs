@@ -721,8 +721,13 @@ fn data_files(res: &Results) -> Vec<(String, Vec<u8>)> {
     for m in &res.mpc {
         v.push((
             format!("{}_trajectory.csv", m.stem()),
-            crate::io::table::trajectory_csv(&m.run.trajectory, "reference", &m.reference_ug_dl)
-                .into_bytes(),
+            crate::io::table::trajectory_csv(
+                &m.run.trajectory,
+                "reference",
+                &m.reference_ug_dl,
+                None,
+            )
+            .into_bytes(),
         ));
         v.push((
             format!("{}_doses.csv", m.stem()),

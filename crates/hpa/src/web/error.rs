@@ -6,7 +6,7 @@ use axum::body::Bytes;
 use axum::extract::rejection::BytesRejection;
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use hpa_core::HpaError;
+use hpa_core::{HpaError, Setting};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -36,11 +36,16 @@ impl ApiError {
         }
     }
 
-    /// 422 from a library error caused by the input in `field`.
+    /// 400 for a bad setting, named as the request spells it; 422 from a numerical failure
+    /// caused by the input in `field`.
     pub fn from_hpa(field: impl Into<String>, e: &HpaError) -> Self {
         let (status, field) = match e {
             HpaError::UnknownParameter { key, .. } | HpaError::InvalidParameter { key, .. } => {
                 (StatusCode::BAD_REQUEST, format!("params.{key}"))
+            }
+            HpaError::InvalidSetting { setting, detail } => {
+                let f = field_name(*setting);
+                return ApiError::field(f, format!("invalid {f}: {detail}"));
             }
             HpaError::InvalidInput { .. } => (StatusCode::BAD_REQUEST, field.into()),
             // The input was well-formed but the numerics failed on it (an extreme patient).
@@ -60,6 +65,34 @@ impl ApiError {
             error: error.into(),
             field: None,
         }
+    }
+}
+
+/// The request field of a setting.
+pub fn field_name(s: Setting) -> &'static str {
+    match s {
+        Setting::Patient => "patient",
+        Setting::Days => "days",
+        Setting::DoseModel => "dose_model",
+        Setting::Regimen => "regimen",
+        Setting::Doses => "doses",
+        Setting::Initial => "initial",
+        Setting::SampleMin => "sample_min",
+        Setting::Method => "method",
+        Setting::Preset => "preset",
+        Setting::TsMin => "ts_min",
+        Setting::Horizon => "horizon",
+        Setting::ControlHorizon => "control_horizon",
+        Setting::Quantize => "quantize",
+        Setting::DoseStepMg => "dose_step_mg",
+        Setting::MaxDoseMg => "max_dose_mg",
+        Setting::DailyMaxMg => "daily_max_mg",
+        Setting::DoseTimes => "dose_times",
+        Setting::MeasureTimes => "measure_times",
+        Setting::NoiseSd => "noise_sd",
+        Setting::WY => "w_y",
+        Setting::WU => "w_u",
+        Setting::Reference => "reference",
     }
 }
 

@@ -12,7 +12,7 @@ use hpa_core::patient::Patient;
 use hpa_core::plant::simulate::{Plant, PlantState, simulate};
 use serde::Serialize;
 
-use super::request::{cortisol_at, round_sig};
+use crate::app::numbers::round_sig;
 
 /// Search range of kappa [µg/dL per mg].
 pub const KAPPA_RANGE: (f64, f64) = (0.2, 5.0);
@@ -57,7 +57,7 @@ pub fn fit_kappa(
         let se: f64 = measured
             .iter()
             .map(|&(t, y)| {
-                let d = y - cortisol_at(&tr, t + offset);
+                let d = y - tr.cortisol_at(t + offset);
                 d * d
             })
             .sum();
@@ -118,7 +118,7 @@ mod tests {
         .unwrap();
         let measured: Vec<(f64, f64)> = [540.0, 900.0, 1980.0, 2400.0]
             .iter()
-            .map(|&t| (t, cortisol_at(&tr, t)))
+            .map(|&t| (t, tr.cortisol_at(t)))
             .collect();
         let patient = Patient::preset(Preset::Primary);
         let fit = fit_kappa(&patient, DoseModel::Bolus, x0, &events, 0, 2, &measured).unwrap();

@@ -12,6 +12,7 @@
 mod assets;
 mod error;
 mod fit;
+pub mod limits;
 mod presets;
 pub mod recommend;
 mod request;
@@ -36,30 +37,20 @@ use tower_http::timeout::RequestBodyDeadlineLayer;
 
 pub use error::ApiError;
 
-/// Largest request body accepted [bytes]: room for every list at its length limit
-/// ([`request::MAX_LIST_ITEMS`] doses, measurements and reference points in one request, each
-/// written out with generous spacing; checked by a test).
-pub const MAX_BODY_BYTES: usize = 512 * 1024;
-/// Open connections at once; a connection beyond them is closed without an answer.
-pub const MAX_CONNECTIONS: usize = 64;
-/// Time a client has to send a request's headers; a kept-alive connection waiting that long for
-/// its next request is closed too.
-pub const HEADER_TIMEOUT: Duration = Duration::from_secs(5);
-/// Time a client has to send a whole request body.
-pub const BODY_TIMEOUT: Duration = Duration::from_secs(10);
-/// Time open connections get to finish after Ctrl-C or SIGTERM.
-pub const SHUTDOWN_GRACE: Duration = Duration::from_secs(5);
-/// Computations running at once; more wait up to [`QUEUE_TIMEOUT`], then get 503.
-pub const MAX_CONCURRENT: usize = 2;
-/// How long a request waits for a free computation slot.
-pub const QUEUE_TIMEOUT: Duration = Duration::from_secs(10);
-/// Longest a computation may take before the client gets 503.
-pub const COMPUTE_TIMEOUT: Duration = Duration::from_secs(60);
+pub use limits::{
+    BODY_TIMEOUT, COMPUTE_TIMEOUT, HEADER_TIMEOUT, MAX_BODY_BYTES, MAX_CONCURRENT, MAX_CONNECTIONS,
+    QUEUE_TIMEOUT, SHUTDOWN_GRACE,
+};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// TCP port to listen on (0 picks a free one; the address is printed).
-    #[arg(long, default_value_t = 8080)]
+    #[arg(
+        long,
+        default_value_t = 8080,
+        value_parser = crate::cli::flags::whole::<u16>,
+        allow_negative_numbers = true
+    )]
     pub port: u16,
     /// Address to bind. Loopback by default: the page is meant for the physician's own machine.
     #[arg(long, default_value = "127.0.0.1")]

@@ -4,22 +4,17 @@
 
 use hpa_core::Domain;
 use hpa_core::dosing::{Regimen, format_clock};
+use hpa_core::metrics::{NORMAL_ACTH_PG_ML, NORMAL_CORTISOL_UG_DL, NORMAL_CRH_PG_ML};
 use hpa_core::patient::{Patient, Preset};
 use serde::Serialize;
 
 use hpa_core::control::MpcConfig;
 
-use super::recommend;
-use super::request::{DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_SAMPLE_MIN};
+use super::limits::{self, DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_SAMPLE_MIN};
 use super::tablets::TABLET_STRENGTHS_MG;
 
 /// Parameters the page shows first (the rest sit under "all parameters").
 pub const KEY_PARAMETERS: [&str; 6] = ["k0", "k1", "k2", "w3", "kappa", "delta"];
-
-/// Normal ranges quoted by the seed: CRH 2–28 pg/mL, ACTH 5–50 pg/mL, cortisol 3–25 µg/dL.
-pub const NORMAL_CRH_PG_ML: [f64; 2] = [2.0, 28.0];
-pub const NORMAL_ACTH_PG_ML: [f64; 2] = [5.0, 50.0];
-pub const NORMAL_CORTISOL_UG_DL: [f64; 2] = [3.0, 25.0];
 
 #[derive(Serialize)]
 pub struct PresetsResponse {
@@ -200,13 +195,13 @@ pub fn presets() -> PresetsResponse {
             default_days: DEFAULT_DAYS,
             max_list_items: MAX_LIST_ITEMS,
             max_sample_min: MAX_SAMPLE_MIN,
-            max_body_bytes: super::MAX_BODY_BYTES,
-            dose_steps_mg: recommend::DOSE_STEPS_MG,
-            max_dose_mg: recommend::MAX_DOSE_LIMIT_MG,
-            daily_max_mg: recommend::DAILY_MAX_LIMIT_MG,
-            max_dose_times: recommend::MAX_DOSE_TIMES,
-            max_horizon_min: recommend::MAX_HORIZON_MIN,
-            max_control_horizon: recommend::MAX_CONTROL_HORIZON,
+            max_body_bytes: limits::MAX_BODY_BYTES,
+            dose_steps_mg: limits::DOSE_STEPS_MG,
+            max_dose_mg: limits::MAX_DOSE_LIMIT_MG,
+            daily_max_mg: limits::DAILY_MAX_LIMIT_MG,
+            max_dose_times: limits::MAX_DOSE_TIMES,
+            max_horizon_min: limits::MAX_HORIZON_MIN,
+            max_control_horizon: limits::MAX_CONTROL_HORIZON,
         },
     }
 }

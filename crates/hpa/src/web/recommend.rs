@@ -15,7 +15,7 @@ use std::sync::OnceLock;
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{MpcConfig, Quantize};
-use hpa_core::dosing::{DoseModel, Regimen, format_clock, parse_clock};
+use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::metrics::{Metrics, metrics};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
@@ -23,28 +23,18 @@ use hpa_core::plant::simulate::Trajectory;
 use hpa_core::{HpaError, design::equilibrium::equilibrium};
 use serde::{Deserialize, Serialize};
 
-use super::error::ApiError;
-use super::presets::NORMAL_CORTISOL_UG_DL;
-use super::request::{
-    Curves, MAX_LIST_ITEMS, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem,
-    build_patient, check_days, compare_measurements, initial_state, mismatch_warning,
-    parse_dose_model, parse_measurements, parse_regimen, round_sig, run_simulation,
-};
+use hpa_core::metrics::NORMAL_CORTISOL_UG_DL;
 
-/// Dose steps offered: the half 5 mg tablet and the whole one.
-pub const DOSE_STEPS_MG: [f64; 2] = [2.5, 5.0];
-/// Largest single dose the web assistant plans [mg].
-pub const MAX_DOSE_LIMIT_MG: f64 = 100.0;
-/// Largest daily maximum the web assistant plans with [mg].
-pub const DAILY_MAX_LIMIT_MG: f64 = 200.0;
-/// Most dosing times per day.
-pub const MAX_DOSE_TIMES: usize = 8;
-/// Longest prediction horizon [min] (2 days; the CLI allows 7).
-pub const MAX_HORIZON_MIN: f64 = 2.0 * DAY_MIN;
-/// Most free doses in the control horizon (the CLI allows 64).
-pub const MAX_CONTROL_HORIZON: usize = 12;
-/// Cap on the nodes of one `exact` search (the CLI's is 2 000 000); beyond it `round` decides.
-pub const MAX_EXACT_NODES: usize = 200_000;
+use super::error::ApiError;
+use super::limits::{MAX_LIST_ITEMS, SETTINGS_BOUNDS};
+use super::request::{
+    Curves, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem, build_patient,
+    check_days, compare_measurements, initial_state, mismatch_warning, parse_measurements,
+    parse_regimen, run_simulation,
+};
+use crate::app::numbers::{DoseDisplay, round_sig};
+use crate::app::parse;
+use crate::app::settings::SettingsInput;
 
 /// `reference`: a level in µg/dL, `"sin"`, `"healthy"`, or `[[t_min, cortisol], …]`.
 #[derive(Debug, Clone, Deserialize)]
@@ -190,33 +180,6 @@ pub struct RecommendResponse {
     pub measurements: Option<MeasurementComparison>,
 }
 
-/// Map a library error from the MPC settings to the request field it came from.
-fn config_error(e: &HpaError) -> ApiError {
-    let field = match e {
-        HpaError::InvalidInput { what, .. } => match what.as_str() {
-            "dose-times" => "dose_times",
-            "dose-step-mg" => "dose_step_mg",
-            "max-dose-mg" => "max_dose_mg",
-            "daily-max-mg" => "daily_max_mg",
-            "control-horizon" => "control_horizon",
-            "horizon" => "horizon",
-            "ts-min" | "ts_min" | "sample time" => "ts_min",
-            "days" => "days",
-            w if w.starts_with("reference") => "reference",
-            _ => "params",
-        },
-        _ => "params",
-    };
-    match e {
-        // Name the setting as the API spells it, not as the CLI flag.
-        HpaError::InvalidInput { detail, .. } if field != "params" => {
-            let detail = detail.replace("--ts-min", "ts_min");
-            ApiError::field(field, format!("invalid {field}: {detail}"))
-        }
-        _ => ApiError::from_hpa(field, e),
-    }
-}
-
 /// The healthy individual's daily cortisol profile: the normal preset simulated from its
 /// equilibrium for 6 days without doses, day 6 sampled every 10 minutes (periodic by then).
 pub fn healthy_profile() -> Result<&'static [(f64, f64)], ApiError> {
@@ -310,101 +273,33 @@ fn parse_reference(spec: &ReferenceSpec) -> Result<(Reference, Goal), ApiError> 
     ))
 }
 
-fn parse_clock_list(spec: &ClockList) -> Result<Vec<f64>, ApiError> {
-    let items: Vec<String> = match spec {
-        ClockList::Text(s) => s.split(',').map(|x| x.trim().to_string()).collect(),
-        ClockList::List(v) => v.clone(),
-    };
-    if items.is_empty() || items.len() > MAX_DOSE_TIMES {
-        return Err(ApiError::field(
-            "dose_times",
-            format!(
-                "{} times: expected 1 to {MAX_DOSE_TIMES} clock times",
-                items.len()
-            ),
-        ));
-    }
-    let mut v = items
-        .iter()
-        .map(|s| parse_clock(s).map_err(|e| ApiError::field("dose_times", e.to_string())))
-        .collect::<Result<Vec<_>, _>>()?;
-    v.sort_by(f64::total_cmp);
-    Ok(v)
-}
-
-fn check_limit(field: &str, v: f64, max: f64) -> Result<f64, ApiError> {
-    if v.is_finite() && (0.0..=max).contains(&v) {
-        Ok(v)
-    } else {
-        Err(ApiError::field(
-            field,
-            format!("{v} mg: expected a number of mg from 0 to {max}"),
-        ))
+/// The request's settings for the application layer.
+fn settings_input(req: &RecommendRequest) -> SettingsInput {
+    SettingsInput {
+        preset: req.preset.clone(),
+        ts_min: req.ts_min,
+        horizon: req.horizon,
+        control_horizon: req.control_horizon,
+        quantize: req.quantize.clone(),
+        dose_step_mg: req.dose_step_mg,
+        max_dose_mg: req.max_dose_mg,
+        daily_max_mg: req.daily_max_mg,
+        dose_times: req.dose_times.as_ref().map(|t| match t {
+            ClockList::Text(s) => parse::comma_list(s).into_iter().map(String::from).collect(),
+            ClockList::List(v) => v.clone(),
+        }),
+        dose_model: Some(req.dose_model.clone().unwrap_or_else(|| "bolus".into())),
+        ..Default::default()
     }
 }
 
-/// The MPC settings from the preset and the request's overrides, checked.
+/// The MPC settings from the preset and the request's overrides, checked against the page's
+/// bounds.
 fn build_config(req: &RecommendRequest) -> Result<MpcConfig, ApiError> {
-    let mut cfg = MpcConfig::preset(req.preset.as_deref().unwrap_or("recommended"))
-        .map_err(|e| ApiError::field("preset", e.to_string()))?;
-    if let Some(q) = req.dose_step_mg {
-        if !DOSE_STEPS_MG.contains(&q) {
-            return Err(ApiError::field(
-                "dose_step_mg",
-                format!("{q} mg: expected 2.5 (half a 5 mg tablet) or 5"),
-            ));
-        }
-        cfg.dose_step_mg = q;
-    }
-    if let Some(v) = req.max_dose_mg {
-        cfg.max_dose_mg = check_limit("max_dose_mg", v, MAX_DOSE_LIMIT_MG)?;
-    }
-    if let Some(v) = req.daily_max_mg {
-        cfg.daily_max_mg = check_limit("daily_max_mg", v, DAILY_MAX_LIMIT_MG)?;
-    }
-    if let Some(t) = &req.dose_times {
-        cfg.dose_times_min = parse_clock_list(t)?;
-    }
-    if let Some(q) = &req.quantize {
-        cfg.quantize = q
-            .parse::<Quantize>()
-            .map_err(|e| ApiError::field("quantize", e.to_string()))?;
-    }
-    if let Some(ts) = req.ts_min {
-        if !(ts.is_finite() && (5.0..=240.0).contains(&ts)) {
-            return Err(ApiError::field(
-                "ts_min",
-                format!("{ts} min: expected a sample time from 5 to 240 min that divides 1440"),
-            ));
-        }
-        cfg.ts_min = ts;
-    }
-    if let Some(h) = req.horizon {
-        cfg.horizon = h;
-    }
-    if cfg.horizon == 0 || cfg.horizon as f64 * cfg.ts_min > MAX_HORIZON_MIN {
-        return Err(ApiError::field(
-            "horizon",
-            format!(
-                "{} samples of {} min: expected 1 to {} samples (at most 2 days)",
-                cfg.horizon,
-                cfg.ts_min,
-                (MAX_HORIZON_MIN / cfg.ts_min) as usize
-            ),
-        ));
-    }
-    if let Some(nc) = req.control_horizon {
-        if nc == 0 || nc > MAX_CONTROL_HORIZON {
-            return Err(ApiError::field(
-                "control_horizon",
-                format!("{nc}: expected 1 to {MAX_CONTROL_HORIZON} free doses"),
-            ));
-        }
-        cfg.control_horizon = nc;
-    }
-    cfg.dose_model = parse_dose_model(req.dose_model.as_deref())?;
-    cfg.max_exact_nodes = cfg.max_exact_nodes.min(MAX_EXACT_NODES);
-    cfg.validate().map_err(|e| config_error(&e))?;
+    let mut cfg = settings_input(req)
+        .config(&SETTINGS_BOUNDS)
+        .map_err(|e| ApiError::from_hpa("params", &e))?;
+    cfg.dose_times_min.sort_by(f64::total_cmp);
     Ok(cfg)
 }
 
@@ -622,15 +517,20 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         cfg.initial_state = run_in.x.last().copied();
     }
 
-    let res = run_closed_loop(&patient, &cfg, &reference, days).map_err(|e| config_error(&e))?;
+    let res = run_closed_loop(&patient, &cfg, &reference, days)
+        .map_err(|e| ApiError::from_hpa("params", &e))?;
     let step = sample_min as usize;
 
     let mut comparison = Vec::new();
     let mut measured_cmp = None;
-    let x0 =
-        hpa_core::plant::simulate::PlantState::new(res.trajectory.x.first().copied().ok_or_else(
-            || config_error(&HpaError::numerical("closed loop", "empty trajectory")),
-        )?);
+    let x0 = hpa_core::plant::simulate::PlantState::new(
+        res.trajectory.x.first().copied().ok_or_else(|| {
+            ApiError::from_hpa(
+                "params",
+                &HpaError::numerical("closed loop", "empty trajectory"),
+            )
+        })?,
+    );
     if req.compare.unwrap_or(true) {
         for (name, label, reg) in [
             ("hc20", "Standard 20 mg/day (12/4/4 mg)", Regimen::hc20()),
@@ -677,11 +577,12 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
     let mut warnings = warnings_for(&res, &cfg, &goal, !req.params.is_empty());
     warnings.extend(measured_cmp.iter().filter_map(mismatch_warning));
 
+    let shown = DoseDisplay::new(cfg.dose_step_mg, cfg.quantize != Quantize::None);
     let schedule = res
         .decisions
         .iter()
         .map(|d| PlannedDose {
-            item: ScheduleItem::new(d.t_min, d.dose_mg),
+            item: ScheduleItem::shown(d.t_min, d.dose_mg, shown),
             continuous_mg: d
                 .continuous_mg
                 .is_finite()
@@ -696,7 +597,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         .enumerate()
         .map(|(i, &t)| DaySummary {
             day: i as u32 + 1,
-            total_mg: round_sig(t, 6),
+            total_mg: shown.value(t),
             tablets: daily_tablets(&res, i as u32 + 1),
             daily_max_reached: is_at(t, cfg.daily_max_mg),
         })

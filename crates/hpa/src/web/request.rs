@@ -3,46 +3,41 @@
 
 use std::collections::BTreeMap;
 
-use hpa_core::design::equilibrium::equilibrium;
+use hpa_core::HpaError;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen, check_dose_mg, parse_clock};
 use hpa_core::model::circadian::DAY_MIN;
-use hpa_core::patient::{Patient, Preset};
+use hpa_core::patient::Patient;
 use hpa_core::plant::simulate::{Plant, PlantState, Trajectory, simulate};
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
-
-/// Longest simulated or planned period accepted by the API [days].
-pub const MAX_DAYS: u32 = 14;
-/// Default number of days (the CLI's default).
-pub const DEFAULT_DAYS: u32 = 6;
-/// Most one-off doses, measurements or reference points in one request.
-pub const MAX_LIST_ITEMS: usize = 1440;
-/// Coarsest output sampling accepted [min].
-pub const MAX_SAMPLE_MIN: f64 = 60.0;
+pub use super::limits::{
+    DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_REGIMEN_ITEMS, MAX_SAMPLE_MIN,
+};
+use crate::app::numbers::{DoseDisplay, round_sig};
+use crate::app::parse;
+use crate::app::patient::{PatientSpec, parse_preset};
 
 /// A patient: preset name plus parameter overrides by the paper's names.
+pub fn patient_spec(preset: &str, params: &BTreeMap<String, f64>) -> Result<PatientSpec, ApiError> {
+    let preset = parse_preset(preset).map_err(|e| ApiError::from_hpa("patient", &e))?;
+    Ok(PatientSpec {
+        preset,
+        overrides: params.iter().map(|(k, v)| (k.clone(), *v)).collect(),
+    })
+}
+
+/// The patient of [`patient_spec`].
 pub fn build_patient(preset: &str, params: &BTreeMap<String, f64>) -> Result<Patient, ApiError> {
-    let preset: Preset = preset
-        .parse()
-        .map_err(|e: hpa_core::HpaError| ApiError::field("patient", e.to_string()))?;
-    let mut p = Patient::preset(preset);
-    for (k, v) in params {
-        p.set_param(k, *v)
-            .map_err(|e| ApiError::from_hpa(format!("params.{k}"), &e))?;
-    }
-    Ok(p)
+    patient_spec(preset, params)?
+        .build()
+        .map_err(|e| ApiError::from_hpa("params", &e))
 }
 
 /// `days`: 1..=14, default 6.
 pub fn check_days(days: Option<u32>) -> Result<u32, ApiError> {
     let d = days.unwrap_or(DEFAULT_DAYS);
-    if d == 0 || d > MAX_DAYS {
-        return Err(ApiError::field(
-            "days",
-            format!("days = {d}: expected a whole number of days from 1 to {MAX_DAYS}"),
-        ));
-    }
+    parse::days(d, MAX_DAYS).map_err(|e| ApiError::from_hpa("days", &e))?;
     Ok(d)
 }
 
@@ -62,9 +57,7 @@ pub fn check_sample_min(s: Option<f64>) -> Result<f64, ApiError> {
 pub fn parse_dose_model(s: Option<&str>) -> Result<DoseModel, ApiError> {
     match s {
         None => Ok(DoseModel::Bolus),
-        Some(s) => s
-            .parse()
-            .map_err(|e: hpa_core::HpaError| ApiError::field("dose_model", e.to_string())),
+        Some(s) => parse::dose_model(s).map_err(|e| ApiError::from_hpa("dose_model", &e)),
     }
 }
 
@@ -85,9 +78,6 @@ pub struct ClockDose {
     pub dose_mg: f64,
 }
 
-/// Most doses a day in a regimen (one every half hour).
-pub const MAX_REGIMEN_ITEMS: usize = 48;
-
 fn too_many_regimen_items(field: &str, n: usize) -> ApiError {
     ApiError::field(
         field,
@@ -100,7 +90,10 @@ pub fn parse_regimen(field: &str, spec: Option<&RegimenSpec>) -> Result<Regimen,
     match spec {
         None => Ok(Regimen { items: vec![] }),
         Some(RegimenSpec::Text(s)) => {
-            let r = Regimen::parse(s).map_err(|e| ApiError::field(field, e.to_string()))?;
+            let r = parse::regimen(s).map_err(|e| match e {
+                HpaError::InvalidSetting { detail, .. } => ApiError::field(field, detail),
+                e => ApiError::field(field, e.to_string()),
+            })?;
             if r.items.len() > MAX_REGIMEN_ITEMS {
                 return Err(too_many_regimen_items(field, r.items.len()));
             }
@@ -226,30 +219,18 @@ pub fn initial_state(
     patient: &Patient,
     spec: Option<&InitialSpec>,
 ) -> Result<PlantState, ApiError> {
-    match spec {
-        None => equilibrium_state(patient),
-        Some(InitialSpec::Named(s)) if s == "equilibrium" => equilibrium_state(patient),
-        Some(InitialSpec::Named(s)) => Err(ApiError::field(
-            "initial",
-            format!("`{s}`: expected \"equilibrium\" or [CRH, ACTH, cortisol]"),
-        )),
-        Some(InitialSpec::State(x)) => {
-            if x.iter().all(|v| v.is_finite() && (0.0..=1e4).contains(v)) {
-                Ok(PlantState::new(*x))
-            } else {
-                Err(ApiError::field(
-                    "initial",
-                    format!("{x:?}: expected three concentrations from 0 to 10000"),
-                ))
-            }
+    let given = match spec {
+        None => None,
+        Some(InitialSpec::Named(s)) if s == "equilibrium" => None,
+        Some(InitialSpec::Named(s)) => {
+            return Err(ApiError::field(
+                "initial",
+                format!("`{s}`: expected \"equilibrium\" or [CRH, ACTH, cortisol]"),
+            ));
         }
-    }
-}
-
-fn equilibrium_state(patient: &Patient) -> Result<PlantState, ApiError> {
-    equilibrium(patient)
-        .map(|e| PlantState::new(e.state))
-        .map_err(|e| ApiError::from_hpa("params", &e))
+        Some(InitialSpec::State(x)) => Some(*x),
+    };
+    parse::initial_state(patient, given).map_err(|e| ApiError::from_hpa("params", &e))
 }
 
 /// Simulate a patient under `events` from `x0` for `days`, sampled every `sample_min`.
@@ -264,15 +245,6 @@ pub fn run_simulation(
     let plant = Plant::new(patient, dose_model);
     simulate(&plant, x0, events, f64::from(days) * DAY_MIN, sample_min)
         .map_err(|e| ApiError::from_hpa("params", &e))
-}
-
-/// Round to `digits` significant digits (keeps the JSON short; the model is not that precise).
-pub fn round_sig(x: f64, digits: i32) -> f64 {
-    if x == 0.0 || !x.is_finite() {
-        return x;
-    }
-    let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
-    (x * scale).round() / scale
 }
 
 /// Curves as columns, ready for a chart.
@@ -314,25 +286,6 @@ impl Curves {
         }
         c
     }
-}
-
-/// Linear interpolation of a sampled trajectory's cortisol at `t_min`.
-pub fn cortisol_at(tr: &Trajectory, t_min: f64) -> f64 {
-    let t = &tr.t_min;
-    let i = t.partition_point(|&s| s <= t_min);
-    if i == 0 {
-        return tr.x[0][2];
-    }
-    if i >= t.len() {
-        return tr.x[t.len() - 1][2];
-    }
-    let (t0, t1) = (t[i - 1], t[i]);
-    let w = if t1 > t0 {
-        (t_min - t0) / (t1 - t0)
-    } else {
-        0.0
-    };
-    tr.x[i - 1][2] * (1.0 - w) + tr.x[i][2] * w
 }
 
 /// Measured against predicted cortisol.
@@ -377,7 +330,7 @@ pub fn compare_measurements(
             clock: hpa_core::dosing::format_clock(t),
             t_min: t,
             measured_ug_dl: y,
-            predicted_ug_dl: round_sig(cortisol_at(tr, t), 5),
+            predicted_ug_dl: round_sig(tr.cortisol_at(t), 5),
         })
         .collect();
     let n = points.len() as f64;
@@ -440,12 +393,22 @@ pub struct ScheduleItem {
 }
 
 impl ScheduleItem {
+    /// A dose as given (to 6 significant digits).
     pub fn new(t_min: f64, dose_mg: f64) -> Self {
+        Self::with_dose(t_min, round_sig(dose_mg, 6))
+    }
+
+    /// A planned dose as `display` shows it (to the dose step's precision).
+    pub fn shown(t_min: f64, dose_mg: f64, display: DoseDisplay) -> Self {
+        Self::with_dose(t_min, display.value(dose_mg))
+    }
+
+    fn with_dose(t_min: f64, dose_mg: f64) -> Self {
         ScheduleItem {
             day: (t_min / DAY_MIN).floor() as u32 + 1,
             clock: hpa_core::dosing::format_clock(t_min),
             t_min,
-            dose_mg: round_sig(dose_mg, 6),
+            dose_mg,
             tablets: super::tablets::format_tablets(dose_mg),
         }
     }

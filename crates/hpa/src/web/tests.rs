@@ -866,3 +866,33 @@ async fn every_list_at_its_limit_fits_in_the_body_limit() {
     assert_eq!(s, StatusCode::BAD_REQUEST, "{v}");
     assert_eq!(v["field"], "doses", "{v}");
 }
+
+#[tokio::test]
+async fn recommended_doses_and_totals_read_to_the_dose_steps_precision() {
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 2, "compare": false,
+               "dose_step_mg": 2.5, "sample_min": 60}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let mut totals = [0i64; 2];
+    for d in v["schedule"].as_array().unwrap() {
+        let text = d["dose_mg"].to_string();
+        // A multiple of 2.5 mg with at most one decimal, as the JSON text reads.
+        assert!(
+            text.split('.').nth(1).is_none_or(|f| f == "5" || f == "0"),
+            "{text}"
+        );
+        let halves = (d["dose_mg"].as_f64().unwrap() * 2.0).round() as i64;
+        assert_eq!(halves % 5, 0, "{text}");
+        totals[d["day"].as_u64().unwrap() as usize - 1] += halves;
+    }
+    for (i, day) in v["days_summary"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(
+            (day["total_mg"].as_f64().unwrap() * 2.0).round() as i64,
+            totals[i]
+        );
+        assert!(totals[i] <= 60, "{day}");
+    }
+}
