@@ -15,7 +15,7 @@ use super::reference::Reference;
 use super::settings::{ControllerSettings, MAX_DAYS};
 use crate::design::feasibility::Feasibility;
 use crate::dosing::{DoseEvent, check_dose_mg, format_clock};
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, Setting};
 use crate::model::circadian::DAY_MIN;
 use crate::patient::Patient;
 
@@ -146,8 +146,8 @@ pub fn next_doses(
             .chain(measurements.iter().map(|m| m.t_min))
             .find(|t| *t > now);
         if let Some(t) = late.or((now.is_nan() || now < 0.0).then_some(now)) {
-            return Err(HpaError::input(
-                "now",
+            return Err(HpaError::setting(
+                Setting::Now,
                 format!(
                     "{} is before the history's entry at {}; expected a time at or after the last dose and measurement",
                     day_clock(now),

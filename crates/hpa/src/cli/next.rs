@@ -2,7 +2,7 @@
 //! the cortisol measured, then prints the recommended doses of the next days as CSV
 //! `day,clock,dose_mg` (stdout, or `--out FILE` written atomically).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::HpaError;
@@ -11,13 +11,14 @@ use hpa_core::control::{Measurement, next_doses};
 use hpa_core::dosing::{DoseEvent, parse_clock};
 use hpa_core::model::circadian::DAY_MIN;
 
-use super::controller_args::{ControllerArgs, as_flag};
-use super::mpc::decisions_csv;
+use super::controller_args::ControllerArgs;
+use super::flags::{cli_error, whole};
+use super::mpc::{decisions_csv, dose_display};
 use super::patient_args::PatientArgs;
-use super::simulate::check_days;
+use crate::app::parse;
 use crate::io::doses::read_doses_file;
 use crate::io::measurements::read_measurements_file;
-use crate::io::output::{check_output_path, write_atomic};
+use crate::io::output::{Plan, Staged};
 use crate::io::reference::reference_arg;
 
 /// Most days of recommendations printed.
@@ -40,7 +41,7 @@ pub struct Args {
     #[arg(long, value_name = "DAY,HH:MM")]
     pub now: Option<String>,
     /// Days of recommendations from now (1–30).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
     /// Output CSV file (stdout without it).
     #[arg(long, value_name = "FILE.csv")]
@@ -62,10 +63,8 @@ fn parse_now(spec: &str) -> Result<f64> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    check_days(a.days, MAX_NEXT_DAYS)?;
-    if let Some(p) = &a.out {
-        check_output_path(p, None).context("--out")?;
-    }
+    parse::days(a.days, MAX_NEXT_DAYS).map_err(cli_error)?;
+    output_plan(&a).check(None)?;
     let now = a.now.as_deref().map(parse_now).transpose()?;
     if a.doses.is_none() && a.measurements.is_none() && now.is_none() {
         bail!("no history: give --doses, --measurements or --now");
@@ -90,7 +89,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let next = next_doses(
         &patient,
-        settings,
+        settings.clone(),
         reference,
         &doses,
         &measurements,
@@ -104,15 +103,36 @@ pub fn run(a: Args) -> Result<()> {
         {
             anyhow::Error::from(e)
         }
-        _ => as_flag(e),
+        _ => a.patient.explain(e),
     })?;
-    let csv = decisions_csv(&next.doses);
-    match &a.out {
-        Some(p) => write_atomic(p, csv.as_bytes())?,
-        None => print!("{csv}"),
-    }
+    let csv = decisions_csv(&next.doses, dose_display(&settings));
+    let mut staged = Staged::new();
+    staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
+    staged.commit()?;
     for e in &next.events {
         eprintln!("hpa: note: {e}");
     }
     Ok(())
+}
+
+/// The files `hpa next` reads and writes.
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    if let Some(p) = &a.patient.params {
+        plan.input("--params", p);
+    }
+    if let Some(p) = &a.doses {
+        plan.input("--doses", p);
+    }
+    if let Some(p) = &a.measurements {
+        plan.input("--measurements", p);
+    }
+    let reference = Path::new(&a.controller.reference);
+    if reference.is_file() {
+        plan.input("--reference", reference);
+    }
+    if let Some(p) = &a.out {
+        plan.output("--out", p);
+    }
+    plan
 }
