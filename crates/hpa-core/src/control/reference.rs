@@ -2,6 +2,7 @@
 //! afternoon" sinusoid r(t) = 10 + 5·cos(2π(t − 840)/1440) (peak 15 µg/dL at 14:00, trough 5 at
 //! 02:00), or a daily table of (clock minute, cortisol) points interpolated linearly and repeated
 //! every day (wrapping from the last point of the day to the first point of the next).
+//! [`Reference::healthy`] tabulates the published healthy 24-h profile ([`healthy_ug_dl`]).
 
 use crate::error::{HpaError, Result};
 use crate::model::circadian::DAY_MIN;
@@ -31,7 +32,44 @@ fn check_level(what: &str, v: f64) -> Result<f64> {
     }
 }
 
+/// Healthy 24-h serum cortisol (Debono et al. 2009, J Clin Endocrinol Metab, 33 subjects sampled
+/// every 20 min): peak [`HEALTHY_PEAK`] at 08:30, nadir [`HEALTHY_NADIR`] at 00:20.
+pub const HEALTHY_PEAK: (f64, f64) = (510.0, 15.5);
+/// (clock minute, µg/dL) of the healthy nadir; Debono reports below 2.0 (1.5–2.5) µg/dL.
+pub const HEALTHY_NADIR: (f64, f64) = (20.0, 1.8);
+
+/// A smooth (C¹) curve through the healthy profile at clock minute `t_min` [µg/dL]. Rise from the
+/// nadir to the peak: `n + (P − n)(1 − cos πu²)/2`, u the fraction of 00:20→08:30 (flat until
+/// about 02:00, half-way by about 05:50); fall from the peak to the next nadir:
+/// `n + (P − n)(1 + cos πv^0.6)/2`, v the fraction of 08:30→00:20 (quick after the peak, slow at
+/// night: about 10.7 at 12:00, 5.8 at 16:00, 2.8 at 20:00). Daily mean 6.41 µg/dL.
+pub fn healthy_ug_dl(t_min: f64) -> f64 {
+    let ((tn, n), (tp, p)) = (HEALTHY_NADIR, HEALTHY_PEAK);
+    let t = t_min.rem_euclid(DAY_MIN);
+    let shape = if (tn..=tp).contains(&t) {
+        let u = (t - tn) / (tp - tn);
+        (1.0 - (std::f64::consts::PI * u * u).cos()) / 2.0
+    } else {
+        let since_peak = if t > tp { t - tp } else { t + DAY_MIN - tp };
+        let v = since_peak / (tn + DAY_MIN - tp);
+        (1.0 + (std::f64::consts::PI * v.powf(0.6)).cos()) / 2.0
+    };
+    n + (p - n) * shape
+}
+
 impl Reference {
+    /// The healthy profile [`healthy_ug_dl`] as a daily table, one point every 5 minutes.
+    pub fn healthy() -> Self {
+        Reference::Table(
+            (0..288)
+                .map(|i| {
+                    let t = f64::from(i) * 5.0;
+                    (t, healthy_ug_dl(t))
+                })
+                .collect(),
+        )
+    }
+
     /// A constant reference, checked.
     pub fn constant(ug_dl: f64) -> Result<Self> {
         Ok(Reference::Constant(check_level("reference", ug_dl)?))
@@ -168,5 +206,51 @@ mod tests {
         );
         assert!(Reference::table(vec![(1440.0, 1.0)]).is_err());
         assert_eq!(Reference::parse(" 15 ").unwrap(), Reference::Constant(15.0));
+    }
+    #[test]
+    fn healthy_profile_passes_through_the_published_peak_and_nadir() {
+        let (tp, p) = HEALTHY_PEAK;
+        let (tn, n) = HEALTHY_NADIR;
+        assert!((healthy_ug_dl(tp) - 15.5).abs() < 1e-12 && (healthy_ug_dl(tn) - n).abs() < 1e-12);
+        // The peak and the nadir are the extremes of the day (1-minute scan).
+        let day: Vec<f64> = (0..1440).map(|m| healthy_ug_dl(m as f64)).collect();
+        let max = day.iter().cloned().fold(f64::MIN, f64::max);
+        let min = day.iter().cloned().fold(f64::MAX, f64::min);
+        assert!((max - p).abs() < 1e-9 && (min - n).abs() < 1e-9 && n < 2.0);
+        // Flat until 02:00, rising by 04:00 (Debono: the rise starts between 02:00 and 04:00).
+        assert!(healthy_ug_dl(120.0) < n + 0.1 && healthy_ug_dl(240.0) > n + 1.0);
+        // Periodic, and without a kink: one-sided slopes agree at both joins and at midnight to
+        // 0.002 µg/dL/min, 3 % of the steepest slope of the day (0.07 µg/dL/min in the rise).
+        assert!((healthy_ug_dl(-30.0) - healthy_ug_dl(1410.0)).abs() < 1e-12);
+        for t in [tn, tp, 0.0] {
+            let h = 1e-4;
+            let left = (healthy_ug_dl(t) - healthy_ug_dl(t - h)) / h;
+            let right = (healthy_ug_dl(t + h) - healthy_ug_dl(t)) / h;
+            assert!((left - right).abs() < 2e-3, "slope jump at {t}: {left} vs {right}");
+        }
+        // Below 3 µg/dL only in the night, 19:30–04:00.
+        for m in 0..1440 {
+            let night = !(240..1170).contains(&m);
+            assert!(night || day[m] >= 3.0, "{m}: {}", day[m]);
+        }
+    }
+
+    #[test]
+    fn healthy_table_matches_the_curve_and_its_mean() {
+        let r = Reference::healthy();
+        // Between the 5-minute points the table is within 0.02 µg/dL of the curve.
+        let worst = (0..14400)
+            .map(|i| {
+                let t = i as f64 * 0.1;
+                (r.value(t) - healthy_ug_dl(t)).abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst < 0.02, "{worst}");
+        // Daily mean against a 0.01-minute midpoint rule on the curve itself.
+        let fine = (0..144_000)
+            .map(|i| healthy_ug_dl((i as f64 + 0.5) * 0.01))
+            .sum::<f64>()
+            / 144_000.0;
+        assert!((r.daily_mean() - fine).abs() < 0.01 && (fine - 6.41).abs() < 0.01, "{fine}");
     }
 }
