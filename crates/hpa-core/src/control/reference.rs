@@ -226,7 +226,10 @@ mod tests {
             let h = 1e-4;
             let left = (healthy_ug_dl(t) - healthy_ug_dl(t - h)) / h;
             let right = (healthy_ug_dl(t + h) - healthy_ug_dl(t)) / h;
-            assert!((left - right).abs() < 2e-3, "slope jump at {t}: {left} vs {right}");
+            assert!(
+                (left - right).abs() < 2e-3,
+                "slope jump at {t}: {left} vs {right}"
+            );
         }
         // Below 3 µg/dL only in the night, 19:30–04:00.
         for m in 0..1440 {
@@ -251,6 +254,9 @@ mod tests {
             .map(|i| healthy_ug_dl((i as f64 + 0.5) * 0.01))
             .sum::<f64>()
             / 144_000.0;
-        assert!((r.daily_mean() - fine).abs() < 0.01 && (fine - 6.41).abs() < 0.01, "{fine}");
+        assert!(
+            (r.daily_mean() - fine).abs() < 0.01 && (fine - 6.41).abs() < 0.01,
+            "{fine}"
+        );
     }
 }

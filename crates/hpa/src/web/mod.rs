@@ -304,3 +304,5 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()>> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_clinical;

@@ -10,25 +10,24 @@
 //! parameters may not fit the patient.
 
 use std::collections::BTreeMap;
-use std::sync::OnceLock;
 
+use hpa_core::HpaError;
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{MpcConfig, Quantize};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock, parse_clock};
 use hpa_core::metrics::{Metrics, metrics};
 use hpa_core::model::circadian::DAY_MIN;
-use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::simulate::Trajectory;
-use hpa_core::{HpaError, design::equilibrium::equilibrium};
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
 use super::presets::NORMAL_CORTISOL_UG_DL;
 use super::request::{
-    Curves, MAX_LIST_ITEMS, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem,
-    build_patient, check_days, compare_measurements, initial_state, mismatch_warning,
-    parse_dose_model, parse_measurements, parse_regimen, round_sig, run_simulation,
+    Curves, HPA_VERSION, MAX_LIST_ITEMS, Measurement, MeasurementComparison, RegimenSpec,
+    ScheduleItem, build_patient, check_days, compare_measurements, initial_state, mismatch_warning,
+    parameter_table, parse_dose_model, parse_measurements, parse_regimen, round_sig,
+    run_simulation,
 };
 
 /// Dose steps offered: the half 5 mg tablet and the whole one.
@@ -106,6 +105,9 @@ pub struct Settings {
     pub sample_min: u32,
     /// `untreated` or `current_regimen`.
     pub start: &'static str,
+    /// Assay noise on the controller's cortisol samples [µg/dL SD] (0: none) and its seed.
+    pub assay_noise_sd_ug_dl: f64,
+    pub noise_seed: u64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -171,7 +173,10 @@ pub struct Comparison {
 /// The response body.
 #[derive(Debug, Clone, Serialize)]
 pub struct RecommendResponse {
+    pub hpa_version: &'static str,
     pub patient: String,
+    /// Every parameter used (preset plus overrides, dose-model parameters included).
+    pub parameters: BTreeMap<&'static str, f64>,
     pub days: u32,
     pub settings: Settings,
     pub goal: Goal,
@@ -217,37 +222,10 @@ fn config_error(e: &HpaError) -> ApiError {
     }
 }
 
-/// The healthy individual's daily cortisol profile: the normal preset simulated from its
-/// equilibrium for 6 days without doses, day 6 sampled every 10 minutes (periodic by then).
-pub fn healthy_profile() -> Result<&'static [(f64, f64)], ApiError> {
-    static PROFILE: OnceLock<Result<Vec<(f64, f64)>, String>> = OnceLock::new();
-    let r = PROFILE.get_or_init(|| {
-        let p = Patient::preset(Preset::Normal);
-        let x0 = equilibrium(&p).map_err(|e| e.to_string())?.state;
-        let tr = run_simulation(
-            &p,
-            DoseModel::Bolus,
-            hpa_core::plant::simulate::PlantState::new(x0),
-            &[],
-            6,
-            10.0,
-        )
-        .map_err(|e| e.error)?;
-        Ok(tr
-            .t_min
-            .iter()
-            .zip(&tr.x)
-            .filter(|(t, _)| **t >= 5.0 * DAY_MIN && **t < 6.0 * DAY_MIN)
-            .map(|(t, x)| (t - 5.0 * DAY_MIN, x[2]))
-            .collect())
-    });
-    r.as_deref().map_err(|e| {
-        ApiError::status(
-            axum::http::StatusCode::INTERNAL_SERVER_ERROR,
-            format!("cannot compute the healthy profile: {e}"),
-        )
-    })
-}
+/// Lowest daily-mean goal accepted [µg/dL]: the lower end of the healthy nadir's 95 % range
+/// (Debono 2009: 1.5–2.5 µg/dL at about 00:20). Below it the controller would plan no
+/// hydrocortisone at all, which is never replacement.
+pub const MIN_GOAL_MEAN_UG_DL: f64 = 1.5;
 
 fn parse_reference(spec: &ReferenceSpec) -> Result<(Reference, Goal), ApiError> {
     let bad = |e: HpaError| ApiError::field("reference", e.to_string());
@@ -263,9 +241,10 @@ fn parse_reference(spec: &ReferenceSpec) -> Result<(Reference, Goal), ApiError> 
             "sinusoid 10 + 5·cos(2π(t − 14:00)/24 h) µg/dL: 15 at 14:00, 5 at 02:00".to_string(),
         ),
         ReferenceSpec::Name(s) if s == "healthy" => (
-            Reference::table(healthy_profile()?.to_vec()).map_err(bad)?,
+            Reference::healthy(),
             "healthy",
-            "the healthy individual's daily profile (normal preset, day 6 from equilibrium)"
+            "the published healthy 24-h profile (Debono 2009): 15.5 µg/dL at 08:30, 1.8 at \
+             00:20, rising from about 02:00"
                 .to_string(),
         ),
         ReferenceSpec::Name(s) => match s.trim().parse::<f64>() {
@@ -300,6 +279,17 @@ fn parse_reference(spec: &ReferenceSpec) -> Result<(Reference, Goal), ApiError> 
         }
     };
     let mean = r.daily_mean();
+    if mean < MIN_GOAL_MEAN_UG_DL {
+        return Err(ApiError::field(
+            "reference",
+            format!(
+                "a goal with a daily mean of {} µg/dL is below the physiological floor of \
+                 {MIN_GOAL_MEAN_UG_DL} µg/dL (the healthy night-time nadir): expected a goal \
+                 from {MIN_GOAL_MEAN_UG_DL} µg/dL, for example 10",
+                round_sig(mean, 3)
+            ),
+        ));
+    }
     Ok((
         r,
         Goal {
@@ -491,13 +481,8 @@ fn warnings_for(
     }
     let m = &res.metrics;
     let [lo, hi] = NORMAL_CORTISOL_UG_DL;
-    if m.min_cortisol_ug_dl < lo {
-        w.push(format!(
-            "Predicted cortisol falls to {:.1} µg/dL, below the normal range ({lo}–{hi} µg/dL), \
-             from day 2 on.",
-            m.min_cortisol_ug_dl
-        ));
-    }
+    w.extend(low_outside_night_warning(&res.trajectory));
+    w.extend(daily_total_warnings(&res.daily_totals_mg));
     if m.max_cortisol_ug_dl > hi {
         w.push(format!(
             "Predicted cortisol peaks at {:.1} µg/dL, above the normal range ({lo}–{hi} µg/dL).",
@@ -516,6 +501,148 @@ fn warnings_for(
         }
     }
     w
+}
+
+/// The usual daily replacement of hydrocortisone [mg/day] (Endocrine Society guideline,
+/// Bornstein 2016: 15–25 mg/day in two or three doses).
+pub const USUAL_DAILY_MG: [f64; 2] = [15.0, 25.0];
+/// The normal night-time dip `[from, to)` in clock minutes, 19:30–04:00: the hours in which the
+/// healthy profile ([`hpa_core::control::reference::healthy_ug_dl`]) is itself below 3 µg/dL.
+pub const NIGHT_DIP_MIN: [f64; 2] = [1170.0, 240.0];
+
+fn in_night_dip(t_min: f64) -> bool {
+    let c = t_min.rem_euclid(DAY_MIN);
+    c >= NIGHT_DIP_MIN[0] || c < NIGHT_DIP_MIN[1]
+}
+
+/// Clock minutes as ranges "HH:MM–HH:MM" (consecutive minutes joined).
+fn clock_ranges(minutes: &[bool]) -> String {
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < minutes.len() {
+        if !minutes[i] {
+            i += 1;
+            continue;
+        }
+        let j = (i..minutes.len())
+            .find(|&j| !minutes[j])
+            .unwrap_or(minutes.len());
+        parts.push(format!(
+            "{}–{}",
+            format_clock(i as f64),
+            format_clock(j as f64)
+        ));
+        i = j;
+    }
+    parts.join(", ")
+}
+
+/// Predicted cortisol below the normal range's lower limit outside the night-time dip, from day 2
+/// (or day 1 of a one-day plan): which threshold, at which clock times, on which days, how low.
+pub(super) fn low_outside_night_warning(tr: &Trajectory) -> Option<String> {
+    let lo = NORMAL_CORTISOL_UG_DL[0];
+    let from = if tr.t_min.last().copied().unwrap_or(0.0) > DAY_MIN {
+        DAY_MIN
+    } else {
+        0.0
+    };
+    let mut minutes = vec![false; DAY_MIN as usize];
+    let mut days: Vec<u32> = Vec::new();
+    let mut lowest: Option<(f64, f64)> = None;
+    for (t, x) in tr.t_min.iter().zip(&tr.x) {
+        if *t < from || x[2] >= lo || in_night_dip(*t) {
+            continue;
+        }
+        minutes[(t.rem_euclid(DAY_MIN) as usize).min(DAY_MIN as usize - 1)] = true;
+        let day = (t / DAY_MIN).floor() as u32 + 1;
+        if days.last() != Some(&day) {
+            days.push(day);
+        }
+        if lowest.is_none_or(|(_, c)| x[2] < c) {
+            lowest = Some((*t, x[2]));
+        }
+    }
+    let (t_low, c_low) = lowest?;
+    Some(format!(
+        "Predicted cortisol falls below {lo} µg/dL (the lower limit of the normal range) outside \
+         the normal night-time dip ({}–{}, when healthy cortisol is that low too): at {} on day \
+         {}, lowest {:.1} µg/dL at {} on day {}. Low cortisol in the daytime is felt as tiredness, \
+         nausea or dizziness; consider a later or an additional dose.",
+        format_clock(NIGHT_DIP_MIN[0]),
+        format_clock(NIGHT_DIP_MIN[1]),
+        clock_ranges(&minutes),
+        days_text(&days),
+        c_low,
+        format_clock(t_low),
+        (t_low / DAY_MIN).floor() as u32 + 1
+    ))
+}
+
+/// Daily totals outside the usual replacement of 15–25 mg/day, with why it matters.
+pub(super) fn daily_total_warnings(totals: &[f64]) -> Vec<String> {
+    let [lo, hi] = USUAL_DAILY_MG;
+    let days_where = |f: &dyn Fn(f64) -> bool| -> Vec<u32> {
+        (1..=totals.len() as u32)
+            .filter(|d| f(totals[*d as usize - 1]))
+            .collect()
+    };
+    let range = |days: &[u32]| {
+        let v: Vec<f64> = days.iter().map(|d| totals[*d as usize - 1]).collect();
+        let (a, b) = (
+            v.iter().cloned().fold(f64::MAX, f64::min),
+            v.iter().cloned().fold(f64::MIN, f64::max),
+        );
+        if a == b {
+            format!("{a} mg")
+        } else {
+            format!("{a}–{b} mg")
+        }
+    };
+    let mut w = Vec::new();
+    let below = days_where(&|t| t < lo - 1e-9);
+    if !below.is_empty() {
+        w.push(format!(
+            "The daily total is {} on day {}, below the usual replacement of {lo}–{hi} mg/day \
+             (Endocrine Society guideline): too little hydrocortisone risks tiredness, weight \
+             loss and adrenal crisis. Check the goal and the patient's parameters before lowering \
+             the dose.",
+            range(&below),
+            days_text(&below)
+        ));
+    }
+    let above = days_where(&|t| t > hi + 1e-9);
+    if !above.is_empty() {
+        w.push(format!(
+            "The daily total is {} on day {}, above the usual replacement of {lo}–{hi} mg/day \
+             (Endocrine Society guideline): long-term over-replacement is associated with weight \
+             gain, bone loss, diabetes and higher mortality.",
+            range(&above),
+            days_text(&above)
+        ));
+    }
+    w
+}
+
+/// The plan's mean daily total (from day 2 when there is one) more than a third below what the
+/// patient takes now.
+pub(super) fn below_current_warning(totals: &[f64], current: &Regimen) -> Option<String> {
+    let now = current.daily_total_mg();
+    let planned = if totals.len() > 1 {
+        &totals[1..]
+    } else {
+        totals
+    };
+    let mean = planned.iter().sum::<f64>() / planned.len().max(1) as f64;
+    (now > 0.0 && mean < now * 2.0 / 3.0).then(|| {
+        format!(
+            "The plan gives {} mg/day on average, more than a third below the {} mg/day the \
+             patient takes now: a sudden cut of hydrocortisone can bring on symptoms of adrenal \
+             insufficiency or a crisis. Reduce gradually, if at all, and follow the patient's \
+             symptoms.",
+            round_sig(mean, 3),
+            round_sig(now, 4)
+        )
+    })
 }
 
 /// Days on the current regimen before the plan when `start` is `current_regimen`.
@@ -675,6 +802,9 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         );
     }
     let mut warnings = warnings_for(&res, &cfg, &goal, !req.params.is_empty());
+    if req.current_regimen.is_some() {
+        warnings.extend(below_current_warning(&res.daily_totals_mg, &current));
+    }
     warnings.extend(measured_cmp.iter().filter_map(mismatch_warning));
 
     let schedule = res
@@ -703,7 +833,9 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         .collect();
 
     Ok(RecommendResponse {
+        hpa_version: HPA_VERSION,
         patient: req.patient.clone(),
+        parameters: parameter_table(&patient),
         days,
         settings: Settings {
             preset: cfg.preset.clone(),
@@ -726,6 +858,8 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             } else {
                 "untreated"
             },
+            assay_noise_sd_ug_dl: cfg.assay_noise_sd_ug_dl,
+            noise_seed: cfg.noise_seed,
         },
         assumptions: assumptions(&cfg, &goal, patient.preset.name(), on_current),
         goal,

@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
 use super::request::{
-    Curves, DayDose, InitialSpec, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem,
-    build_patient, check_days, check_sample_min, compare_measurements, daily_totals, initial_state,
-    mismatch_warning, parse_dose_model, parse_doses, parse_measurements, parse_regimen,
-    run_simulation,
+    Curves, DayDose, HPA_VERSION, InitialSpec, Measurement, MeasurementComparison, RegimenSpec,
+    ScheduleItem, build_patient, check_days, check_sample_min, compare_measurements, daily_totals,
+    initial_state, mismatch_warning, parameter_table, parse_dose_model, parse_doses,
+    parse_measurements, parse_regimen, run_simulation,
 };
 
 /// The request body. Only `patient` is required.
@@ -34,7 +34,10 @@ pub struct SimulateRequest {
 /// The response body.
 #[derive(Debug, Clone, Serialize)]
 pub struct SimulateResponse {
+    pub hpa_version: &'static str,
     pub patient: String,
+    /// Every parameter used (preset plus overrides, dose-model parameters included).
+    pub parameters: BTreeMap<&'static str, f64>,
     pub days: u32,
     pub dose_model: &'static str,
     pub sample_min: f64,
@@ -62,7 +65,9 @@ pub fn simulate(req: &SimulateRequest) -> Result<SimulateResponse, ApiError> {
     let comparison = compare_measurements(&measured, &tr, "the simulated regimen");
     let warnings = comparison.iter().filter_map(mismatch_warning).collect();
     Ok(SimulateResponse {
+        hpa_version: HPA_VERSION,
         patient: req.patient.clone(),
+        parameters: parameter_table(&patient),
         days,
         dose_model: dose_model.name(),
         sample_min,
