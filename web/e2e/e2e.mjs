@@ -1,12 +1,15 @@
 // End-to-end test of `hpa serve` in Debian's headless chromium, driven by playwright-core.
 //   HPA_URL=http://127.0.0.1:PORT/ node e2e/e2e.mjs [screenshot.png]
-// Loads the page, asks for a recommendation, checks the schedule table, the three charts (drawn,
-// hover values), the CSV export and the print layout, and that the page asked nothing of any
-// other host (no CDN). Exits non-zero on the first failed check.
+// Loads the page, checks its safe defaults, an empty goal and a bad field, asks for a
+// recommendation, checks the schedule table, the three charts (drawn, hover values, text
+// alternatives), the exports, the clinician's print and the patient's handout, saving and
+// reopening a patient, the nmol/L unit, keyboard-only use and a 390-px phone, and that the page
+// asked nothing of any other host (no CDN). Exits non-zero on the first failed check. Saves the
+// screenshot given, and screenshot-phone.png and handout.png next to it.
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
-import { join } from "node:path";
+import { dirname, join } from "node:path";
 
 const url = process.env.HPA_URL;
 const shot = process.argv[2];
@@ -56,15 +59,49 @@ try {
     errors.push(`console: ${m.text()}`);
   });
 
+  const bad = [];
+  page.on("response", (r) => { if (r.status() >= 400 && !expect400) bad.push(`${r.status()} ${r.url()}`); });
+
   await page.goto(url);
   await page.waitForSelector("body[data-ready='1']", { timeout: 10000 });
-  const presets = await page.$$eval("#patient option", (os) => os.map((o) => o.value));
-  check(presets.join() === "normal,primary,secondary", `patient presets listed (${presets})`);
-  const ranges = await page.$$eval("#key-params tbody tr .range", (rs) => rs.map((r) => r.textContent));
-  check(ranges.length >= 4 && ranges.every((r) => r.length > 0), `key parameters with their valid range (${ranges.length})`);
+  await page.waitForTimeout(300);
+  check(bad.length === 0, `no failed request on load, favicon included (${bad.join(", ") || "none"})`);
+  const options = await page.$$eval("#patient option", (os) => os.map((o) => ({ v: o.value, t: o.textContent })));
+  const names = options.map((o) => o.v);
+  const hc = names.filter((n) => n.endsWith("-hc"));
+  check(hc.length === 0 || (names.indexOf(hc[hc.length - 1]) < names.indexOf("primary") && (await page.inputValue("#patient")) === hc[0]),
+    `hydrocortisone presets offered first and chosen by default (${names}; chosen ${await page.inputValue("#patient")})`);
+  check(options.filter((o) => ["primary", "secondary"].includes(o.v)).every((o) => /paper's kinetics \(cortisol half-life 6\.2 h/.test(o.t)),
+    "the paper's presets are labelled with their 6.2-h half-life");
+  check((await page.inputValue("#start")) === "current_regimen", "the plan starts from the current regimen by default");
+  const unlabelled = await page.$$eval("input, select, textarea", (es) => es.filter((e) => !(e.labels?.length) && !e.getAttribute("aria-label")).map((e) => e.id || e.name));
+  check(unlabelled.length === 0, `every input has a label (${unlabelled.join(", ") || "all"})`);
 
+  // The physician's terms: half-life and rise per 10 mg, converted to the model's w3 and kappa.
   await page.selectOption("#patient", "primary");
-  await page.check("input[name=goal][value=constant]");
+  const hl = Number(await page.inputValue("#half-life"));
+  check(Math.abs(hl - Math.LN2 / 0.001871 / 60) < 0.01, `primary's half-life shown as ${hl} h (ln 2 / w3)`);
+  await page.fill("#half-life", "1.5");
+  const w3 = Number(await page.inputValue("input[data-param=w3]"));
+  check(Math.abs(w3 - Math.LN2 / 90) < 1e-8, `a half-life of 1.5 h sets w3 = ${w3} /min`);
+  await page.fill("#rise", "12");
+  check(Number(await page.inputValue("input[data-param=kappa]")) === 1.2, "a rise of 12 µg/dL per 10 mg sets kappa = 1.2");
+  await page.click("#reset-params");
+  check(Number(await page.inputValue("input[data-param=w3]")) === 0.001871, "reset restores the model's values");
+
+  // An empty goal is a clear error at the goal, not a zero-dose plan.
+  await page.fill("#goal-level", "");
+  await page.click("#recommend");
+  const goalErr = await page.evaluate(() => {
+    const g = document.querySelector("#goal-level");
+    const ids = (g.getAttribute("aria-describedby") ?? "").split(" ");
+    const msg = ids.map((i) => document.getElementById(i)).find((e) => e?.classList.contains("field-error"));
+    return { invalid: g.getAttribute("aria-invalid"), msg: msg?.textContent ?? "", hidden: document.querySelector("#results").hidden, focused: document.activeElement === g };
+  });
+  check(goalErr.invalid === "true" && /^Goal: enter the cortisol level/.test(goalErr.msg) && goalErr.hidden && goalErr.focused,
+    `an empty goal is refused at the goal field (${goalErr.msg})`);
+
+  await page.check("#goal-constant");
   await page.fill("#goal-level", "10");
   await page.selectOption("#dose-step", "2.5");
   await page.fill("#measurements", "1, 09:00, 16.5\n2, 15:00, 7.2");
@@ -74,6 +111,7 @@ try {
   console.log(`   recommendation shown after ${Date.now() - tReq} ms`);
   const status = await page.textContent("#status");
   check(status.startsWith("Done"), `status says done (${status})`);
+  check((await page.$$eval("[aria-invalid=true]", (es) => es.length)) === 0, "the goal's error is gone after a good request");
 
   const rows = await page.$$eval("#schedule tbody tr", (rs) => rs.map((r) => Array.from(r.cells, (c) => c.textContent.trim())));
   const doses = rows.filter((r) => /^\d\d:\d\d$/.test(r[1]));
@@ -82,8 +120,10 @@ try {
   check(totals.length === 6, `one daily total per day (${totals.length})`);
   check(doses[0][0] === "Day 1" && doses[0][1] === "08:00", `first row is day 1 08:00 (${doses[0]})`);
   check(doses.every((r) => /^\d+(\.\d+)? mg$/.test(r[2])), "every dose in mg");
-  check(doses.every((r) => r[3] === "none" || /^(\d*½?) × (5|10|20) mg/.test(r[3])), `every dose in tablets (e.g. "${doses[0][3]}")`);
+  check(doses.every((r) => r[3] === "none" || /^(\d*½?) × (5|10|20) mg/.test(r[3]) || r[2] === "0 mg"), `every dose in tablets (e.g. "${doses[0][3]}")`);
   check(totals.every((r) => parseFloat(r[2]) <= 30), "no daily total above 30 mg");
+  const hint = await page.textContent("#schedule-hint");
+  check(hint.includes("switching from the current regimen"), "the schedule says it starts from the current regimen");
 
   const charts = await page.$$eval(".chart .uplot canvas", (cs) => cs.map((c) => {
     const ctx = c.getContext("2d");
@@ -95,6 +135,12 @@ try {
   check(charts.length === 3 && charts.every((c) => c.w > 300 && c.h > 100 && c.ink > 1000), `three charts drawn (${JSON.stringify(charts)})`);
   const legend = await page.$$eval("#chart-cortisol .u-legend th", (ths) => ths.map((t) => t.textContent.trim()));
   check(["Recommended", "Goal", "20 mg/day", "25 mg/day", "Measured", "Dose"].every((s) => legend.some((l) => l.includes(s))), `cortisol chart has goal, standard regimens and measurements (${legend})`);
+  const yMax = await page.evaluate(() => window.hpaCharts.map((c) => c.scales.y.max));
+  check(yMax[0] >= 25 && yMax[1] >= 50 && yMax[2] >= 28, `every chart's axis shows the whole normal range (y max ${yMax.map((y) => y.toFixed(0))})`);
+  const alt = await page.evaluate(() => ["cortisol", "acth", "crh"].map((k) => document.getElementById(`chart-${k}-text`).textContent));
+  check(alt.every((t) => /normal range/.test(t)) && /Cortisol on days 2–6/.test(alt[0]), `each chart has a text summary (${alt[0].slice(0, 60)}…)`);
+  const tableRows = await page.$$eval("#chart-table tbody tr", (rs) => rs.length);
+  check(tableRows === 24, `the curves as an hourly table (${tableRows} rows)`);
 
   await page.locator("#chart-cortisol").scrollIntoViewIfNeeded();
   const box = await page.locator("#chart-cortisol .u-over").boundingBox();
@@ -105,7 +151,6 @@ try {
   check(/^d\d \d\d:\d\d$/.test(hover[0]) && /µg\/dL/.test(hover[1]), `hover shows time and value (${hover.slice(0, 2)})`);
   const hoverActh = await page.$$eval("#chart-acth .u-legend .u-value", (vs) => vs.map((v) => v.textContent));
   check(hoverActh[0] === hover[0], "cursor synchronized across charts");
-  // Zoom: drag across a third of the cortisol chart; the x range must shrink, double-click restores.
   const span = () => page.evaluate(() => { const x = window.hpaCharts[0].scales.x; return x.max - x.min; });
   const full = await span();
   await page.mouse.move(box.x + box.width * 0.3, box.y + box.height / 2);
@@ -120,19 +165,20 @@ try {
   const measuredRows = await page.$$eval("#measured tbody tr", (rs) => rs.length);
   check(measuredRows === 2, "measured cortisol compared with the prediction");
   const fitText = await page.textContent("#kappa-fit");
-  check(/Best-fitting kappa/.test(fitText), `a kappa fitted to the measurements is offered (${fitText.slice(0, 70)}…)`);
+  check(/Best-fitting rise per 10 mg/.test(fitText), `a rise per 10 mg fitted to the measurements is offered (${fitText.slice(0, 70)}…)`);
   const warnings = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
   console.log(`   warnings shown: ${warnings.length}`);
 
-  const [download] = await Promise.all([page.waitForEvent("download"), page.click("#export-schedule")]);
-  const csvPath = join(profile, "schedule.csv");
-  await download.saveAs(csvPath);
   const { readFileSync } = await import("node:fs");
-  const csv = readFileSync(csvPath, "utf8").trim().split("\n");
+  const fetchDownload = async (selector, name) => {
+    const [d] = await Promise.all([page.waitForEvent("download"), page.click(selector)]);
+    const path = join(profile, name);
+    await d.saveAs(path);
+    return readFileSync(path, "utf8");
+  };
+  const csv = (await fetchDownload("#export-schedule", "schedule.csv")).trim().split("\n");
   check(csv[0] === "day,clock,dose_mg,tablets" && csv.length === 19, `schedule CSV exported (${csv.length - 1} rows)`);
-  const [dl2] = await Promise.all([page.waitForEvent("download"), page.click("#export-curves")]);
-  await dl2.saveAs(join(profile, "curves.csv"));
-  const curves = readFileSync(join(profile, "curves.csv"), "utf8").trim().split("\n");
+  const curves = (await fetchDownload("#export-curves", "curves.csv")).trim().split("\n");
   check(curves[0].startsWith("t_min,crh,acth,cortisol,reference,dose_mg") && curves.length > 1000, `curves CSV exported (${curves.length - 1} rows)`);
 
   await page.mouse.move(0, 0);
@@ -141,26 +187,120 @@ try {
     console.log(`   screenshot saved to ${shot}`);
   }
   await page.emulateMedia({ media: "print" });
-  const formShown = await page.isVisible("#form");
-  check(!formShown && (await page.isVisible("#schedule")), "print layout hides the form and keeps the schedule");
+  check(!(await page.isVisible("#form")) && (await page.isVisible("#schedule")) && !(await page.isVisible("#handout")),
+    "the clinician's print hides the form and the handout, keeps the schedule");
   await page.emulateMedia({ media: "screen" });
 
+  // The handout for the patient: its print view and its download.
+  await page.fill("#handout-name", "Test Patient 0042");
+  await page.fill("#handout-prescriber", "Dr. Example");
+  await page.evaluate(() => { window.print = () => {}; });
+  await page.click("#print-handout");
+  await page.emulateMedia({ media: "print" });
+  const handoutPrint = await page.evaluate(() => ({
+    shown: getComputedStyle(document.querySelector("#handout")).display !== "none",
+    main: getComputedStyle(document.querySelector("main")).display,
+    text: document.querySelector("#handout").innerText,
+  }));
+  check(handoutPrint.shown && handoutPrint.main === "none", "“Print handout” prints the handout alone");
+  await page.emulateMedia({ media: "screen" });
+  await page.evaluate(() => document.body.classList.remove("print-handout"));
+  const handout = await fetchDownload("#download-handout", "handout.html");
+  const timesRows = (handout.match(/<td class="time">/g) ?? []).length;
+  check(/Test Patient 0042/.test(handout) && /Dr\. Example/.test(handout) && /Every day/.test(handout) && timesRows >= 1,
+    `handout HTML with name, prescriber and a typical day (${timesRows} time rows)`);
+  check(/double/.test(handout) && /100 mg/.test(handout) && /research tool/.test(handout) && /tablet/.test(handout),
+    "handout has the sick-day rules, the emergency injection and the disclaimer");
+  check(handoutPrint.text.includes("Every day") && handoutPrint.text.includes("Test Patient 0042"), "print view and download say the same");
+  if (shot) {
+    const hp = await context.newPage();
+    await hp.setViewportSize({ width: 800, height: 1000 });
+    await hp.setContent(handout);
+    await hp.screenshot({ path: join(dirname(shot), "handout.png"), fullPage: true });
+    await hp.close();
+  }
+
+  // Save the patient, change the form, open the file again: the form comes back.
+  const saved = JSON.parse(await fetchDownload("#save-patient", "patient.json"));
+  check(saved.format === "hpa-patient" && saved.patient === "primary" && saved.goal.level_ug_dl === 10 && saved.measurements.length === 2 &&
+    saved.limits.dose_step_mg === 2.5 && saved.current_regimen === "hc20" && !("name" in saved),
+    `patient saved as JSON (${Object.keys(saved).join(",")})`);
+  await page.selectOption("#patient", "secondary");
+  await page.fill("#goal-level", "7");
+  await page.fill("#measurements", "");
+  check(await page.isVisible("#stale"), "changing an input marks the results out of date");
+  await page.setInputFiles("#load-patient", join(profile, "patient.json"));
+  await page.waitForFunction(() => document.querySelector("#file-status").textContent.startsWith("Opened"));
+  const restored = await page.evaluate(() => [document.querySelector("#patient").value, document.querySelector("#goal-level").value, document.querySelector("#measurements").value.split("\n").length, document.querySelector("#dose-step").value]);
+  check(restored.join() === "primary,10,2,2.5", `opening the file restores the patient (${restored})`);
+
   // Use the fitted kappa: it goes into the parameters and the recommendation is asked again.
-  const fitted = fitText.match(/kappa \(cortisol rise per mg\): ([0-9.]+)/)[1];
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done") && document.querySelector("#use-kappa"), null, { timeout: 60000 });
+  const fitted = (await page.textContent("#kappa-fit")).match(/kappa = ([0-9.]+)/)[1];
   await page.evaluate(() => { document.querySelector("#status").textContent = ""; });
   await page.click("#use-kappa");
   await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
   const kappaNow = await page.inputValue("input[data-param=kappa]");
   const edited = await page.$$eval("#warnings li", (ls) => ls.some((l) => l.textContent.includes("edited")));
-  check(kappaNow === fitted && edited, `"use kappa" recomputes with kappa = ${kappaNow} and warns of edited parameters`);
+  check(kappaNow === fitted && edited, `"use" recomputes with kappa = ${kappaNow} and warns of edited parameters`);
 
-  // A bad input: the API's error, naming the field, is shown next to the button.
+  // A bad input: the error sits at its field in the page's words, and the old results are gone.
   expect400 = true;
   await page.fill("#dose-times", "08:15");
   await page.click("#recommend");
-  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Error"), null, { timeout: 30000 });
-  const err = await page.textContent("#status");
-  check(err.includes("dose_times") && err.includes("08:15"), `a bad dosing time is reported with its field (${err})`);
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
+  const fieldErr = await page.evaluate(() => {
+    const f = document.querySelector("#dose-times");
+    const err = document.getElementById((f.getAttribute("aria-describedby") ?? "").split(" ")[0]);
+    return { invalid: f.getAttribute("aria-invalid"), text: err?.textContent ?? "", hidden: document.querySelector("#results").hidden, next: f.nextElementSibling === err };
+  });
+  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: 08:15/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
+    `a bad dosing time is shown at its field in the page's words (${fieldErr.text})`);
+  check(fieldErr.hidden, "the previous results are gone after the failed request");
+  expect400 = false;
+  await page.fill("#dose-times", "08:00,14:00,20:00");
+
+  // The unit: nmol/L converts the inputs and the results, and is remembered.
+  await page.selectOption("#unit", "nmol_l");
+  check((await page.inputValue("#goal-level")) === "275.9", `the goal converted to nmol/L (${await page.inputValue("#goal-level")})`);
+  await page.reload();
+  await page.waitForSelector("body[data-ready='1']");
+  check((await page.inputValue("#unit")) === "nmol_l", "the unit is remembered after a reload");
+  check(await page.isVisible("#restore-patient"), "the last patient is offered after a reload");
+  await page.click("#restore-patient");
+  check((await page.inputValue("#goal-level")) === "275.9" && (await page.inputValue("#patient")) === "primary", "the last patient restored in nmol/L");
+
+  // Keyboard only: Tab to the goal, type it, Tab to the button, Enter.
+  await page.focus("body");
+  let tabs = 0;
+  while (tabs < 120 && (await page.evaluate(() => document.activeElement?.id)) !== "goal-level") { await page.keyboard.press("Tab"); tabs++; }
+  await page.keyboard.press("Control+A");
+  await page.keyboard.type("300");
+  while (tabs < 160 && (await page.evaluate(() => document.activeElement?.id)) !== "recommend") { await page.keyboard.press("Tab"); tabs++; }
+  await page.keyboard.press("Enter");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  const nmolAxis = await page.evaluate(() => window.hpaCharts[0].series[1].label + " " + document.querySelector("#chart-cortisol .u-title").textContent);
+  check(/nmol\/L/.test(nmolAxis) && (await page.$$eval("#schedule tbody tr", (r) => r.length)) > 0,
+    `recommended with the keyboard alone (${tabs} Tab presses), chart in nmol/L (${nmolAxis})`);
+  await page.selectOption("#unit", "ug_dl");
+
+  // A phone: 390 px wide, no horizontal scrolling, the results readable.
+  const phone = await context.newPage();
+  await phone.setViewportSize({ width: 390, height: 844 });
+  phone.on("pageerror", (e) => errors.push(`phone page error: ${e.message}`));
+  await phone.goto(url);
+  await phone.waitForSelector("body[data-ready='1']");
+  await phone.click("#recommend");
+  await phone.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  const widths = await phone.evaluate(() => ({ doc: document.documentElement.scrollWidth, body: document.body.scrollWidth,
+    wide: [...document.querySelectorAll("body *")].filter((e) => e.getBoundingClientRect().right > 391 && !e.closest(".table-wrap") && getComputedStyle(e).position !== "absolute").map((e) => e.id || e.className || e.tagName).slice(0, 5) }));
+  check(widths.doc <= 390 && widths.body <= 390 && widths.wide.length === 0, `390 px wide without horizontal scroll (${JSON.stringify(widths)})`);
+  if (shot) {
+    await phone.locator("#results").scrollIntoViewIfNeeded();
+    await phone.screenshot({ path: join(dirname(shot), "screenshot-phone.png"), fullPage: false });
+  }
+  await phone.close();
 
   check(foreign.length === 0, `no request left the server (${foreign.join(", ") || "none"})`);
   check(errors.length === 0, `no page errors (${errors.join("; ") || "none"})`);

@@ -27,6 +27,16 @@ pub const ASSETS: &[Asset] = &[
         body: include_str!("static/style.css"),
     },
     Asset {
+        path: "/favicon.svg",
+        content_type: "image/svg+xml",
+        body: include_str!("static/favicon.svg"),
+    },
+    Asset {
+        path: "/favicon.ico",
+        content_type: "image/svg+xml",
+        body: include_str!("static/favicon.svg"),
+    },
+    Asset {
         path: "/vendor/uPlot.iife.min.js",
         content_type: "text/javascript; charset=utf-8",
         body: include_str!("static/vendor/uPlot.iife.min.js"),

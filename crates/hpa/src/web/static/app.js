@@ -5,6 +5,7 @@
 const $ = (id) => document.getElementById(id);
 let presets = null;   // GET /api/presets
 let last = null;      // last /api/recommend response
+let lastBody = null;  // the request that gave `last`
 let charts = [];
 
 function el(tag, attrs = {}, ...children) {
@@ -37,30 +38,131 @@ function setStatus(text, isError = false) {
   s.classList.toggle("error", isError);
 }
 
+// ---------- cortisol units (the API speaks µg/dL; the page shows the chosen unit) ----------
+
+const NMOL_PER_UG_DL = 27.59;
+const UNITS = {
+  ug_dl: { label: "µg/dL", factor: 1, digits: 1 },
+  nmol_l: { label: "nmol/L", factor: NMOL_PER_UG_DL, digits: 0 },
+};
+let unit = UNITS.ug_dl;
+
+function toUnit(ugdl) { return ugdl === null || ugdl === undefined ? ugdl : ugdl * unit.factor; }
+function fromUnit(x) { return x / unit.factor; }
+function cort(ugdl, extra = 0) { return `${fmt(toUnit(ugdl), unit.digits + extra)} ${unit.label}`; }
+function roundTo(x, digits) { return Number(Number(x).toFixed(digits)); }
+
+// Rewrite "12.5 µg/dL" and "3–25 µg/dL" in the API's sentences into the page's unit.
+function inUnit(text) {
+  if (unit.factor === 1) return text;
+  return text.replace(/(\d+(?:\.\d+)?)(?:–(\d+(?:\.\d+)?))? µg\/dL/g, (m, a, b) =>
+    `${fmt(Number(a) * unit.factor, 0)}${b ? `–${fmt(Number(b) * unit.factor, 0)}` : ""} nmol/L`);
+}
+
+function setUnit(name, convertInputs) {
+  const next = UNITS[name] ?? UNITS.ug_dl;
+  if (convertInputs && next !== unit) {
+    const conv = (x) => x * next.factor / unit.factor;
+    const goal = $("goal-level");
+    if (goal.value.trim() !== "" && Number.isFinite(Number(goal.value))) goal.value = String(roundTo(conv(Number(goal.value)), next.digits + 1));
+    const rise = $("rise");
+    if (rise.value.trim() !== "" && Number.isFinite(Number(rise.value))) rise.value = String(roundTo(conv(Number(rise.value)), next.digits + 1));
+    $("measurements").value = $("measurements").value.split("\n").map((line) => {
+      const parts = line.split(/[,;\t ]+/).filter(Boolean);
+      if (parts.length !== 3 || !Number.isFinite(Number(parts[2]))) return line;
+      return `${parts[0]}, ${parts[1]}, ${roundTo(conv(Number(parts[2])), next.digits + 1)}`;
+    }).join("\n");
+  }
+  unit = next;
+  $("unit").value = name;
+  try { localStorage.setItem("hpa.unit", name); } catch (e) { /* storage may be off */ }
+  for (const s of document.querySelectorAll(".unit-label")) s.textContent = unit.label;
+  const goal = $("goal-level");
+  goal.step = unit.factor === 1 ? "0.5" : "10";
+  goal.min = String(roundTo(1.5 * unit.factor, unit.digits));
+  goal.max = String(roundTo(100 * unit.factor, 0));
+  $("goal-hint").textContent = `A constant goal must be at least ${cort(1.5)} (the healthy night-time low).`;
+  $("goal-healthy").labels[0].textContent =
+    `Healthy 24-h profile (peak ${cort(15.5)} at 08:30, below ${cort(2)} around midnight)`;
+  $("goal-sin").labels[0].textContent =
+    `Sinusoid of the paper (${cort(10)} ± ${cort(5)}, peak at 14:00)`;
+  updateKeyHints();
+  if (last) renderAll(last);
+}
+
 // ---------- form ----------
 
 function rangeText(p) {
   return `${p.range}${p.unit && p.unit !== "-" ? ` (${p.unit})` : ""}`;
 }
 
+function currentPreset() {
+  return presets.presets.find((p) => p.name === $("patient").value);
+}
+
+function paramInput(name) {
+  return document.querySelector(`input[data-param="${name}"]`);
+}
+
+function halfLifeH(w3) { return Math.LN2 / w3 / 60; }
+function sig(x, n = 6) { return Number(Number(x).toPrecision(n)); }
+
+// The physician's two numbers from the model's w3 [1/min] and kappa [µg/dL per mg].
+function syncKeyFromParams() {
+  const w3 = Number(paramInput("w3")?.value);
+  const kappa = Number(paramInput("kappa")?.value);
+  $("half-life").value = Number.isFinite(w3) && w3 > 0 ? String(roundTo(halfLifeH(w3), 2)) : "";
+  $("rise").value = Number.isFinite(kappa) && kappa > 0 ? String(roundTo(toUnit(10 * kappa), unit.digits + 1)) : "";
+  updateKeyHints();
+}
+
+function updateKeyHints() {
+  if (!presets) return;
+  const p = currentPreset();
+  if (!p) return;
+  const val = (n) => p.parameters.find((q) => q.name === n)?.value;
+  const w3 = val("w3");
+  const kappa = val("kappa");
+  $("half-life-hint").textContent = w3
+    ? `This model: ${fmt(halfLifeH(w3), 1)} h. Hydrocortisone in people: 1.2–2.1 h.`
+    : "Hydrocortisone in people: 1.2–2.1 h.";
+  $("rise-hint").textContent =
+    `This model: ${cort(10 * kappa)}, the cortisol a 10 mg dose adds before it is eliminated ` +
+    `(${fmt(10 * kappa, 1)} µg/dL = ${fmt(10 * kappa * NMOL_PER_UG_DL, 0)} nmol/L). ` +
+    `Measured peaks after a 10 mg tablet: typically 400–600 nmol/L (14–22 µg/dL).`;
+}
+
+function presetLabel(p) {
+  const w3 = p.parameters.find((q) => q.name === "w3")?.value;
+  if (p.name.endsWith("-hc")) return `${p.description} (hydrocortisone kinetics)`;
+  if (p.name === "normal") return `${p.description}: the paper's healthy model, no adrenal insufficiency`;
+  return `${p.description}: the paper's kinetics (cortisol half-life ${fmt(halfLifeH(w3), 1)} h, not hydrocortisone's)`;
+}
+
+// Hydrocortisone-kinetics presets first, then the paper's.
+function presetOrder(a, b) {
+  const rank = (p) => (p.name.endsWith("-hc") ? 0 : p.name === "normal" ? 2 : 1);
+  return rank(a) - rank(b);
+}
+
 function fillParams() {
-  const preset = presets.presets.find((p) => p.name === $("patient").value);
-  $("patient-description").textContent = `${preset.description}; model: ${preset.model}.`;
-  for (const [tbodyId, key] of [["key-params", true], ["other-params", false]]) {
-    const tbody = $(tbodyId).querySelector("tbody");
-    tbody.replaceChildren();
-    for (const p of preset.parameters.filter((q) => q.key === key)) {
-      const input = el("input", {
-        type: "number", step: "any", value: String(p.value), "data-param": p.name,
-        "data-default": String(p.value), title: p.description,
-      });
-      if (p.min !== null && !p.min_exclusive) input.min = String(p.min);
-      if (p.max !== null) input.max = String(p.max);
-      tbody.append(el("tr", {},
-        el("td", { title: p.description }, el("code", { text: p.name }), el("br"), el("span", { class: "hint", text: p.description })),
-        el("td", {}, input, el("br"), el("span", { class: "hint range", text: rangeText(p) }))));
-    }
+  const preset = currentPreset();
+  $("patient-description").textContent = `${presetLabel(preset)}. Model: ${preset.model}.`;
+  const tbody = $("other-params").querySelector("tbody");
+  tbody.replaceChildren();
+  for (const p of preset.parameters) {
+    const id = `param-${p.name}`;
+    const input = el("input", {
+      type: "number", step: "any", value: String(p.value), "data-param": p.name, id,
+      "data-default": String(p.value), "aria-describedby": `${id}-range`,
+    });
+    if (p.min !== null && !p.min_exclusive) input.min = String(p.min);
+    if (p.max !== null) input.max = String(p.max);
+    tbody.append(el("tr", {},
+      el("td", {}, el("label", { for: id }, el("code", { text: p.name }), el("br"), el("span", { class: "hint", text: p.description }))),
+      el("td", {}, input, el("br"), el("span", { class: "hint range", id: `${id}-range`, text: rangeText(p) }))));
   }
+  syncKeyFromParams();
 }
 
 function changedParams() {
@@ -73,21 +175,46 @@ function changedParams() {
   return params;
 }
 
+// An input error found on the page, shown at its field.
+class FieldError extends Error {
+  constructor(field, message) { super(message); this.field = field; }
+}
+
 function parseMeasurements() {
-  const text = $("measurements").value.trim();
-  if (!text) return [];
-  return text.split(/\n+/).map((line, i) => {
+  const lines = $("measurements").value.split("\n").map((l) => l.trim()).filter(Boolean);
+  return lines.map((line, i) => {
     const parts = line.split(/[,;\t ]+/).filter(Boolean);
-    if (parts.length !== 3) throw new Error(`measured cortisol, line ${i + 1}: expected "day, HH:MM, µg/dL"`);
-    return { day: Number(parts[0]), clock: parts[1], cortisol_ug_dl: Number(parts[2]) };
+    const value = Number(parts[2]);
+    if (parts.length !== 3 || !Number.isFinite(value) || !/^\d+$/.test(parts[0])) {
+      throw new FieldError("measurements", `line ${i + 1} (“${line}”): expected “day, HH:MM, value in ${unit.label}”, for example “1, 09:00, ${unit.factor === 1 ? "14.2" : "390"}”`);
+    }
+    return { day: Number(parts[0]), clock: parts[1], cortisol_ug_dl: sig(fromUnit(value), 6) };
   });
 }
 
-function requestBody() {
+function goalValue() {
   const goal = document.querySelector("input[name=goal]:checked").value;
+  if (goal !== "constant") return goal;
+  const text = $("goal-level").value.trim();
+  if (text === "") throw new FieldError("reference", `enter the cortisol level to aim for, for example ${cort(10, -1)}, or choose the healthy profile`);
+  const v = Number(text);
+  if (!Number.isFinite(v)) throw new FieldError("reference", `“${text}” is not a number; enter a level in ${unit.label}`);
+  if (fromUnit(v) < 1.5 - 1e-9) throw new FieldError("reference", `${text} ${unit.label} is below the physiological floor of ${cort(1.5)} (the healthy night-time low): a lower goal would plan no hydrocortisone at all`);
+  return sig(fromUnit(v), 6);
+}
+
+function currentRegimen() {
+  const v = $("current-regimen").value;
+  if (v !== "custom") return v;
+  const text = $("custom-regimen").value.trim();
+  if (!text) throw new FieldError("current_regimen", "enter the doses the patient takes now, for example 07:00=10,12:00=5,17:00=5");
+  return text;
+}
+
+function requestBody() {
   const body = {
     patient: $("patient").value,
-    reference: goal === "constant" ? Number($("goal-level").value) : goal,
+    reference: goalValue(),
     preset: $("preset").value,
     days: Number($("days").value),
     dose_step_mg: Number($("dose-step").value),
@@ -95,14 +222,111 @@ function requestBody() {
     daily_max_mg: Number($("daily-max").value),
     dose_times: $("dose-times").value.split(",").map((s) => s.trim()).filter(Boolean),
     sample_min: 5,
+    current_regimen: currentRegimen(),
+    start: $("start").value,
   };
+  for (const [f, id] of [["days", "days"], ["max_dose_mg", "max-dose"], ["daily_max_mg", "daily-max"]]) {
+    if ($(id).value.trim() === "" || !Number.isFinite(body[f])) throw new FieldError(f, "enter a number");
+  }
+  if (!body.dose_times.length) throw new FieldError("dose_times", "enter at least one time, for example 08:00,14:00,20:00");
   const params = changedParams();
   if (Object.keys(params).length) body.params = params;
   const measurements = parseMeasurements();
   if (measurements.length) body.measurements = measurements;
-  if ($("start-current").checked) body.start = "current_regimen";
-  if (measurements.length || body.start) body.current_regimen = $("current-regimen").value;
   return body;
+}
+
+// ---------- errors at their field ----------
+
+const FIELD_LABELS = {
+  patient: "Patient model", reference: "Goal", days: "Days to plan", dose_step_mg: "Dose step",
+  max_dose_mg: "Max per dose", daily_max_mg: "Max per day", dose_times: "Dosing times",
+  preset: "Controller", start: "Start of the plan", current_regimen: "What the patient takes now",
+  measurements: "Measured cortisol", ts_min: "the controller's sample time", horizon: "Controller",
+  control_horizon: "Controller", quantize: "Controller", dose_model: "Controller", params: "Patient",
+};
+
+// The element of the page that a field path of the API (or of the page's own checks) names.
+function fieldTarget(field) {
+  const [head, ...rest] = field.split(/[.[]/);
+  if (head === "params" && rest.length) {
+    const name = rest[0];
+    if (name === "w3") return { el: $("half-life"), label: "Cortisol half-life" };
+    if (name === "kappa") return { el: $("rise"), label: "Rise per 10 mg" };
+    $("all-params").open = true;
+    return { el: paramInput(name) ?? $("half-life"), label: `Parameter ${name}` };
+  }
+  if (head === "measurements") {
+    const line = field.match(/^measurements\[(\d+)\]/);
+    return { el: $("measurements"), label: line ? `Measured cortisol, line ${Number(line[1]) + 1}` : "Measured cortisol" };
+  }
+  if (head === "current_regimen") {
+    const custom = $("current-regimen").value === "custom";
+    return { el: custom ? $("custom-regimen") : $("current-regimen"), label: FIELD_LABELS.current_regimen };
+  }
+  const ids = {
+    patient: "patient", days: "days", dose_step_mg: "dose-step", max_dose_mg: "max-dose",
+    daily_max_mg: "daily-max", dose_times: "dose-times", preset: "preset", start: "start",
+    ts_min: "preset", horizon: "preset", control_horizon: "preset", quantize: "preset", dose_model: "preset",
+  };
+  if (head === "reference") {
+    const constant = $("goal-constant").checked;
+    return { el: constant ? $("goal-level") : document.querySelector("input[name=goal]:checked"), label: "Goal" };
+  }
+  return { el: $(ids[head] ?? "half-life"), label: FIELD_LABELS[head] ?? "Patient" };
+}
+
+// The API's words for its fields, in the page's labels.
+function pageWords(message, field) {
+  let m = message.replace(new RegExp(`^invalid ${field.replace(/[.[\]]/g, "\\$&")}: `), "");
+  m = m.replace(/`?\b(ts_min|dose_times|dose_step_mg|max_dose_mg|daily_max_mg|current_regimen|control_horizon)\b`?/g,
+    (w, name) => FIELD_LABELS[name].toLowerCase());
+  m = m.replace(/\bmultiples of the controller's sample time\b/, "multiples of the controller's sample time (60 min)");
+  return inUnit(m);
+}
+
+function clearFieldErrors() {
+  for (const e of document.querySelectorAll(".field-error")) e.remove();
+  for (const e of document.querySelectorAll("[aria-invalid=true]")) {
+    e.removeAttribute("aria-invalid");
+    const keep = (e.getAttribute("aria-describedby") ?? "").split(" ").filter((x) => x && !x.endsWith("-error"));
+    if (keep.length) e.setAttribute("aria-describedby", keep.join(" ")); else e.removeAttribute("aria-describedby");
+  }
+}
+
+function showFieldError(field, message) {
+  const { el: target, label } = fieldTarget(field);
+  const id = `${target.id || "field"}-error`;
+  const text = `${label}: ${pageWords(message, field)}`;
+  const p = el("p", { class: "field-error", id, text });
+  // After the field, or after the radio's row for a goal choice.
+  const anchor = target.type === "radio" ? target.parentElement : target;
+  anchor.insertAdjacentElement("afterend", p);
+  target.setAttribute("aria-invalid", "true");
+  const ids = (target.getAttribute("aria-describedby") ?? "").split(" ").filter(Boolean);
+  target.setAttribute("aria-describedby", [id, ...ids].join(" "));
+  const details = target.closest("details");
+  if (details) details.open = true;
+  target.focus();
+  setStatus(`Not computed: ${text}`, true);
+}
+
+// ---------- results stay in step with the inputs ----------
+
+function clearResults() {
+  last = null;
+  lastBody = null;
+  for (const c of charts) c.destroy();
+  charts = [];
+  $("results").hidden = true;
+  $("stale").hidden = true;
+  $("results").classList.remove("stale");
+}
+
+function markStale() {
+  if (!last) return;
+  $("stale").hidden = false;
+  $("results").classList.add("stale");
 }
 
 // ---------- results ----------
@@ -112,17 +336,18 @@ function renderWarnings(r) {
   box.replaceChildren();
   if (!r.warnings.length) return;
   const ul = el("ul");
-  for (const w of r.warnings) ul.append(el("li", { text: w }));
-  box.append(el("div", { class: "warning" }, el("strong", { text: "Warnings" }), ul));
+  for (const w of r.warnings) ul.append(el("li", { text: inUnit(w) }));
+  box.append(el("div", { class: "warning", role: "alert" }, el("strong", { text: "Warnings" }), ul));
 }
 
 function renderSchedule(r) {
   const tbody = $("schedule").querySelector("tbody");
   tbody.replaceChildren();
   $("schedule-hint").textContent =
-    `${r.days} days from 00:00 of day 1, doses at ${r.settings.dose_times.join(", ")}; ` +
-    `step ${r.settings.dose_step_mg} mg, at most ${r.settings.max_dose_mg} mg per dose and ` +
-    `${r.settings.daily_max_mg} mg per day. Tablets: hydrocortisone 5, 10 and 20 mg, scored.`;
+    `${r.days} days from 00:00 of day 1 (${r.settings.start === "current_regimen" ? "switching from the current regimen" : "untreated start"}), ` +
+    `doses at ${r.settings.dose_times.join(", ")}; step ${r.settings.dose_step_mg} mg, at most ` +
+    `${r.settings.max_dose_mg} mg per dose and ${r.settings.daily_max_mg} mg per day. ` +
+    `Tablets: hydrocortisone 5, 10 and 20 mg, scored.`;
   for (const d of r.days_summary) {
     const items = r.schedule.filter((s) => s.day === d.day);
     items.forEach((s, i) => {
@@ -149,76 +374,84 @@ function renderComparison(r) {
   tbody.replaceChildren();
   const rows = [{ label: "Recommended (MPC)", daily_total_mg: r.days_summary.map((d) => d.total_mg).reduce((a, b) => a + b, 0) / r.days, metrics: r.metrics }]
     .concat(r.comparison);
+  const nr = presets.normal_ranges.cortisol_ug_dl;
+  $("comparison").querySelector("thead th:nth-child(4)").textContent = `Time in ${inUnit(`${nr[0]}–${nr[1]} µg/dL`)}`;
   for (const c of rows) {
     const m = c.metrics;
     tbody.append(el("tr", {},
       el("td", { text: c.label }),
       el("td", { class: "num", text: fmt(c.daily_total_mg, 1) }),
-      el("td", { class: "num", text: fmt(m.rmse_ug_dl, 2) }),
+      el("td", { class: "num", text: fmt(toUnit(m.rmse_ug_dl), unit.digits + 1) }),
       el("td", { class: "num", text: `${fmt(100 * m.time_in_range, 0)} %` }),
-      el("td", { class: "num", text: `${fmt(m.min_cortisol_ug_dl)}–${fmt(m.max_cortisol_ug_dl)}` })));
+      el("td", { class: "num", text: `${fmt(toUnit(m.min_cortisol_ug_dl), unit.digits)}–${fmt(toUnit(m.max_cortisol_ug_dl), unit.digits)}` })));
   }
   const box = $("measured");
   box.replaceChildren();
   if (r.measurements) {
     const m = r.measurements;
     const t = el("table", { class: "schedule" },
-      el("thead", {}, el("tr", {}, ...["Day", "Time", "Measured", "Predicted"].map((h) => el("th", { text: h })))));
+      el("thead", {}, el("tr", {}, ...["Day", "Time", "Measured", "Predicted"].map((h) => el("th", { scope: "col", text: h })))));
     const b = el("tbody");
     for (const p of m.points) {
       b.append(el("tr", {}, el("td", { text: `Day ${p.day}` }), el("td", { text: p.clock }),
-        el("td", { class: "num", text: `${fmt(p.measured_ug_dl)} µg/dL` }),
-        el("td", { class: "num", text: `${fmt(p.predicted_ug_dl)} µg/dL` })));
+        el("td", { class: "num", text: cort(p.measured_ug_dl) }),
+        el("td", { class: "num", text: cort(p.predicted_ug_dl) })));
     }
     t.append(b);
     box.append(el("h2", { text: "Measured cortisol" }),
       el("p", { text: `Compared with ${m.compared_with}: mean difference (measured − predicted) ` +
-        `${fmt(m.mean_difference_ug_dl, 2)} µg/dL, RMS ${fmt(m.rmse_ug_dl, 2)} µg/dL.` }), t);
+        `${cort(m.mean_difference_ug_dl, 1)}, RMS ${cort(m.rmse_ug_dl, 1)}.` }), el("div", { class: "table-wrap" }, t));
     const f = m.kappa_fit;
     if (f) {
-      const use = el("button", { type: "button", id: "use-kappa", class: "no-print", text: `Use kappa = ${f.kappa} and recompute` });
+      const use = el("button", { type: "button", id: "use-kappa", class: "no-print", text: `Use a rise of ${cort(10 * f.kappa)} per 10 mg and recompute` });
       use.addEventListener("click", () => {
-        const input = document.querySelector("input[data-param=kappa]");
-        input.value = String(f.kappa);
+        paramInput("kappa").value = String(f.kappa);
+        syncKeyFromParams();
         $("form").requestSubmit();
       });
       box.append(el("p", { id: "kappa-fit", text:
-        `Best-fitting kappa (cortisol rise per mg): ${f.kappa} µg/dL per mg, RMS ${fmt(f.rmse_ug_dl, 2)} µg/dL ` +
-        `(with the current kappa = ${f.current_kappa}: ${fmt(f.current_rmse_ug_dl, 2)} µg/dL). A suggestion only; it is not applied unless you choose it. ` }), use);
+        `Best-fitting rise per 10 mg: ${cort(10 * f.kappa)} (kappa = ${f.kappa} µg/dL per mg), RMS ${cort(f.rmse_ug_dl, 1)} ` +
+        `(with the current ${cort(10 * f.current_kappa)}: ${cort(f.current_rmse_ug_dl, 1)}). A suggestion only; it is not applied unless you choose it. ` }), use);
     }
   }
   const ul = $("assumptions");
   ul.replaceChildren();
-  for (const a of r.assumptions) ul.append(el("li", { text: a }));
+  for (const a of r.assumptions) ul.append(el("li", { text: inUnit(a) }));
 }
 
 // ---------- charts ----------
 
-const COLORS = { dose: "#1f5fbf", mpc: "#1f5fbf", goal: "#2a9d3a", hc20: "#d9822b", hc25: "#a63d40", measured: "#000" };
+const COLORS = { dose: "#1f5fbf", mpc: "#1f5fbf", goal: "#2a7d34", hc20: "#b8650f", hc25: "#a63d40", measured: "#000" };
 
 function dayClock(h) {
   const day = Math.floor(h / 24) + 1;
   return `d${day} ${clockOf(h * 60)}`;
 }
 
-function bandPlugin(lo, hi) {
+// The normal range as a shaded, labelled band; the y axis always includes it.
+function bandPlugin(lo, hi, text) {
   return {
     hooks: {
       drawClear: (u) => {
         const ctx = u.ctx;
         const y0 = u.valToPos(hi, "y", true);
         const y1 = u.valToPos(lo, "y", true);
+        const top = Math.max(u.bbox.top, y0);
+        const bottom = Math.min(u.bbox.top + u.bbox.height, y1);
         ctx.save();
-        ctx.fillStyle = "rgba(42, 157, 58, 0.09)";
-        ctx.fillRect(u.bbox.left, Math.max(u.bbox.top, y0), u.bbox.width,
-          Math.min(u.bbox.top + u.bbox.height, y1) - Math.max(u.bbox.top, y0));
+        ctx.fillStyle = "rgba(42, 157, 58, 0.10)";
+        ctx.fillRect(u.bbox.left, top, u.bbox.width, bottom - top);
+        ctx.fillStyle = "#2a7d34";
+        ctx.font = `${Math.round(11 * devicePixelRatio)}px system-ui, sans-serif`;
+        ctx.textBaseline = "top";
+        ctx.fillText(text, u.bbox.left + 6 * devicePixelRatio, top + 3 * devicePixelRatio);
         ctx.restore();
       },
     },
   };
 }
 
-// Values of `curves[key]` resampled on `t` (all curves of one response share one time grid).
+// Values of `curve[key]` resampled on `t` (all curves of one response share one time grid).
 function seriesOn(t, curve, key) {
   if (!curve) return t.map(() => null);
   if (curve.t_min.length === t.length) return curve[key];
@@ -231,38 +464,55 @@ function seriesOn(t, curve, key) {
   return out;
 }
 
-function makeChart(target, title, unit, key, range, r, withGoal) {
+function regimenLabel(c) {
+  return c.name === "hc20" ? "20 mg/day" : c.name === "hc25" ? "25 mg/day" : c.label;
+}
+
+function chartWidth(target) {
+  return Math.max(240, target.clientWidth || 800);
+}
+
+function makeChart(target, title, unitLabel, key, range, r, isCortisol) {
   const tr = r.trajectory;
+  const scale = isCortisol ? unit.factor : 1;
+  const conv = (v) => (v === null || v === undefined ? null : v * scale);
   const th = tr.t_min.map((t) => t / 60);
-  const data = [th, tr[key]];
+  const digits = isCortisol ? unit.digits + 1 : 2;
+  const value = (u, v) => (v === null || v === undefined ? "–" : `${v.toFixed(digits)} ${unitLabel}`);
+  const data = [th, tr[key].map(conv)];
   const series = [
     { label: "time", value: (u, v) => (v === null ? "–" : dayClock(v)) },
-    { label: "Recommended", stroke: COLORS.mpc, width: 2, value: (u, v) => (v === null ? "–" : `${v.toFixed(2)} ${unit}`) },
+    { label: "Recommended", stroke: COLORS.mpc, width: 2, value },
   ];
-  if (withGoal) {
-    data.push(tr.reference);
-    series.push({ label: "Goal", stroke: COLORS.goal, width: 1.5, dash: [6, 4], value: (u, v) => (v === null ? "–" : `${v.toFixed(2)} ${unit}`) });
+  if (isCortisol) {
+    data.push(tr.reference.map(conv));
+    series.push({ label: "Goal", stroke: COLORS.goal, width: 1.5, dash: [6, 4], value });
   }
   for (const c of r.comparison) {
-    data.push(seriesOn(tr.t_min, c.trajectory, key));
-    series.push({ label: c.name === "hc20" ? "20 mg/day" : c.name === "hc25" ? "25 mg/day" : c.label, stroke: COLORS[c.name] ?? "#888", width: 1, value: (u, v) => (v === null ? "–" : `${v.toFixed(2)} ${unit}`) });
+    data.push(seriesOn(tr.t_min, c.trajectory, key).map(conv));
+    series.push({ label: regimenLabel(c), stroke: COLORS[c.name] ?? "#888", width: 1, value });
   }
-  if (withGoal && r.measurements) {
+  if (isCortisol && r.measurements) {
     const pts = th.map(() => null);
     for (const p of r.measurements.points) {
       let best = 0;
       for (let i = 0; i < tr.t_min.length; i++) if (Math.abs(tr.t_min[i] - p.t_min) < Math.abs(tr.t_min[best] - p.t_min)) best = i;
-      pts[best] = p.measured_ug_dl;
+      pts[best] = conv(p.measured_ug_dl);
     }
     data.push(pts);
-    series.push({ label: "Measured", stroke: COLORS.measured, width: 0, paths: () => null, points: { show: true, size: 8, fill: COLORS.measured }, value: (u, v) => (v === null ? "–" : `${v.toFixed(2)} ${unit}`) });
+    series.push({ label: "Measured", stroke: COLORS.measured, width: 0, paths: () => null, points: { show: true, size: 8, fill: COLORS.measured }, value });
   }
+  const [lo, hi] = [range[0] * scale, range[1] * scale];
   const axes = [
     { values: (u, vals) => vals.map((v) => (v % 24 === 0 ? `day ${v / 24 + 1}` : clockOf(v * 60))), incrs: [1, 2, 3, 6, 12, 24, 48, 72] },
-    { label: unit, size: 56 },
+    { label: unitLabel, size: 56 },
   ];
-  const scales = { x: { time: false } };
-  if (withGoal) {
+  const scales = {
+    x: { time: false },
+    // Every y scale shows the whole normal range, whatever the curves do.
+    y: { range: (u, min, max) => [0, Math.max(hi * 1.08, (max ?? hi) * 1.05)] },
+  };
+  if (isCortisol) {
     // The recommended doses as bars on their own axis (right), so the curve's jumps are explained.
     data.push(tr.dose_mg.map((d) => (d > 0 ? d : null)));
     series.push({
@@ -273,36 +523,109 @@ function makeChart(target, title, unit, key, range, r, withGoal) {
     scales.mg = { range: [0, Math.max(30, ...r.schedule.map((s) => s.dose_mg)) * 2] };
     axes.push({ scale: "mg", side: 1, label: "dose (mg)", size: 50, grid: { show: false } });
   }
-  const width = Math.max(320, target.clientWidth || 800);
+  const fmtR = (x) => fmt(x, isCortisol ? unit.digits : 0);
   const opts = {
-    title: `${title} (${unit})`,
-    width,
+    title: `${title} (${unitLabel})`,
+    width: chartWidth(target),
     height: 240,
     cursor: { sync: { key: "hpa" }, drag: { x: true, y: false } },
     scales,
     axes,
     series,
-    plugins: [bandPlugin(range[0], range[1])],
+    plugins: [bandPlugin(lo, hi, `normal ${fmtR(lo)}–${fmtR(hi)} ${unitLabel}`)],
   };
   target.replaceChildren();
+  target.setAttribute("aria-label", `Chart: predicted ${title} over ${r.days} days; described below`);
   return new uPlot(opts, data, target);
+}
+
+// Minimum and maximum of `values` for t ≥ `from` (minutes).
+function span(t, values, from) {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (let i = 0; i < t.length; i++) {
+    if (t[i] < from || values[i] === null) continue;
+    lo = Math.min(lo, values[i]);
+    hi = Math.max(hi, values[i]);
+  }
+  return [lo, hi];
+}
+
+// A sentence per chart for readers who cannot see it, and an hourly table of the last day.
+function renderChartText(r) {
+  const tr = r.trajectory;
+  const from = r.days > 1 ? 1440 : 0;
+  const daysText = r.days > 1 ? `days 2–${r.days}` : "day 1";
+  const nr = presets.normal_ranges;
+  const [clo, chi] = span(tr.t_min, tr.cortisol, from);
+  const std = r.comparison.map((c) => {
+    const [a, b] = span(c.trajectory.t_min, c.trajectory.cortisol, from);
+    return `${regimenLabel(c)} ${cort(a)}–${cort(b)}`;
+  });
+  $("chart-cortisol-text").textContent =
+    `Cortisol on ${daysText}: the recommended plan ranges from ${cort(clo)} to ${cort(chi)} ` +
+    `(normal range ${inUnit(`${nr.cortisol_ug_dl[0]}–${nr.cortisol_ug_dl[1]} µg/dL`)}, in range ` +
+    `${fmt(100 * r.metrics.time_in_range, 0)} % of the time); goal: ${inUnit(r.goal.description)}.` +
+    (std.length ? ` Standard regimens: ${std.join("; ")}.` : "");
+  for (const [key, name, range] of [["acth", "ACTH", nr.acth_pg_ml], ["crh", "CRH", nr.crh_pg_ml]]) {
+    const [a, b] = span(tr.t_min, tr[key], from);
+    $(`chart-${key}-text`).textContent =
+      `${name} on ${daysText}: from ${fmt(a, 2)} to ${fmt(b, 2)} pg/mL with the recommended plan ` +
+      `(normal range ${range[0]}–${range[1]} pg/mL).`;
+  }
+  const table = $("chart-table");
+  const head = ["Time", `Cortisol (${unit.label})`, `Goal (${unit.label})`]
+    .concat(r.comparison.map((c) => `${regimenLabel(c)} (${unit.label})`), ["ACTH (pg/mL)", "CRH (pg/mL)", "Dose (mg)"]);
+  table.querySelector("thead").replaceChildren(el("tr", {}, ...head.map((h) => el("th", { scope: "col", text: h }))));
+  const tbody = table.querySelector("tbody");
+  tbody.replaceChildren();
+  const day0 = (r.days - 1) * 1440;
+  const std2 = r.comparison.map((c) => seriesOn(tr.t_min, c.trajectory, "cortisol"));
+  for (let h = 0; h < 24; h++) {
+    const t = day0 + h * 60;
+    const i = tr.t_min.findIndex((x) => x >= t);
+    if (i < 0) break;
+    let dose = 0;
+    for (let j = i; j < tr.t_min.length && tr.t_min[j] < t + 60; j++) dose += tr.dose_mg[j];
+    tbody.append(el("tr", {},
+      el("td", { text: `Day ${r.days} ${clockOf(t)}` }),
+      el("td", { class: "num", text: fmt(toUnit(tr.cortisol[i]), unit.digits + 1) }),
+      el("td", { class: "num", text: fmt(toUnit(tr.reference[i]), unit.digits + 1) }),
+      ...std2.map((c) => el("td", { class: "num", text: fmt(toUnit(c[i]), unit.digits + 1) })),
+      el("td", { class: "num", text: fmt(tr.acth[i], 2) }),
+      el("td", { class: "num", text: fmt(tr.crh[i], 2) }),
+      el("td", { class: "num", text: dose > 0 ? mg(dose) : "" })));
+  }
 }
 
 function renderCharts(r) {
   for (const c of charts) c.destroy();
   const nr = presets.normal_ranges;
   charts = [
-    makeChart($("chart-cortisol"), "Cortisol", "µg/dL", "cortisol", nr.cortisol_ug_dl, r, true),
+    makeChart($("chart-cortisol"), "Cortisol", unit.label, "cortisol", nr.cortisol_ug_dl, r, true),
     makeChart($("chart-acth"), "ACTH", "pg/mL", "acth", nr.acth_pg_ml, r, false),
     makeChart($("chart-crh"), "CRH", "pg/mL", "crh", nr.crh_pg_ml, r, false),
   ];
   window.hpaCharts = charts; // for the end-to-end test
+  renderChartText(r);
+}
+
+function renderAll(r) {
+  $("results").hidden = false;
+  $("print-header").textContent =
+    `Patient model: ${r.patient}${Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
+    `goal: ${inUnit(r.goal.description)}; hpa ${r.hpa_version}; printed ${new Date().toLocaleString()}`;
+  renderWarnings(r);
+  renderSchedule(r);
+  renderComparison(r);
+  renderCharts(r);
+  renderHandout(r);
 }
 
 // ---------- exports ----------
 
-function download(name, text) {
-  const a = el("a", { href: URL.createObjectURL(new Blob([text], { type: "text/csv" })), download: name });
+function download(name, text, type = "text/csv") {
+  const a = el("a", { href: URL.createObjectURL(new Blob([text], { type })), download: name });
   document.body.append(a);
   a.click();
   a.remove();
@@ -331,11 +654,14 @@ function curvesCsv(r) {
 
 async function recommend(ev) {
   ev.preventDefault();
+  clearFieldErrors();
   let body;
   try {
     body = requestBody();
   } catch (e) {
-    setStatus(e.message, true);
+    clearResults();
+    if (e instanceof FieldError) showFieldError(e.field, e.message);
+    else setStatus(`Not computed: ${e.message}`, true);
     return;
   }
   setStatus("Computing the recommendation…");
@@ -347,23 +673,247 @@ async function recommend(ev) {
     });
     const r = await resp.json();
     if (!resp.ok) {
-      setStatus(`Error${r.field ? ` in ${r.field}` : ""}: ${r.error}`, true);
+      clearResults();
+      if (r.field) showFieldError(r.field, r.error);
+      else setStatus(`Not computed: ${inUnit(r.error)}`, true);
       return;
     }
     last = r;
-    $("results").hidden = false;
-    $("print-header").textContent =
-      `Patient: ${r.patient}${Object.keys(body.params ?? {}).length ? " (edited parameters)" : ""}; goal: ${r.goal.description}; printed ${new Date().toLocaleString()}`;
-    renderWarnings(r);
-    renderSchedule(r);
-    renderComparison(r);
-    renderCharts(r);
+    lastBody = body;
+    $("stale").hidden = true;
+    $("results").classList.remove("stale");
+    renderAll(r);
+    savePatientLocally();
     setStatus(`Done in ${((performance.now() - t0) / 1000).toFixed(1)} s.`);
   } catch (e) {
-    setStatus(`Error: ${e.message}`, true);
+    clearResults();
+    setStatus(`Not computed: ${e.message}`, true);
   } finally {
     $("recommend").disabled = false;
   }
+}
+
+// ---------- the patient's handout ----------
+
+const HANDOUT_CSS = `
+body { font: 15px/1.5 system-ui, -apple-system, "Segoe UI", sans-serif; color: #111; margin: 0; }
+.handout { max-width: 720px; margin: 0 auto; padding: 18px; }
+.handout h1 { font-size: 22px; margin: 0 0 6px; }
+.handout h2 { font-size: 17px; margin: 18px 0 6px; }
+.handout table { border-collapse: collapse; width: 100%; }
+.handout th, .handout td { border: 1px solid #999; padding: 6px 8px; text-align: left; vertical-align: top; }
+.handout td.time { font-weight: 700; font-size: 17px; white-space: nowrap; }
+.handout .who { display: grid; grid-template-columns: repeat(auto-fit, minmax(190px, 1fr)); gap: 4px 16px; margin: 8px 0; }
+.handout .who span { border-bottom: 1px solid #999; display: inline-block; min-width: 8em; }
+.handout .emergency { border: 2px solid #b00020; padding: 6px 12px; border-radius: 4px; }
+.handout .small { font-size: 12.5px; color: #444; }
+`;
+
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
+}
+
+// "1½ × 10 mg + ½ × 5 mg" → "1½ tablets of 10 mg and ½ tablet of 5 mg".
+function tabletWords(tablets, doseMg) {
+  if (!tablets) return `${Number(doseMg.toFixed(2))} mg`;
+  return tablets.split(" + ").map((part) => {
+    const [n, strength] = part.split(" × ");
+    const one = n === "1" || n === "½";
+    return `${n} tablet${one ? "" : "s"} of ${strength}`;
+  }).join(" and ");
+}
+
+function dayDoses(r, day) {
+  return r.schedule.filter((s) => s.day === day && s.dose_mg > 0);
+}
+
+function dayKey(r, day) {
+  return dayDoses(r, day).map((s) => `${s.clock}=${s.dose_mg}`).join(",");
+}
+
+// The typical day: the most frequent dose pattern from day 2 on (the later day on a tie).
+function typicalDay(r) {
+  if (r.days === 1) return 1;
+  const counts = new Map();
+  for (let d = 2; d <= r.days; d++) counts.set(dayKey(r, d), (counts.get(dayKey(r, d)) ?? 0) + 1);
+  let best = r.days;
+  for (let d = r.days; d >= 2; d--) if (counts.get(dayKey(r, d)) > counts.get(dayKey(r, best))) best = d;
+  return best;
+}
+
+function doseTable(r, day) {
+  const rows = dayDoses(r, day).map((s) =>
+    `<tr><td class="time">${escapeHtml(s.clock)}</td><td>${escapeHtml(tabletWords(s.tablets, s.dose_mg))}</td><td>${escapeHtml(mg(s.dose_mg))}</td></tr>`);
+  const total = dayDoses(r, day).reduce((a, s) => a + s.dose_mg, 0);
+  if (!rows.length) return "<p><strong>No hydrocortisone on this day.</strong> Ask your doctor before following this.</p>";
+  return `<table><thead><tr><th>Time</th><th>Take</th><th>Dose</th></tr></thead><tbody>${rows.join("")}` +
+    `<tr><td>All day</td><td></td><td><strong>${escapeHtml(mg(total))}</strong></td></tr></tbody></table>`;
+}
+
+function handoutHtml(r) {
+  const name = $("handout-name").value.trim();
+  const prescriber = $("handout-prescriber").value.trim();
+  const date = $("handout-date").value;
+  const field = (label, v) => `<div>${label}: <span>${v ? escapeHtml(v) : "&nbsp;"}</span></div>`;
+  const typical = typicalDay(r);
+  const differing = [];
+  for (let d = 1; d <= r.days; d++) if (dayKey(r, d) !== dayKey(r, typical)) differing.push(d);
+  const usual = dayDoses(r, typical);
+  const doubled = usual.length
+    ? ` (for example ${usual.map((s) => `${mg(2 * s.dose_mg)} instead of ${mg(s.dose_mg)} at ${s.clock}`).join(", ")})`
+    : "";
+  let changes;
+  if (!differing.length) {
+    changes = `<p>Every day is the same, from the first day on.</p>`;
+  } else {
+    changes = differing.map((d) =>
+      `<p><strong>${d === 1 ? "On the first day" : `On day ${d}`}</strong> take instead:</p>${doseTable(r, d)}`).join("");
+    if (differing.includes(1) && r.settings.start === "current_regimen") {
+      changes = `<p>The first day is the change-over from your present tablets.</p>${changes}`;
+    }
+  }
+  return `<div class="handout">
+<h1>Your hydrocortisone plan</h1>
+<div class="who">${field("Name or ID", name)}${field("Prescribed by", prescriber)}${field("Date", date)}</div>
+<h2>Every day</h2>
+<p>Take your hydrocortisone tablets at these times. Tablets can be halved along the score line.</p>
+${doseTable(r, typical)}
+<h2>The first day${r.days > 1 ? " and the days after" : ""}</h2>
+${changes}
+<h2>When you are ill (sick-day rules)</h2>
+<ul>
+<li><strong>Fever, flu, an infection, or ill enough to stay in bed:</strong> take <strong>double</strong> each dose${escapeHtml(doubled)} until you are well again, and tell your doctor.</li>
+<li>Never stop your hydrocortisone suddenly, and carry your steroid emergency card.</li>
+</ul>
+<div class="emergency"><p><strong>Emergency:</strong> if you are vomiting or cannot keep your tablets down, or you feel very weak, faint or confused, inject your <strong>emergency hydrocortisone (100 mg)</strong> at once and call an ambulance (112 or 911). Say that you have adrenal insufficiency.</p></div>
+<p class="small">This plan was worked out with hpa, a research tool that computes doses from a model of the body, not from measurements of you. It is not medical advice and is valid only when your doctor has checked it. If anything is unclear, ask your doctor.</p>
+<p class="small">Prescriber's signature: ______________________</p>
+</div>`;
+}
+
+function renderHandout(r) {
+  $("handout").innerHTML = handoutHtml(r);
+}
+
+function printHandout() {
+  if (!last) return;
+  renderHandout(last);
+  document.body.classList.add("print-handout");
+  window.print();
+}
+
+function downloadHandout() {
+  if (!last) return;
+  const title = `Hydrocortisone plan${$("handout-name").value.trim() ? ` for ${$("handout-name").value.trim()}` : ""}`;
+  const doc = `<!doctype html>\n<html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1">` +
+    `<title>${escapeHtml(title)}</title><style>${HANDOUT_CSS}</style></head><body>${handoutHtml(last)}</body></html>\n`;
+  download("hydrocortisone-plan.html", doc, "text/html");
+}
+
+// ---------- save and reload a patient ----------
+
+const PATIENT_FORMAT = "hpa-patient";
+const STORAGE_KEY = "hpa.lastPatient";
+
+// Everything the plan depends on, in the API's units (µg/dL, mg, clock times).
+function patientFile() {
+  const goal = document.querySelector("input[name=goal]:checked").value;
+  const level = Number($("goal-level").value);
+  let measurements = [];
+  try { measurements = parseMeasurements(); } catch (e) { throw new FieldError("measurements", e.message); }
+  return {
+    format: PATIENT_FORMAT, version: 1, saved: new Date().toISOString(),
+    hpa_version: last?.hpa_version ?? null,
+    patient: $("patient").value,
+    params: changedParams(),
+    current_regimen: $("current-regimen").value,
+    custom_regimen: $("custom-regimen").value.trim(),
+    start: $("start").value,
+    measurements,
+    goal: { kind: goal, level_ug_dl: goal === "constant" && Number.isFinite(level) && $("goal-level").value.trim() !== "" ? sig(fromUnit(level), 6) : null },
+    limits: {
+      controller: $("preset").value, dose_step_mg: Number($("dose-step").value),
+      max_dose_mg: Number($("max-dose").value), daily_max_mg: Number($("daily-max").value),
+      dose_times: $("dose-times").value, days: Number($("days").value),
+    },
+    prescriber: $("handout-prescriber").value.trim(),
+  };
+}
+
+function setSelect(id, value, what) {
+  const sel = $(id);
+  if (![...sel.options].some((o) => o.value === String(value))) throw new Error(`${what} “${value}” is not offered here`);
+  sel.value = String(value);
+}
+
+// Put a saved patient into the form; throws with a message naming the bad entry.
+function applyPatientFile(f) {
+  if (!f || f.format !== PATIENT_FORMAT) throw new Error("not an hpa patient file (expected \"format\": \"hpa-patient\")");
+  setSelect("patient", f.patient, "patient model");
+  fillParams();
+  for (const [name, v] of Object.entries(f.params ?? {})) {
+    const input = paramInput(name);
+    if (!input) throw new Error(`parameter “${name}” does not exist in the ${f.patient} model`);
+    if (typeof v !== "number" || !Number.isFinite(v)) throw new Error(`parameter ${name}: expected a number`);
+    input.value = String(v);
+  }
+  syncKeyFromParams();
+  setSelect("current-regimen", f.current_regimen ?? "hc20", "current regimen");
+  $("custom-regimen").value = f.custom_regimen ?? "";
+  $("custom-regimen-box").hidden = $("current-regimen").value !== "custom";
+  setSelect("start", f.start ?? "current_regimen", "start of the plan");
+  $("measurements").value = (f.measurements ?? []).map((m) =>
+    `${m.day}, ${m.clock}, ${roundTo(toUnit(m.cortisol_ug_dl), unit.digits + 1)}`).join("\n");
+  const kind = f.goal?.kind ?? "constant";
+  const radio = document.querySelector(`input[name=goal][value="${kind}"]`);
+  if (!radio) throw new Error(`goal “${kind}” is not offered here`);
+  radio.checked = true;
+  $("goal-level").value = f.goal?.level_ug_dl == null ? "" : String(roundTo(toUnit(f.goal.level_ug_dl), unit.digits + 1));
+  const l = f.limits ?? {};
+  if (l.controller) setSelect("preset", l.controller, "controller");
+  if (l.dose_step_mg !== undefined) setSelect("dose-step", l.dose_step_mg, "dose step");
+  for (const [id, v] of [["max-dose", l.max_dose_mg], ["daily-max", l.daily_max_mg], ["dose-times", l.dose_times], ["days", l.days]]) {
+    if (v !== undefined && v !== null) $(id).value = String(v);
+  }
+  $("handout-prescriber").value = f.prescriber ?? "";
+  clearFieldErrors();
+  markStale();
+}
+
+function savePatientLocally() {
+  try { localStorage.setItem(STORAGE_KEY, JSON.stringify(patientFile())); } catch (e) { /* storage may be off */ }
+}
+
+function savePatientFile() {
+  let f;
+  try { f = patientFile(); } catch (e) { showFieldError(e.field ?? "measurements", e.message); return; }
+  try { localStorage.setItem(STORAGE_KEY, JSON.stringify(f)); } catch (e) { /* storage may be off */ }
+  download(`hpa-patient-${f.saved.slice(0, 10)}.json`, JSON.stringify(f, null, 1) + "\n", "application/json");
+  $("file-status").textContent = "Saved. The file holds the model, its parameters, the current treatment, the measurements, the goal and the limits (no name).";
+}
+
+async function loadPatientFile(file) {
+  try {
+    applyPatientFile(JSON.parse(await file.text()));
+    $("file-status").textContent = `Opened ${file.name}. Press “Recommend doses” to plan.`;
+  } catch (e) {
+    $("file-status").textContent = `Cannot open ${file.name}: ${e.message}.`;
+  }
+}
+
+function offerLastPatient() {
+  let stored = null;
+  try { stored = localStorage.getItem(STORAGE_KEY); } catch (e) { return; }
+  if (!stored) return;
+  const b = $("restore-patient");
+  try {
+    const f = JSON.parse(stored);
+    b.textContent = `Restore the last patient (${f.patient}, ${new Date(f.saved).toLocaleString()})`;
+    b.hidden = false;
+    b.onclick = () => {
+      try { applyPatientFile(f); $("file-status").textContent = "Last patient restored. Press “Recommend doses” to plan."; } catch (e) { $("file-status").textContent = `Cannot restore: ${e.message}.`; }
+    };
+  } catch (e) { /* an unreadable entry is ignored */ }
 }
 
 async function init() {
@@ -374,12 +924,31 @@ async function init() {
     setStatus(`Cannot reach the hpa server: ${e.message}`, true);
     return;
   }
+  let stored = null;
+  try { stored = localStorage.getItem("hpa.unit"); } catch (e) { /* storage may be off */ }
+  setUnit(stored ?? "ug_dl", false);
   const sel = $("patient");
-  for (const p of presets.presets) sel.append(el("option", { value: p.name, text: `${p.name}: ${p.description}` }));
-  sel.value = "primary";
+  for (const p of [...presets.presets].sort(presetOrder)) sel.append(el("option", { value: p.name, text: presetLabel(p) }));
+  sel.value = (presets.presets.find((p) => p.name.endsWith("-hc")) ?? presets.presets.find((p) => p.name === "primary")).name;
   fillParams();
   sel.addEventListener("change", fillParams);
-  $("reset-params").addEventListener("click", fillParams);
+  $("reset-params").addEventListener("click", () => { fillParams(); markStale(); });
+  $("half-life").addEventListener("input", () => {
+    const h = Number($("half-life").value);
+    if ($("half-life").value.trim() !== "" && Number.isFinite(h) && h > 0) paramInput("w3").value = String(sig(Math.LN2 / (h * 60)));
+  });
+  $("rise").addEventListener("input", () => {
+    const x = Number($("rise").value);
+    if ($("rise").value.trim() !== "" && Number.isFinite(x) && x > 0) paramInput("kappa").value = String(sig(fromUnit(x) / 10));
+  });
+  $("other-params").addEventListener("input", (e) => {
+    if (["w3", "kappa"].includes(e.target.dataset.param)) {
+      const [h, r] = [$("half-life").value, $("rise").value];
+      syncKeyFromParams();
+      if (e.target.dataset.param === "w3") $("rise").value = r; else $("half-life").value = h;
+    }
+  });
+  $("current-regimen").addEventListener("change", () => { $("custom-regimen-box").hidden = $("current-regimen").value !== "custom"; });
   $("days").max = String(presets.limits.max_days);
   $("days").value = String(presets.limits.default_days);
   $("max-dose").max = String(presets.limits.max_dose_mg);
@@ -394,12 +963,23 @@ async function init() {
   };
   fillLimits();
   $("preset").addEventListener("change", fillLimits);
+  // Any change of an input makes the shown results out of date.
+  $("form").addEventListener("input", markStale);
+  $("form").addEventListener("change", markStale);
   $("form").addEventListener("submit", recommend);
+  $("unit").addEventListener("change", () => setUnit($("unit").value, true));
   $("export-schedule").addEventListener("click", () => last && download("hpa-schedule.csv", scheduleCsv(last)));
   $("export-curves").addEventListener("click", () => last && download("hpa-curves.csv", curvesCsv(last)));
-  $("print").addEventListener("click", () => window.print());
+  $("print").addEventListener("click", () => { document.body.classList.remove("print-handout"); window.print(); });
+  $("print-handout").addEventListener("click", printHandout);
+  $("download-handout").addEventListener("click", downloadHandout);
+  window.addEventListener("afterprint", () => document.body.classList.remove("print-handout"));
+  $("handout-date").value = new Date().toISOString().slice(0, 10);
+  $("save-patient").addEventListener("click", savePatientFile);
+  $("load-patient").addEventListener("change", (e) => { if (e.target.files[0]) loadPatientFile(e.target.files[0]); e.target.value = ""; });
+  offerLastPatient();
   window.addEventListener("resize", () => {
-    for (const c of charts) c.setSize({ width: Math.max(320, c.root.parentElement.clientWidth), height: 240 });
+    for (const c of charts) c.setSize({ width: chartWidth(c.root.parentElement), height: 240 });
   });
   document.body.dataset.ready = "1";
 }
