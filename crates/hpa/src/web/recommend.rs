@@ -417,6 +417,12 @@ pub fn days_text(days: &[u32]) -> String {
     parts.join(", ")
 }
 
+/// "day 3" or "days 2–6": [`days_text`] with its noun.
+pub fn days_phrase(days: &[u32]) -> String {
+    let noun = if days.len() == 1 { "day" } else { "days" };
+    format!("{noun} {}", days_text(days))
+}
+
 fn is_at(v: f64, limit: f64) -> bool {
     limit > 0.0 && v >= limit - 1e-9
 }
@@ -450,7 +456,7 @@ fn warnings_for(
     if !at_dose.is_empty() {
         let places: Vec<String> = at_dose
             .iter()
-            .map(|(clock, days)| format!("{clock} on day {}", days_text(days)))
+            .map(|(clock, days)| format!("{clock} on {}", days_phrase(days)))
             .collect();
         w.push(format!(
             "Per-dose limit of {} mg reached at {}: the limit is binding there.",
@@ -467,9 +473,9 @@ fn warnings_for(
         .collect();
     if !at_day.is_empty() {
         w.push(format!(
-            "Daily maximum of {} mg reached on day {}.",
+            "Daily maximum of {} mg reached on {}.",
             cfg.daily_max_mg,
-            days_text(&at_day)
+            days_phrase(&at_day)
         ));
     }
     let fallbacks = res.decisions.iter().filter(|d| d.fallback).count();
@@ -515,9 +521,12 @@ fn in_night_dip(t_min: f64) -> bool {
     c >= NIGHT_DIP_MIN[0] || c < NIGHT_DIP_MIN[1]
 }
 
-/// Clock minutes as ranges "HH:MM–HH:MM" (consecutive minutes joined).
-fn clock_ranges(minutes: &[bool]) -> String {
-    let mut parts = Vec::new();
+/// Shortest stretch of low cortisol worth a warning [min] (shorter ones are the edges of a dip).
+pub const LOW_MIN_MINUTES: usize = 15;
+
+/// Runs of `true` clock minutes at least [`LOW_MIN_MINUTES`] long, as `[from, to)`.
+fn clock_runs(minutes: &[bool]) -> Vec<(usize, usize)> {
+    let mut runs = Vec::new();
     let mut i = 0;
     while i < minutes.len() {
         if !minutes[i] {
@@ -527,18 +536,17 @@ fn clock_ranges(minutes: &[bool]) -> String {
         let j = (i..minutes.len())
             .find(|&j| !minutes[j])
             .unwrap_or(minutes.len());
-        parts.push(format!(
-            "{}–{}",
-            format_clock(i as f64),
-            format_clock(j as f64)
-        ));
+        if j - i >= LOW_MIN_MINUTES {
+            runs.push((i, j));
+        }
         i = j;
     }
-    parts.join(", ")
+    runs
 }
 
 /// Predicted cortisol below the normal range's lower limit outside the night-time dip, from day 2
-/// (or day 1 of a one-day plan): which threshold, at which clock times, on which days, how low.
+/// (or day 1 of a one-day plan), for at least 15 minutes: which threshold, at which clock times,
+/// on which days, how low.
 pub(super) fn low_outside_night_warning(tr: &Trajectory) -> Option<String> {
     let lo = NORMAL_CORTISOL_UG_DL[0];
     let from = if tr.t_min.last().copied().unwrap_or(0.0) > DAY_MIN {
@@ -546,32 +554,44 @@ pub(super) fn low_outside_night_warning(tr: &Trajectory) -> Option<String> {
     } else {
         0.0
     };
+    let clock = |t: f64| (t.rem_euclid(DAY_MIN) as usize).min(DAY_MIN as usize - 1);
+    let low: Vec<(f64, f64)> = tr
+        .t_min
+        .iter()
+        .zip(&tr.x)
+        .filter(|(t, x)| **t >= from && x[2] < lo && !in_night_dip(**t))
+        .map(|(t, x)| (*t, x[2]))
+        .collect();
     let mut minutes = vec![false; DAY_MIN as usize];
-    let mut days: Vec<u32> = Vec::new();
-    let mut lowest: Option<(f64, f64)> = None;
-    for (t, x) in tr.t_min.iter().zip(&tr.x) {
-        if *t < from || x[2] >= lo || in_night_dip(*t) {
-            continue;
-        }
-        minutes[(t.rem_euclid(DAY_MIN) as usize).min(DAY_MIN as usize - 1)] = true;
-        let day = (t / DAY_MIN).floor() as u32 + 1;
-        if days.last() != Some(&day) {
-            days.push(day);
-        }
-        if lowest.is_none_or(|(_, c)| x[2] < c) {
-            lowest = Some((*t, x[2]));
-        }
+    for &(t, _) in &low {
+        minutes[clock(t)] = true;
     }
-    let (t_low, c_low) = lowest?;
+    let runs = clock_runs(&minutes);
+    let kept = |t: f64| runs.iter().any(|&(a, b)| (a..b).contains(&clock(t)));
+    let mut days: Vec<u32> = low
+        .iter()
+        .filter(|(t, _)| kept(*t))
+        .map(|(t, _)| (t / DAY_MIN).floor() as u32 + 1)
+        .collect();
+    days.dedup();
+    let (t_low, c_low) = low
+        .iter()
+        .copied()
+        .filter(|(t, _)| kept(*t))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let ranges: Vec<String> = runs
+        .iter()
+        .map(|&(a, b)| format!("{}–{}", format_clock(a as f64), format_clock(b as f64)))
+        .collect();
     Some(format!(
         "Predicted cortisol falls below {lo} µg/dL (the lower limit of the normal range) outside \
-         the normal night-time dip ({}–{}, when healthy cortisol is that low too): at {} on day \
-         {}, lowest {:.1} µg/dL at {} on day {}. Low cortisol in the daytime is felt as tiredness, \
-         nausea or dizziness; consider a later or an additional dose.",
+         the normal night-time dip ({}–{}, when healthy cortisol is that low too): at {} on {}, \
+         lowest {:.1} µg/dL at {} on day {}. Low cortisol in the daytime is felt as tiredness, \
+         nausea or dizziness; consider moving a dose closer to that time or adding one.",
         format_clock(NIGHT_DIP_MIN[0]),
         format_clock(NIGHT_DIP_MIN[1]),
-        clock_ranges(&minutes),
-        days_text(&days),
+        ranges.join(", "),
+        days_phrase(&days),
         c_low,
         format_clock(t_low),
         (t_low / DAY_MIN).floor() as u32 + 1
@@ -602,22 +622,22 @@ pub(super) fn daily_total_warnings(totals: &[f64]) -> Vec<String> {
     let below = days_where(&|t| t < lo - 1e-9);
     if !below.is_empty() {
         w.push(format!(
-            "The daily total is {} on day {}, below the usual replacement of {lo}–{hi} mg/day \
+            "The daily total is {} on {}, below the usual replacement of {lo}–{hi} mg/day \
              (Endocrine Society guideline): too little hydrocortisone risks tiredness, weight \
              loss and adrenal crisis. Check the goal and the patient's parameters before lowering \
              the dose.",
             range(&below),
-            days_text(&below)
+            days_phrase(&below)
         ));
     }
     let above = days_where(&|t| t > hi + 1e-9);
     if !above.is_empty() {
         w.push(format!(
-            "The daily total is {} on day {}, above the usual replacement of {lo}–{hi} mg/day \
+            "The daily total is {} on {}, above the usual replacement of {lo}–{hi} mg/day \
              (Endocrine Society guideline): long-term over-replacement is associated with weight \
              gain, bone loss, diabetes and higher mortality.",
             range(&above),
-            days_text(&above)
+            days_phrase(&above)
         ));
     }
     w

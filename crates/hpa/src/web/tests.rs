@@ -55,7 +55,16 @@ async fn presets_list_every_preset_with_parameter_ranges() {
         .iter()
         .map(|p| p["name"].as_str().unwrap())
         .collect();
-    assert_eq!(names, ["normal", "primary", "secondary"]);
+    assert_eq!(
+        names,
+        [
+            "normal",
+            "primary",
+            "secondary",
+            "primary-hc",
+            "secondary-hc"
+        ]
+    );
     let primary = &v["presets"][1]["parameters"];
     let k0 = primary
         .as_array()

@@ -117,7 +117,7 @@ fn daily_totals_outside_15_to_25_are_named_with_their_days() {
     let w = daily_total_warnings(&[30.0, 25.0, 25.0, 10.0, 10.0]);
     assert_eq!(w.len(), 2, "{w:?}");
     assert!(
-        w[0].contains("10 mg on day 4, 5") && w[0].contains("adrenal crisis"),
+        w[0].contains("10 mg on days 4, 5") && w[0].contains("adrenal crisis"),
         "{w:?}"
     );
     assert!(
@@ -163,6 +163,15 @@ fn the_normal_night_time_dip_alone_is_not_a_low_cortisol_warning() {
         }
     };
     let w = low_outside_night_warning(&trajectory(dip, 3)).unwrap();
+    // A 10-minute dip (the edge of a dose interval) alone is not worth a warning.
+    let blip = |t: f64| {
+        if (3000.0..3010.0).contains(&t) {
+            2.0
+        } else {
+            healthy_ug_dl(t)
+        }
+    };
+    assert_eq!(low_outside_night_warning(&trajectory(blip, 3)), None);
     assert!(
         w.contains("below 3 µg/dL")
             && w.contains("19:30–04:00")

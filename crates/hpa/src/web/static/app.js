@@ -134,7 +134,7 @@ function updateKeyHints() {
 
 function presetLabel(p) {
   const w3 = p.parameters.find((q) => q.name === "w3")?.value;
-  if (p.name.endsWith("-hc")) return `${p.description} (hydrocortisone kinetics)`;
+  if (p.name.endsWith("-hc")) return `${p.description.replace(" (seed Table 2) with", ", with")}: cortisol half-life ${fmt(halfLifeH(w3), 1)} h`;
   if (p.name === "normal") return `${p.description}: the paper's healthy model, no adrenal insufficiency`;
   return `${p.description}: the paper's kinetics (cortisol half-life ${fmt(halfLifeH(w3), 1)} h, not hydrocortisone's)`;
 }
@@ -222,6 +222,7 @@ function requestBody() {
     daily_max_mg: Number($("daily-max").value),
     dose_times: $("dose-times").value.split(",").map((s) => s.trim()).filter(Boolean),
     sample_min: 5,
+    dose_model: $("dose-model").value,
     current_regimen: currentRegimen(),
     start: $("start").value,
   };
@@ -267,7 +268,7 @@ function fieldTarget(field) {
   const ids = {
     patient: "patient", days: "days", dose_step_mg: "dose-step", max_dose_mg: "max-dose",
     daily_max_mg: "daily-max", dose_times: "dose-times", preset: "preset", start: "start",
-    ts_min: "preset", horizon: "preset", control_horizon: "preset", quantize: "preset", dose_model: "preset",
+    ts_min: "preset", horizon: "preset", control_horizon: "preset", quantize: "preset", dose_model: "dose-model",
   };
   if (head === "reference") {
     const constant = $("goal-constant").checked;
@@ -826,6 +827,7 @@ function patientFile() {
     hpa_version: last?.hpa_version ?? null,
     patient: $("patient").value,
     params: changedParams(),
+    dose_model: $("dose-model").value,
     current_regimen: $("current-regimen").value,
     custom_regimen: $("custom-regimen").value.trim(),
     start: $("start").value,
@@ -858,6 +860,7 @@ function applyPatientFile(f) {
     input.value = String(v);
   }
   syncKeyFromParams();
+  if (f.dose_model) setSelect("dose-model", f.dose_model, "dose model");
   setSelect("current-regimen", f.current_regimen ?? "hc20", "current regimen");
   $("custom-regimen").value = f.custom_regimen ?? "";
   $("custom-regimen-box").hidden = $("current-regimen").value !== "custom";
@@ -931,7 +934,9 @@ async function init() {
   for (const p of [...presets.presets].sort(presetOrder)) sel.append(el("option", { value: p.name, text: presetLabel(p) }));
   sel.value = (presets.presets.find((p) => p.name.endsWith("-hc")) ?? presets.presets.find((p) => p.name === "primary")).name;
   fillParams();
-  sel.addEventListener("change", fillParams);
+  const fillDoseModel = () => { $("dose-model").value = $("patient").value.endsWith("-hc") ? "oral" : "bolus"; };
+  fillDoseModel();
+  sel.addEventListener("change", () => { fillParams(); fillDoseModel(); });
   $("reset-params").addEventListener("click", () => { fillParams(); markStale(); });
   $("half-life").addEventListener("input", () => {
     const h = Number($("half-life").value);
