@@ -518,7 +518,7 @@ pub const NIGHT_DIP_MIN: [f64; 2] = [1170.0, 240.0];
 
 fn in_night_dip(t_min: f64) -> bool {
     let c = t_min.rem_euclid(DAY_MIN);
-    c >= NIGHT_DIP_MIN[0] || c < NIGHT_DIP_MIN[1]
+    !(NIGHT_DIP_MIN[1]..NIGHT_DIP_MIN[0]).contains(&c)
 }
 
 /// Shortest stretch of low cortisol worth a warning [min] (shorter ones are the edges of a dip).
