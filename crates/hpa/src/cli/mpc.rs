@@ -1,6 +1,8 @@
 //! `hpa mpc`: a closed-loop dose recommendation by MPC; writes `trajectory.csv`, `doses.csv` and
-//! `summary.json` into `--out DIR`. Everything is computed before anything is written, and every
-//! file is written atomically, so bad input leaves no output behind.
+//! `summary.json` into `--out DIR`, or prints `doses.csv` to stdout without `--out` (or with
+//! `--out -`). Everything is computed before anything is written, and every file is written
+//! atomically, so bad input leaves no output behind. `summary.json` records what ran: the hpa
+//! version, every parameter, the parameter file's SHA-256, the dose model and the assay noise.
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +18,8 @@ use super::simulate::{check_days, parse_dose_model};
 use crate::io::output::{check_output_path, write_atomic};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
+use crate::io::trace::{HPA_VERSION, ParamsFile, parameters};
+use hpa_core::patient::Patient;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -73,9 +77,10 @@ pub struct Args {
     /// Weight on the squared dose [1/mg²]; preset: 0.
     #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub w_u: Option<f64>,
-    /// Output folder (created; trajectory.csv, doses.csv, summary.json).
+    /// Output folder (created; trajectory.csv, doses.csv, summary.json). Absent or `-`: print
+    /// doses.csv to stdout and write no files.
     #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    pub out: Option<PathBuf>,
     /// Also draw the run (doses, CRH, ACTH, cortisol with the reference) to a figure; the format
     /// follows the extension (.svg or .png).
     #[arg(long, value_name = "FILE.{svg,png}")]
@@ -164,13 +169,23 @@ pub fn doses_csv(r: &ClosedLoopResult) -> String {
 }
 
 /// `summary.json`.
-pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> serde_json::Value {
+pub fn summary_json(
+    r: &ClosedLoopResult,
+    patient: &Patient,
+    reference: &str,
+    params_file: Option<&ParamsFile>,
+) -> serde_json::Value {
     let m = r.metrics;
     let c = &r.config;
     let s = &r.solver;
     json!({
+        "hpa_version": HPA_VERSION,
         "preset": c.preset,
-        "patient": patient,
+        "patient": patient.preset.name(),
+        "parameters": parameters(patient),
+        "params_file": params_file,
+        "dose_model": c.dose_model.name(),
+        "assay_noise": {"sd_ug_dl": c.assay_noise_sd_ug_dl, "seed": c.noise_seed},
         "reference": reference,
         "rmse_ug_dl": m.rmse_ug_dl,
         "mean_cortisol_ug_dl": m.mean_cortisol_ug_dl,
@@ -225,13 +240,16 @@ fn check_out(out: &Path) -> Result<()> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    check_out(&a.out)?;
+    let out = a.out.as_deref().filter(|o| *o != Path::new("-"));
+    if let Some(out) = out {
+        check_out(out)?;
+    }
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
-        check_output_path(p, Some(&a.out)).context("--plot")?;
+        check_output_path(p, out).context("--plot")?;
     }
     check_days(a.days, MAX_DAYS)?;
-    let patient = a.patient.build()?;
+    let (patient, params_file) = a.patient.build_traced()?;
     let reference = reference_arg(&a.reference)?;
     let cfg = config(&a)?;
     let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
@@ -243,24 +261,39 @@ pub fn run(a: Args) -> Result<()> {
         ("doses.csv", doses_csv(&r)),
         (
             "summary.json",
-            serde_json::to_string_pretty(&summary_json(&r, patient.preset.name(), &a.reference))?
-                + "\n",
+            serde_json::to_string_pretty(&summary_json(
+                &r,
+                &patient,
+                &a.reference,
+                params_file.as_ref(),
+            ))? + "\n",
         ),
     ];
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let fig =
-                crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference);
+            let fig = crate::plot::figures::closed_loop_figure(&r, &patient, &a.reference);
             let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
             Some((path, bytes))
         }
         None => None,
     };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    for (name, text) in files {
-        write_atomic(&a.out.join(name), text.as_bytes())?;
+    match out {
+        Some(out) => {
+            std::fs::create_dir_all(out)
+                .with_context(|| format!("--out {}: cannot create the folder", out.display()))?;
+            for (name, text) in files {
+                write_atomic(&out.join(name), text.as_bytes())?;
+            }
+        }
+        None => {
+            use std::io::Write;
+            let mut stdout = std::io::stdout().lock();
+            stdout
+                .write_all(doses_csv(&r).as_bytes())
+                .and_then(|()| stdout.flush())
+                .context("cannot write the doses to stdout")?;
+        }
     }
     if let Some((path, bytes)) = figure {
         write_atomic(path, &bytes)?;

@@ -6,6 +6,7 @@ use anyhow::Result;
 use hpa_core::patient::{Patient, Preset};
 
 use crate::io::params::apply_params_file;
+use crate::io::trace::{ParamsFile, apply_traced_params_file};
 
 /// Which patient to model.
 #[derive(clap::Args, Debug, Clone)]
@@ -32,5 +33,15 @@ impl PatientArgs {
             apply_params_file(&mut p, file)?;
         }
         Ok(p)
+    }
+
+    /// The patient, and the parameter file's path and SHA-256 when one was given.
+    pub fn build_traced(&self) -> Result<(Patient, Option<ParamsFile>)> {
+        let mut p = Patient::preset(self.patient);
+        let file = match &self.params {
+            Some(path) => Some(apply_traced_params_file(&mut p, path)?),
+            None => None,
+        };
+        Ok((p, file))
     }
 }

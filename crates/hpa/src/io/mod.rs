@@ -1,8 +1,9 @@
 //! File formats: parameter files, dose files, reference files, CSV/JSON output written
-//! atomically.
+//! atomically, and the trace of a run (version, parameters, parameter file's hash).
 
 pub mod doses;
 pub mod output;
 pub mod params;
 pub mod reference;
 pub mod table;
+pub mod trace;

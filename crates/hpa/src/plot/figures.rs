@@ -220,10 +220,29 @@ pub fn circadian_figure(
     fig
 }
 
+/// How doses act and how cortisol is measured, for a subtitle: "bolus dose model, kappa = 1 µg/dL
+/// per mg, no assay noise" (or "assay noise SD 0.5 µg/dL, seed 7").
+pub fn dose_and_noise_text(
+    dose_model: hpa_core::dosing::DoseModel,
+    kappa: f64,
+    noise_sd_ug_dl: f64,
+    seed: u64,
+) -> String {
+    let noise = if noise_sd_ug_dl > 0.0 {
+        format!("assay noise SD {noise_sd_ug_dl} µg/dL, seed {seed}")
+    } else {
+        "no assay noise".to_string()
+    };
+    format!(
+        "{} dose model, kappa = {kappa} µg/dL per mg, {noise}",
+        dose_model.name()
+    )
+}
+
 /// The figure of one closed loop (`hpa mpc --plot`): doses, CRH, ACTH, cortisol with reference.
 pub fn closed_loop_figure(
     r: &hpa_core::closed_loop::ClosedLoopResult,
-    patient: &str,
+    patient: &hpa_core::patient::Patient,
     reference: &str,
 ) -> StackFigure {
     let c = &r.config;
@@ -241,7 +260,14 @@ pub fn closed_loop_figure(
     };
     let m = &r.metrics;
     let subtitle = format!(
-        "patient {patient}, reference {reference}; Ts {} min, Np {}, Nc {}, {} to {} mg, ≤ {} mg/dose, ≤ {} mg/day; from day 2: RMSE {:.2} µg/dL, {:.0} % in 3–25 µg/dL",
+        "patient {}, reference {reference}; {}; Ts {} min, Np {}, Nc {}, {} to {} mg, ≤ {} mg/dose, ≤ {} mg/day; from day 2: RMSE {:.2} µg/dL, {:.0} % in 3–25 µg/dL",
+        patient.preset.name(),
+        dose_and_noise_text(
+            c.dose_model,
+            patient.dose.kappa,
+            c.assay_noise_sd_ug_dl,
+            c.noise_seed
+        ),
         c.ts_min,
         c.horizon,
         c.control_horizon,

@@ -34,17 +34,7 @@ pub fn build_patient(preset: &str, params: &BTreeMap<String, f64>) -> Result<Pat
     Ok(p)
 }
 
-/// The version of hpa that answered (recorded in every answer, for tracing a result).
-pub const HPA_VERSION: &str = env!("CARGO_PKG_VERSION");
-
-/// Every parameter the patient was simulated with (model, circadian, dose model), name → value.
-pub fn parameter_table(patient: &Patient) -> BTreeMap<&'static str, f64> {
-    patient
-        .specs()
-        .into_iter()
-        .map(|s| (s.name, s.value))
-        .collect()
-}
+pub use crate::io::trace::{HPA_VERSION, parameters as parameter_table};
 
 /// `days`: 1..=14, default 6.
 pub fn check_days(days: Option<u32>) -> Result<u32, ApiError> {

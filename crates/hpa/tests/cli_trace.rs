@@ -1,0 +1,156 @@
+//! Traceable runs: `hpa mpc`'s summary records the version, every parameter, the parameter
+//! file's SHA-256 (checked against coreutils' `sha256sum`), the dose model and the assay noise;
+//! without `--out` (or with `--out -`) the doses go to stdout and no file is written.
+
+mod common;
+
+use std::process::Command;
+
+use common::{hpa, stderr};
+
+fn sha256sum(path: &std::path::Path) -> String {
+    let o = Command::new("sha256sum")
+        .arg(path)
+        .output()
+        .expect("sha256sum");
+    String::from_utf8(o.stdout).unwrap()[..64].to_string()
+}
+
+#[test]
+fn mpc_summary_records_version_parameters_params_file_dose_model_and_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("p.toml");
+    std::fs::write(&params, "kappa = 0.8\nk2 = 1.5e-5 # edited\n").unwrap();
+    let out = dir.path().join("run");
+    let svg = dir.path().join("run.svg");
+    let o = hpa(&[
+        "mpc",
+        "--plot",
+        svg.to_str().unwrap(),
+        "--patient",
+        "primary",
+        "--reference",
+        "10",
+        "--days",
+        "2",
+        "--params",
+        params.to_str().unwrap(),
+        "--dose-model",
+        "oral",
+        "--noise-sd",
+        "0.5",
+        "--seed",
+        "7",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["hpa_version"], env!("CARGO_PKG_VERSION"));
+    let p = &v["parameters"];
+    assert_eq!(
+        (p["kappa"].as_f64(), p["k2"].as_f64()),
+        (Some(0.8), Some(1.5e-5))
+    );
+    assert_eq!(
+        (p["k0"].as_f64(), p["ka"].as_f64(), p["F"].as_f64()),
+        (Some(43.809), Some(0.06), Some(1.0))
+    );
+    assert_eq!(v["params_file"]["path"], params.to_str().unwrap());
+    assert_eq!(v["params_file"]["sha256"], sha256sum(&params));
+    assert_eq!(v["dose_model"], "oral");
+    assert_eq!(
+        v["assay_noise"],
+        serde_json::json!({"sd_ug_dl": 0.5, "seed": 7})
+    );
+}
+
+#[test]
+fn mpc_without_a_params_file_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "secondary-hc",
+        "--reference",
+        "8",
+        "--days",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(v["params_file"].is_null(), "{v}");
+    assert_eq!(v["assay_noise"]["sd_ug_dl"], 0.0);
+    assert!(
+        (v["parameters"]["kappa"].as_f64().unwrap() - 2.5).abs() < 1e-12,
+        "{v}"
+    );
+}
+
+#[test]
+fn mpc_prints_its_doses_without_out_or_with_a_dash() {
+    let dir = tempfile::tempdir().unwrap();
+    let with_out = dir.path().join("run");
+    let args = [
+        "mpc",
+        "--patient",
+        "primary",
+        "--reference",
+        "sin",
+        "--days",
+        "2",
+    ];
+    let file_run = hpa(&[&args[..], &["--out", with_out.to_str().unwrap()]].concat());
+    assert!(file_run.status.success(), "{}", stderr(&file_run));
+    let expected = std::fs::read_to_string(with_out.join("doses.csv")).unwrap();
+    for extra in [&[][..], &["--out", "-"][..]] {
+        let o = Command::new(env!("CARGO_BIN_EXE_hpa"))
+            .args([&args[..], extra].concat())
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(String::from_utf8(o.stdout).unwrap(), expected, "{extra:?}");
+        assert!(
+            !dir.path().join("-").exists(),
+            "`--out -` made a folder named -"
+        );
+    }
+    // Nothing but the run folder of the first call was written.
+    let entries: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(entries, [std::ffi::OsString::from("run")]);
+}
+
+#[test]
+fn a_bad_params_file_names_itself_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("bad.toml");
+    std::fs::write(&params, "kappa = \"much\"\n").unwrap();
+    let out = dir.path().join("run");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary",
+        "--reference",
+        "10",
+        "--params",
+        params.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("bad.toml") && stderr(&o).contains("kappa"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+}
