@@ -1,6 +1,7 @@
 //! Traceable runs: `hpa mpc`'s summary records the version, every parameter, the parameter
 //! file's SHA-256 (checked against coreutils' `sha256sum`), the dose model and the assay noise;
-//! without `--out` (or with `--out -`) the doses go to stdout and no file is written.
+//! without `--out` (or with `--out -`) the doses go to stdout and no file is written; `hpa
+//! reproduce --params --dose-model --days` re-runs the paper under other settings and says so.
 
 mod common;
 
@@ -149,6 +150,95 @@ fn a_bad_params_file_names_itself_and_writes_nothing() {
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("bad.toml") && stderr(&o).contains("kappa"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn reproduce_reruns_under_a_params_file_the_oral_dose_model_and_other_days_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("slow.toml");
+    std::fs::write(&params, "kappa = 0.9\n").unwrap();
+    let out = dir.path().join("results");
+    let o = hpa(&[
+        "reproduce",
+        "--quiet",
+        "--days",
+        "2",
+        "--dose-model",
+        "oral",
+        "--params",
+        params.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let section = report
+        .split("## Changed from the paper's defaults")
+        .nth(1)
+        .unwrap()
+        .split("## ")
+        .next()
+        .unwrap();
+    assert!(
+        section.contains("`--days 2`") && section.contains("`--dose-model oral`"),
+        "{section}"
+    );
+    assert!(
+        section.contains(&sha256sum(&params)) && section.contains("kappa = 0.9"),
+        "{section}"
+    );
+    assert!(
+        report.contains("- **Dose model**: `oral`"),
+        "dose model line"
+    );
+    assert!(
+        !report.to_lowercase().contains("issue"),
+        "the report speaks of the project only"
+    );
+    // Two days of minute samples, the oral dose model and kappa in the figures' subtitles.
+    let csv = std::fs::read_to_string(out.join("fig4_primary_open_loop.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 1440 + 1);
+    let svg = std::fs::read_to_string(out.join("fig5_primary_ref10_paper_hormones.svg")).unwrap();
+    assert!(
+        svg.contains("2 days from the untreated equilibrium")
+            && svg.contains("oral dose model, kappa = 0.9")
+    );
+}
+
+#[test]
+fn reproduce_refuses_a_bad_params_file_or_days_before_writing_anything() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = dir.path().join("bad.toml");
+    std::fs::write(&params, "k9 = 1\n").unwrap();
+    let out = dir.path().join("results");
+    let o = hpa(&[
+        "reproduce",
+        "--quiet",
+        "--params",
+        params.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("k9"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists(), "a bad parameter file wrote a report");
+    let o = hpa(&[
+        "reproduce",
+        "--quiet",
+        "--days",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("days"),
         "{}",
         stderr(&o)
     );

@@ -38,18 +38,24 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
     format!("{:x}", Sha256::digest(bytes))
 }
 
-/// Apply the overrides of the TOML file at `path` to `patient`, reading it once, and return its
-/// trace (the hash is of the very bytes that were applied).
-pub fn apply_traced_params_file(patient: &mut Patient, path: &Path) -> Result<ParamsFile> {
+/// Read the parameter file at `path` once: its trace and its text (the hash is of those bytes).
+pub fn read_params_file(path: &Path) -> Result<(ParamsFile, String)> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read parameter file {}", path.display()))?;
-    let text = std::str::from_utf8(&bytes)
-        .with_context(|| format!("{}: not a UTF-8 text file", path.display()))?;
-    apply_params_toml(patient, text, &path.display().to_string())?;
-    Ok(ParamsFile {
+    let trace = ParamsFile {
         path: path.display().to_string(),
         sha256: sha256_hex(&bytes),
-    })
+    };
+    let text = String::from_utf8(bytes)
+        .with_context(|| format!("{}: not a UTF-8 text file", path.display()))?;
+    Ok((trace, text))
+}
+
+/// Apply the overrides of the TOML file at `path` to `patient` and return the file's trace.
+pub fn apply_traced_params_file(patient: &mut Patient, path: &Path) -> Result<ParamsFile> {
+    let (trace, text) = read_params_file(path)?;
+    apply_params_toml(patient, &text, &trace.path)?;
+    Ok(trace)
 }
 
 #[cfg(test)]

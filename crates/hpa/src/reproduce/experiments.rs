@@ -9,10 +9,66 @@ use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::simulate::{Plant, PlantState, Trajectory, simulate};
 
+use crate::io::params::apply_params_toml;
+use crate::io::trace::ParamsFile;
 use crate::plot::style::Case;
 
-/// Length of every six-day experiment [days] (seed sections 3 and 4.2).
+/// Length of every experiment by default [days] (the seed's six days, sections 3 and 4.2).
 pub const DAYS: u32 = 6;
+
+/// What the experiments run with: the paper's defaults (6 days, `bolus` doses, the presets'
+/// parameters) unless `hpa reproduce --days`, `--dose-model` or `--params` changed them.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub days: u32,
+    pub dose_model: DoseModel,
+    /// The parameter file (its trace and its TOML text), applied to both AI patients; the normal
+    /// individual, a different model, keeps its own parameters.
+    pub params: Option<(ParamsFile, String)>,
+}
+
+impl Setup {
+    /// The AI patient of `preset` with the parameter file applied.
+    pub fn patient(&self, preset: Preset) -> Result<Patient> {
+        let mut p = Patient::preset(preset);
+        if let Some((file, text)) = &self.params {
+            apply_params_toml(&mut p, text, &file.path)?;
+        }
+        Ok(p)
+    }
+
+    /// What differs from the paper's defaults, in words (empty: nothing).
+    pub fn changes(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if self.days != DAYS {
+            v.push(format!(
+                "`--days {}`: every experiment runs {} days instead of the paper's {DAYS}",
+                self.days, self.days
+            ));
+        }
+        if self.dose_model != DoseModel::Bolus {
+            v.push(format!(
+                "`--dose-model {}`: doses act through the `{}` dose model instead of hpa's \
+                 default `bolus`",
+                self.dose_model.name(),
+                self.dose_model.name()
+            ));
+        }
+        if let Some((file, text)) = &self.params {
+            let keys: Vec<String> = text
+                .parse::<toml::Table>()
+                .map(|t| t.iter().map(|(k, v)| format!("{k} = {v}")).collect())
+                .unwrap_or_default();
+            v.push(format!(
+                "`--params {}` (SHA-256 `{}`) on both AI patients: {}",
+                file.path,
+                file.sha256,
+                keys.join(", ")
+            ));
+        }
+        v
+    }
+}
 /// Sampling of every trajectory [min].
 pub const SAMPLE_MIN: f64 = 1.0;
 
@@ -106,14 +162,20 @@ pub struct OpenLoop {
     pub runs: Vec<Run>,
 }
 
-fn run_regimen(patient: &Patient, x0: [f64; 3], regimen: &Regimen, case: Case) -> Result<Run> {
-    let plant = Plant::new(patient, DoseModel::Bolus);
-    let events = regimen.events(DAYS);
+fn run_regimen(
+    patient: &Patient,
+    x0: [f64; 3],
+    regimen: &Regimen,
+    case: Case,
+    setup: &Setup,
+) -> Result<Run> {
+    let plant = Plant::new(patient, setup.dose_model);
+    let events = regimen.events(setup.days);
     let tr = simulate(
         &plant,
         PlantState::new(x0),
         &events,
-        f64::from(DAYS) * DAY_MIN,
+        f64::from(setup.days) * DAY_MIN,
         SAMPLE_MIN,
     )
     .with_context(|| format!("simulating {} ({})", patient.preset.name(), case.label()))?;
@@ -124,10 +186,10 @@ fn run_regimen(patient: &Patient, x0: [f64; 3], regimen: &Regimen, case: Case) -
     })
 }
 
-/// Normal individual, untreated AI and the two standard therapies over six days, every run from
-/// its untreated equilibrium.
-pub fn open_loop(preset: Preset) -> Result<OpenLoop> {
-    let patient = Patient::preset(preset);
+/// Normal individual, untreated AI and the two standard therapies over the setup's days, every
+/// run from its untreated equilibrium.
+pub fn open_loop(preset: Preset, setup: &Setup) -> Result<OpenLoop> {
+    let patient = setup.patient(preset)?;
     let normal = Patient::preset(Preset::Normal);
     let x0_ai = equilibrium(&patient)
         .with_context(|| format!("equilibrium of {}", preset.name()))?
@@ -137,10 +199,10 @@ pub fn open_loop(preset: Preset) -> Result<OpenLoop> {
         .state;
     let none = Regimen { items: vec![] };
     let runs = vec![
-        run_regimen(&normal, x0_normal, &none, Case::Normal)?,
-        run_regimen(&patient, x0_ai, &none, Case::Untreated)?,
-        run_regimen(&patient, x0_ai, &Regimen::hc20(), Case::Hc20)?,
-        run_regimen(&patient, x0_ai, &Regimen::hc25(), Case::Hc25)?,
+        run_regimen(&normal, x0_normal, &none, Case::Normal, setup)?,
+        run_regimen(&patient, x0_ai, &none, Case::Untreated, setup)?,
+        run_regimen(&patient, x0_ai, &Regimen::hc20(), Case::Hc20, setup)?,
+        run_regimen(&patient, x0_ai, &Regimen::hc25(), Case::Hc25, setup)?,
     ];
     Ok(OpenLoop {
         preset,

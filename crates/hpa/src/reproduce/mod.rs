@@ -21,10 +21,13 @@ use hpa_core::dosing::Regimen;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
 
-use crate::plot::figures::{RunView, circadian_figure, comparison_figure, dose_figure, run_figure};
+use crate::plot::figures::{
+    RunView, circadian_figure, comparison_figure, dose_and_noise_text, dose_figure, run_figure,
+};
 use crate::plot::style::Case;
 use crate::plot::{BarFigure, Figure, Format, render};
-use experiments::{DAYS, Metrics, OpenLoop, RefCase, Run, ai_name, mean_daily_dose_mg, metrics};
+pub use experiments::Setup;
+use experiments::{Metrics, OpenLoop, RefCase, Run, ai_name, mean_daily_dose_mg, metrics};
 
 /// First line of every report, used to recognise a folder this command may replace.
 pub const REPORT_MARK: &str = "<!-- written by hpa reproduce -->";
@@ -59,6 +62,8 @@ pub struct MpcRun {
     pub highest_sustainable_ug_dl: f64,
     /// Decisions taken by the fallback instead of the QP.
     pub fallbacks: usize,
+    /// The patient's dose gain [µg/dL per mg].
+    pub kappa: f64,
 }
 
 impl MpcRun {
@@ -82,6 +87,8 @@ pub struct Results {
     pub mpc_missing: Option<String>,
     pub rows: Vec<Row>,
     pub compute_s: f64,
+    /// What the experiments ran with.
+    pub setup: Setup,
 }
 
 /// Progress lines on stderr.
@@ -146,17 +153,25 @@ enum Done {
     Mpc(Box<MpcRun>),
 }
 
-/// The MPC closed loop of one case, from the untreated equilibrium, on the preset's settings.
-fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<MpcRun> {
-    let patient = Patient::preset(preset);
-    let cfg = MpcConfig::preset(config)?;
-    let r = run_closed_loop(&patient, &cfg, &reference.reference(), DAYS).with_context(|| {
-        format!(
-            "MPC {config}, {}, reference {}",
-            ai_name(preset),
-            reference.describe()
-        )
-    })?;
+/// The MPC closed loop of one case, from the untreated equilibrium, on the preset's settings
+/// (with the setup's dose model).
+fn mpc_case(
+    preset: Preset,
+    reference: RefCase,
+    config: &'static str,
+    setup: &Setup,
+) -> Result<MpcRun> {
+    let patient = setup.patient(preset)?;
+    let mut cfg = MpcConfig::preset(config)?;
+    cfg.dose_model = setup.dose_model;
+    let r =
+        run_closed_loop(&patient, &cfg, &reference.reference(), setup.days).with_context(|| {
+            format!(
+                "MPC {config}, {}, reference {}",
+                ai_name(preset),
+                reference.describe()
+            )
+        })?;
     let doses = r.decisions.iter().map(|d| (d.t_min, d.dose_mg)).collect();
     Ok(MpcRun {
         preset,
@@ -177,6 +192,7 @@ fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<
         notes: r.notes,
         highest_sustainable_ug_dl: r.highest_sustainable_ug_dl,
         fallbacks: r.solver.fallbacks,
+        kappa: patient.dose.kappa,
     })
 }
 
@@ -184,7 +200,8 @@ fn mpc_case(preset: Preset, reference: RefCase, config: &'static str) -> Result<
 pub const MPC_AVAILABLE: bool = true;
 
 /// Run every experiment.
-pub fn compute(progress: &Progress) -> Result<Results> {
+pub fn compute(progress: &Progress, setup: &Setup) -> Result<Results> {
+    let days = setup.days;
     let mut jobs = vec![
         Job::OpenLoop(Preset::Secondary),
         Job::OpenLoop(Preset::Primary),
@@ -206,14 +223,14 @@ pub fn compute(progress: &Progress) -> Result<Results> {
         let (label, r) = match job {
             Job::OpenLoop(p) => (
                 format!(
-                    "{}: normal, untreated, HC 20 and 25 mg/day over {DAYS} days",
+                    "{}: normal, untreated, HC 20 and 25 mg/day over {days} days",
                     ai_name(p)
                 ),
-                experiments::open_loop(p).map(|o| Done::OpenLoop(Box::new(o))),
+                experiments::open_loop(p, setup).map(|o| Done::OpenLoop(Box::new(o))),
             ),
             Job::Mpc(p, r, c) => (
                 format!("MPC {c}, {}, reference {}", ai_name(p), r.describe()),
-                mpc_case(p, r, c).map(|m| Done::Mpc(Box::new(m))),
+                mpc_case(p, r, c, setup).map(|m| Done::Mpc(Box::new(m))),
             ),
         };
         let mut n = done_count.lock().expect("counter lock");
@@ -237,15 +254,15 @@ pub fn compute(progress: &Progress) -> Result<Results> {
     }
     let secondary = secondary.context("secondary AI experiment missing")?;
     let primary = primary.context("primary AI experiment missing")?;
-    let rows = rows(&secondary, &primary, &mpc);
+    let rows = rows(&secondary, &primary, &mpc, days);
     Ok(Results {
         secondary,
         primary,
         mpc,
-        mpc_missing: (!MPC_AVAILABLE)
-            .then(|| "the MPC (issue 3) is not in this build yet".to_string()),
+        mpc_missing: (!MPC_AVAILABLE).then(|| "the MPC is not in this build".to_string()),
         rows,
         compute_s: t0.elapsed().as_secs_f64(),
+        setup: setup.clone(),
     })
 }
 
@@ -257,7 +274,7 @@ pub fn open_loop_stem(p: Preset) -> String {
     }
 }
 
-fn rows(secondary: &OpenLoop, primary: &OpenLoop, mpc: &[MpcRun]) -> Vec<Row> {
+fn rows(secondary: &OpenLoop, primary: &OpenLoop, mpc: &[MpcRun], days: u32) -> Vec<Row> {
     let mut rows = Vec::new();
     for ol in [primary, secondary] {
         let data = format!("{}.csv", open_loop_stem(ol.preset));
@@ -277,7 +294,7 @@ fn rows(secondary: &OpenLoop, primary: &OpenLoop, mpc: &[MpcRun]) -> Vec<Row> {
                     reference: rc,
                     strategy: key,
                     case: run.case,
-                    daily_dose_mg: mean_daily_dose_mg(&run.doses, DAYS),
+                    daily_dose_mg: mean_daily_dose_mg(&run.doses, days),
                     metrics: metrics(&run.trajectory, &reference),
                     data: data.clone(),
                 });
@@ -289,7 +306,7 @@ fn rows(secondary: &OpenLoop, primary: &OpenLoop, mpc: &[MpcRun]) -> Vec<Row> {
                 reference: Some(m.reference),
                 strategy: m.config,
                 case: m.run.case,
-                daily_dose_mg: mean_daily_dose_mg(&m.run.doses, DAYS),
+                daily_dose_mg: mean_daily_dose_mg(&m.run.doses, days),
                 metrics: metrics(&m.run.trajectory, &m.reference_ug_dl),
                 data: format!("{}_trajectory.csv", m.stem()),
             });
@@ -321,19 +338,21 @@ fn rows(secondary: &OpenLoop, primary: &OpenLoop, mpc: &[MpcRun]) -> Vec<Row> {
     rows
 }
 
-fn ai_subtitle(p: &Patient, x0: [f64; 3]) -> String {
+fn ai_subtitle(p: &Patient, x0: [f64; 3], setup: &Setup) -> String {
     format!(
-        "{} (seed Table 2), {DAYS} days from the untreated equilibrium ({:.3}, {:.3}, {:.3}); bolus dose model, kappa = {} µg/dL per mg",
+        "{} (seed Table 2), {} days from the untreated equilibrium ({:.3}, {:.3}, {:.3}); {}",
         ai_name(p.preset),
+        setup.days,
         x0[0],
         x0[1],
         x0[2],
-        p.dose.kappa
+        dose_and_noise_text(setup.dose_model, p.dose.kappa, 0.0, 0)
     )
 }
 
 /// Every figure of the reproduction with its file stem.
 pub fn figures(res: &Results) -> Vec<(String, Figure)> {
+    let days = res.setup.days;
     let mut figs: Vec<(String, Figure)> = Vec::new();
     let circ = hpa_core::model::circadian::Circadian::default();
     figs.push((
@@ -345,7 +364,7 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
         )
         .into(),
     ));
-    let t_end = f64::from(DAYS) * DAY_MIN;
+    let t_end = f64::from(days) * DAY_MIN;
     for (stem, case, reg, title) in [
         (
             "fig2a_schedule_hc20",
@@ -361,7 +380,7 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
         ),
     ] {
         let doses: Vec<(f64, f64)> = reg
-            .events(DAYS)
+            .events(days)
             .iter()
             .map(|e| (e.t_min, e.dose_mg))
             .collect();
@@ -373,10 +392,12 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
             reference: None,
             doses: &doses,
         };
-        let sub = "doses at 08:00, 14:00 and 20:00 (60 % / 20 % / 20 % of the daily total), every day for six days";
+        let sub = format!(
+            "doses at 08:00, 14:00 and 20:00 (60 % / 20 % / 20 % of the daily total), every day for {days} days"
+        );
         figs.push((
             stem.into(),
-            dose_figure(title, Some(sub.into()), &run, t_end).into(),
+            dose_figure(title, Some(sub), &run, t_end).into(),
         ));
     }
     for ol in [&res.secondary, &res.primary] {
@@ -399,7 +420,7 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
             open_loop_stem(ol.preset),
             comparison_figure(
                 title,
-                Some(ai_subtitle(&ol.patient, ol.x0_ai)),
+                Some(ai_subtitle(&ol.patient, ol.x0_ai, &res.setup)),
                 &ol.patient.circadian,
                 &views,
                 // Secondary AI's CRH and ACTH lie two decades below the normal individual's.
@@ -423,7 +444,8 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
             m.reference.describe()
         );
         let sub = format!(
-            "{DAYS} days from the untreated equilibrium · doses at 08:00/14:00/20:00 in 5-mg steps, ≤ 15 mg per dose, ≤ 30 mg per day · bolus dose model, kappa = 1 µg/dL per mg"
+            "{days} days from the untreated equilibrium · doses at 08:00/14:00/20:00 in 5-mg steps, ≤ 15 mg per dose, ≤ 30 mg per day · {}",
+            dose_and_noise_text(res.setup.dose_model, m.kappa, 0.0, 0)
         );
         figs.push((
             format!("{}_doses", m.stem()),
@@ -440,6 +462,7 @@ pub fn figures(res: &Results) -> Vec<(String, Figure)> {
 
 /// The summary: per case (AI type × reference), standard therapy and the two MPC presets.
 pub fn summary_figure(res: &Results) -> BarFigure {
+    let days = res.setup.days;
     let strategies: Vec<(&str, Case)> = {
         let mut v = vec![("hc20", Case::Hc20), ("hc25", Case::Hc25)];
         if !res.mpc.is_empty() {
@@ -484,7 +507,7 @@ pub fn summary_figure(res: &Results) -> BarFigure {
     BarFigure {
         title: "Summary: standard therapy and MPC, per case".into(),
         subtitle: Some(format!(
-            "days 2–{DAYS}; daily dose = mean daily total (MPC limits: ≤ 15 mg per dose, ≤ 30 mg per day); time in range = share of minutes with cortisol in 3–25 µg/dL"
+            "days 2–{days}; daily dose = mean daily total (MPC limits: ≤ 15 mg per dose, ≤ 30 mg per day); time in range = share of minutes with cortisol in 3–25 µg/dL"
         )),
         categories,
         groups: strategies
@@ -601,14 +624,17 @@ fn write_tree(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
 }
 
 /// `hpa reproduce`: compute, render, report, write.
-pub fn run(out: &Path, quiet: bool) -> Result<()> {
+pub fn run(out: &Path, quiet: bool, setup: &Setup) -> Result<()> {
     let progress = Progress::new(quiet);
     check_out(out)?;
     progress.say(&format!(
         "hpa reproduce: every experiment of the seed paper → {}",
         out.display()
     ));
-    let res = compute(&progress)?;
+    for change in setup.changes() {
+        progress.say(&format!("changed from the paper's defaults: {change}"));
+    }
+    let res = compute(&progress, setup)?;
     if let Some(why) = &res.mpc_missing {
         progress.say(&format!("MPC cases skipped: {why}"));
     }
@@ -652,6 +678,7 @@ pub fn run(out: &Path, quiet: bool) -> Result<()> {
 
 /// The CSV files.
 fn data_files(res: &Results) -> Vec<(String, Vec<u8>)> {
+    let days = res.setup.days;
     let mut v: Vec<(String, Vec<u8>)> = Vec::new();
     let circ = hpa_core::model::circadian::Circadian::default();
     v.push((
@@ -663,7 +690,7 @@ fn data_files(res: &Results) -> Vec<(String, Vec<u8>)> {
         ("fig2b_schedule_hc25", Regimen::hc25()),
     ] {
         let d: Vec<(f64, f64)> = reg
-            .events(DAYS)
+            .events(days)
             .iter()
             .map(|e| (e.t_min, e.dose_mg))
             .collect();

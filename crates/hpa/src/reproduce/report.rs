@@ -8,7 +8,7 @@ use hpa_core::dosing::format_clock;
 use hpa_core::model::circadian::{Circadian, DAY_MIN};
 use hpa_core::patient::{Patient, Preset};
 
-use super::experiments::{DAYS, METRICS_FROM_MIN, OpenLoop, RefCase, Run, ai_name};
+use super::experiments::{METRICS_FROM_MIN, OpenLoop, RefCase, Run, ai_name};
 use super::{MpcRun, REPORT_MARK, Results, Row, open_loop_stem};
 use crate::plot::Figure;
 use crate::plot::style::Case;
@@ -86,9 +86,26 @@ pub fn table(rows: &[Row]) -> String {
 }
 
 fn settings(s: &mut String, res: &Results) {
+    let days = res.setup.days;
     let p = &res.primary.patient;
     let q = &res.secondary.patient;
     let c = Circadian::default();
+    let _ = writeln!(s, "## Changed from the paper's defaults\n");
+    let changes = res.setup.changes();
+    if changes.is_empty() {
+        let _ = writeln!(
+            s,
+            "Nothing: {days} days, the `bolus` dose model, the presets' parameters (`hpa reproduce` without `--days`, `--dose-model` or `--params`).\n"
+        );
+    } else {
+        for change in &changes {
+            let _ = writeln!(s, "- {change}.");
+        }
+        let _ = writeln!(
+            s,
+            "\nEvery number and figure below comes from these settings; the paper's own runs are those without the flags.\n"
+        );
+    }
     let _ = writeln!(s, "## Settings common to every experiment\n");
     let _ = writeln!(
         s,
@@ -131,23 +148,30 @@ both: w1 = {}, w2 = {}, w3 = {} 1/min, rho = {}, psi = {}, alpha = {}, gamma = {
         res.secondary.x0_ai[1],
         res.secondary.x0_ai[2]
     );
+    let _ = match res.setup.dose_model {
+        hpa_core::dosing::DoseModel::Bolus => writeln!(
+            s,
+            "- **Dose model**: `bolus` — a dose of D mg raises cortisol at once by kappa·D with kappa = {} µg/dL per mg (hpa's default; the paper gives no mg → concentration map).",
+            p.dose.kappa
+        ),
+        hpa_core::dosing::DoseModel::Oral => writeln!(
+            s,
+            "- **Dose model**: `oral` — a dose enters a gut compartment and is absorbed at ka = {} /min with bioavailability F = {}, raising cortisol by kappa = {} µg/dL per mg absorbed (the paper gives no mg → concentration map).",
+            p.dose.ka, p.dose.F, p.dose.kappa
+        ),
+    };
     let _ = writeln!(
         s,
-        "- **Dose model**: `bolus` — a dose of D mg raises cortisol at once by kappa·D with kappa = {} µg/dL per mg (hpa's default; the paper gives no mg → concentration map).",
-        p.dose.kappa
+        "- **Integration**: Dormand–Prince 5(4) (the ode45 method), rtol 1e-10, atol 1e-12, restarted at every dose; output every minute; {days} days."
     );
     let _ = writeln!(
         s,
-        "- **Integration**: Dormand–Prince 5(4) (the ode45 method), rtol 1e-10, atol 1e-12, restarted at every dose; output every minute; {DAYS} days."
-    );
-    let _ = writeln!(
-        s,
-        "- **Metrics** (table and summary): from day 2 (t ≥ {METRICS_FROM_MIN} min) to the end of day {DAYS}, over the minute samples. Daily dose = mean of the daily totals of days 2–{DAYS}. Time in range = share of minutes with cortisol in 3–25 µg/dL (inclusive). RMSE = root-mean-square of cortisol − reference. References: 10 µg/dL, 15 µg/dL, and the sinusoid 10 + 5·cos(2π(t − 840 min)/1440 min) (peak 15 µg/dL at 14:00, trough 5 at 02:00).\n"
+        "- **Metrics** (table and summary): from day 2 (t ≥ {METRICS_FROM_MIN} min) to the end of day {days}, over the minute samples. Daily dose = mean of the daily totals of days 2–{days}. Time in range = share of minutes with cortisol in 3–25 µg/dL (inclusive). RMSE = root-mean-square of cortisol − reference. References: 10 µg/dL, 15 µg/dL, and the sinusoid 10 + 5·cos(2π(t − 840 min)/1440 min) (peak 15 µg/dL at 14:00, trough 5 at 02:00).\n"
     );
 }
 
-fn open_loop_text(s: &mut String, ol: &OpenLoop) {
-    let t1 = f64::from(DAYS) * DAY_MIN;
+fn open_loop_text(s: &mut String, ol: &OpenLoop, days: u32) {
+    let t1 = f64::from(days) * DAY_MIN;
     let un = run_of(ol, Case::Untreated);
     let h20 = run_of(ol, Case::Hc20);
     let h25 = run_of(ol, Case::Hc25);
@@ -158,14 +182,15 @@ fn open_loop_text(s: &mut String, ol: &OpenLoop) {
     let (_, _, pl_25, _) = stats(h25, 2, DAY_MIN, t1, (3.0, 25.0));
     let _ = writeln!(
         s,
-        "Untreated, cortisol stays at {ulo:.3}–{uhi:.3} µg/dL. With therapy the highest cortisol on day 1 is {p1_20:.2} (20 mg) and {p1_25:.2} µg/dL (25 mg); on days 2–{DAYS} {pl_20:.2} and {pl_25:.2} µg/dL.\n"
+        "Untreated, cortisol stays at {ulo:.3}–{uhi:.3} µg/dL. With therapy the highest cortisol on day 1 is {p1_20:.2} (20 mg) and {p1_25:.2} µg/dL (25 mg); on days 2–{days} {pl_20:.2} and {pl_25:.2} µg/dL.\n"
     );
 }
 
 /// Claims of the paper's text checked against the runs: (claim, hpa's result, verdict).
 fn claims(res: &Results) -> Vec<(String, String, String)> {
+    let days = res.setup.days;
     let mut v: Vec<(String, String, &'static str)> = Vec::new();
-    let t1 = f64::from(DAYS) * DAY_MIN;
+    let t1 = f64::from(days) * DAY_MIN;
     let d2 = METRICS_FROM_MIN;
     for ol in [&res.secondary, &res.primary] {
         let name = ai_name(ol.preset);
@@ -176,7 +201,7 @@ fn claims(res: &Results) -> Vec<(String, String, String)> {
         let (_, _, pl, _) = stats(h20, 2, DAY_MIN, t1, (3.0, 25.0));
         v.push((
             format!("{name}: \"cortisol spikes are lower on the first day than on the subsequent five days\""),
-            format!("highest cortisol under 20 mg/day: day 1 {p1:.2}, days 2–{DAYS} {pl:.2} µg/dL"),
+            format!("highest cortisol under 20 mg/day: day 1 {p1:.2}, days 2–{days} {pl:.2} µg/dL"),
             if p1 < pl { "agrees" } else { "differs" },
         ));
         // 25 mg inhibits CRH and ACTH more than 20 mg.
@@ -187,7 +212,7 @@ fn claims(res: &Results) -> Vec<(String, String, String)> {
         v.push((
             format!("{name}: 25 mg/day inhibits CRH and ACTH more than 20 mg/day"),
             format!(
-                "mean CRH days 2–{DAYS}: {c20:.3} (20 mg) vs {c25:.3} pg/mL (25 mg); mean ACTH {a20:.3} vs {a25:.3} pg/mL"
+                "mean CRH days 2–{days}: {c20:.3} (20 mg) vs {c25:.3} pg/mL (25 mg); mean ACTH {a20:.3} vs {a25:.3} pg/mL"
             ),
             if c25 < c20 && a25 < a20 { "agrees" } else { "differs" },
         ));
@@ -197,7 +222,7 @@ fn claims(res: &Results) -> Vec<(String, String, String)> {
         v.push((
             format!("{name}: with therapy \"the cortisol level increases to a normal range\""),
             format!(
-                "time in 3–25 µg/dL on days 2–{DAYS}: {} (20 mg), {} (25 mg)",
+                "time in 3–25 µg/dL on days 2–{days}: {} (20 mg), {} (25 mg)",
                 pct(f20),
                 pct(f25)
             ),
@@ -226,7 +251,7 @@ fn claims(res: &Results) -> Vec<(String, String, String)> {
                 v.push((
                     format!("{name}: ACTH \"drops down suddenly to a certain value that is in the normal range\""),
                     format!(
-                        "ACTH falls at the first dose; on days 2–{DAYS} under 20 mg/day it ranges {alo:.3}–{ahi:.2} pg/mL and is in 5–50 pg/mL {} of the time",
+                        "ACTH falls at the first dose; on days 2–{days} under 20 mg/day it ranges {alo:.3}–{ahi:.2} pg/mL and is in 5–50 pg/mL {} of the time",
                         pct(ain)
                     ),
                     if ain > 0.5 { "agrees" } else { "differs: in this model the treated primary patient's ACTH lies mostly below 5 pg/mL; the paper's plotted level depends on its unstated dose scaling" },
@@ -302,10 +327,11 @@ fn row_of<'a>(res: &'a Results, m: &MpcRun) -> Option<&'a Row> {
 }
 
 fn mpc_claims(res: &Results, v: &mut Vec<(String, String, String)>) {
+    let days = res.setup.days;
     if res.mpc.is_empty() {
         return;
     }
-    let t1 = f64::from(DAYS) * DAY_MIN;
+    let t1 = f64::from(days) * DAY_MIN;
     // Constant 10 µg/dL.
     let mut parts = Vec::new();
     let mut off = Vec::new();
@@ -366,7 +392,7 @@ fn mpc_claims(res: &Results, v: &mut Vec<(String, String, String)>) {
     v.push((
         "MPC, sinusoidal reference: \"a slight phase lag is observed between the administered cortisol and the reference\"".into(),
         format!(
-            "lag of cortisol behind the reference that best aligns the two (cross-correlation, 5-min steps, days 2–{DAYS}): {}",
+            "lag of cortisol behind the reference that best aligns the two (cross-correlation, 5-min steps, days 2–{days}): {}",
             lags.iter().map(|l| format!("{} {:.1} h", l.0, l.1)).collect::<Vec<_>>().join(", ")
         ),
         if none.is_empty() {
@@ -395,7 +421,7 @@ fn mpc_claims(res: &Results, v: &mut Vec<(String, String, String)>) {
     }
     v.push((
         "MPC, primary AI: CRH and ACTH \"are elevated in the absence of cortisol but decline following administration of MPC-prescribed doses\"".into(),
-        format!("mean before the first dose → mean on days 2–{DAYS}, preset `paper`: {}", parts.join("; ")),
+        format!("mean before the first dose → mean on days 2–{days}, preset `paper`: {}", parts.join("; ")),
         if all_fall { "agrees" } else { "differs" }.to_string(),
     ));
     // Recommended beats paper.
@@ -414,13 +440,14 @@ fn mpc_claims(res: &Results, v: &mut Vec<(String, String, String)>) {
         }
     }
     v.push((
-        "hpa's `recommended` preset improves on the paper's controller (issue 3's requirement, not a claim of the paper)".into(),
+        "hpa's `recommended` preset improves on the paper's controller (hpa's own aim, not a claim of the paper)".into(),
         format!("lower RMSE than `paper` in {wins} of {n} cases, with every limit kept (see the table)"),
         if wins == n { "holds" } else { "does not hold in every case" }.to_string(),
     ));
 }
 
 fn mpc_section(s: &mut String, res: &Results) {
+    let days = res.setup.days;
     let _ = writeln!(
         s,
         "## 5. The MPC: primary and secondary AI × references 10, 15 µg/dL and sinusoid, presets `paper` and `recommended`\n"
@@ -431,7 +458,7 @@ fn mpc_section(s: &mut String, res: &Results) {
     }
     let _ = writeln!(
         s,
-        "Settings of the two presets (from `MpcConfig`; every run: {DAYS} days from the untreated equilibrium, cortisol measured every sample, no assay noise):\n"
+        "Settings of the two presets (from `MpcConfig`; every run: {days} days from the untreated equilibrium, cortisol measured every sample, no assay noise):\n"
     );
     let _ = writeln!(s, "| Setting | `paper` | `recommended` |\n|---|---|---|");
     let (p, r) = (MpcConfig::paper(), MpcConfig::recommended());
@@ -531,7 +558,7 @@ fn mpc_section(s: &mut String, res: &Results) {
             .collect();
         let _ = writeln!(
             s,
-            "Daily totals {} mg (days 1–{DAYS}); first doses: {}.{}{}{}\n",
+            "Daily totals {} mg (days 1–{days}); first doses: {}.{}{}{}\n",
             totals.join(", "),
             doses.join(", "),
             if m.feasible {
@@ -559,6 +586,7 @@ fn mpc_section(s: &mut String, res: &Results) {
 
 /// The whole report.
 pub fn markdown(res: &Results, figs: &[(String, Figure)], elapsed_s: f64) -> String {
+    let days = res.setup.days;
     let mut s = String::new();
     let _ = writeln!(s, "{REPORT_MARK}");
     let _ = writeln!(s, "# Reproduction of the seed paper\n");
@@ -597,7 +625,7 @@ pub fn markdown(res: &Results, figs: &[(String, Figure)], elapsed_s: f64) -> Str
     let _ = writeln!(s, "## 2. Standard therapy schedules\n");
     let _ = writeln!(
         s,
-        "20 mg/day as 12/4/4 mg and 25 mg/day as 15/5/5 mg at 08:00, 14:00 and 20:00 (60/20/20 %), every day for {DAYS} days (seed section 3).\n"
+        "20 mg/day as 12/4/4 mg and 25 mg/day as 15/5/5 mg at 08:00, 14:00 and 20:00 (60/20/20 %), every day for {days} days (seed section 3).\n"
     );
     figure_md(&mut s, "fig2a_schedule_hc20", "Fig. 2a — 20 mg/day");
     figure_md(&mut s, "fig2b_schedule_hc25", "Fig. 2b — 25 mg/day");
@@ -613,9 +641,9 @@ pub fn markdown(res: &Results, figs: &[(String, Figure)], elapsed_s: f64) -> Str
         );
         let _ = writeln!(
             s,
-            "Four stacked panels — C(t), CRH, ACTH, cortisol — with one legend; the normal ranges (CRH 2–28, ACTH 5–50 pg/mL, cortisol 3–25 µg/dL) are shaded and the dosing instants marked (▲). {DAYS} days, 1-minute output.\n"
+            "Four stacked panels — C(t), CRH, ACTH, cortisol — with one legend; the normal ranges (CRH 2–28, ACTH 5–50 pg/mL, cortisol 3–25 µg/dL) are shaded and the dosing instants marked (▲). {days} days, 1-minute output.\n"
         );
-        open_loop_text(&mut s, ol);
+        open_loop_text(&mut s, ol, days);
         let stem = open_loop_stem(ol.preset);
         figure_md(
             &mut s,
@@ -629,7 +657,7 @@ pub fn markdown(res: &Results, figs: &[(String, Figure)], elapsed_s: f64) -> Str
     let _ = writeln!(s, "## 6. Summary\n");
     let _ = writeln!(
         s,
-        "Per case (AI type × reference): standard therapy{} — daily dose, time in range and RMSE against the reference, days 2–{DAYS}.\n",
+        "Per case (AI type × reference): standard therapy{} — daily dose, time in range and RMSE against the reference, days 2–{days}.\n",
         if res.mpc.is_empty() {
             ""
         } else {
@@ -641,7 +669,7 @@ pub fn markdown(res: &Results, figs: &[(String, Figure)], elapsed_s: f64) -> Str
     let _ = writeln!(s, "## Results\n");
     let _ = writeln!(
         s,
-        "Days 2–{DAYS}, minute samples. The normal individual and the untreated patient have no reference; standard therapy is scored against each reference.\n"
+        "Days 2–{days}, minute samples. The normal individual and the untreated patient have no reference; standard therapy is scored against each reference.\n"
     );
     s.push_str(&table(&res.rows));
     s.push('\n');
