@@ -89,7 +89,10 @@ try {
   await page.click("#reset-params");
   check(Number(await page.inputValue("input[data-param=w3]")) === 0.001871, "reset restores the model's values");
 
-  // An empty goal is a clear error at the goal, not a zero-dose plan.
+  // The published healthy profile is the default goal; an empty constant goal is a clear error at
+  // the goal, not a zero-dose plan.
+  check(await page.isChecked("#goal-healthy"), "the healthy 24-h profile is the default goal");
+  await page.check("#goal-constant");
   await page.fill("#goal-level", "");
   await page.click("#recommend");
   const goalErr = await page.evaluate(() => {
@@ -182,10 +185,6 @@ try {
   check(curves[0].startsWith("t_min,crh,acth,cortisol,reference,dose_mg") && curves.length > 1000, `curves CSV exported (${curves.length - 1} rows)`);
 
   await page.mouse.move(0, 0);
-  if (shot) {
-    await page.screenshot({ path: shot, fullPage: true });
-    console.log(`   screenshot saved to ${shot}`);
-  }
   await page.emulateMedia({ media: "print" });
   check(!(await page.isVisible("#form")) && (await page.isVisible("#schedule")) && !(await page.isVisible("#handout")),
     "the clinician's print hides the form and the handout, keeps the schedule");
@@ -209,16 +208,9 @@ try {
   const timesRows = (handout.match(/<td class="time">/g) ?? []).length;
   check(/Test Patient 0042/.test(handout) && /Dr\. Example/.test(handout) && /Every day/.test(handout) && timesRows >= 1,
     `handout HTML with name, prescriber and a typical day (${timesRows} time rows)`);
-  check(/double/.test(handout) && /100 mg/.test(handout) && /research tool/.test(handout) && /tablet/.test(handout),
-    "handout has the sick-day rules, the emergency injection and the disclaimer");
+  check(/double/.test(handout) && /100 mg/.test(handout) && /research tool/.test(handout) && /tablet/.test(handout) && /replaces your present hydrocortisone \(20 mg a day\)/.test(handout),
+    "handout has the change from the present 20 mg/day, the sick-day rules, the emergency injection and the disclaimer");
   check(handoutPrint.text.includes("Every day") && handoutPrint.text.includes("Test Patient 0042"), "print view and download say the same");
-  if (shot) {
-    const hp = await context.newPage();
-    await hp.setViewportSize({ width: 800, height: 1000 });
-    await hp.setContent(handout);
-    await hp.screenshot({ path: join(dirname(shot), "handout.png"), fullPage: true });
-    await hp.close();
-  }
 
   // Save the patient, change the form, open the file again: the form comes back.
   const saved = JSON.parse(await fetchDownload("#save-patient", "patient.json"));
@@ -297,10 +289,33 @@ try {
     wide: [...document.querySelectorAll("body *")].filter((e) => e.getBoundingClientRect().right > 391 && !e.closest(".table-wrap") && getComputedStyle(e).position !== "absolute").map((e) => e.id || e.className || e.tagName).slice(0, 5) }));
   check(widths.doc <= 390 && widths.body <= 390 && widths.wide.length === 0, `390 px wide without horizontal scroll (${JSON.stringify(widths)})`);
   if (shot) {
-    await phone.locator("#results").scrollIntoViewIfNeeded();
+    await phone.evaluate(() => document.querySelector("#results").scrollIntoView({ block: "start" }));
     await phone.screenshot({ path: join(dirname(shot), "screenshot-phone.png"), fullPage: false });
   }
   await phone.close();
+
+  // The README's screenshot: the page as a physician first meets it (its defaults), recommended.
+  if (shot) {
+    const desk = await context.newPage();
+    await desk.setViewportSize({ width: 1400, height: 1000 });
+    await desk.goto(url);
+    await desk.waitForSelector("body[data-ready='1']");
+    await desk.click("#recommend");
+    await desk.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+    await desk.mouse.move(0, 0);
+    await desk.screenshot({ path: shot, fullPage: true });
+    await desk.fill("#handout-name", "A. Patient (ID 0042)");
+    await desk.fill("#handout-prescriber", "Dr. B. Endocrinologist");
+    const [d] = await Promise.all([desk.waitForEvent("download"), desk.click("#download-handout")]);
+    await d.saveAs(join(profile, "handout-default.html"));
+    const hp = await context.newPage();
+    await hp.setViewportSize({ width: 800, height: 1000 });
+    await hp.setContent(readFileSync(join(profile, "handout-default.html"), "utf8"));
+    await hp.screenshot({ path: join(dirname(shot), "handout.png"), fullPage: true });
+    await hp.close();
+    console.log(`   screenshots saved to ${dirname(shot)}: ${shot}, screenshot-phone.png, handout.png`);
+    await desk.close();
+  }
 
   check(foreign.length === 0, `no request left the server (${foreign.join(", ") || "none"})`);
   check(errors.length === 0, `no page errors (${errors.join("; ") || "none"})`);

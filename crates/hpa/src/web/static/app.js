@@ -751,6 +751,16 @@ function doseTable(r, day) {
     `<tr><td>All day</td><td></td><td><strong>${escapeHtml(mg(total))}</strong></td></tr></tbody></table>`;
 }
 
+// The daily total of the regimen the request named as the current one [mg] (null if unknown).
+function currentDailyMg(spec) {
+  if (!spec) return null;
+  const named = presets.regimens.find((x) => x.name === spec);
+  if (named) return named.daily_total_mg;
+  if (spec === "none") return 0;
+  const doses = String(spec).split(",").map((item) => Number(item.split("=")[1]));
+  return doses.every(Number.isFinite) ? doses.reduce((a, b) => a + b, 0) : null;
+}
+
 function handoutHtml(r) {
   const name = $("handout-name").value.trim();
   const prescriber = $("handout-prescriber").value.trim();
@@ -764,13 +774,17 @@ function handoutHtml(r) {
     ? ` (for example ${usual.map((s) => `${mg(2 * s.dose_mg)} instead of ${mg(s.dose_mg)} at ${s.clock}`).join(", ")})`
     : "";
   let changes;
+  const nowMg = currentDailyMg(lastBody?.current_regimen);
+  const planMg = usual.reduce((a, x) => a + x.dose_mg, 0);
+  const replaces = r.settings.start === "current_regimen" && nowMg !== null && nowMg > 0 && Math.abs(nowMg - planMg) > 1e-9
+    ? `<p>This plan replaces your present hydrocortisone (${escapeHtml(mg(nowMg))} a day) from the first day.</p>` : "";
   if (!differing.length) {
-    changes = `<p>Every day is the same, from the first day on.</p>`;
+    changes = `${replaces}<p>Every day is the same, from the first day on.</p>`;
   } else {
     changes = differing.map((d) =>
       `<p><strong>${d === 1 ? "On the first day" : `On day ${d}`}</strong> take instead:</p>${doseTable(r, d)}`).join("");
     if (differing.includes(1) && r.settings.start === "current_regimen") {
-      changes = `<p>The first day is the change-over from your present tablets.</p>${changes}`;
+      changes = `${replaces}<p>The first day is the change-over from your present tablets.</p>${changes}`;
     }
   }
   return `<div class="handout">
