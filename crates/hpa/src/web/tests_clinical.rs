@@ -208,3 +208,15 @@ async fn answers_record_the_version_and_every_parameter_used() {
     assert_eq!(v["parameters"]["k0"], 0.12885);
     assert_eq!(v["hpa_version"], env!("CARGO_PKG_VERSION"));
 }
+
+#[tokio::test]
+async fn the_favicon_is_served_so_loading_the_page_has_no_404() {
+    for path in ["/favicon.svg", "/favicon.ico"] {
+        let req = Request::builder().uri(path).body(Body::empty()).unwrap();
+        let resp = router().oneshot(req).await.unwrap();
+        assert_eq!(resp.status(), StatusCode::OK, "{path}");
+        assert_eq!(resp.headers()["content-type"], "image/svg+xml", "{path}");
+        let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+        assert!(bytes.starts_with(b"<svg"), "{path}");
+    }
+}
