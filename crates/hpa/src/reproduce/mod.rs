@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::MpcConfig;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::dosing::Regimen;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
@@ -162,17 +162,23 @@ fn mpc_case(
     setup: &Setup,
 ) -> Result<MpcRun> {
     let patient = setup.patient(preset)?;
-    let mut cfg = MpcConfig::preset(config)?;
+    let mut cfg = ControllerSettings::preset(config)?;
     cfg.dose_model = setup.dose_model;
-    let r =
-        run_closed_loop(&patient, &cfg, &reference.reference(), setup.days).with_context(|| {
-            format!(
-                "MPC {config}, {}, reference {}",
-                ai_name(preset),
-                reference.describe()
-            )
-        })?;
+    let r = run_closed_loop(
+        &patient,
+        &cfg,
+        &Scenario::paper(setup.days),
+        &reference.reference(),
+    )
+    .with_context(|| {
+        format!(
+            "MPC {config}, {}, reference {}",
+            ai_name(preset),
+            reference.describe()
+        )
+    })?;
     let doses = r.decisions.iter().map(|d| (d.t_min, d.dose_mg)).collect();
+    let notes = r.notes();
     Ok(MpcRun {
         preset,
         reference,
@@ -189,7 +195,7 @@ fn mpc_case(
         reference_ug_dl: r.reference_ug_dl,
         daily_totals_mg: r.daily_totals_mg,
         feasible: r.feasible,
-        notes: r.notes,
+        notes,
         highest_sustainable_ug_dl: r.highest_sustainable_ug_dl,
         fallbacks: r.solver.fallbacks,
         kappa: patient.dose.kappa,
