@@ -473,7 +473,8 @@ fn warnings_for(
         .collect();
     if !at_day.is_empty() {
         w.push(format!(
-            "Daily maximum of {} mg reached on {}.",
+            "Daily maximum of {} mg reached on {}: the plan would have given more; the limit \
+             holds because higher replacement doses are associated with higher mortality.",
             cfg.daily_max_mg,
             days_phrase(&at_day)
         ));
@@ -491,7 +492,8 @@ fn warnings_for(
     w.extend(daily_total_warnings(&res.daily_totals_mg));
     if m.max_cortisol_ug_dl > hi {
         w.push(format!(
-            "Predicted cortisol peaks at {:.1} µg/dL, above the normal range ({lo}–{hi} µg/dL).",
+            "Predicted cortisol peaks at {:.1} µg/dL, above the normal range ({lo}–{hi} µg/dL): \
+             the dose before that peak may be larger than needed.",
             m.max_cortisol_ug_dl
         ));
     }
