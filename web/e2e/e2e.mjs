@@ -186,8 +186,8 @@ try {
 
   await page.mouse.move(0, 0);
   await page.emulateMedia({ media: "print" });
-  check(!(await page.isVisible("#form")) && (await page.isVisible("#schedule")) && !(await page.isVisible("#handout")),
-    "the clinician's print hides the form and the handout, keeps the schedule");
+  check(!(await page.isVisible("#form")) && (await page.isVisible("#schedule")) && !(await page.isVisible("#handout")) && !(await page.isVisible("#stale")),
+    "the clinician's print hides the form, the handout and the (hidden) out-of-date banner, keeps the schedule");
   await page.emulateMedia({ media: "screen" });
 
   // The handout for the patient: its print view and its download.
