@@ -196,7 +196,7 @@ fn reproduce_reruns_under_a_params_file_the_oral_dose_model_and_other_days_and_s
         "dose model line"
     );
     assert!(
-        !report.to_lowercase().contains("issue"),
+        report.contains("(hpa's own aim, not a claim of the paper)"),
         "the report speaks of the project only"
     );
     // Two days of minute samples, the oral dose model and kappa in the figures' subtitles.
