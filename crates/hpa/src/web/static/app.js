@@ -127,9 +127,9 @@ function updateKeyHints() {
     ? `This model: ${fmt(halfLifeH(w3), 1)} h. Hydrocortisone in people: 1.2–2.1 h.`
     : "Hydrocortisone in people: 1.2–2.1 h.";
   $("rise-hint").textContent =
-    `This model: ${cort(10 * kappa)}, the cortisol a 10 mg dose adds before it is eliminated ` +
-    `(${fmt(10 * kappa, 1)} µg/dL = ${fmt(10 * kappa * NMOL_PER_UG_DL, 0)} nmol/L). ` +
-    `Measured peaks after a 10 mg tablet: typically 400–600 nmol/L (14–22 µg/dL).`;
+    `This model: ${fmt(10 * kappa, 1)} µg/dL = ${fmt(10 * kappa * NMOL_PER_UG_DL, 0)} nmol/L, the rise ` +
+    `10 mg would give if it reached the blood at once (10 × kappa); absorbed from the gut, the peak ` +
+    `is lower and about an hour later. Measured peaks after a 10 mg tablet: typically 400–600 nmol/L (14–22 µg/dL).`;
 }
 
 function presetLabel(p) {
