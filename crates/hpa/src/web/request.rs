@@ -34,6 +34,8 @@ pub fn build_patient(preset: &str, params: &BTreeMap<String, f64>) -> Result<Pat
         .map_err(|e| ApiError::from_hpa("params", &e))
 }
 
+pub use crate::io::trace::{HPA_VERSION, parameters as parameter_table};
+
 /// `days`: 1..=14, default 6.
 pub fn check_days(days: Option<u32>) -> Result<u32, ApiError> {
     let d = days.unwrap_or(DEFAULT_DAYS);
