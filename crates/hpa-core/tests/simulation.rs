@@ -342,3 +342,39 @@ fn long_dose_free_runs_integrate_in_day_long_pieces() {
         }
     }
 }
+
+#[test]
+fn states_at_match_the_trajectory_and_a_sample_at_a_dose_is_taken_before_it() {
+    let p = Patient::preset(Preset::Primary);
+    let x0 = PlantState::new(equilibrium(&p).unwrap().state);
+    let ev = Regimen::hc20().events(2);
+    for dm in [DoseModel::Bolus, DoseModel::Oral] {
+        let plant = Plant::new(&p, dm);
+        let tr = simulate(&plant, x0, &ev, 2.0 * 1440.0, 1.0).unwrap();
+        // Unsorted, off-dose and on-dose instants (08:00 of day 2 is a 12 mg dose).
+        let times = [2000.0, 610.0, 1920.0, 0.0, 1919.0];
+        let got = hpa_core::plant::simulate::states_at(&plant, x0, &ev, &times).unwrap();
+        for (t, s) in times.iter().zip(&got) {
+            let row = tr.t_min.iter().position(|x| x == t).unwrap();
+            let mut expect = tr.x[row];
+            if dm == DoseModel::Bolus && *t == 1920.0 {
+                expect[2] -= p.dose.kappa * 12.0; // the row shows the state after the dose
+            }
+            for c in 0..3 {
+                let rel = (s.x[c] - expect[c]).abs() / expect[c].abs().max(1e-9);
+                assert!(
+                    rel < 1e-7,
+                    "{dm:?} t {t} state {c}: {} vs {}",
+                    s.x[c],
+                    expect[c]
+                );
+            }
+        }
+        if dm == DoseModel::Oral {
+            // Before the dose the gut holds only what is left of the day-1 doses.
+            let at = got[2].gut_mg;
+            let row = tr.t_min.iter().position(|x| *x == 1920.0).unwrap();
+            assert!((tr.gut_mg[row] - at - 12.0).abs() < 1e-9, "{at}");
+        }
+    }
+}

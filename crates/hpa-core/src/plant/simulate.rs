@@ -218,6 +218,76 @@ impl<'a> Plant<'a> {
     }
 }
 
+/// The states of `plant` from `x0` at t = 0 at the instants `times_min` (any order, each in
+/// `[0, ∞)`), under `doses`. A sample at the instant of a dose is taken **before** that dose (a
+/// clinic's pre-dose sample; the closed loop measures the same way), unlike [`simulate`], whose
+/// rows show the state after it. Integration stops at the last sample.
+pub fn states_at(
+    plant: &Plant,
+    x0: PlantState,
+    doses: &[DoseEvent],
+    times_min: &[f64],
+) -> Result<Vec<PlantState>> {
+    let mut order: Vec<usize> = (0..times_min.len()).collect();
+    order.sort_by(|&a, &b| times_min[a].total_cmp(&times_min[b]));
+    let sorted: Vec<f64> = order.iter().map(|&i| times_min[i]).collect();
+    let Some(&t_last) = sorted.last() else {
+        return Ok(Vec::new());
+    };
+    if !(sorted[0] >= 0.0 && t_last.is_finite()) {
+        return Err(HpaError::input(
+            "sample times",
+            format!("{} .. {t_last} min; expected finite times >= 0", sorted[0]),
+        ));
+    }
+    let doses = validate_events(
+        &doses
+            .iter()
+            .copied()
+            .filter(|d| d.t_min <= t_last)
+            .collect::<Vec<_>>(),
+        t_last,
+    )?;
+    let mut out = vec![x0; sorted.len()];
+    let (mut state, mut t) = (x0, 0.0);
+    let (mut k, mut d) = (0usize, 0usize);
+    loop {
+        // Samples at this instant see the state before its doses.
+        while k < sorted.len() && sorted[k] <= t {
+            out[k] = state;
+            k += 1;
+        }
+        while d < doses.len() && doses[d].t_min <= t {
+            plant.apply_dose(&mut state, doses[d].dose_mg);
+            d += 1;
+        }
+        if k == sorted.len() {
+            break;
+        }
+        let t_next = doses
+            .get(d)
+            .map_or(t_last, |e| e.t_min.min(t_last))
+            .min(t + DAY_MIN);
+        let inside: Vec<f64> = sorted[k..]
+            .iter()
+            .copied()
+            .take_while(|&s| s < t_next)
+            .collect();
+        let (states, end) = plant.advance(state, t, t_next, &inside)?;
+        for s in states {
+            out[k] = s;
+            k += 1;
+        }
+        state = end;
+        t = t_next;
+    }
+    let mut result = vec![x0; sorted.len()];
+    for (slot, &i) in order.iter().enumerate() {
+        result[i] = out[slot];
+    }
+    Ok(result)
+}
+
 /// A sampled trajectory: one row per sample.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trajectory {
