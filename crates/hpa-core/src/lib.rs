@@ -7,7 +7,8 @@
 //! patient model ([`model`], [`patient`]) → dose events ([`dosing`]) → plant, the simulated
 //! patient ([`plant`]) → controller design: equilibrium and linearization ([`design`]) →
 //! controller: estimator, reference, QP, quantizer ([`control`]) → closed loop
-//! ([`closed_loop`]) → metrics ([`metrics`]).
+//! ([`closed_loop`]) → metrics ([`metrics`]). Individual fitting of a patient to measured
+//! cortisol ([`fit`]) sits beside the controller: it reads the plant and writes a patient.
 //!
 //! Units: CRH and ACTH in pg/mL, cortisol in µg/dL, time in minutes from 00:00 of day 1, doses
 //! in mg of hydrocortisone. Equation numbers refer to Joshi et al., "Model Predictive Controller
@@ -18,6 +19,7 @@ pub mod control;
 pub mod design;
 pub mod dosing;
 pub mod error;
+pub mod fit;
 pub mod metrics;
 pub mod model;
 pub(crate) mod params;

@@ -1,0 +1,180 @@
+//! The fitting problem and its objective, in φ = ln θ of the free parameters:
+//!
+//! J(φ) = Σᵢ ((ln yᵢ − ln fᵢ(φ)) / σ)² + Σⱼ ((φⱼ − ln mⱼ) / ωⱼ)²,   σ² = ln(1 + cv_assay²),
+//!
+//! −2 log posterior up to a constant for a proportional (log-normal) assay error yᵢ = fᵢ·e^εᵢ and
+//! the log-normal priors of [`super::prior`]. fᵢ is the simulated cortisol at the i-th
+//! measurement ([`crate::plant::simulate::states_at`]: taken before a dose at the same instant).
+//! The sensitivities ∂ ln f / ∂φ are central finite differences (step [`FD_STEP`] in φ), whose
+//! accuracy is checked against Richardson-extrapolated differences of a tight 8th-order solve and
+//! against an analytic case in the tests.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::prior::Prior;
+use crate::design::equilibrium::equilibrium;
+use crate::dosing::{DoseEvent, DoseModel};
+use crate::error::{HpaError, Result};
+use crate::model::CORTISOL;
+use crate::patient::Patient;
+use crate::plant::simulate::{Plant, PlantState, SimOptions, states_at};
+
+/// Central-difference step in ln θ. With the simulator's rtol 1e-10, the rounding part of the
+/// error (≈ 1e-10 / h) and the truncation part (≈ h²/6 · f‴) are both below 1e-6 relative.
+pub const FD_STEP: f64 = 1e-3;
+
+/// One measured cortisol value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Minutes from 00:00 of day 1 of the history.
+    pub t_min: f64,
+    /// Serum cortisol [µg/dL], > 0.
+    pub cortisol_ug_dl: f64,
+}
+
+/// Where the history starts at t = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// The untreated equilibrium of the circadian-averaged model of each candidate patient
+    /// (recomputed as the parameters change).
+    UntreatedEquilibrium,
+    /// A fixed state.
+    State(PlantState),
+}
+
+/// A fit: the population patient, the dose history, the measurements and the priors.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// The population patient (preset with any overrides): every parameter not fitted.
+    pub patient: Patient,
+    pub dose_model: DoseModel,
+    pub start: Start,
+    /// Every dose of the history.
+    pub doses: Vec<DoseEvent>,
+    pub observations: Vec<Observation>,
+    /// One prior per free parameter, in the order of φ.
+    pub priors: Vec<Prior>,
+    /// Coefficient of variation of the assay (0.1 = 10 %).
+    pub assay_cv: f64,
+    /// Integration settings of every prediction.
+    pub options: SimOptions,
+}
+
+impl Problem {
+    /// σ of the log residual: sqrt(ln(1 + cv²)).
+    pub fn sigma(&self) -> f64 {
+        (1.0 + self.assay_cv * self.assay_cv).ln().sqrt()
+    }
+
+    /// φ at the prior medians.
+    pub fn phi_median(&self) -> DVector<f64> {
+        DVector::from_iterator(self.priors.len(), self.priors.iter().map(|p| p.median.ln()))
+    }
+
+    /// Lower and upper bounds of φ.
+    pub fn phi_bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        let n = self.priors.len();
+        (
+            DVector::from_iterator(n, self.priors.iter().map(|p| p.lower.ln())),
+            DVector::from_iterator(n, self.priors.iter().map(|p| p.upper.ln())),
+        )
+    }
+
+    /// The patient with the free parameters at θ = e^φ.
+    pub fn patient_at(&self, phi: &DVector<f64>) -> Result<Patient> {
+        let mut p = self.patient.clone();
+        for (prior, v) in self.priors.iter().zip(phi.iter()) {
+            p.set_param(&prior.name, v.exp())?;
+        }
+        Ok(p)
+    }
+
+    /// The start state of the history for `patient`.
+    pub fn start_state(&self, patient: &Patient) -> Result<PlantState> {
+        match self.start {
+            Start::UntreatedEquilibrium => Ok(PlantState::new(equilibrium(patient)?.state)),
+            Start::State(s) => Ok(s),
+        }
+    }
+
+    /// Cortisol of `patient` at each of `times_min` under the history [µg/dL].
+    pub fn cortisol_at(&self, patient: &Patient, times_min: &[f64]) -> Result<Vec<f64>> {
+        let mut plant = Plant::new(patient, self.dose_model);
+        plant.options = self.options;
+        let x0 = self.start_state(patient)?;
+        Ok(states_at(&plant, x0, &self.doses, times_min)?
+            .iter()
+            .map(|s| s.x[CORTISOL])
+            .collect())
+    }
+
+    /// Predicted cortisol at the observations for the patient at φ [µg/dL].
+    pub fn predict(&self, phi: &DVector<f64>) -> Result<Vec<f64>> {
+        let times: Vec<f64> = self.observations.iter().map(|o| o.t_min).collect();
+        self.cortisol_at(&self.patient_at(phi)?, &times)
+    }
+
+    /// ln f at the observations; an error if a prediction is not positive and finite.
+    pub fn log_prediction(&self, phi: &DVector<f64>) -> Result<DVector<f64>> {
+        let f = self.predict(phi)?;
+        if let Some(v) = f.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(HpaError::numerical(
+                "fit",
+                format!("predicted cortisol {v} µg/dL is not positive"),
+            ));
+        }
+        Ok(DVector::from_iterator(f.len(), f.iter().map(|v| v.ln())))
+    }
+
+    /// The weighted residual vector r(φ) (data, then priors) with J(φ) = |r|².
+    pub fn residuals(&self, phi: &DVector<f64>) -> Result<DVector<f64>> {
+        let lf = self.log_prediction(phi)?;
+        Ok(self.residuals_from(phi, &lf))
+    }
+
+    fn residuals_from(&self, phi: &DVector<f64>, log_f: &DVector<f64>) -> DVector<f64> {
+        let s = self.sigma();
+        let n = self.observations.len();
+        let mut r = DVector::zeros(n + self.priors.len());
+        for (i, o) in self.observations.iter().enumerate() {
+            r[i] = (o.cortisol_ug_dl.ln() - log_f[i]) / s;
+        }
+        for (j, p) in self.priors.iter().enumerate() {
+            r[n + j] = (phi[j] - p.median.ln()) / p.omega();
+        }
+        r
+    }
+
+    /// The objective J(φ) = |r(φ)|² (−2 log posterior + const).
+    pub fn objective(&self, phi: &DVector<f64>) -> Result<f64> {
+        Ok(self.residuals(phi)?.norm_squared())
+    }
+
+    /// ∂ ln f / ∂φ at the observations (rows) by central differences with step `h`.
+    pub fn log_sensitivities(&self, phi: &DVector<f64>, h: f64) -> Result<DMatrix<f64>> {
+        let n = self.observations.len();
+        let mut s = DMatrix::zeros(n, phi.len());
+        for j in 0..phi.len() {
+            let (mut up, mut dn) = (phi.clone(), phi.clone());
+            up[j] += h;
+            dn[j] -= h;
+            let d = (self.log_prediction(&up)? - self.log_prediction(&dn)?) / (2.0 * h);
+            s.set_column(j, &d);
+        }
+        Ok(s)
+    }
+
+    /// ∂r/∂φ: −(∂ ln f/∂φ)/σ over the data rows, diag(1/ω) over the prior rows.
+    pub fn jacobian(&self, phi: &DVector<f64>) -> Result<DMatrix<f64>> {
+        let n = self.observations.len();
+        let p = phi.len();
+        let sens = self.log_sensitivities(phi, FD_STEP)?;
+        let mut jac = DMatrix::zeros(n + p, p);
+        jac.view_mut((0, 0), (n, p))
+            .copy_from(&(-sens / self.sigma()));
+        for (j, prior) in self.priors.iter().enumerate() {
+            jac[(n + j, j)] = 1.0 / prior.omega();
+        }
+        Ok(jac)
+    }
+}
