@@ -28,6 +28,9 @@ enum Command {
     Equilibrium(cli::equilibrium::Args),
     /// Print the paper's design model: linearization at the untreated equilibrium, ZOH at Ts.
     Linearize(cli::linearize::Args),
+    /// Fit the patient to measured cortisol (a day curve) under their dose history: writes
+    /// patient.toml, fit.json, fit.svg and fit.png. Exit status 3: written with warnings.
+    Fit(cli::fit::Args),
     /// Recommend hydrocortisone doses by MPC in closed loop with the simulated patient.
     Mpc(cli::mpc::Args),
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
@@ -43,6 +46,10 @@ fn main() -> ExitCode {
         Command::Equilibrium(a) => cli::equilibrium::run(a),
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(a),
+        Command::Fit(a) => match cli::fit::run(a) {
+            Ok(true) => return ExitCode::from(cli::fit::EXIT_WARNINGS),
+            r => r.map(|_| ()),
+        },
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Serve(a) => web::run(a),
     };

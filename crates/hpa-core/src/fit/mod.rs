@@ -494,18 +494,95 @@ fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Re
     })
 }
 
-/// Posterior patients: `n` draws of φ ~ N(φ̂, Σ) (seeded), each clamped to the search bounds.
-pub fn posterior_patients(
-    problem: &Problem,
-    result: &FitResult,
-    n: usize,
-    seed: u64,
-) -> Result<Vec<Patient>> {
-    let (lo, hi) = problem.phi_bounds();
-    posterior_draws(&result.phi, &result.covariance, &lo, &hi, n, seed)?
-        .iter()
-        .map(|phi| problem.patient_at(phi))
-        .collect()
+/// The Laplace posterior of the free parameters: φ = ln θ ~ N(φ̂, Σ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Posterior {
+    pub names: Vec<String>,
+    pub phi: DVector<f64>,
+    pub covariance: DMatrix<f64>,
+}
+
+impl Posterior {
+    /// From estimates, sd of ln θ per parameter and the correlation matrix (as in fit.json).
+    pub fn from_summary(
+        names: Vec<String>,
+        estimates: &[f64],
+        sd_log: &[f64],
+        corr: &DMatrix<f64>,
+    ) -> Result<Posterior> {
+        let n = names.len();
+        if estimates.len() != n || sd_log.len() != n || corr.nrows() != n || corr.ncols() != n {
+            return Err(HpaError::input(
+                "posterior",
+                "names, estimates, standard errors and correlations differ in size",
+            ));
+        }
+        if estimates
+            .iter()
+            .chain(sd_log)
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(HpaError::input(
+                "posterior",
+                "every estimate and standard error must be a positive number",
+            ));
+        }
+        Ok(Posterior {
+            names,
+            phi: DVector::from_iterator(n, estimates.iter().map(|v| v.ln())),
+            covariance: uncertainty::covariance_from(sd_log, corr),
+        })
+    }
+
+    /// `n` patients: `base` with the named parameters drawn from the posterior (seeded), each
+    /// clamped into its parameter's domain (e.g. F ≤ 1.5).
+    pub fn draws(&self, base: &Patient, n: usize, seed: u64) -> Result<Vec<Patient>> {
+        let k = self.names.len();
+        let mut lo = DVector::from_element(k, f64::NEG_INFINITY);
+        let mut hi = DVector::from_element(k, f64::INFINITY);
+        for (j, name) in self.names.iter().enumerate() {
+            match prior::domain_of(base, name) {
+                Some(crate::Domain::Closed(a, b) | crate::Domain::LeftOpen(a, b)) => {
+                    if a > 0.0 {
+                        lo[j] = a.ln();
+                    }
+                    hi[j] = b.ln();
+                }
+                Some(_) => {}
+                None => {
+                    return Err(HpaError::input(
+                        "posterior",
+                        format!("the patient has no parameter `{name}`"),
+                    ));
+                }
+            }
+        }
+        posterior_draws(&self.phi, &self.covariance, &lo, &hi, n, seed)?
+            .iter()
+            .map(|phi| {
+                let mut p = base.clone();
+                for (name, v) in self.names.iter().zip(phi.iter()) {
+                    p.set_param(name, v.exp())?;
+                }
+                Ok(p)
+            })
+            .collect()
+    }
+}
+
+impl FitResult {
+    /// The Laplace posterior of this fit.
+    pub fn posterior(&self) -> Posterior {
+        Posterior {
+            names: self
+                .estimates
+                .iter()
+                .map(|e| e.prior.name.clone())
+                .collect(),
+            phi: self.phi.clone(),
+            covariance: self.covariance.clone(),
+        }
+    }
 }
 
 /// A pointwise 5–50–95 % band of cortisol at `times_min`, from `n` posterior draws.
@@ -526,7 +603,9 @@ pub fn prediction_band(
     n: usize,
     seed: u64,
 ) -> Result<Band> {
-    let curves: Vec<Vec<f64>> = posterior_patients(problem, result, n, seed)?
+    let curves: Vec<Vec<f64>> = result
+        .posterior()
+        .draws(&result.patient, n, seed)?
         .iter()
         .filter_map(|p| problem.cortisol_at(p, times_min).ok())
         .collect();

@@ -1,6 +1,7 @@
 //! One module per subcommand: its arguments (clap) and its `run`.
 
 pub mod equilibrium;
+pub mod fit;
 pub mod linearize;
 pub mod mpc;
 pub mod patient_args;

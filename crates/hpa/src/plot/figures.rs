@@ -259,3 +259,85 @@ pub fn closed_loop_figure(
         true,
     )
 }
+
+/// The curves of a fit over the measured day(s), on one time grid.
+#[derive(Debug, Clone, Copy)]
+pub struct FitView<'a> {
+    /// Time grid [min from 00:00 of day 1].
+    pub t_min: &'a [f64],
+    /// Individual prediction of the fitted patient [µg/dL].
+    pub fitted: &'a [f64],
+    /// 5 % and 95 % posterior quantiles [µg/dL].
+    pub band: (&'a [f64], &'a [f64]),
+    /// Population prediction (the unfitted patient) [µg/dL].
+    pub population: &'a [f64],
+    /// Measurements `(t_min, cortisol_ug_dl)`.
+    pub measured: &'a [(f64, f64)],
+}
+
+/// Colour of the fitted patient and its band.
+const FITTED: plotters::style::RGBColor = plotters::style::RGBColor(0, 114, 178);
+/// Colour of the measurements.
+const MEASURED: plotters::style::RGBColor = plotters::style::RGBColor(213, 94, 0);
+/// Colour of the population prediction.
+const POPULATION: plotters::style::RGBColor = plotters::style::RGBColor(110, 110, 110);
+
+/// The fit figure (`hpa fit`): measurements, the fitted prediction with its 90 % band and the
+/// population prediction. One measured day is drawn on a clock axis.
+pub fn fit_figure(title: &str, subtitle: Option<String>, v: &FitView) -> StackFigure {
+    let (t0, t1) = (
+        v.t_min.first().copied().unwrap_or(0.0),
+        v.t_min.last().copied().unwrap_or(DAY_MIN),
+    );
+    // A single day: shift to clock time so the axis reads 00:00–24:00.
+    let one_day = t1 - t0 <= DAY_MIN + 1e-9;
+    let (axis, shift) = if one_day {
+        (TimeAxis::ClockHours, t0)
+    } else {
+        (TimeAxis::Days, 0.0)
+    };
+    let t: Vec<f64> = v.t_min.iter().map(|x| x - shift).collect();
+    let mut fig = StackFigure::new(title, axis, t0 - shift, t1 - shift);
+    fig.subtitle = subtitle;
+    let mut p = Panel::new("", "Cortisol [µg/dL]", 480);
+    p.range = Some(CORTISOL_RANGE_UG_DL);
+    p.bands.push(super::stack::Band {
+        label: "fitted patient, 90 % band".into(),
+        color: FITTED,
+        t_min: t.clone(),
+        lo: v.band.0.to_vec(),
+        hi: v.band.1.to_vec(),
+    });
+    p.lines.push(
+        Line::new(
+            "population (unfitted)",
+            POPULATION,
+            t.clone(),
+            v.population.to_vec(),
+        )
+        .dashed(),
+    );
+    p.lines
+        .push(Line::new("fitted patient", FITTED, t, v.fitted.to_vec()));
+    p.points.push(super::stack::Points {
+        label: "measured".into(),
+        color: MEASURED,
+        t_min: v.measured.iter().map(|m| m.0 - shift).collect(),
+        y: v.measured.iter().map(|m| m.1).collect(),
+    });
+    fig.panels.push(p);
+    fig
+}
+
+/// Add a posterior 90 % band to the cortisol panel (the last) of a run figure.
+pub fn add_cortisol_band(fig: &mut StackFigure, t_min: &[f64], lo: &[f64], hi: &[f64]) {
+    if let Some(p) = fig.panels.last_mut() {
+        p.bands.push(super::stack::Band {
+            label: "posterior 90 % band".into(),
+            color: FITTED,
+            t_min: t_min.to_vec(),
+            lo: lo.to_vec(),
+            hi: hi.to_vec(),
+        });
+    }
+}

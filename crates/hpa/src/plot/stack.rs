@@ -83,6 +83,25 @@ pub struct Marks {
     pub t_min: Vec<f64>,
 }
 
+/// A shaded band between two curves on one time grid (a prediction interval).
+#[derive(Debug, Clone)]
+pub struct Band {
+    pub label: String,
+    pub color: RGBColor,
+    pub t_min: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+/// Single values drawn as filled circles (measurements).
+#[derive(Debug, Clone)]
+pub struct Points {
+    pub label: String,
+    pub color: RGBColor,
+    pub t_min: Vec<f64>,
+    pub y: Vec<f64>,
+}
+
 /// One panel.
 #[derive(Debug, Clone, Default)]
 pub struct Panel {
@@ -95,6 +114,10 @@ pub struct Panel {
     pub lines: Vec<Line>,
     pub bars: Vec<Bars>,
     pub marks: Vec<Marks>,
+    /// Shaded bands, drawn under the lines.
+    pub bands: Vec<Band>,
+    /// Points, drawn over the lines.
+    pub points: Vec<Points>,
     /// Smallest top of the y axis (the axis always starts at 0).
     pub y_top_min: f64,
     /// Height in pixels.
@@ -147,6 +170,8 @@ enum Key {
     Line(RGBColor, bool),
     Bar(RGBColor),
     Mark(RGBColor),
+    Band(RGBColor),
+    Point(RGBColor),
     Range,
 }
 
@@ -181,6 +206,12 @@ impl StackFigure {
             }
             for m in &p.marks {
                 add(Key::Mark(m.color), &m.label);
+            }
+            for b in &p.bands {
+                add(Key::Band(b.color), &b.label);
+            }
+            for q in &p.points {
+                add(Key::Point(q.color), &q.label);
             }
         }
         if self.panels.iter().any(|p| p.range.is_some()) {
@@ -345,6 +376,17 @@ impl StackFigure {
                         root.draw(&TriangleMarker::new((x + 18, cy), 8, c.filled()))
                             .map_err(draw_err)?;
                     }
+                    Key::Band(c) => {
+                        root.draw(&Rectangle::new(
+                            [(x, cy - 9), (x + 36, cy + 9)],
+                            c.mix(0.3).filled(),
+                        ))
+                        .map_err(draw_err)?;
+                    }
+                    Key::Point(c) => {
+                        root.draw(&Circle::new((x + 18, cy), 6, c.filled()))
+                            .map_err(draw_err)?;
+                    }
                     Key::Range => {
                         root.draw(&Rectangle::new(
                             [(x, cy - 9), (x + 36, cy + 9)],
@@ -375,6 +417,20 @@ impl StackFigure {
         let mut top = p.y_top_min;
         for l in &p.lines {
             for (t, v) in l.t_min.iter().zip(&l.y) {
+                if *t >= x0 && *t <= x1 && v.is_finite() {
+                    top = top.max(*v);
+                }
+            }
+        }
+        for b in &p.bands {
+            for (t, v) in b.t_min.iter().zip(&b.hi) {
+                if *t >= x0 && *t <= x1 && v.is_finite() {
+                    top = top.max(*v);
+                }
+            }
+        }
+        for q in &p.points {
+            for (t, v) in q.t_min.iter().zip(&q.y) {
                 if *t >= x0 && *t <= x1 && v.is_finite() {
                     top = top.max(*v);
                 }
@@ -575,6 +631,22 @@ impl StackFigure {
             }
         }
 
+        for b in &p.bands {
+            let inside = |t: &f64| *t >= self.t0_min && *t <= self.t1_min;
+            let upper = b.t_min.iter().zip(&b.hi).filter(|(t, _)| inside(t));
+            let lower = b.t_min.iter().zip(&b.lo).filter(|(t, _)| inside(t));
+            let outline: Vec<(f64, f64)> = upper
+                .map(|(t, v)| (ax.x(*t), *v))
+                .chain(lower.rev().map(|(t, v)| (ax.x(*t), *v)))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline,
+                    b.color.mix(0.3).filled(),
+                )))
+                .map_err(draw_err)?;
+        }
+
         for l in &p.lines {
             let pts: Vec<(f64, f64)> = decimate(&l.t_min, &l.y, self.t0_min, self.t1_min, plot_w)
                 .into_iter()
@@ -599,6 +671,18 @@ impl StackFigure {
                     .draw_series(LineSeries::new(pts, style))
                     .map_err(draw_err)?;
             }
+        }
+
+        for q in &p.points {
+            chart
+                .draw_series(
+                    q.t_min
+                        .iter()
+                        .zip(&q.y)
+                        .filter(|(t, _)| **t >= self.t0_min && **t <= self.t1_min)
+                        .map(|(t, v)| Circle::new((ax.x(*t), *v), 6, q.color.filled())),
+                )
+                .map_err(draw_err)?;
         }
 
         for m in &p.marks {
