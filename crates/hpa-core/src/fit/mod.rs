@@ -34,6 +34,10 @@ use uncertainty::{Z95, band, correlation, laplace_covariance, posterior_draws};
 pub const WIDE_INTERVAL_FACTOR: f64 = 10.0;
 /// An RMS of standardized log residuals above this is a misfit far beyond the assay error.
 pub const MISFIT_LIMIT: f64 = 3.0;
+/// The fitted patient counts as worse than the population when its RMSE (µg/dL) is larger by
+/// more than this share (the fit minimizes log-scale errors, so the linear RMSE may differ by a
+/// few per cent either way).
+pub const WORSE_MARGIN: f64 = 0.05;
 /// An estimate this many prior sd (of ln θ) from the prior median is flagged.
 pub const FAR_FROM_PRIOR_Z: f64 = 3.0;
 /// Within this distance of a bound in ln θ an estimate counts as at the bound.
@@ -74,7 +78,8 @@ pub enum FitWarning {
         rms_standardized: f64,
         assay_cv: f64,
     },
-    /// The fitted patient predicts the measurements worse (RMSE) than the population patient.
+    /// The fitted patient predicts the measurements worse (RMSE, by more than [`WORSE_MARGIN`])
+    /// than the population patient.
     WorseThanPopulation {
         fitted_rmse_ug_dl: f64,
         population_rmse_ug_dl: f64,
@@ -456,7 +461,7 @@ fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Re
             assay_cv: problem.assay_cv,
         });
     }
-    if rmse > pop_rmse * (1.0 + 1e-9) {
+    if rmse > pop_rmse * (1.0 + WORSE_MARGIN) {
         warnings.push(FitWarning::WorseThanPopulation {
             fitted_rmse_ug_dl: rmse,
             population_rmse_ug_dl: pop_rmse,
