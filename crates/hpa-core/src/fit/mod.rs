@@ -6,7 +6,8 @@
 //! - [`objective`]: the problem, the weighted residuals (proportional assay error on the log
 //!   scale, priors), finite-difference sensitivities;
 //! - [`optimizer`]: a box-constrained Levenberg–Marquardt search in φ = ln θ;
-//! - [`uncertainty`]: covariance from the Hessian at the MAP, correlations, posterior draws.
+//! - [`uncertainty`]: covariance from the Hessian at the MAP, correlations, posterior draws;
+//! - [`posterior_plan`]: a dose schedule evaluated on posterior draws (band, risks).
 //!
 //! Several starts: the objective is evaluated on a 3-level design around the prior medians
 //! (median, median·e^(±1.5ω) per parameter; axes only beyond 3 parameters) and, for the oral
@@ -17,6 +18,7 @@
 
 pub mod objective;
 pub mod optimizer;
+pub mod posterior_plan;
 pub mod prior;
 pub mod uncertainty;
 

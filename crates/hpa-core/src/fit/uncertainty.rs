@@ -61,7 +61,7 @@ pub fn quantile(values: &mut [f64], q: f64) -> f64 {
     let pos = q.clamp(0.0, 1.0) * (values.len() - 1) as f64;
     let (i, frac) = (pos.floor() as usize, pos.fract());
     if i + 1 < values.len() {
-        values[i] * (1.0 - frac) + values[i + 1] * frac
+        values[i] + frac * (values[i + 1] - values[i])
     } else {
         values[i]
     }
