@@ -5,5 +5,6 @@ pub mod fit;
 pub mod linearize;
 pub mod mpc;
 pub mod patient_args;
+pub mod posterior;
 pub mod reproduce;
 pub mod simulate;

@@ -12,7 +12,9 @@ use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
 
 use super::patient_args::PatientArgs;
+use super::posterior;
 use super::simulate::{check_days, parse_dose_model};
+use crate::io::fit_json::read_posterior;
 use crate::io::output::{check_output_path, write_atomic};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
@@ -73,6 +75,14 @@ pub struct Args {
     /// Weight on the squared dose [1/mg²]; preset: 0.
     #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub w_u: Option<f64>,
+    /// Start from the periodic steady state of this daily regimen (the patient's current one:
+    /// hc20, hc25 or HH:MM=mg,…) instead of the untreated equilibrium, so day 1 is no loading day.
+    #[arg(long, value_name = "SPEC")]
+    pub start_regimen: Option<String>,
+    /// fit.json of `hpa fit`: evaluate the recommended schedule on 200 posterior draws of the
+    /// fitted parameters (seeded by --seed); writes band.csv and summary.json's `posterior`.
+    #[arg(long, value_name = "DIR/fit.json")]
+    pub posterior: Option<PathBuf>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -233,9 +243,33 @@ pub fn run(a: Args) -> Result<()> {
     check_days(a.days, MAX_DAYS)?;
     let patient = a.patient.build()?;
     let reference = reference_arg(&a.reference)?;
-    let cfg = config(&a)?;
+    let mut cfg = config(&a)?;
+    if let Some(spec) = &a.start_regimen {
+        cfg.initial_state = Some(posterior::start_from_regimen(
+            &patient,
+            cfg.dose_model,
+            spec,
+        )?);
+    }
+    let post = a.posterior.as_deref().map(read_posterior).transpose()?;
     let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
-    let files = [
+    let evaluation = match &post {
+        Some(p) => Some(posterior::evaluate(
+            &patient,
+            p,
+            &r,
+            a.start_regimen.as_ref().and(cfg.initial_state),
+            &reference,
+            a.days,
+            cfg.noise_seed,
+        )?),
+        None => None,
+    };
+    let mut summary = summary_json(&r, patient.preset.name(), &a.reference);
+    if let Some(ev) = &evaluation {
+        summary["posterior"] = posterior::summary(ev);
+    }
+    let mut files = vec![
         (
             "trajectory.csv",
             trajectory_csv(&r.trajectory, "reference", &r.reference_ug_dl),
@@ -243,15 +277,20 @@ pub fn run(a: Args) -> Result<()> {
         ("doses.csv", doses_csv(&r)),
         (
             "summary.json",
-            serde_json::to_string_pretty(&summary_json(&r, patient.preset.name(), &a.reference))?
-                + "\n",
+            serde_json::to_string_pretty(&summary)? + "\n",
         ),
     ];
+    if let Some(ev) = &evaluation {
+        files.push(("band.csv", posterior::band_csv(ev)));
+    }
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let fig =
+            let mut fig =
                 crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference);
+            if let Some(ev) = &evaluation {
+                crate::plot::figures::add_cortisol_band(&mut fig, &ev.t_min, &ev.p05, &ev.p95);
+            }
             let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
             Some((path, bytes))
         }

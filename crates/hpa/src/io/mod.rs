@@ -2,6 +2,7 @@
 //! atomically.
 
 pub mod doses;
+pub mod fit_json;
 pub mod measurements;
 pub mod output;
 pub mod params;
