@@ -242,21 +242,32 @@ pub fn read_input(a: &Args) -> Result<Input> {
     })
 }
 
-/// `patient.toml`: every parameter that differs from the preset, and every fitted one.
-pub fn patient_toml(fitted: &Patient, fitted_names: &[String], comment: &str) -> String {
+/// The parameters of `fitted` that a `--params` file must hold: every one that differs from its
+/// preset, and every fitted one, as `(name, value, unit)`.
+pub fn fitted_params(
+    fitted: &Patient,
+    fitted_names: &[String],
+) -> Vec<(&'static str, f64, &'static str)> {
     let preset = Patient::preset(fitted.preset);
-    let base: Vec<f64> = preset.specs().iter().map(|s| s.value).collect();
+    fitted
+        .specs()
+        .iter()
+        .zip(preset.specs())
+        .filter(|(spec, base)| {
+            spec.value != base.value || fitted_names.iter().any(|n| n == spec.name)
+        })
+        .map(|(spec, _)| (spec.name, spec.value, spec.unit))
+        .collect()
+}
+
+/// `patient.toml`: [`fitted_params`] under a comment.
+pub fn patient_toml(fitted: &Patient, fitted_names: &[String], comment: &str) -> String {
     let mut s = String::new();
     for line in comment.lines() {
         s.push_str(&format!("# {line}\n"));
     }
-    for (spec, b) in fitted.specs().iter().zip(base) {
-        if spec.value != b || fitted_names.iter().any(|n| n == spec.name) {
-            s.push_str(&format!(
-                "{} = {:?}   # {}\n",
-                spec.name, spec.value, spec.unit
-            ));
-        }
+    for (name, value, unit) in fitted_params(fitted, fitted_names) {
+        s.push_str(&format!("{name} = {value:?}   # {unit}\n"));
     }
     s
 }

@@ -28,14 +28,6 @@ pub enum CortisolUnit {
 }
 
 impl CortisolUnit {
-    /// The column name: `cortisol_ug_dl` or `cortisol_nmol_l`.
-    pub fn column(self) -> &'static str {
-        match self {
-            CortisolUnit::UgDl => "cortisol_ug_dl",
-            CortisolUnit::NmolL => "cortisol_nmol_l",
-        }
-    }
-
     /// A value in this unit, in µg/dL.
     pub fn to_ug_dl(self, v: f64) -> f64 {
         match self {

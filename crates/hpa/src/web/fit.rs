@@ -1,140 +1,152 @@
-//! A one-parameter fit of the patient to measured cortisol: the kappa (rise of cortisol per mg of
-//! hydrocortisone, µg/dL per mg) that best predicts the measurements under the regimen they were
-//! taken on. Offered to the physician as a suggestion, never applied by itself.
-//!
-//! kappa scales every dose's effect on cortisol; in primary AI, where nearly all cortisol comes
-//! from the tablets, it is the parameter a few measurements can pin down. The search is a
-//! golden-section search on ln kappa over [0.2, 5] minimizing the RMS of measured − predicted.
+//! `POST /api/fit`: the individual patient from measured cortisol under a dose history, as
+//! `hpa fit` computes it. The answer is the content of `fit.json` (same keys, one builder for
+//! both) plus `params` (the fitted patient as parameter overrides, ready for `/api/recommend`),
+//! and `curves` to draw: the fitted and population predictions and the 90 % posterior band over
+//! the measured days.
 
-use hpa_core::dosing::{DoseEvent, DoseModel};
+use std::collections::BTreeMap;
+
+use hpa_core::dosing::format_clock;
+use hpa_core::fit::{FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free};
 use hpa_core::model::circadian::DAY_MIN;
-use hpa_core::patient::Patient;
-use hpa_core::plant::simulate::{Plant, PlantState, simulate};
-use serde::Serialize;
+use hpa_core::plant::simulate::SimOptions;
+use serde::Deserialize;
+use serde_json::{Value, json};
 
-use super::request::{cortisol_at, round_sig};
+use super::error::ApiError;
+use super::request::{
+    DayDose, InitialSpec, Measurement, RegimenSpec, build_patient, check_days, initial_state,
+    parse_dose_model, parse_doses, parse_measurements, parse_regimen, round_sig,
+};
+use crate::cli::fit::{BAND_DRAWS, fit_curves, fit_json, fitted_params};
+use crate::io::measurements::MeasuredCortisol;
 
-/// Search range of kappa [µg/dL per mg].
-pub const KAPPA_RANGE: (f64, f64) = (0.2, 5.0);
-/// Golden-section steps (the bracket shrinks to 0.618^24 ≈ 1e-5 of its width in ln kappa).
-const STEPS: usize = 24;
-
-/// The best kappa and how well it fits.
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
-pub struct KappaFit {
-    /// The patient's kappa used for the recommendation.
-    pub current_kappa: f64,
-    /// RMS of measured − predicted with the current kappa [µg/dL].
-    pub current_rmse_ug_dl: f64,
-    /// The best-fitting kappa.
-    pub kappa: f64,
-    /// RMS of measured − predicted with it [µg/dL].
-    pub rmse_ug_dl: f64,
+/// The request body: the patient fields of `/api/simulate`, the history and the measurements.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitRequest {
+    pub patient: String,
+    #[serde(default)]
+    pub params: BTreeMap<String, f64>,
+    pub dose_model: Option<String>,
+    pub regimen: Option<RegimenSpec>,
+    #[serde(default)]
+    pub doses: Vec<DayDose>,
+    /// Length of the history; default: up to the last measured day.
+    pub days: Option<u32>,
+    pub measurements: Vec<Measurement>,
+    /// Free parameters (default w3, kappa; oral also ka).
+    pub fit: Option<Vec<String>>,
+    /// Assay coefficient of variation (default 0.1).
+    pub assay_cv: Option<f64>,
+    pub initial: Option<InitialSpec>,
+    /// Seed of the posterior draws (default 1).
+    pub seed: Option<u64>,
 }
 
-/// Fit kappa to at least two measurements taken on days 1..=`days` under `events` (which span
-/// `run_in_days + days` days from the untreated equilibrium `x0`; measurements are on the last
-/// `days`). `None` with fewer than two measurements or if a simulation fails.
-pub fn fit_kappa(
-    patient: &Patient,
-    dose_model: DoseModel,
-    x0: PlantState,
-    events: &[DoseEvent],
-    run_in_days: u32,
-    days: u32,
-    measured: &[(f64, f64)],
-) -> Option<KappaFit> {
-    if measured.len() < 2 {
-        return None;
+fn rounded(v: &[f64]) -> Vec<f64> {
+    v.iter().map(|x| round_sig(*x, 5)).collect()
+}
+
+/// Validate and fit.
+pub fn fit_patient(req: &FitRequest) -> Result<Value, ApiError> {
+    let patient = build_patient(&req.patient, &req.params)?;
+    let dose_model = parse_dose_model(req.dose_model.as_deref())?;
+    let last_day = req.measurements.iter().map(|m| m.day).max().unwrap_or(1);
+    let days = check_days(Some(req.days.unwrap_or(last_day)))?;
+    if req.regimen.is_none() && req.doses.is_empty() {
+        return Err(ApiError::field(
+            "regimen",
+            "no dose history: give `regimen` and/or `doses`",
+        ));
     }
-    let t_end = f64::from(run_in_days + days) * DAY_MIN;
-    let offset = f64::from(run_in_days) * DAY_MIN;
-    // RMS misfit with kappa = e^ln_k; `None` if the simulation fails.
-    let f = |ln_k: f64| -> Option<f64> {
-        let mut p = patient.clone();
-        p.dose.kappa = ln_k.exp();
-        let tr = simulate(&Plant::new(&p, dose_model), x0, events, t_end, 10.0).ok()?;
-        let se: f64 = measured
+    let mut doses = parse_regimen("regimen", req.regimen.as_ref())?.events(days);
+    doses.extend(parse_doses(&req.doses, days)?);
+    let measured = parse_measurements(&req.measurements, days)?;
+    let names: Vec<String> = match &req.fit {
+        Some(v) => v.clone(),
+        None => default_free(dose_model)
             .iter()
-            .map(|&(t, y)| {
-                let d = y - cortisol_at(&tr, t + offset);
-                d * d
-            })
-            .sum();
-        Some((se / measured.len() as f64).sqrt())
+            .map(|s| s.to_string())
+            .collect(),
     };
-    let g = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut a, mut b) = (KAPPA_RANGE.0.ln(), KAPPA_RANGE.1.ln());
-    let mut c = b - g * (b - a);
-    let mut d = a + g * (b - a);
-    let (mut fc, mut fd) = (f(c)?, f(d)?);
-    for _ in 0..STEPS {
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - g * (b - a);
-            fc = f(c)?;
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + g * (b - a);
-            fd = f(d)?;
+    let mut priors = Vec::new();
+    for n in &names {
+        if priors.iter().any(|p: &Prior| &p.name == n) {
+            return Err(ApiError::field("fit", format!("`{n}` is named twice")));
         }
-    }
-    let (ln_k, rmse) = if fc < fd { (c, fc) } else { (d, fd) };
-    let current = patient.dose.kappa;
-    Some(KappaFit {
-        current_kappa: current,
-        current_rmse_ug_dl: round_sig(f(current.ln())?, 4),
-        kappa: round_sig(ln_k.exp(), 3),
-        rmse_ug_dl: round_sig(rmse, 4),
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use hpa_core::design::equilibrium::equilibrium;
-    use hpa_core::dosing::Regimen;
-    use hpa_core::patient::Preset;
-
-    #[test]
-    fn the_kappa_that_made_the_measurements_is_found_again() {
-        // Measurements simulated with kappa = 1.6 on hc20; the fit from the preset's kappa = 1
-        // must come back to 1.6 with a near-zero misfit.
-        let mut truth = Patient::preset(Preset::Primary);
-        truth.set_param("kappa", 1.6).unwrap();
-        let x0 = PlantState::new(equilibrium(&truth).unwrap().state);
-        let events = Regimen::hc20().events(2);
-        let tr = simulate(
-            &Plant::new(&truth, DoseModel::Bolus),
-            x0,
-            &events,
-            2.0 * DAY_MIN,
-            10.0,
-        )
-        .unwrap();
-        let measured: Vec<(f64, f64)> = [540.0, 900.0, 1980.0, 2400.0]
-            .iter()
-            .map(|&t| (t, cortisol_at(&tr, t)))
-            .collect();
-        let patient = Patient::preset(Preset::Primary);
-        let fit = fit_kappa(&patient, DoseModel::Bolus, x0, &events, 0, 2, &measured).unwrap();
-        assert!((fit.kappa - 1.6).abs() < 0.01, "{fit:?}");
-        assert!(fit.rmse_ug_dl < 0.05, "{fit:?}");
-        assert!(fit.current_rmse_ug_dl > 1.0, "{fit:?}");
-        assert_eq!(fit.current_kappa, 1.0);
-    }
-
-    #[test]
-    fn one_measurement_is_not_enough() {
-        let p = Patient::preset(Preset::Primary);
-        let x0 = PlantState::new(equilibrium(&p).unwrap().state);
-        assert_eq!(
-            fit_kappa(&p, DoseModel::Bolus, x0, &[], 0, 1, &[(600.0, 8.0)]),
-            None
+        priors.push(
+            Prior::default_for(&patient, n).map_err(|e| ApiError::field("fit", e.to_string()))?,
         );
     }
+    if measured.len() < priors.len() + 1 {
+        return Err(ApiError::field(
+            "measurements",
+            format!(
+                "{} measurements for {} free parameters; at least {} are needed",
+                measured.len(),
+                priors.len(),
+                priors.len() + 1
+            ),
+        ));
+    }
+    let assay_cv = req.assay_cv.unwrap_or(0.1);
+    if !(assay_cv.is_finite() && assay_cv > 0.0 && assay_cv < 2.0) {
+        return Err(ApiError::field(
+            "assay_cv",
+            format!("{assay_cv}: expected a coefficient of variation in (0, 2), e.g. 0.1"),
+        ));
+    }
+    let start = match &req.initial {
+        None => Start::UntreatedEquilibrium,
+        Some(InitialSpec::Named(s)) if s == "equilibrium" => Start::UntreatedEquilibrium,
+        spec => Start::State(initial_state(&patient, spec.as_ref())?),
+    };
+    let problem = Problem {
+        patient,
+        dose_model,
+        start,
+        doses,
+        observations: measured
+            .iter()
+            .map(|&(t_min, cortisol_ug_dl)| Observation {
+                t_min,
+                cortisol_ug_dl,
+            })
+            .collect(),
+        priors,
+        assay_cv,
+        options: SimOptions::default(),
+    };
+    let fit_error = |e: hpa_core::HpaError| ApiError::from_hpa("measurements", &e);
+    let r = fit(&problem, &FitSettings::default()).map_err(fit_error)?;
+    let curves = fit_curves(&problem, &r, BAND_DRAWS, req.seed.unwrap_or(1))
+        .map_err(|e| ApiError::field("measurements", format!("{e:#}")))?;
+    let as_read: Vec<MeasuredCortisol> = measured
+        .iter()
+        .map(|&(t_min, cortisol_ug_dl)| MeasuredCortisol {
+            day: (t_min / DAY_MIN).floor() as u32 + 1,
+            clock_min: t_min.rem_euclid(DAY_MIN),
+            t_min,
+            cortisol_ug_dl,
+        })
+        .collect();
+    let mut v = fit_json(&r, &as_read);
+    let params: BTreeMap<&str, f64> = fitted_params(&r.patient, &names)
+        .into_iter()
+        .map(|(n, x, _)| (n, x))
+        .collect();
+    v["params"] = json!(params);
+    v["patient"] = json!(req.patient);
+    v["dose_model"] = json!(dose_model.name());
+    v["days"] = json!(days);
+    v["curves"] = json!({
+        "t_min": curves.t_min,
+        "clock": curves.t_min.iter().map(|t| format_clock(*t)).collect::<Vec<_>>(),
+        "fitted_ug_dl": rounded(&curves.fitted),
+        "population_ug_dl": rounded(&curves.population),
+        "p05_ug_dl": rounded(&curves.p05),
+        "p95_ug_dl": rounded(&curves.p95),
+    });
+    Ok(v)
 }

@@ -1,5 +1,5 @@
 //! `hpa serve`: the physician's web assistant. A small JSON API over the same library as the CLI
-//! (`GET /api/presets`, `POST /api/simulate`, `POST /api/recommend`, documented in
+//! (`GET /api/presets`, `POST /api/simulate`, `POST /api/recommend`, `POST /api/fit`, documented in
 //! `docs/web.md`) and one embedded page that calls it.
 //!
 //! Bounded by design: request bodies up to [`MAX_BODY_BYTES`], at most 14 days per request, at
@@ -96,6 +96,10 @@ fn routes() -> Router<AppState> {
             "/api/recommend",
             post(recommend_handler).fallback(|| async { method_not_allowed() }),
         )
+        .route(
+            "/api/fit",
+            post(fit_handler).fallback(|| async { method_not_allowed() }),
+        )
         .route("/api", any(|| async { api_not_found() }))
         .route("/api/{*rest}", any(|| async { api_not_found() }))
         .fallback(static_asset)
@@ -105,15 +109,15 @@ fn method_not_allowed() -> ApiError {
     ApiError::status(
         StatusCode::METHOD_NOT_ALLOWED,
         "method not allowed: use GET for /api/presets and POST with a JSON body for \
-         /api/simulate and /api/recommend",
+         /api/simulate, /api/recommend and /api/fit",
     )
 }
 
 fn api_not_found() -> ApiError {
     ApiError::status(
         StatusCode::NOT_FOUND,
-        "no such API endpoint; the API has GET /api/presets, POST /api/simulate and POST \
-         /api/recommend",
+        "no such API endpoint; the API has GET /api/presets, POST /api/simulate, POST \
+         /api/recommend and POST /api/fit",
     )
 }
 
@@ -195,6 +199,16 @@ async fn simulate_handler(
 ) -> Result<Json<simulate::SimulateResponse>, ApiError> {
     let req: simulate::SimulateRequest = error::parse_json(body)?;
     compute(&state, move || simulate::simulate(&req))
+        .await
+        .map(Json)
+}
+
+async fn fit_handler(
+    State(state): State<AppState>,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let req: fit::FitRequest = error::parse_json(body)?;
+    compute(&state, move || fit::fit_patient(&req))
         .await
         .map(Json)
 }

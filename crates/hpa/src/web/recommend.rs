@@ -27,8 +27,8 @@ use super::error::ApiError;
 use super::presets::NORMAL_CORTISOL_UG_DL;
 use super::request::{
     Curves, MAX_LIST_ITEMS, Measurement, MeasurementComparison, RegimenSpec, ScheduleItem,
-    build_patient, check_days, compare_measurements, initial_state, mismatch_warning,
-    parse_dose_model, parse_measurements, parse_regimen, round_sig, run_simulation,
+    build_patient, check_days, compare_measurements, mismatch_warning, parse_dose_model,
+    parse_measurements, parse_regimen, round_sig, run_simulation,
 };
 
 /// Dose steps offered: the half 5 mg tablet and the whole one.
@@ -518,9 +518,6 @@ fn warnings_for(
     w
 }
 
-/// Days on the current regimen before the plan when `start` is `current_regimen`.
-pub const RUN_IN_DAYS: u32 = 6;
-
 fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> Vec<String> {
     vec![
         format!(
@@ -528,10 +525,9 @@ fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> 
              listed parameters; individual patients differ."
         ),
         if on_current {
-            format!(
-                "Day 1 starts at 00:00 on the current regimen: the state after {RUN_IN_DAYS} \
-                 days on it from the untreated steady state; metrics count from day 2."
-            )
+            "Day 1 starts at 00:00 on the current regimen: its periodic steady state (the \
+             state that a day of the regimen brings back to itself); metrics count from day 2."
+                .to_string()
         } else {
             "Day 1 starts at 00:00 from the untreated steady state (no hydrocortisone on board); \
              day 1 is the start-up, so metrics count from day 2."
@@ -609,17 +605,11 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         }
     };
     if on_current {
-        // The state at 00:00 after RUN_IN_DAYS days on the current regimen.
-        let x0 = initial_state(&patient, None)?;
-        let run_in = run_simulation(
-            &patient,
-            cfg.dose_model,
-            x0,
-            &current.events(RUN_IN_DAYS),
-            RUN_IN_DAYS,
-            60.0,
-        )?;
-        cfg.initial_state = run_in.x.last().copied();
+        // The periodic steady state of the current regimen at 00:00.
+        let plant = hpa_core::plant::simulate::Plant::new(&patient, cfg.dose_model);
+        let s = hpa_core::plant::steady_state::periodic_steady_state(&plant, &current)
+            .map_err(|e| ApiError::from_hpa("current_regimen", &e))?;
+        cfg.initial_state = Some(s.x);
     }
 
     let res = run_closed_loop(&patient, &cfg, &reference, days).map_err(|e| config_error(&e))?;
@@ -662,18 +652,6 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         measured_cmp = compare_measurements(&measured, &tr, "the current regimen");
     }
 
-    if let Some(m) = measured_cmp.as_mut() {
-        let run_in = if on_current { RUN_IN_DAYS } else { 0 };
-        m.kappa_fit = super::fit::fit_kappa(
-            &patient,
-            cfg.dose_model,
-            initial_state(&patient, None)?,
-            &current.events(run_in + days),
-            run_in,
-            days,
-            &measured,
-        );
-    }
     let mut warnings = warnings_for(&res, &cfg, &goal, !req.params.is_empty());
     warnings.extend(measured_cmp.iter().filter_map(mismatch_warning));
 

@@ -11,6 +11,7 @@ use hpa_core::plant::simulate::{Plant, PlantState, Trajectory, simulate};
 use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
+use crate::io::measurements::{CortisolUnit, check_series_unit, cortisol_value};
 
 /// Longest simulated or planned period accepted by the API [days].
 pub const MAX_DAYS: u32 = 14;
@@ -171,16 +172,34 @@ pub fn parse_doses(doses: &[DayDose], days: u32) -> Result<Vec<DoseEvent>, ApiEr
         .collect()
 }
 
-/// A measured serum cortisol on a given day (from 1) at a clock time.
+/// A measured serum cortisol on a given day (from 1) at a clock time, in µg/dL or nmol/L
+/// (exactly one of the two).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Measurement {
     pub day: u32,
     pub clock: String,
-    pub cortisol_ug_dl: f64,
+    pub cortisol_ug_dl: Option<f64>,
+    pub cortisol_nmol_l: Option<f64>,
 }
 
-/// Measurements as `(t_min, cortisol)`, sorted by time.
+impl Measurement {
+    /// The value as written, its unit and the field that holds it.
+    fn value(&self, f: &str) -> Result<(f64, CortisolUnit, String), ApiError> {
+        match (self.cortisol_ug_dl, self.cortisol_nmol_l) {
+            (Some(v), None) => Ok((v, CortisolUnit::UgDl, format!("{f}.cortisol_ug_dl"))),
+            (None, Some(v)) => Ok((v, CortisolUnit::NmolL, format!("{f}.cortisol_nmol_l"))),
+            _ => Err(ApiError::field(
+                f,
+                "give exactly one of cortisol_ug_dl and cortisol_nmol_l",
+            )),
+        }
+    }
+}
+
+/// Measurements as `(t_min, cortisol µg/dL)`, sorted by time. Each value is checked for its unit
+/// as `hpa fit` checks a measurements file (positive, plausible for the unit; a series in
+/// nmol/L that never reaches 40 looks like µg/dL).
 pub fn parse_measurements(ms: &[Measurement], days: u32) -> Result<Vec<(f64, f64)>, ApiError> {
     if ms.len() > MAX_LIST_ITEMS {
         return Err(ApiError::field(
@@ -191,24 +210,32 @@ pub fn parse_measurements(ms: &[Measurement], days: u32) -> Result<Vec<(f64, f64
             ),
         ));
     }
+    let mut written = Vec::with_capacity(ms.len());
+    let mut unit_of_series = None;
     let mut v = ms
         .iter()
         .enumerate()
         .map(|(i, m)| {
             let f = format!("measurements[{i}]");
             let t = day_clock(&f, m.day, &m.clock, days)?;
-            if !(m.cortisol_ug_dl.is_finite() && (0.0..=200.0).contains(&m.cortisol_ug_dl)) {
+            let (value, unit, field) = m.value(&f)?;
+            if unit_of_series.is_some_and(|u| u != unit) {
                 return Err(ApiError::field(
-                    format!("{f}.cortisol_ug_dl"),
-                    format!(
-                        "cortisol {} µg/dL: expected a serum cortisol from 0 to 200 µg/dL",
-                        m.cortisol_ug_dl
-                    ),
+                    field,
+                    "every measurement must be in the same unit",
                 ));
             }
-            Ok((t, m.cortisol_ug_dl))
+            unit_of_series = Some(unit);
+            let ug_dl = cortisol_value(&field, unit, value)
+                .map_err(|e| ApiError::field(&field, e.to_string()))?;
+            written.push(value);
+            Ok((t, ug_dl))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    if let Some(unit) = unit_of_series {
+        check_series_unit("measurements", unit, &written)
+            .map_err(|e| ApiError::field("measurements", e.to_string()))?;
+    }
     v.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(v)
 }
@@ -345,8 +372,6 @@ pub struct MeasurementComparison {
     pub mean_difference_ug_dl: f64,
     /// Root mean square of measured minus predicted [µg/dL].
     pub rmse_ug_dl: f64,
-    /// The kappa that fits the measurements best (from two measurements on; `/api/recommend`).
-    pub kappa_fit: Option<super::fit::KappaFit>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -389,7 +414,6 @@ pub fn compare_measurements(
         points,
         mean_difference_ug_dl: round_sig(mean, 4),
         rmse_ug_dl: round_sig(rmse, 4),
-        kappa_fit: None,
     })
 }
 
@@ -399,16 +423,10 @@ pub fn mismatch_warning(c: &MeasurementComparison) -> Option<String> {
         format!(
             "The measured cortisol differs from the model's prediction ({}) by {} µg/dL RMS \
              (measured minus predicted on average {} µg/dL): the model may not fit this patient; \
-             check the measurements and consider adjusting the patient's parameters (for \
-             example kappa, the rise of cortisol per mg) before following the recommendation.",
+             check the measurements, or fit the patient to them (POST /api/fit, \
+             `hpa fit`) and plan from the fitted patient.",
             c.compared_with, c.rmse_ug_dl, c.mean_difference_ug_dl
-        ) + &match c.kappa_fit {
-            Some(f) if f.rmse_ug_dl < 0.8 * f.current_rmse_ug_dl => format!(
-                " With kappa = {} instead of {} the model fits them to {} µg/dL RMS.",
-                f.kappa, f.current_kappa, f.rmse_ug_dl
-            ),
-            _ => String::new(),
-        }
+        )
     })
 }
 

@@ -479,34 +479,161 @@ async fn recommend_compares_measurements_with_the_current_regimen() {
         m["points"][0]["predicted_ug_dl"].as_f64().unwrap() > 5.0,
         "{m}"
     );
-    assert!(
-        m["kappa_fit"].is_null(),
-        "one measurement fits nothing: {m}"
-    );
 }
 
 #[tokio::test]
-async fn recommend_suggests_a_kappa_from_two_measurements_without_applying_it() {
-    // Twice the predicted cortisol an hour after the morning doses: a larger kappa fits better.
+async fn recommend_measurements_never_change_the_schedule_and_suggest_no_kappa() {
+    // Twice the predicted cortisol an hour after the morning doses: only a warning.
     let (s, v) = post(
         "/api/recommend",
         json!({"patient": "primary", "reference": 10, "days": 2, "compare": false,
                "measurements": [{"day": 1, "clock": "09:00", "cortisol_ug_dl": 22.0},
-                                {"day": 2, "clock": "09:00", "cortisol_ug_dl": 22.0}]}),
+                                {"day": 2, "clock": "09:00", "cortisol_nmol_l": 607.0}]}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "mixed units are refused: {v}");
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 2, "compare": false,
+               "measurements": [{"day": 1, "clock": "09:00", "cortisol_nmol_l": 607.0},
+                                {"day": 2, "clock": "09:00", "cortisol_nmol_l": 607.0}]}),
     )
     .await;
     assert_eq!(s, StatusCode::OK, "{v}");
-    let f = &v["measurements"]["kappa_fit"];
-    assert_eq!(f["current_kappa"], 1.0);
-    assert!(f["kappa"].as_f64().unwrap() > 1.3, "{f}");
-    assert!(f["rmse_ug_dl"].as_f64().unwrap() < f["current_rmse_ug_dl"].as_f64().unwrap());
-    // The schedule itself still comes from the preset's kappa: the same as without measurements.
+    let m = &v["measurements"];
+    assert!(m.get("kappa_fit").is_none(), "{m}");
+    assert!((m["points"][0]["measured_ug_dl"].as_f64().unwrap() - 22.0).abs() < 0.01);
     let (_, plain) = post(
         "/api/recommend",
         json!({"patient": "primary", "reference": 10, "days": 2, "compare": false}),
     )
     .await;
     assert_eq!(v["schedule"], plain["schedule"]);
+}
+
+/// A day curve on day 2 of hc20 in nmol/L for a patient with a 1.6-h half-life and 2 µg/dL per
+/// mg (a Dop853 solve on a 5-minute grid).
+fn day_curve_nmol() -> Vec<Value> {
+    use hpa_core::design::equilibrium::equilibrium;
+    use hpa_core::dosing::{DoseModel, Regimen};
+    use hpa_core::patient::{Patient, Preset};
+    use hpa_core::plant::simulate::{Method, Plant, PlantState, simulate};
+    let mut p = Patient::preset(Preset::Primary);
+    p.set_param("w3", std::f64::consts::LN_2 / 96.0).unwrap();
+    p.set_param("kappa", 2.0).unwrap();
+    let mut plant = Plant::new(&p, DoseModel::Bolus);
+    plant.options.method = Method::Dop853;
+    plant.options.rtol = 1e-12;
+    let x0 = PlantState::new(equilibrium(&p).unwrap().state);
+    let tr = simulate(&plant, x0, &Regimen::hc20().events(2), 2880.0, 5.0).unwrap();
+    [
+        "07:30", "09:00", "10:00", "12:00", "13:30", "15:00", "17:00", "19:30", "22:00",
+    ]
+    .iter()
+    .map(|c| {
+        let t = 1440.0 + hpa_core::dosing::parse_clock(c).unwrap();
+        let row = tr.t_min.iter().position(|x| *x == t).unwrap();
+        json!({"day": 2, "clock": c, "cortisol_nmol_l": tr.x[row][2] * 27.59})
+    })
+    .collect()
+}
+
+#[tokio::test]
+async fn fit_answers_fit_json_with_params_and_curves_that_recommend_accepts() {
+    let t0 = std::time::Instant::now();
+    let (s, v) = post(
+        "/api/fit",
+        json!({"patient": "primary", "regimen": [{"clock": "08:00", "dose_mg": 12},
+               {"clock": "14:00", "dose_mg": 4}, {"clock": "20:00", "dose_mg": 4}],
+               "measurements": day_curve_nmol()}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    eprintln!(
+        "/api/fit answered in {:.2} s (debug build)",
+        t0.elapsed().as_secs_f64()
+    );
+    for k in [
+        "parameters",
+        "half_life_min",
+        "correlation",
+        "objective",
+        "rmse_ug_dl",
+        "n_measurements",
+        "converged",
+        "warnings",
+        "residuals",
+        "params",
+        "curves",
+    ] {
+        assert!(!v[k].is_null(), "{k} missing: {v}");
+    }
+    assert_eq!(v["days"], 2);
+    let hl = v["half_life_min"].as_f64().unwrap();
+    assert!((hl / 96.0 - 1.0).abs() < 0.05, "{hl}");
+    assert_eq!(v["params"]["w3"], v["parameters"]["w3"]["estimate"]);
+    assert_eq!(v["residuals"][1]["time"], "09:00");
+    let c = &v["curves"];
+    let n = c["t_min"].as_array().unwrap().len();
+    assert_eq!(n, 289);
+    for k in [
+        "fitted_ug_dl",
+        "population_ug_dl",
+        "p05_ug_dl",
+        "p95_ug_dl",
+        "clock",
+    ] {
+        assert_eq!(c[k].as_array().unwrap().len(), n, "{k}");
+    }
+    // Plan from the fitted patient, from the steady state of its current regimen.
+    let (s, r) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "params": v["params"], "reference": 5, "days": 1,
+               "compare": false, "start": "current_regimen", "current_regimen": "hc20"}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{r}");
+}
+
+#[tokio::test]
+async fn fit_bad_fields_are_named() {
+    let u = "/api/fit";
+    let curve = day_curve_nmol();
+    let base = |extra: Value| {
+        let mut b = json!({"patient": "primary", "regimen": "hc20", "measurements": curve});
+        for (k, v) in extra.as_object().unwrap() {
+            b[k] = v.clone();
+        }
+        b
+    };
+    let mut no_history = base(json!({}));
+    no_history.as_object_mut().unwrap().remove("regimen");
+    bad(u, no_history, "regimen").await;
+    bad(u, base(json!({"fit": ["w3", "k9"]})), "fit").await;
+    bad(u, base(json!({"fit": ["w3", "w3"]})), "fit").await;
+    bad(u, base(json!({"assay_cv": 0})), "assay_cv").await;
+    bad(u, base(json!({"days": 1})), "measurements[0].day").await;
+    let two = json!([{"day": 1, "clock": "09:00", "cortisol_ug_dl": 10.0},
+                     {"day": 1, "clock": "10:00", "cortisol_ug_dl": 8.0}]);
+    bad(u, base(json!({"measurements": two})), "measurements").await;
+    let nmol_as_ug = json!([{"day": 1, "clock": "09:00", "cortisol_ug_dl": 450.0}]);
+    bad(
+        u,
+        base(json!({"measurements": nmol_as_ug})),
+        "measurements[0].cortisol_ug_dl",
+    )
+    .await;
+    let both =
+        json!([{"day": 1, "clock": "09:00", "cortisol_ug_dl": 4.0, "cortisol_nmol_l": 110.0}]);
+    bad(u, base(json!({"measurements": both})), "measurements[0]").await;
+    let ug_as_nmol = json!([{"day": 1, "clock": "09:00", "cortisol_nmol_l": 18.0},
+                            {"day": 1, "clock": "10:00", "cortisol_nmol_l": 9.0},
+                            {"day": 1, "clock": "12:00", "cortisol_nmol_l": 4.0}]);
+    let v = bad(u, base(json!({"measurements": ug_as_nmol})), "measurements").await;
+    assert!(
+        v["error"].as_str().unwrap().contains("cortisol_ug_dl"),
+        "{v}"
+    );
 }
 
 #[tokio::test]
