@@ -1,0 +1,277 @@
+//! Prints the tables of docs/fit.md: parameter recovery, held-out-regimen prediction and the
+//! planning gain of fitting, on synthetic patients.
+//!
+//! `cargo run --release -p hpa-core --example fit_study [N] [bolus|oral]` (default 20 patients,
+//! bolus). Each synthetic patient is the seed's primary AI with hydrocortisone kinetics drawn
+//! around the published ones (FACTS.md): half-life log-normal with median 1.6 h (cv 20 %, so
+//! mostly 1.2–2.1 h), kappa median 2.4 µg/dL per mg (cv 25 %), oral ka median 0.0233 /min
+//! (cv 30 %). Its day curve: 7 days of hc20 from the untreated state, 9 samples on day 7
+//! (07:30 before the morning dose, then 09:00 … 22:00), simulated by Dop853 at rtol 1e-13 on a
+//! 2.5-minute grid (the fit uses Dopri5 at rtol 1e-10 at the sample instants), with 10 %
+//! log-normal assay noise. The fit starts from the unfitted seed preset (w3 = 0.001871 /min,
+//! kappa = 1, ka = 0.06 /min) with the default priors.
+//!
+//! Held-out regimen: 10/10 mg at 07:00/15:00 for 7 days from the periodic steady state of hc20;
+//! the error is the RMS difference between the predicted and the true cortisol on days 2–7
+//! (5-minute samples). Planning: the recommended MPC for a constant 5 µg/dL over 6 days from the
+//! periodic steady state of hc20, planned on a model patient (the true one, the fitted one, the
+//! preset), its schedule then given to the true patient; RMSE against 5 µg/dL on days 2–6.
+
+use hpa_core::closed_loop::run_closed_loop;
+use hpa_core::control::MpcConfig;
+use hpa_core::control::reference::Reference;
+use hpa_core::design::equilibrium::equilibrium;
+use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
+use hpa_core::fit::{FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free};
+use hpa_core::metrics::metrics;
+use hpa_core::patient::{Patient, Preset};
+use hpa_core::plant::noise::GaussianNoise;
+use hpa_core::plant::simulate::{Method, Plant, PlantState, SimOptions, simulate};
+use hpa_core::plant::steady_state::periodic_steady_state;
+
+type Res<T> = Result<T, Box<dyn std::error::Error>>;
+
+const DAY: f64 = 1440.0;
+const CLOCKS: [f64; 9] = [
+    450.0, 540.0, 600.0, 720.0, 810.0, 900.0, 1020.0, 1170.0, 1320.0,
+];
+const TIGHT: SimOptions = SimOptions {
+    method: Method::Dop853,
+    rtol: 1e-13,
+    atol: 1e-15,
+};
+
+fn truth(g: &mut GaussianNoise) -> Res<Patient> {
+    let lognormal = |g: &mut GaussianNoise, median: f64, cv: f64| {
+        median * ((1.0f64 + cv * cv).ln().sqrt() * g.sample()).exp()
+    };
+    let mut p = Patient::preset(Preset::Primary);
+    let half_life_min = lognormal(g, 96.0, 0.2);
+    p.set_param("w3", std::f64::consts::LN_2 / half_life_min)?;
+    p.set_param("kappa", lognormal(g, 2.4, 0.25))?;
+    p.set_param("ka", lognormal(g, 0.0233, 0.3))?;
+    Ok(p)
+}
+
+fn day_curve(p: &Patient, dm: DoseModel, g: &mut GaussianNoise) -> Res<Vec<Observation>> {
+    let mut plant = Plant::new(p, dm);
+    plant.options = TIGHT;
+    let x0 = PlantState::new(equilibrium(p)?.state);
+    let tr = simulate(&plant, x0, &Regimen::hc20().events(7), 7.0 * DAY, 2.5)?;
+    let sigma = (1.01f64).ln().sqrt();
+    Ok(CLOCKS
+        .iter()
+        .map(|c| {
+            let t = 6.0 * DAY + c;
+            let row = tr
+                .t_min
+                .iter()
+                .position(|x| (x - t).abs() < 1e-9)
+                .expect("on grid");
+            Observation {
+                t_min: t,
+                cortisol_ug_dl: tr.x[row][2] * (sigma * g.sample()).exp(),
+            }
+        })
+        .collect())
+}
+
+fn pss(p: &Patient, dm: DoseModel) -> Res<PlantState> {
+    Ok(periodic_steady_state(&Plant::new(p, dm), &Regimen::hc20())?)
+}
+
+/// Cortisol of `p` under `doses` for `days` from the hc20 steady state, 5-minute samples.
+fn cortisol(p: &Patient, dm: DoseModel, doses: &[DoseEvent], days: u32) -> Res<Vec<f64>> {
+    let tr = simulate(
+        &Plant::new(p, dm),
+        pss(p, dm)?,
+        doses,
+        f64::from(days) * DAY,
+        5.0,
+    )?;
+    Ok(tr.x.iter().map(|x| x[2]).collect())
+}
+
+fn rms_from_day2(a: &[f64], b: &[f64]) -> f64 {
+    let from = (DAY / 5.0) as usize;
+    let d: Vec<f64> = a[from..]
+        .iter()
+        .zip(&b[from..])
+        .map(|(x, y)| x - y)
+        .collect();
+    (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt()
+}
+
+/// RMSE on the true patient of the plan made on `model`.
+fn plan_rmse(model: &Patient, truth: &Patient, dm: DoseModel) -> Res<(f64, f64)> {
+    let mut cfg = MpcConfig::recommended();
+    cfg.dose_model = dm;
+    cfg.initial_state = Some(pss(model, dm)?.x);
+    let r = run_closed_loop(model, &cfg, &Reference::Constant(5.0), 6)?;
+    let doses: Vec<DoseEvent> = r
+        .decisions
+        .iter()
+        .filter(|d| d.dose_mg > 0.0)
+        .map(|d| DoseEvent {
+            t_min: d.t_min,
+            dose_mg: d.dose_mg,
+        })
+        .collect();
+    let tr = simulate(
+        &Plant::new(truth, dm),
+        pss(truth, dm)?,
+        &doses,
+        6.0 * DAY,
+        1.0,
+    )?;
+    let reference = vec![5.0; tr.t_min.len()];
+    let total: f64 = doses.iter().map(|d| d.dose_mg).sum::<f64>() / 6.0;
+    Ok((metrics(&tr, &reference).rmse_ug_dl, total))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn main() -> Res<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let n: usize = args.iter().find_map(|a| a.parse().ok()).unwrap_or(20);
+    let dm = if args.iter().any(|a| a == "oral") {
+        DoseModel::Oral
+    } else {
+        DoseModel::Bolus
+    };
+    let preset = Patient::preset(Preset::Primary);
+    let mut g = GaussianNoise::new(2026, 1.0);
+    let held_out = Regimen::parse("07:00=10,15:00=10")?.events(7);
+    let names = default_free(dm);
+    let mut err: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    let mut covered = vec![0usize; names.len()];
+    let (mut pred_fit, mut pred_pop, mut rms_data) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut plan_true, mut plan_fit, mut plan_pop) = (Vec::new(), Vec::new(), Vec::new());
+    let mut warned = 0;
+    let mut secs = Vec::new();
+    println!(
+        "| patient | true half-life h | fitted h (95 % CI) | true kappa | fitted kappa (95 % CI) | held-out RMSE fitted / preset µg/dL | plan RMSE true / fitted / preset µg/dL | warnings |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for i in 0..n {
+        let t = truth(&mut g)?;
+        let obs = day_curve(&t, dm, &mut g)?;
+        let problem = Problem {
+            patient: preset.clone(),
+            dose_model: dm,
+            start: Start::UntreatedEquilibrium,
+            doses: Regimen::hc20().events(7),
+            observations: obs,
+            priors: names
+                .iter()
+                .map(|n| Prior::default_for(&preset, n))
+                .collect::<Result<_, _>>()?,
+            assay_cv: 0.1,
+            options: SimOptions::default(),
+        };
+        let t0 = std::time::Instant::now();
+        let f = fit(&problem, &FitSettings::default())?;
+        secs.push(t0.elapsed().as_secs_f64());
+        rms_data.push(f.rmse_ug_dl);
+        warned += usize::from(!f.warnings.is_empty());
+        let true_values: Vec<f64> = names
+            .iter()
+            .map(|n| t.specs().iter().find(|s| s.name == *n).unwrap().value)
+            .collect();
+        for (j, e) in f.estimates.iter().enumerate() {
+            err[j].push(100.0 * (e.estimate / true_values[j] - 1.0).abs());
+            let (lo, hi) = e.ci95();
+            covered[j] += usize::from(lo <= true_values[j] && true_values[j] <= hi);
+        }
+        let truth_c = cortisol(&t, dm, &held_out, 7)?;
+        let fit_c = cortisol(&f.patient, dm, &held_out, 7)?;
+        let pop_c = cortisol(&preset, dm, &held_out, 7)?;
+        let (hf, hp) = (
+            rms_from_day2(&fit_c, &truth_c),
+            rms_from_day2(&pop_c, &truth_c),
+        );
+        pred_fit.push(hf);
+        pred_pop.push(hp);
+        let (pt, _) = plan_rmse(&t, &t, dm)?;
+        let (pf, _) = plan_rmse(&f.patient, &t, dm)?;
+        let (pp, _) = plan_rmse(&preset, &t, dm)?;
+        plan_true.push(pt);
+        plan_fit.push(pf);
+        plan_pop.push(pp);
+        let hl = |w3: f64| std::f64::consts::LN_2 / w3 / 60.0;
+        let (wl, wh) = f.estimates[0].ci95();
+        let (kl, kh) = f.estimates[1].ci95();
+        println!(
+            "| {} | {:.2} | {:.2} ({:.2}–{:.2}) | {:.2} | {:.2} ({:.2}–{:.2}) | {:.2} / {:.2} | {:.2} / {:.2} / {:.2} | {} |",
+            i + 1,
+            hl(true_values[0]),
+            hl(f.estimates[0].estimate),
+            hl(wh),
+            hl(wl),
+            true_values[1],
+            f.estimates[1].estimate,
+            kl,
+            kh,
+            hf,
+            hp,
+            pt,
+            pf,
+            pp,
+            f.warnings.len()
+        );
+    }
+    println!();
+    println!(
+        "| summary over {n} patients ({} doses) | value |",
+        dm.name()
+    );
+    println!("|---|---|");
+    for (j, name) in names.iter().enumerate() {
+        println!(
+            "| {name}: median / largest error | {:.1} % / {:.1} % |",
+            median(&mut err[j].clone()),
+            err[j].iter().copied().fold(0.0, f64::max)
+        );
+        println!(
+            "| {name}: true value inside the 95 % interval | {} of {n} |",
+            covered[j]
+        );
+    }
+    println!(
+        "| RMSE of the fit to its day curve, median | {:.2} µg/dL |",
+        median(&mut rms_data)
+    );
+    println!(
+        "| held-out regimen, prediction RMSE, median: fitted / preset | {:.2} / {:.2} µg/dL |",
+        median(&mut pred_fit.clone()),
+        median(&mut pred_pop.clone())
+    );
+    println!(
+        "| held-out regimen: fitted better than preset | {} of {n} |",
+        pred_fit
+            .iter()
+            .zip(&pred_pop)
+            .filter(|(a, b)| a < b)
+            .count()
+    );
+    println!(
+        "| plan RMSE on the true patient, median: true / fitted / preset parameters | {:.2} / {:.2} / {:.2} µg/dL |",
+        median(&mut plan_true.clone()),
+        median(&mut plan_fit.clone()),
+        median(&mut plan_pop.clone())
+    );
+    println!("| fits with a warning | {warned} of {n} |");
+    println!(
+        "| time per fit, median (this machine, release) | {:.2} s |",
+        median(&mut secs)
+    );
+    Ok(())
+}
