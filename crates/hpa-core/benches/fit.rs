@@ -5,7 +5,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseModel, Regimen};
-use hpa_core::fit::{FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free};
+use hpa_core::fit::{
+    FIT_OPTIONS, FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free,
+};
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::noise::GaussianNoise;
 use hpa_core::plant::simulate::{Method, Plant, PlantState, SimOptions, states_at};
@@ -52,7 +54,7 @@ fn problem(dm: DoseModel) -> Problem {
             .map(|n| Prior::default_for(&preset, n).unwrap())
             .collect(),
         assay_cv: 0.1,
-        options: SimOptions::default(),
+        options: FIT_OPTIONS,
     }
 }
 

@@ -13,16 +13,20 @@
 //!
 //! Held-out regimen: 10/10 mg at 07:00/15:00 for 7 days from the periodic steady state of hc20;
 //! the error is the RMS difference between the predicted and the true cortisol on days 2–7
-//! (5-minute samples). Planning: the recommended MPC for a constant 5 µg/dL over 6 days from the
-//! periodic steady state of hc20, planned on a model patient (the true one, the fitted one, the
-//! preset), its schedule then given to the true patient; RMSE against 5 µg/dL on days 2–6.
+//! (5-minute samples). Planning: the recommended MPC with doses at 07:00/12:00/17:00 in 2.5-mg
+//! steps over 6 days from the periodic steady state of hc20, for a healthy-shaped goal (3 µg/dL
+//! at night, 12 at 08:00, 8 at noon, 5 at 18:00), planned on a model patient (the true one, the
+//! fitted one, the preset), its schedule then given to the true patient; RMSE against the goal on
+//! days 2–6.
 
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::MpcConfig;
 use hpa_core::control::reference::Reference;
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
-use hpa_core::fit::{FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free};
+use hpa_core::fit::{
+    FIT_OPTIONS, FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free,
+};
 use hpa_core::metrics::metrics;
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::noise::GaussianNoise;
@@ -102,12 +106,27 @@ fn rms_from_day2(a: &[f64], b: &[f64]) -> f64 {
     (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt()
 }
 
-/// RMSE on the true patient of the plan made on `model`.
+/// The planning goal: a daily profile shaped like a healthy one at replacement levels — 3 µg/dL
+/// at night, rising to 12 at 08:00, 8 at noon, 5 at 18:00, back to 3 by 22:00.
+fn goal() -> Res<Reference> {
+    Ok(Reference::table(vec![
+        (0.0, 3.0),
+        (360.0, 3.0),
+        (480.0, 12.0),
+        (720.0, 8.0),
+        (1080.0, 5.0),
+        (1320.0, 3.0),
+    ])?)
+}
+
+/// RMSE on the true patient of the plan made on `model`, and its mean daily dose [mg].
 fn plan_rmse(model: &Patient, truth: &Patient, dm: DoseModel) -> Res<(f64, f64)> {
     let mut cfg = MpcConfig::recommended();
     cfg.dose_model = dm;
+    cfg.dose_step_mg = 2.5;
+    cfg.dose_times_min = vec![420.0, 720.0, 1020.0];
     cfg.initial_state = Some(pss(model, dm)?.x);
-    let r = run_closed_loop(model, &cfg, &Reference::Constant(5.0), 6)?;
+    let r = run_closed_loop(model, &cfg, &goal()?, 6)?;
     let doses: Vec<DoseEvent> = r
         .decisions
         .iter()
@@ -124,8 +143,10 @@ fn plan_rmse(model: &Patient, truth: &Patient, dm: DoseModel) -> Res<(f64, f64)>
         6.0 * DAY,
         1.0,
     )?;
-    let reference = vec![5.0; tr.t_min.len()];
+    let g = goal()?;
+    let reference: Vec<f64> = tr.t_min.iter().map(|&t| g.value(t)).collect();
     let total: f64 = doses.iter().map(|d| d.dose_mg).sum::<f64>() / 6.0;
+
     Ok((metrics(&tr, &reference).rmse_ug_dl, total))
 }
 
@@ -155,6 +176,7 @@ fn main() -> Res<()> {
     let mut covered = vec![0usize; names.len()];
     let (mut pred_fit, mut pred_pop, mut rms_data) = (Vec::new(), Vec::new(), Vec::new());
     let (mut plan_true, mut plan_fit, mut plan_pop) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut dose_true, mut dose_fit, mut dose_pop) = (Vec::new(), Vec::new(), Vec::new());
     let mut warned = 0;
     let mut secs = Vec::new();
     println!(
@@ -175,7 +197,7 @@ fn main() -> Res<()> {
                 .map(|n| Prior::default_for(&preset, n))
                 .collect::<Result<_, _>>()?,
             assay_cv: 0.1,
-            options: SimOptions::default(),
+            options: FIT_OPTIONS,
         };
         let t0 = std::time::Instant::now();
         let f = fit(&problem, &FitSettings::default())?;
@@ -200,9 +222,12 @@ fn main() -> Res<()> {
         );
         pred_fit.push(hf);
         pred_pop.push(hp);
-        let (pt, _) = plan_rmse(&t, &t, dm)?;
-        let (pf, _) = plan_rmse(&f.patient, &t, dm)?;
-        let (pp, _) = plan_rmse(&preset, &t, dm)?;
+        let (pt, dt) = plan_rmse(&t, &t, dm)?;
+        let (pf, df) = plan_rmse(&f.patient, &t, dm)?;
+        let (pp, dp) = plan_rmse(&preset, &t, dm)?;
+        dose_true.push(dt);
+        dose_fit.push(df);
+        dose_pop.push(dp);
         plan_true.push(pt);
         plan_fit.push(pf);
         plan_pop.push(pp);
@@ -267,6 +292,20 @@ fn main() -> Res<()> {
         median(&mut plan_true.clone()),
         median(&mut plan_fit.clone()),
         median(&mut plan_pop.clone())
+    );
+    println!(
+        "| plan's mean daily dose, median: true / fitted / preset parameters | {:.1} / {:.1} / {:.1} mg |",
+        median(&mut dose_true),
+        median(&mut dose_fit),
+        median(&mut dose_pop)
+    );
+    println!(
+        "| plan from the fitted patient within 10 % of the true-parameter plan's RMSE | {} of {n} |",
+        plan_fit
+            .iter()
+            .zip(&plan_true)
+            .filter(|(f, t)| **f <= 1.1 * **t)
+            .count()
     );
     println!("| fits with a warning | {warned} of {n} |");
     println!(

@@ -12,7 +12,7 @@
 //! Several starts: the objective is evaluated on a 3-level design around the prior medians
 //! (median, median·e^(±1.5ω) per parameter; axes only beyond 3 parameters) and, for the oral
 //! model with both rates free, at the flip-flop mirror of the best point (ka and w3 swapped,
-//! kappa scaled by ka/w3 to keep the curve); the search runs from the best few. The priors
+//! kappa scaled by ka/w3 to keep the curve); the search runs from the best two. The priors
 //! (ka's median 0.06 /min far above w3's 0.0019 /min) make the mirror branch costly, and a fit
 //! that still ends with ka < w3 is flagged.
 
@@ -24,7 +24,7 @@ pub mod uncertainty;
 
 use nalgebra::{DMatrix, DVector};
 
-pub use objective::{Observation, Problem, Start};
+pub use objective::{FIT_OPTIONS, Observation, Problem, Start};
 pub use prior::Prior;
 
 use crate::error::{HpaError, Result};
@@ -57,7 +57,7 @@ impl Default for FitSettings {
     fn default() -> Self {
         FitSettings {
             lm: LmSettings::default(),
-            starts: 3,
+            starts: 2,
         }
     }
 }
@@ -364,7 +364,7 @@ pub fn fit(problem: &Problem, settings: &FitSettings) -> Result<FitResult> {
     for x0 in &starts {
         match levenberg_marquardt(
             |x| problem.residuals(x),
-            |x| problem.jacobian(x),
+            |x, r| problem.jacobian_forward(x, r),
             x0,
             &lo,
             &hi,
@@ -384,7 +384,7 @@ pub fn fit(problem: &Problem, settings: &FitSettings) -> Result<FitResult> {
 
 /// Estimates, uncertainty, residuals and warnings at the search's end point.
 fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Result<FitResult> {
-    let cov = laplace_covariance(&best.jacobian)?;
+    let cov = laplace_covariance(&problem.jacobian(&best.x)?)?;
     let corr = correlation(&cov);
     let estimates: Vec<Estimate> = problem
         .priors

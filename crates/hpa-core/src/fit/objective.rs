@@ -5,7 +5,8 @@
 //! −2 log posterior up to a constant for a proportional (log-normal) assay error yᵢ = fᵢ·e^εᵢ and
 //! the log-normal priors of [`super::prior`]. fᵢ is the simulated cortisol at the i-th
 //! measurement ([`crate::plant::simulate::states_at`]: taken before a dose at the same instant).
-//! The sensitivities ∂ ln f / ∂φ are central finite differences (step [`FD_STEP`] in φ), whose
+//! The sensitivities ∂ ln f / ∂φ are finite differences: forward ones ([`FD_STEP_FORWARD`]) steer
+//! the search, central ones (step [`FD_STEP`] in φ) give the Jacobian at the estimate, whose
 //! accuracy is checked against Richardson-extrapolated differences of a tight 8th-order solve and
 //! against an analytic case in the tests.
 
@@ -19,9 +20,21 @@ use crate::model::CORTISOL;
 use crate::patient::Patient;
 use crate::plant::simulate::{Plant, PlantState, SimOptions, states_at};
 
-/// Central-difference step in ln θ. With the simulator's rtol 1e-10, the rounding part of the
-/// error (≈ 1e-10 / h) and the truncation part (≈ h²/6 · f‴) are both below 1e-6 relative.
+/// Central-difference step in ln θ (the Jacobian at the estimate, behind the covariance). With
+/// [`FIT_OPTIONS`]' rtol 1e-8 the rounding part of the error (≈ 1e-8 / h) and the truncation part
+/// (≈ h²/6 · f‴) are both about 1e-5 relative.
 pub const FD_STEP: f64 = 1e-3;
+/// Forward-difference step in ln θ of the search's Jacobians (p simulations instead of 2p; an
+/// error of about 1e-4 relative only steers the search, which stops on the objective itself).
+pub const FD_STEP_FORWARD: f64 = 3e-4;
+/// Integration settings of the fit: Dopri5 at rtol 1e-8 (the data carry ≥ 1 % assay error; the
+/// predictions stay within about 1e-7 of a tight solve), three times faster than the simulator's
+/// default 1e-10.
+pub const FIT_OPTIONS: SimOptions = SimOptions {
+    method: crate::plant::simulate::Method::Dopri5,
+    rtol: 1e-8,
+    atol: 1e-10,
+};
 
 /// One measured cortisol value.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -164,17 +177,52 @@ impl Problem {
         Ok(s)
     }
 
-    /// ∂r/∂φ: −(∂ ln f/∂φ)/σ over the data rows, diag(1/ω) over the prior rows.
+    /// ∂ ln f / ∂φ by forward differences from ln f at `phi` given as `log_f`.
+    pub fn log_sensitivities_forward(
+        &self,
+        phi: &DVector<f64>,
+        log_f: &DVector<f64>,
+        h: f64,
+    ) -> Result<DMatrix<f64>> {
+        let mut s = DMatrix::zeros(self.observations.len(), phi.len());
+        for j in 0..phi.len() {
+            let mut up = phi.clone();
+            up[j] += h;
+            s.set_column(j, &((self.log_prediction(&up)? - log_f) / h));
+        }
+        Ok(s)
+    }
+
+    /// ∂r/∂φ (central differences): −(∂ ln f/∂φ)/σ over the data rows, diag(1/ω) over the prior
+    /// rows.
     pub fn jacobian(&self, phi: &DVector<f64>) -> Result<DMatrix<f64>> {
-        let n = self.observations.len();
-        let p = phi.len();
         let sens = self.log_sensitivities(phi, FD_STEP)?;
+        Ok(self.jacobian_from(&sens))
+    }
+
+    /// ∂r/∂φ by forward differences, given the residuals `r` at `phi` (the search's Jacobian).
+    pub fn jacobian_forward(&self, phi: &DVector<f64>, r: &DVector<f64>) -> Result<DMatrix<f64>> {
+        let s = self.sigma();
+        let log_f = DVector::from_iterator(
+            self.observations.len(),
+            self.observations
+                .iter()
+                .enumerate()
+                .map(|(i, o)| o.cortisol_ug_dl.ln() - s * r[i]),
+        );
+        let sens = self.log_sensitivities_forward(phi, &log_f, FD_STEP_FORWARD)?;
+        Ok(self.jacobian_from(&sens))
+    }
+
+    fn jacobian_from(&self, sens: &DMatrix<f64>) -> DMatrix<f64> {
+        let n = self.observations.len();
+        let p = sens.ncols();
         let mut jac = DMatrix::zeros(n + p, p);
         jac.view_mut((0, 0), (n, p))
             .copy_from(&(-sens / self.sigma()));
         for (j, prior) in self.priors.iter().enumerate() {
             jac[(n + j, j)] = 1.0 / prior.omega();
         }
-        Ok(jac)
+        jac
     }
 }

@@ -30,9 +30,9 @@ impl Default for LmSettings {
     fn default() -> Self {
         LmSettings {
             max_iterations: 60,
-            cost_tolerance: 1e-10,
-            step_tolerance: 1e-7,
-            gradient_tolerance: 1e-7,
+            cost_tolerance: 1e-7,
+            step_tolerance: 1e-5,
+            gradient_tolerance: 1e-6,
         }
     }
 }
@@ -76,11 +76,11 @@ fn projected_gradient(
     )
 }
 
-/// Minimize |r(x)|² over lo ≤ x ≤ hi from `x0`. A point where `r` fails counts as a failed step.
-/// The start itself must evaluate.
+/// Minimize |r(x)|² over lo ≤ x ≤ hi from `x0`; `jac(x, r(x))` is ∂r/∂x. A point where `r`
+/// fails counts as a failed step. The start itself must evaluate.
 pub fn levenberg_marquardt(
     r: impl Fn(&DVector<f64>) -> Result<DVector<f64>>,
-    jac: impl Fn(&DVector<f64>) -> Result<DMatrix<f64>>,
+    jac: impl Fn(&DVector<f64>, &DVector<f64>) -> Result<DMatrix<f64>>,
     x0: &DVector<f64>,
     lo: &DVector<f64>,
     hi: &DVector<f64>,
@@ -89,7 +89,7 @@ pub fn levenberg_marquardt(
     let mut x = clamp(x0, lo, hi);
     let mut res = r(&x)?;
     let mut cost = res.norm_squared();
-    let mut j = jac(&x)?;
+    let mut j = jac(&x, &res)?;
     let mut lambda = 1e-3;
     let mut converged = false;
     let mut iterations = 0;
@@ -142,7 +142,7 @@ pub fn levenberg_marquardt(
         x = trial;
         res = rt;
         cost = new_cost;
-        j = jac(&x)?;
+        j = jac(&x, &res)?;
         if small_decrease || step_size < s.step_tolerance {
             converged = true;
             break;
@@ -171,7 +171,7 @@ mod tests {
                 1.0 - v[0],
             ]))
         };
-        let j = |v: &DVector<f64>| {
+        let j = |v: &DVector<f64>, _: &DVector<f64>| {
             Ok(DMatrix::from_row_slice(
                 2,
                 2,
@@ -183,7 +183,7 @@ mod tests {
         let out = levenberg_marquardt(r, j, &x0, &-&big, &big, &LmSettings::default()).unwrap();
         assert!(out.converged);
         assert!(
-            (out.x[0] - 1.0).abs() < 1e-6 && (out.x[1] - 1.0).abs() < 1e-6,
+            (out.x[0] - 1.0).abs() < 1e-5 && (out.x[1] - 1.0).abs() < 1e-5,
             "{:?}",
             out.x
         );

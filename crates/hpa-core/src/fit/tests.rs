@@ -11,6 +11,7 @@ use crate::model::CORTISOL;
 use crate::patient::Preset;
 use crate::plant::noise::GaussianNoise;
 use crate::plant::simulate::{Method, Plant, PlantState, SimOptions, simulate};
+use objective::FIT_OPTIONS;
 
 const DAY: f64 = 1440.0;
 const TIGHT: SimOptions = SimOptions {
@@ -76,7 +77,7 @@ fn problem(
             .map(|n| Prior::default_for(population, n).unwrap())
             .collect(),
         assay_cv: 0.1,
-        options: SimOptions::default(),
+        options: FIT_OPTIONS,
     }
 }
 
@@ -134,7 +135,7 @@ fn the_oral_fit_stays_off_the_flip_flop_branch() {
     );
     let fit = fit(&pr, &FitSettings::default()).unwrap();
     // The mirror start was tried, and the estimate keeps absorption faster than elimination.
-    assert_eq!(fit.starts, 4);
+    assert_eq!(fit.starts, 3);
     let w3 = fit.estimates[0].estimate;
     let ka = fit.estimates[2].estimate;
     assert!(ka > 2.0 * w3, "ka {ka} w3 {w3}");

@@ -10,13 +10,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::fit::{
-    FitResult, FitSettings, Observation, Prior, Problem, Start, fit, half_life_min,
+    FIT_OPTIONS, FitResult, FitSettings, Observation, Prior, Problem, Start, fit, half_life_min,
     prediction_band,
     prior::{default_free, domain_of},
 };
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
-use hpa_core::plant::simulate::SimOptions;
 use serde_json::{Map, Value, json};
 
 use super::patient_args::PatientArgs;
@@ -235,7 +234,7 @@ pub fn read_input(a: &Args) -> Result<Input> {
             observations,
             priors,
             assay_cv: a.assay_cv,
-            options: SimOptions::default(),
+            options: FIT_OPTIONS,
         },
         measured,
         days,

@@ -7,9 +7,10 @@
 use std::collections::BTreeMap;
 
 use hpa_core::dosing::format_clock;
-use hpa_core::fit::{FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free};
+use hpa_core::fit::{
+    FIT_OPTIONS, FitSettings, Observation, Prior, Problem, Start, fit, prior::default_free,
+};
 use hpa_core::model::circadian::DAY_MIN;
-use hpa_core::plant::simulate::SimOptions;
 use serde::Deserialize;
 use serde_json::{Value, json};
 
@@ -116,7 +117,7 @@ pub fn fit_patient(req: &FitRequest) -> Result<Value, ApiError> {
             .collect(),
         priors,
         assay_cv,
-        options: SimOptions::default(),
+        options: FIT_OPTIONS,
     };
     let fit_error = |e: hpa_core::HpaError| ApiError::from_hpa("measurements", &e);
     let r = fit(&problem, &FitSettings::default()).map_err(fit_error)?;
