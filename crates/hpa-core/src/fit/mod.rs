@@ -337,10 +337,14 @@ fn flip_flop_mirror(problem: &Problem, x: &DVector<f64>) -> Option<DVector<f64>>
 pub fn fit(problem: &Problem, settings: &FitSettings) -> Result<FitResult> {
     check_problem(problem)?;
     let (lo, hi) = problem.phi_bounds();
+    let search = Problem {
+        options: objective::SEARCH_OPTIONS,
+        ..problem.clone()
+    };
     // Rank the design points by the objective (a point whose simulation fails is skipped).
     let mut ranked: Vec<(f64, DVector<f64>)> = design_points(problem)
         .into_iter()
-        .filter_map(|x| problem.objective(&x).ok().map(|j| (j, x)))
+        .filter_map(|x| search.objective(&x).ok().map(|j| (j, x)))
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut starts: Vec<DVector<f64>> = ranked
@@ -363,8 +367,8 @@ pub fn fit(problem: &Problem, settings: &FitSettings) -> Result<FitResult> {
     let mut last_err = None;
     for x0 in &starts {
         match levenberg_marquardt(
-            |x| problem.residuals(x),
-            |x, r| problem.jacobian_forward(x, r),
+            |x| search.residuals(x),
+            |x, r| search.jacobian_forward(x, r),
             x0,
             &lo,
             &hi,
@@ -398,6 +402,7 @@ fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Re
         .collect();
     let patient = problem.patient_at(&best.x)?;
     let predicted = problem.predict(&best.x)?;
+    let final_residuals = problem.residuals(&best.x)?;
     let population = problem.predict(&problem.phi_median())?;
     let residuals: Vec<Residual> = problem
         .observations
@@ -416,7 +421,7 @@ fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Re
     let rmse = rms(&|r| r.measured_ug_dl - r.predicted_ug_dl);
     let pop_rmse = rms(&|r| r.measured_ug_dl - r.population_ug_dl);
     let n = problem.observations.len();
-    let rms_std = (best.residuals.rows(0, n).norm_squared() / n as f64).sqrt();
+    let rms_std = (final_residuals.rows(0, n).norm_squared() / n as f64).sqrt();
 
     let mut warnings = Vec::new();
     if !best.converged {
@@ -489,7 +494,7 @@ fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Re
         phi: best.x,
         covariance: cov,
         correlation: corr,
-        objective: best.cost,
+        objective: final_residuals.norm_squared(),
         converged: best.converged,
         iterations: best.iterations,
         starts,

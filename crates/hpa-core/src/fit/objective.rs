@@ -27,6 +27,13 @@ pub const FD_STEP: f64 = 1e-3;
 /// Forward-difference step in ln θ of the search's Jacobians (p simulations instead of 2p; an
 /// error of about 1e-4 relative only steers the search, which stops on the objective itself).
 pub const FD_STEP_FORWARD: f64 = 3e-4;
+/// Integration settings of the search (rtol 1e-7: its objective is noisy only at about 1e-5
+/// relative, far below a step's gain); the estimate is then re-evaluated with [`FIT_OPTIONS`].
+pub const SEARCH_OPTIONS: SimOptions = SimOptions {
+    method: crate::plant::simulate::Method::Dopri5,
+    rtol: 1e-7,
+    atol: 1e-9,
+};
 /// Integration settings of the fit: Dopri5 at rtol 1e-8 (the data carry ≥ 1 % assay error; the
 /// predictions stay within about 1e-7 of a tight solve), three times faster than the simulator's
 /// default 1e-10.

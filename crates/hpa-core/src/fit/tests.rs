@@ -173,6 +173,7 @@ fn sensitivities_match_the_closed_form_solution() {
     let phi = pr.phi_median();
     let s = pr.log_sensitivities(&phi, objective::FD_STEP).unwrap();
     let (w3, kappa) = (0.006, 1.7);
+    let mut worst: f64 = 0.0;
     for (i, o) in pr.observations.iter().enumerate() {
         let t = o.t_min;
         // x3 = 2 e^(−w3 t) + Σ_{td < t} kappa D e^(−w3 (t − td)).
@@ -188,6 +189,7 @@ fn sensitivities_match_the_closed_form_solution() {
         let exact = [w3 * dx_dw3 / x3, dose_part / x3];
         for j in 0..2 {
             let err = (s[(i, j)] - exact[j]).abs();
+            worst = worst.max(err / exact[j].abs().max(1e-3));
             assert!(
                 err < 1e-6 * exact[j].abs().max(1e-3),
                 "t {t} j {j}: {} vs {}",
@@ -196,6 +198,7 @@ fn sensitivities_match_the_closed_form_solution() {
             );
         }
     }
+    eprintln!("sensitivities vs the closed form: {worst:.1e} relative");
 }
 
 #[test]
@@ -218,6 +221,7 @@ fn sensitivities_match_richardson_differences_of_a_tight_solve() {
     let d2 = tight.log_sensitivities(&phi, 1e-2).unwrap();
     let rich = (&d2 * 4.0 - &d1) / 3.0;
     let err = (&fast - &rich).amax() / rich.amax();
+    eprintln!("sensitivities vs Richardson of a tight solve: {err:.1e} relative");
     assert!(err < 1e-5, "relative error {err:e}\n{fast}\n{rich}");
 }
 
@@ -292,6 +296,7 @@ fn the_gauss_newton_hessian_matches_a_finite_difference_hessian() {
         }
     }
     let rel = (&gn - &fd).norm() / fd.norm();
+    eprintln!("Gauss-Newton vs finite-difference Hessian: {rel:.1e} relative");
     assert!(rel < 0.1, "relative difference {rel}\nGN {gn}\nFD {fd}");
 }
 
