@@ -99,8 +99,10 @@ impl Prior {
                 self.cv
             )));
         }
-        if !(self.lower > 0.0 && self.lower <= self.median && self.median <= self.upper)
-            || !self.upper.is_finite()
+        if !(self.lower > 0.0
+            && self.lower <= self.median
+            && self.median <= self.upper
+            && self.upper.is_finite())
         {
             return Err(bad(format!(
                 "bounds [{}, {}] must be positive, finite and hold the median {}",
