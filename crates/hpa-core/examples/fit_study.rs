@@ -20,7 +20,7 @@
 //! days 2–6.
 
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::MpcConfig;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::control::reference::Reference;
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
@@ -121,12 +121,13 @@ fn goal() -> Res<Reference> {
 
 /// RMSE on the true patient of the plan made on `model`, and its mean daily dose [mg].
 fn plan_rmse(model: &Patient, truth: &Patient, dm: DoseModel) -> Res<(f64, f64)> {
-    let mut cfg = MpcConfig::recommended();
+    let mut cfg = ControllerSettings::recommended();
     cfg.dose_model = dm;
     cfg.dose_step_mg = 2.5;
     cfg.dose_times_min = vec![420.0, 720.0, 1020.0];
-    cfg.initial_state = Some(pss(model, dm)?.x);
-    let r = run_closed_loop(model, &cfg, &goal()?, 6)?;
+    let mut scenario = Scenario::paper(6);
+    scenario.initial_state = Some(pss(model, dm)?.x);
+    let r = run_closed_loop(model, &cfg, &scenario, &goal()?)?;
     let doses: Vec<DoseEvent> = r
         .decisions
         .iter()

@@ -6,7 +6,8 @@
 //!
 //! patient model ([`model`], [`patient`]) → dose events ([`dosing`]) → plant, the simulated
 //! patient ([`plant`]) → controller design: equilibrium and linearization ([`design`]) →
-//! controller: estimator, reference, QP, quantizer ([`control`]) → closed loop
+//! controller: settings, estimator, reference, QP, quantizer, the stepping controller
+//! ([`control`]) → closed loop: plant, sensor and controller composed
 //! ([`closed_loop`]) → metrics ([`metrics`]). Individual fitting of a patient to measured
 //! cortisol ([`fit`]) sits beside the controller: it reads the plant and writes a patient.
 //!
@@ -27,6 +28,6 @@ pub mod patient;
 pub mod plant;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
-pub use control::MpcConfig;
-pub use error::{HpaError, Result};
+pub use control::{Controller, ControllerPreset, ControllerSettings, Scenario};
+pub use error::{HpaError, Result, Setting, num};
 pub use params::{Domain, ParamSpec};

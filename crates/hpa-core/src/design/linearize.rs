@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::DoseModel;
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, Setting};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, CRH, State};
 use crate::patient::Patient;
@@ -91,26 +91,19 @@ pub(crate) fn interval_mean(f: impl Fn(f64) -> f64, t0: f64, len: f64) -> f64 {
 /// Continuous Jacobian of the design states at `x_op` (circadian-averaged), 3×3 or 4×4.
 pub fn continuous_jacobian(patient: &Patient, x_op: &State, dose_model: DoseModel) -> DMatrix<f64> {
     let j = patient.model.jacobian(x_op, patient.circadian.daily_mean());
-    let n = design_states(dose_model);
+    let n = dose_model.design_states();
     let mut a = DMatrix::zeros(n, n);
     for r in 0..3 {
         for c in 0..3 {
             a[(r, c)] = j[r][c];
         }
     }
-    if dose_model == DoseModel::Oral {
+    if dose_model.has_gut() {
         let ka = patient.dose.ka;
         a[(CORTISOL, 3)] = patient.dose.kappa * ka;
         a[(3, 3)] = -ka;
     }
     a
-}
-
-fn design_states(dose_model: DoseModel) -> usize {
-    match dose_model {
-        DoseModel::Bolus => 3,
-        DoseModel::Oral => 4,
-    }
 }
 
 /// Exact zero-order-hold discretization: `expm([A I; 0 0]·Ts) = [Ad Γ; 0 I]`, returns (Ad, Γ).
@@ -136,8 +129,8 @@ pub fn check_ts(ts_min: f64) -> Result<f64> {
     if ok {
         Ok(ts_min)
     } else {
-        Err(HpaError::input(
-            "ts-min",
+        Err(HpaError::setting(
+            Setting::TsMin,
             format!(
                 "{ts_min} min; expected a whole number of minutes that divides 1440 (e.g. 15, 30, 60, 120)"
             ),
@@ -162,12 +155,23 @@ pub fn linearize_at(
         ));
     }
     let a = continuous_jacobian(patient, &x_op, dose_model);
+    // A matrix exponential of a non-finite matrix may not end: check before.
+    if !a.iter().all(|v| v.is_finite()) {
+        return Err(HpaError::numerical(
+            "linearization",
+            format!(
+                "the Jacobian at the operating point {x_op:?} has a non-finite entry; the \
+                 patient's parameters are outside the range the model can be linearized in"
+            ),
+        ));
+    }
     let (ad, gamma) = zoh(&a, ts_min);
     let n = a.nrows();
     let mut b_imp = DVector::zeros(n);
-    match dose_model {
-        DoseModel::Bolus => b_imp[CORTISOL] = patient.dose.kappa,
-        DoseModel::Oral => b_imp[3] = patient.dose.F,
+    let (cortisol, gut) = dose_model.jump(&patient.dose, 1.0);
+    b_imp[CORTISOL] = cortisol;
+    if dose_model.has_gut() {
+        b_imp[3] = gut;
     }
     let bd = &ad * b_imp;
     let mut c = DVector::zeros(n);
@@ -413,10 +417,19 @@ mod tests {
     }
 
     #[test]
-    fn bad_sample_time_is_rejected_by_flag_name() {
+    fn bad_sample_time_is_rejected_as_the_sample_time_setting() {
         for ts in [0.0, -5.0, 7.0, 45.5, f64::NAN, 2000.0] {
-            let e = check_ts(ts).unwrap_err().to_string();
-            assert!(e.contains("ts-min"), "{e}");
+            let e = check_ts(ts).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    HpaError::InvalidSetting {
+                        setting: Setting::TsMin,
+                        ..
+                    }
+                ),
+                "{e}"
+            );
         }
         assert!(check_ts(60.0).is_ok());
     }

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
+use hpa_core::dosing::{DoseEvent, DoseModel};
 use hpa_core::fit::{
     FIT_OPTIONS, FitResult, FitSettings, Observation, Prior, Problem, Start, fit, half_life_min,
     prediction_band,
@@ -18,16 +18,31 @@ use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
 use serde_json::{Map, Value, json};
 
+use super::flags::{clap_parser, cli_error, whole};
 use super::patient_args::PatientArgs;
-use super::simulate::{MAX_DAYS, check_days, initial_state, parse_dose_model};
+use super::simulate::MAX_DAYS;
+use crate::app::parse;
 use crate::io::doses::read_doses_file;
 use crate::io::measurements::{MeasuredCortisol, read_measurements_file};
-use crate::io::output::write_atomic;
+use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::plot::figures::{FitView, fit_figure};
 use crate::plot::{Format, render};
 
 /// Exit status of a fit written with warnings.
 pub const EXIT_WARNINGS: u8 = 3;
+/// The outcome "written with warnings" of a fit, carried to `main` as an error value so that the
+/// exit status is [`EXIT_WARNINGS`] (the files are written and the warnings already printed).
+#[derive(Debug)]
+pub struct WrittenWithWarnings;
+
+impl std::fmt::Display for WrittenWithWarnings {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("the fit was written with warnings")
+    }
+}
+
+impl std::error::Error for WrittenWithWarnings {}
+
 /// Posterior draws behind the 90 % band of the figure.
 pub const BAND_DRAWS: usize = 200;
 /// Grid of the figure's curves [min].
@@ -41,7 +56,7 @@ pub struct Args {
     #[arg(long, value_name = "SPEC")]
     pub regimen: Option<String>,
     /// Length of the history [days] from 00:00 of day 1 (default: up to the last measured day).
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: Option<u32>,
     /// CSV of one-off doses `day,time,dose_mg` (added to the regimen's).
     #[arg(long, value_name = "FILE.csv")]
@@ -50,7 +65,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE.csv")]
     pub measurements: PathBuf,
     /// How a dose enters the model: bolus or oral.
-    #[arg(long, default_value = "bolus", value_parser = parse_dose_model)]
+    #[arg(long, default_value = "bolus", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: DoseModel,
     /// Free parameters, comma-separated names of the patient's table (default: w3,kappa; oral:
     /// w3,kappa,ka).
@@ -76,7 +91,7 @@ pub struct Args {
     )]
     pub initial: String,
     /// Seed of the posterior draws behind the band.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// Output folder (created): patient.toml, fit.json, fit.svg, fit.png.
     #[arg(long, value_name = "DIR")]
@@ -183,10 +198,10 @@ pub fn read_input(a: &Args) -> Result<Input> {
         Some(d) => d,
         None => measured_any.iter().map(|m| m.day).max().unwrap_or(1),
     };
-    check_days(days, MAX_DAYS)?;
+    parse::days(days, MAX_DAYS).map_err(cli_error)?;
     let measured = read_measurements_file(&a.measurements, days)?;
     let mut doses: Vec<DoseEvent> = match &a.regimen {
-        Some(spec) => Regimen::parse(spec).context("--regimen")?.events(days),
+        Some(spec) => parse::regimen(spec).map_err(cli_error)?.events(days),
         None => Vec::new(),
     };
     if let Some(f) = &a.doses {
@@ -213,10 +228,9 @@ pub fn read_input(a: &Args) -> Result<Input> {
             a.assay_cv
         );
     }
-    let start = if a.initial.trim() == "equilibrium" {
-        Start::UntreatedEquilibrium
-    } else {
-        Start::State(initial_state(&patient, &a.initial)?)
+    let start = match parse::initial_text(&a.initial).map_err(cli_error)? {
+        None => Start::UntreatedEquilibrium,
+        Some(x) => Start::State(parse::initial_state(&patient, Some(x)).map_err(cli_error)?),
     };
     let observations = measured
         .iter()
@@ -367,9 +381,32 @@ fn check_out(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The files `hpa fit` writes into `--out DIR`.
+pub const OUT_FILES: [&str; 4] = ["patient.toml", "fit.json", "fit.svg", "fit.png"];
+
+/// The files `hpa fit` reads and writes (an output may never replace an input).
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    plan.input("--measurements", &a.measurements);
+    for (flag, p) in [
+        ("--params", &a.patient.params),
+        ("--doses", &a.doses),
+        ("--prior", &a.prior),
+    ] {
+        if let Some(p) = p {
+            plan.input(flag, p);
+        }
+    }
+    for name in OUT_FILES {
+        plan.output(&format!("--out {}", a.out.display()), &a.out.join(name));
+    }
+    plan
+}
+
 /// Run a fit; `Ok(true)` when it was written with warnings.
 pub fn run(a: Args) -> Result<bool> {
     check_out(&a.out)?;
+    output_plan(&a).check(Some(&a.out))?;
     let input = read_input(&a)?;
     let problem = &input.problem;
     let r = fit(problem, &FitSettings::default())?;
@@ -421,12 +458,21 @@ pub fn run(a: Args) -> Result<bool> {
     let fig = crate::plot::Figure::from(fig);
     let svg = render(&fig, Format::Svg)?;
     let png = render(&fig, Format::Png)?;
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    write_atomic(&a.out.join("patient.toml"), toml_text.as_bytes())?;
-    write_atomic(&a.out.join("fit.json"), json_text.as_bytes())?;
-    write_atomic(&a.out.join("fit.svg"), &svg)?;
-    write_atomic(&a.out.join("fit.png"), &png)?;
+    let created = create_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    let written = (|| -> Result<()> {
+        let mut staged = Staged::new();
+        staged.add(&a.out.join(OUT_FILES[0]), toml_text.as_bytes())?;
+        staged.add(&a.out.join(OUT_FILES[1]), json_text.as_bytes())?;
+        staged.add(&a.out.join(OUT_FILES[2]), &svg)?;
+        staged.add(&a.out.join(OUT_FILES[3]), &png)?;
+        staged.commit()
+    })();
+    if written.is_err() {
+        remove_created(&created);
+    } else {
+        keep_created(&created);
+    }
+    written?;
     for w in &r.warnings {
         eprintln!("hpa: warning: {w}");
     }

@@ -9,18 +9,24 @@ use hpa_core::model::Mat3;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 
+use super::flags::clap_parser;
 use super::patient_args::PatientArgs;
-use super::simulate::parse_dose_model;
+use crate::app::parse;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
     /// Sample time Ts [min]; a whole number of minutes dividing 1440.
-    #[arg(long, default_value_t = 60.0, value_name = "M")]
+    #[arg(
+        long,
+        default_value_t = 60.0,
+        value_name = "M",
+        allow_negative_numbers = true
+    )]
     pub ts_min: f64,
     /// Dose model of the design model: bolus (3 states) or oral (adds the gut, 4 states).
-    #[arg(long, default_value = "bolus", value_parser = parse_dose_model)]
+    #[arg(long, default_value = "bolus", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: DoseModel,
     /// Print one JSON object (the only output format).
     #[arg(long)]
@@ -42,15 +48,16 @@ pub fn run(a: Args) -> Result<()> {
         bail!("hpa linearize prints JSON only: add --json");
     }
     let patient = a.patient.build()?;
-    let d = linearize_untreated(&patient, a.dose_model, a.ts_min)?;
+    let d =
+        linearize_untreated(&patient, a.dose_model, a.ts_min).map_err(|e| a.patient.explain(e))?;
     let mut j3: Mat3 = [[0.0; 3]; 3];
     for (r, row) in j3.iter_mut().enumerate() {
         for (c, x) in row.iter_mut().enumerate() {
             *x = d.a[(r, c)];
         }
     }
-    let mut ev: Vec<(f64, f64)> = eigenvalues(&j3);
-    if a.dose_model == DoseModel::Oral {
+    let mut ev: Vec<(f64, f64)> = eigenvalues(&j3)?;
+    if a.dose_model.has_gut() {
         ev.push((d.a[(3, 3)], 0.0));
         ev.sort_by(|x, y| x.0.total_cmp(&y.0));
     }
@@ -58,7 +65,7 @@ pub fn run(a: Args) -> Result<()> {
         "patient": patient.preset.name(),
         "dose_model": a.dose_model.name(),
         "ts_min": d.ts_min,
-        "states": if a.dose_model == DoseModel::Oral { vec!["crh", "acth", "cortisol", "gut_mg"] } else { vec!["crh", "acth", "cortisol"] },
+        "states": if a.dose_model.has_gut() { vec!["crh", "acth", "cortisol", "gut_mg"] } else { vec!["crh", "acth", "cortisol"] },
         "operating_point": {"crh": d.x_op[0], "acth": d.x_op[1], "cortisol": d.x_op[2]},
         "circadian_mean": d.circadian_mean,
         "a": rows(&d.a),

@@ -5,17 +5,21 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
-use hpa_core::control::{MpcConfig, Quantize};
-use hpa_core::dosing::{DoseModel, format_clock, parse_clock};
+use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed_loop};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
+use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
 
+use super::controller_args::{ControllerArgs, list};
+use super::flags::{cli_error, whole};
 use super::patient_args::PatientArgs;
 use super::posterior;
-use super::simulate::{check_days, parse_dose_model};
+use crate::app::numbers::DoseDisplay;
+use crate::app::parse;
+use crate::app::settings::{SettingsInput, SettingsView};
 use crate::io::fit_json::read_posterior;
-use crate::io::output::{check_output_path, write_atomic};
+use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
 
@@ -23,43 +27,11 @@ use crate::io::table::trajectory_csv;
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
-    /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
-    /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
-    pub reference: String,
-    /// Controller preset: `recommended` (default) or `paper` (the seed's MATLAB controller).
-    #[arg(long, default_value = "recommended", value_name = "paper|recommended")]
-    pub preset: String,
+    #[command(flatten)]
+    pub controller: ControllerArgs,
     /// Days to run from the untreated equilibrium (1–730).
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
-    /// Sample time Ts [min] (whole minutes dividing 1440); preset: 60.
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
-    pub ts_min: Option<f64>,
-    /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
-    #[arg(long, value_name = "NP")]
-    pub horizon: Option<usize>,
-    /// Control horizon Nc [free dosing opportunities]; presets: paper 4, recommended 6.
-    #[arg(long, value_name = "NC")]
-    pub control_horizon: Option<usize>,
-    /// Quantization: round (paper), exact (recommended) or none.
-    #[arg(long, value_parser = parse_quantize)]
-    pub quantize: Option<Quantize>,
-    /// Dose step q [mg]; preset: 5.
-    #[arg(long, value_name = "Q", allow_negative_numbers = true)]
-    pub dose_step_mg: Option<f64>,
-    /// Largest single dose [mg]; preset: 15.
-    #[arg(long, value_name = "X", allow_negative_numbers = true)]
-    pub max_dose_mg: Option<f64>,
-    /// Largest total per calendar day [mg]; preset: 30.
-    #[arg(long, value_name = "Y", allow_negative_numbers = true)]
-    pub daily_max_mg: Option<f64>,
-    /// Dosing clock times HH:MM,…, on the sample grid; preset: 08:00,14:00,20:00.
-    #[arg(long, value_name = "HH:MM,…")]
-    pub dose_times: Option<String>,
-    /// Dose model: bolus (preset) or oral.
-    #[arg(long, value_parser = parse_dose_model)]
-    pub dose_model: Option<DoseModel>,
     /// Measure cortisol only at these clock times HH:MM,… (default: every sample).
     #[arg(long, value_name = "HH:MM,…")]
     pub measure_times: Option<String>,
@@ -67,14 +39,8 @@ pub struct Args {
     #[arg(long, value_name = "SD", allow_negative_numbers = true)]
     pub noise_sd: Option<f64>,
     /// Seed of the assay noise.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
-    /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
-    #[arg(long, value_name = "W", allow_negative_numbers = true)]
-    pub w_y: Option<f64>,
-    /// Weight on the squared dose [1/mg²]; preset: 0.
-    #[arg(long, value_name = "W", allow_negative_numbers = true)]
-    pub w_u: Option<f64>,
     /// Start from the periodic steady state of this daily regimen (the patient's current one:
     /// hc20, hc25 or HH:MM=mg,…) instead of the untreated equilibrium, so day 1 is no loading day.
     #[arg(long, value_name = "SPEC")]
@@ -92,82 +58,39 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-fn parse_quantize(s: &str) -> Result<Quantize, String> {
-    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
+/// The simulated scenario: `--days` from the untreated equilibrium, measured at
+/// `--measure-times` with `--noise-sd` from `--seed`.
+pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
+    SettingsInput {
+        measure_times: list(&a.measure_times),
+        noise_sd_ug_dl: a.noise_sd,
+        seed: a.seed,
+        ..SettingsInput::default()
+    }
+    .scenario(a.days, ts_min)
+    .map_err(cli_error)
 }
 
-fn clock_list(flag: &str, spec: &str) -> Result<Vec<f64>> {
-    spec.split(',')
-        .map(|s| parse_clock(s.trim()).with_context(|| format!("--{flag} `{spec}`")))
-        .collect()
+/// How the doses of a run are shown: to the dose step's precision.
+pub fn dose_display(c: &ControllerSettings) -> DoseDisplay {
+    DoseDisplay::new(c.dose_step_mg, c.quantize != Quantize::None)
 }
 
-/// The configuration: the preset with every given flag applied.
-pub fn config(a: &Args) -> Result<MpcConfig> {
-    let mut c = MpcConfig::preset(&a.preset).context("--preset")?;
-    if let Some(v) = a.ts_min {
-        c.ts_min = v;
-    }
-    if let Some(v) = a.horizon {
-        c.horizon = v;
-    }
-    if let Some(v) = a.control_horizon {
-        c.control_horizon = v;
-    }
-    if let Some(v) = a.quantize {
-        c.quantize = v;
-    }
-    if let Some(v) = a.dose_step_mg {
-        c.dose_step_mg = v;
-    }
-    if let Some(v) = a.max_dose_mg {
-        c.max_dose_mg = v;
-    }
-    if let Some(v) = a.daily_max_mg {
-        c.daily_max_mg = v;
-    }
-    if let Some(s) = &a.dose_times {
-        c.dose_times_min = clock_list("dose-times", s)?;
-    }
-    if let Some(v) = a.dose_model {
-        c.dose_model = v;
-    }
-    if let Some(s) = &a.measure_times {
-        c.measurement_times_min = Some(clock_list("measure-times", s)?);
-    }
-    if let Some(v) = a.noise_sd {
-        c.assay_noise_sd_ug_dl = v;
-    }
-    if let Some(v) = a.seed {
-        c.noise_seed = v;
-    }
-    if let Some(v) = a.w_y {
-        c.w_y = v;
-    }
-    if let Some(v) = a.w_u {
-        c.w_u = v;
-    }
-    c.validate().map_err(as_flag)?;
-    Ok(c)
-}
-
-/// A configuration error names its setting as the flag: `--horizon 0: …`.
-fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
-    match e {
-        hpa_core::HpaError::InvalidInput { what, detail } => anyhow::anyhow!("--{what} {detail}"),
-        e => e.into(),
-    }
-}
-
-/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
+/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity, doses to the dose step's
+/// precision.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
+    decisions_csv(&r.decisions, dose_display(&r.settings))
+}
+
+/// Decisions as CSV `day,clock,dose_mg`, one row each, doses as `shown` writes them.
+pub fn decisions_csv(decisions: &[DoseDecision], shown: DoseDisplay) -> String {
     let mut s = String::from("day,clock,dose_mg\n");
-    for d in &r.decisions {
+    for d in decisions {
         s.push_str(&format!(
             "{},{},{}\n",
             d.day,
             format_clock(d.clock_min),
-            d.dose_mg
+            shown.text(d.dose_mg)
         ));
     }
     s
@@ -176,10 +99,11 @@ pub fn doses_csv(r: &ClosedLoopResult) -> String {
 /// `summary.json`.
 pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> serde_json::Value {
     let m = r.metrics;
-    let c = &r.config;
+    let c = &r.settings;
+    let sc = &r.scenario;
     let s = &r.solver;
     json!({
-        "preset": c.preset,
+        "preset": c.preset.name(),
         "patient": patient,
         "reference": reference,
         "rmse_ug_dl": m.rmse_ug_dl,
@@ -188,14 +112,16 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
         "max_cortisol_ug_dl": m.max_cortisol_ug_dl,
         "time_in_range": m.time_in_range,
         "metrics_from_min": METRICS_FROM_MIN,
-        "daily_totals_mg": r.daily_totals_mg,
+        "daily_totals_mg": r.daily_totals_mg.iter().map(|t| dose_display(c).value(*t)).collect::<Vec<_>>(),
         "feasible": r.feasible,
         "highest_sustainable_ug_dl": r.highest_sustainable_ug_dl,
-        "notes": r.notes,
+        "notes": r.notes(),
         "solver": {
             "qp_solver": "clarabel",
             "solves": s.solves,
             "failures": s.failures,
+            "almost_solved": s.almost_solved,
+            "retries": s.retries,
             "fallbacks": s.fallbacks,
             "iterations": s.iterations,
             "solve_time_s": s.solve_time_s,
@@ -204,81 +130,112 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
             "dare_residual": s.dare_residual,
             "dare_iterations": s.dare_iterations,
         },
+        "decisions": r.decisions.iter().map(|d| json!({
+            "day": d.day,
+            "clock": format_clock(d.clock_min),
+            "dose_mg": d.dose_mg,
+            "continuous_mg": d.continuous_mg.is_finite().then_some(d.continuous_mg),
+            "fallback": d.fallback,
+            "qp_status": d.qp_status.name(),
+            "qp_iterations": d.qp_iterations,
+            "qp_attempts": d.qp_attempts,
+        })).collect::<Vec<_>>(),
         "operating_point": {"crh": r.operating_point[0], "acth": r.operating_point[1], "cortisol": r.operating_point[2]},
-        "config": {
-            "ts_min": c.ts_min,
-            "horizon": c.horizon,
-            "control_horizon": c.control_horizon,
-            "w_y": c.w_y,
-            "w_u": c.w_u,
-            "quantize": c.quantize.name(),
-            "dose_step_mg": c.dose_step_mg,
-            "max_dose_mg": c.max_dose_mg,
-            "daily_max_mg": c.daily_max_mg,
-            "dose_times": c.dose_times_min.iter().map(|t| format_clock(*t)).collect::<Vec<_>>(),
-            "dose_model": c.dose_model.name(),
-            "operating_point": c.operating_point.name(),
-            "affine_term": c.affine_term,
-            "circadian_feedforward": c.circadian_feedforward,
-            "measure_times": c.measurement_times_min.as_ref().map(|v| v.iter().map(|t| format_clock(*t)).collect::<Vec<_>>()),
-            "noise_sd_ug_dl": c.assay_noise_sd_ug_dl,
-            "seed": c.noise_seed,
-        },
+        "config": SettingsView::new(c, sc),
     })
 }
 
+/// The files of a run written into `--out DIR`.
+pub const OUT_FILES: [&str; 3] = ["trajectory.csv", "doses.csv", "summary.json"];
+
 fn check_out(out: &Path) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: exists and is not a folder", out.display());
+    if let Ok(meta) = std::fs::symlink_metadata(out)
+        && !meta.is_dir()
+    {
+        bail!(
+            "--out {}: exists and is not a folder (hpa writes into a real folder, not through a \
+             link); choose another --out",
+            out.display()
+        );
     }
     Ok(())
 }
 
+/// The files `hpa mpc` reads and writes.
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    if let Some(p) = &a.patient.params {
+        plan.input("--params", p);
+    }
+    let reference = Path::new(&a.controller.reference);
+    if reference.is_file() {
+        plan.input("--reference", reference);
+    }
+    for name in OUT_FILES {
+        plan.output(&format!("--out {}", a.out.display()), &a.out.join(name));
+    }
+    if let Some(p) = &a.posterior {
+        plan.input("--posterior", p);
+        plan.output(
+            &format!("--out {}", a.out.display()),
+            &a.out.join("band.csv"),
+        );
+    }
+    if let Some(p) = &a.plot {
+        plan.output("--plot", p);
+    }
+    plan
+}
+
 pub fn run(a: Args) -> Result<()> {
     check_out(&a.out)?;
+    output_plan(&a).check(Some(&a.out))?;
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
-        check_output_path(p, Some(&a.out)).context("--plot")?;
     }
-    check_days(a.days, MAX_DAYS)?;
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let patient = a.patient.build()?;
-    let reference = reference_arg(&a.reference)?;
-    let mut cfg = config(&a)?;
+    let reference = reference_arg(&a.controller.reference)?;
+    let cfg = a.controller.settings()?;
+    let mut scenario = scenario(&a, cfg.ts_min)?;
     if let Some(spec) = &a.start_regimen {
-        cfg.initial_state = Some(posterior::start_from_regimen(
+        scenario.initial_state = Some(posterior::start_from_regimen(
             &patient,
             cfg.dose_model,
             spec,
         )?);
     }
     let post = a.posterior.as_deref().map(read_posterior).transpose()?;
-    let r = run_closed_loop(&patient, &cfg, &reference, a.days).map_err(as_flag)?;
+    let r =
+        run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))?;
     let evaluation = match &post {
         Some(p) => Some(posterior::evaluate(
             &patient,
             p,
             &r,
-            a.start_regimen.as_ref().and(cfg.initial_state),
+            a.start_regimen.as_ref().and(scenario.initial_state),
             &reference,
             a.days,
-            cfg.noise_seed,
+            scenario.noise_seed,
         )?),
         None => None,
     };
-    let mut summary = summary_json(&r, patient.preset.name(), &a.reference);
+    let mut summary = summary_json(&r, patient.preset.name(), &a.controller.reference);
     if let Some(ev) = &evaluation {
         summary["posterior"] = posterior::summary(ev);
     }
     let mut files = vec![
         (
-            "trajectory.csv",
-            trajectory_csv(&r.trajectory, "reference", &r.reference_ug_dl),
+            OUT_FILES[0],
+            trajectory_csv(
+                &r.trajectory,
+                "reference",
+                &r.reference_ug_dl,
+                Some(dose_display(&cfg)),
+            ),
         ),
-        ("doses.csv", doses_csv(&r)),
-        (
-            "summary.json",
-            serde_json::to_string_pretty(&summary)? + "\n",
-        ),
+        (OUT_FILES[1], doses_csv(&r)),
+        (OUT_FILES[2], serde_json::to_string_pretty(&summary)? + "\n"),
     ];
     if let Some(ev) = &evaluation {
         files.push(("band.csv", posterior::band_csv(ev)));
@@ -286,8 +243,11 @@ pub fn run(a: Args) -> Result<()> {
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let mut fig =
-                crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference);
+            let mut fig = crate::plot::figures::closed_loop_figure(
+                &r,
+                patient.preset.name(),
+                &a.controller.reference,
+            );
             if let Some(ev) = &evaluation {
                 crate::plot::figures::add_cortisol_band(&mut fig, &ev.t_min, &ev.p05, &ev.p95);
             }
@@ -296,15 +256,24 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    for (name, text) in files {
-        write_atomic(&a.out.join(name), text.as_bytes())?;
+    let created = create_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    let written = (|| -> Result<()> {
+        let mut staged = Staged::new();
+        for (name, text) in files {
+            staged.add(&a.out.join(name), text.as_bytes())?;
+        }
+        if let Some((path, bytes)) = figure {
+            staged.add(path, &bytes)?;
+        }
+        staged.commit()
+    })();
+    if written.is_err() {
+        remove_created(&created);
+    } else {
+        keep_created(&created);
     }
-    if let Some((path, bytes)) = figure {
-        write_atomic(path, &bytes)?;
-    }
-    for n in &r.notes {
+    written?;
+    for n in r.notes() {
         eprintln!("hpa: note: {n}");
     }
     Ok(())

@@ -61,7 +61,7 @@ pub fn evaluate(
     };
     Ok(evaluate_on_draws(
         &patients,
-        r.config.dose_model,
+        r.settings.dose_model,
         start_of,
         &doses,
         f64::from(days) * DAY_MIN,

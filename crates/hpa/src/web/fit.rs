@@ -17,8 +17,9 @@ use serde_json::{Value, json};
 use super::error::ApiError;
 use super::request::{
     DayDose, InitialSpec, Measurement, RegimenSpec, build_patient, check_days, initial_state,
-    parse_dose_model, parse_doses, parse_measurements, parse_regimen, round_sig,
+    parse_dose_model, parse_doses, parse_measurements, parse_regimen,
 };
+use crate::app::numbers::round_sig;
 use crate::cli::fit::{BAND_DRAWS, fit_curves, fit_json, fitted_params};
 use crate::io::measurements::MeasuredCortisol;
 
