@@ -20,8 +20,8 @@
 //! days 2–6.
 
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::control::reference::Reference;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::fit::{
