@@ -43,6 +43,9 @@ enum Command {
     Equilibrium(cli::equilibrium::Args),
     /// Print the paper's design model: linearization at the untreated equilibrium, ZOH at Ts.
     Linearize(cli::linearize::Args),
+    /// Fit the patient to measured cortisol (a day curve) under their dose history: writes
+    /// patient.toml, fit.json, fit.svg and fit.png. Exit status 3: written with warnings.
+    Fit(cli::fit::Args),
     /// Recommend hydrocortisone doses by MPC in closed loop with the simulated patient.
     Mpc(Box<cli::mpc::Args>),
     /// Recommend the next days' doses from the doses a patient took and the cortisol measured.
@@ -69,6 +72,13 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(*a),
         Command::Next(a) => cli::next::run(*a),
+        Command::Fit(a) => cli::fit::run(a).and_then(|warned| {
+            if warned {
+                Err(cli::fit::WrittenWithWarnings.into())
+            } else {
+                Ok(())
+            }
+        }),
         Command::Reproduce(a) => cli::reproduce::run(a),
         Command::Serve(a) => web::run(a),
     }
@@ -78,6 +88,10 @@ fn run(command: Command) -> anyhow::Result<()> {
 fn report(result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // `hpa fit` wrote its files; the warnings are already on stderr.
+        Err(e) if e.downcast_ref::<cli::fit::WrittenWithWarnings>().is_some() => {
+            ExitCode::from(cli::fit::EXIT_WARNINGS)
+        }
         Err(e) => {
             eprintln!("hpa: error: {e:#}");
             ExitCode::FAILURE
