@@ -23,6 +23,7 @@ pub mod model;
 pub(crate) mod params;
 pub mod patient;
 pub mod plant;
+pub mod population;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
 pub use control::MpcConfig;

@@ -2,6 +2,19 @@
 //! Flood 2014) for uniform numbers and the Box–Muller transform for normal ones. Reproducible
 //! across platforms and releases, without a dependency.
 
+/// The SplitMix64 output function: a bijective 64-bit mix.
+fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The starting state of stream `stream` of a seed (counter-based: stream i of seed s depends on
+/// (s, i) alone, so draws do not depend on the order in which streams are used).
+pub fn stream_seed(seed: u64, stream: u64) -> u64 {
+    mix64(seed ^ mix64(stream.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15)))
+}
+
 /// Gaussian noise with standard deviation `sd`, from a seed.
 #[derive(Debug, Clone)]
 pub struct GaussianNoise {
@@ -22,10 +35,7 @@ impl GaussianNoise {
 
     fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        mix64(self.state)
     }
 
     /// Uniform in (0, 1].
@@ -60,5 +70,21 @@ mod tests {
         assert!((v.sqrt() - 2.0).abs() < 0.02, "sd {}", v.sqrt());
         let mut h = GaussianNoise::new(42, 2.0);
         assert_eq!(h.sample(), xs[0]);
+    }
+
+    #[test]
+    fn streams_are_distinct_and_uncorrelated() {
+        let first = |i| GaussianNoise::new(stream_seed(7, i), 1.0).sample();
+        let xs: Vec<f64> = (0..20_000).map(first).collect();
+        let n = xs.len() as f64;
+        let m = xs.iter().sum::<f64>() / n;
+        let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+        let lag1 = xs.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>() / (n * v);
+        assert!(
+            m.abs() < 0.03 && (v - 1.0).abs() < 0.04,
+            "mean {m}, variance {v}"
+        );
+        assert!(lag1.abs() < 0.03, "lag-1 correlation {lag1}");
+        assert_ne!(stream_seed(7, 0), stream_seed(8, 0));
     }
 }

@@ -1,0 +1,333 @@
+//! Virtual patient populations for in-silico trials: a preset's parameters with log-normal
+//! inter-individual variability, parameter = median · exp(σ·z), σ = sqrt(ln(1 + CV²)),
+//! z ~ N(0, 1), optionally truncated to [min, max] by redrawing.
+//!
+//! Patient i of seed s is drawn from its own counter-based stream ([`stream_seed`]`(s, i)`), so a
+//! patient is the same whatever the number of patients, threads or shards. The built-in numbers
+//! and their sources are in docs/facts.md.
+
+use crate::dosing::DoseModel;
+use crate::error::{HpaError, Result};
+use crate::patient::{Patient, Preset};
+use crate::plant::noise::{GaussianNoise, stream_seed};
+
+/// CV of the seed's feedback gains k0, k1, k2: an assumption (no published spread exists).
+pub const CV_FEEDBACK_GAINS: f64 = 0.30;
+/// CV of the cortisol elimination w3: oral clearance 0.08–0.36 L/h/kg read as a 95 % range.
+pub const CV_W3: f64 = 0.40;
+/// CV of the dose gain kappa: between-patient CV of Cmax on fixed doses, 31 % (Mah 2004).
+pub const CV_KAPPA: f64 = 0.30;
+/// CV of the absorption rate ka: time to peak 1.2 ± 0.4 h.
+pub const CV_KA: f64 = 0.33;
+/// CV of the bioavailability F: range 0.89–1.14 read as a 95 % range.
+pub const CV_F: f64 = 0.06;
+/// Redraws allowed per parameter before a truncated draw is given up.
+pub const MAX_REDRAWS: usize = 1000;
+
+/// The variability of one drawn parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variability {
+    /// Parameter name, as in the patient's parameter table.
+    pub name: &'static str,
+    /// Median (the value with z = 0).
+    pub median: f64,
+    /// Coefficient of variation of the log-normal distribution (≥ 0).
+    pub cv: f64,
+    /// Truncation: draws below `min` or above `max` are redrawn.
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+}
+
+impl Variability {
+    /// σ of ln(parameter): sqrt(ln(1 + CV²)).
+    pub fn sigma(&self) -> f64 {
+        (1.0 + self.cv * self.cv).ln().sqrt()
+    }
+
+    fn admits(&self, v: f64) -> bool {
+        self.min.is_none_or(|lo| v >= lo) && self.max.is_none_or(|hi| v <= hi)
+    }
+}
+
+/// A population: a preset, medians and the drawn parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Population {
+    /// Name shown in outputs (a built-in name or the file's).
+    pub name: String,
+    /// The preset every patient starts from.
+    pub base: Preset,
+    /// Medians that replace the preset's values (drawn or not).
+    pub medians: Vec<(&'static str, f64)>,
+    /// Drawn parameters, in the order of the patient's parameter table.
+    pub varied: Vec<Variability>,
+}
+
+/// A population's parameter tables as read from a file: key → value.
+#[derive(Debug, Clone, Default)]
+pub struct PopulationSpec {
+    pub median: Vec<(String, f64)>,
+    pub cv: Vec<(String, f64)>,
+    pub min: Vec<(String, f64)>,
+    pub max: Vec<(String, f64)>,
+}
+
+impl Population {
+    /// Names of the built-in populations.
+    pub const BUILTIN: [&'static str; 4] = ["primary", "secondary", "primary-hc", "secondary-hc"];
+
+    /// A built-in population: the preset of the same name with CVs of k0, k1, k2 (0.30), w3
+    /// (0.40), kappa (0.30), and under the oral dose model ka (0.33) and F (0.06, F ≤ 1.5).
+    pub fn builtin(name: &str, dose_model: DoseModel) -> Result<Self> {
+        if !Self::BUILTIN.contains(&name) {
+            return Err(HpaError::input(
+                "population",
+                format!(
+                    "`{name}`; expected one of {} or a FILE.toml",
+                    Self::BUILTIN.join(", ")
+                ),
+            ));
+        }
+        let base: Preset = name.parse()?;
+        let mut spec = PopulationSpec::default();
+        for k in ["k0", "k1", "k2"] {
+            spec.cv.push((k.into(), CV_FEEDBACK_GAINS));
+        }
+        spec.cv.push(("w3".into(), CV_W3));
+        spec.cv.push(("kappa".into(), CV_KAPPA));
+        if dose_model == DoseModel::Oral {
+            spec.cv.push(("ka".into(), CV_KA));
+            spec.cv.push(("F".into(), CV_F));
+            spec.max.push(("F".into(), 1.5));
+        }
+        Self::from_spec(name, base, &spec)
+    }
+
+    /// A population from a preset and parameter tables. Every key must be a parameter of the
+    /// preset, CVs finite and ≥ 0, bounds only for drawn parameters with min < max and the
+    /// median inside them.
+    pub fn from_spec(name: &str, base: Preset, spec: &PopulationSpec) -> Result<Self> {
+        let mut patient = Patient::preset(base);
+        let mut medians = Vec::new();
+        for (k, v) in &spec.median {
+            patient
+                .set_param(k, *v)
+                .map_err(|e| HpaError::input("population [median]", e.to_string()))?;
+            medians.push((canonical(&patient, k), *v));
+        }
+        let value = |k: &str| {
+            patient
+                .specs()
+                .iter()
+                .find(|s| s.name == k)
+                .map(|s| s.value)
+        };
+        let mut varied = Vec::new();
+        for (k, cv) in &spec.cv {
+            let median = value(k).ok_or_else(|| unknown(&patient, "[cv]", k))?;
+            if !(cv.is_finite() && *cv >= 0.0) {
+                return Err(HpaError::input(
+                    "population [cv]",
+                    format!("`{k}` = {cv}; expected a coefficient of variation ≥ 0"),
+                ));
+            }
+            if varied.iter().any(|v: &Variability| v.name == k) {
+                return Err(HpaError::input(
+                    "population [cv]",
+                    format!("`{k}` is listed twice"),
+                ));
+            }
+            varied.push(Variability {
+                name: canonical(&patient, k),
+                median,
+                cv: *cv,
+                min: None,
+                max: None,
+            });
+        }
+        for (table, list, is_min) in [("[min]", &spec.min, true), ("[max]", &spec.max, false)] {
+            for (k, b) in list {
+                let v = varied.iter_mut().find(|v| v.name == k).ok_or_else(|| {
+                    HpaError::input(
+                        format!("population {table}"),
+                        format!("`{k}` has no [cv] entry; only drawn parameters can be bounded"),
+                    )
+                })?;
+                if !b.is_finite() {
+                    return Err(HpaError::input(
+                        format!("population {table}"),
+                        format!("`{k}` = {b}; expected a finite number"),
+                    ));
+                }
+                if is_min {
+                    v.min = Some(*b)
+                } else {
+                    v.max = Some(*b)
+                }
+            }
+        }
+        for v in &varied {
+            if !v.admits(v.median) {
+                return Err(HpaError::input(
+                    "population bounds",
+                    format!(
+                        "`{}`: the median {} lies outside [{}, {}]",
+                        v.name,
+                        v.median,
+                        v.min.map_or("-inf".into(), |x| x.to_string()),
+                        v.max.map_or("inf".into(), |x| x.to_string())
+                    ),
+                ));
+            }
+        }
+        let order: Vec<&str> = patient.specs().iter().map(|s| s.name).collect();
+        varied.sort_by_key(|v| order.iter().position(|n| *n == v.name));
+        Ok(Population {
+            name: name.to_string(),
+            base,
+            medians,
+            varied,
+        })
+    }
+
+    /// Names of the drawn parameters, in draw order (the columns of a trial's patients table).
+    pub fn drawn_names(&self) -> Vec<&'static str> {
+        self.varied.iter().map(|v| v.name).collect()
+    }
+
+    /// Patient `index` of `seed`: the patient and its drawn values (in [`Self::drawn_names`]
+    /// order). Depends on (seed, index) alone.
+    pub fn draw(&self, seed: u64, index: u64) -> Result<(Patient, Vec<f64>)> {
+        let mut patient = Patient::preset(self.base);
+        for (k, v) in &self.medians {
+            patient.set_param(k, *v)?;
+        }
+        let mut z = GaussianNoise::new(stream_seed(seed, index), 1.0);
+        let mut drawn = Vec::with_capacity(self.varied.len());
+        for v in &self.varied {
+            let sigma = v.sigma();
+            let x = (0..MAX_REDRAWS)
+                .map(|_| v.median * (sigma * z.sample()).exp())
+                .find(|x| v.admits(*x))
+                .ok_or_else(|| {
+                    HpaError::input(
+                        "population bounds",
+                        format!(
+                            "`{}`: no draw inside the bounds in {MAX_REDRAWS} tries",
+                            v.name
+                        ),
+                    )
+                })?;
+            patient.set_param(v.name, x)?;
+            drawn.push(x);
+        }
+        Ok((patient, drawn))
+    }
+}
+
+/// The parameter table's own `&'static str` for a key known to exist.
+fn canonical(patient: &Patient, key: &str) -> &'static str {
+    patient
+        .specs()
+        .iter()
+        .find(|s| s.name == key)
+        .map(|s| s.name)
+        .expect("key checked by the caller")
+}
+
+fn unknown(patient: &Patient, table: &str, key: &str) -> HpaError {
+    let valid: Vec<&str> = patient.specs().iter().map(|s| s.name).collect();
+    HpaError::input(
+        format!("population {table}"),
+        format!(
+            "`{key}` is not a parameter of {}; expected one of {}",
+            patient.preset.name(),
+            valid.join(", ")
+        ),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(cv: &[(&str, f64)]) -> PopulationSpec {
+        PopulationSpec {
+            cv: cv.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn log_normal_draws_have_the_asked_median_and_cv() {
+        let pop = Population::from_spec("t", Preset::Primary, &spec(&[("w3", 0.4)])).unwrap();
+        let mut xs: Vec<f64> = (0..20_000).map(|i| pop.draw(3, i).unwrap().1[0]).collect();
+        let n = xs.len() as f64;
+        let m = xs.iter().sum::<f64>() / n;
+        let sd = (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n).sqrt();
+        xs.sort_by(f64::total_cmp);
+        let median = xs[xs.len() / 2];
+        // Analytic log-normal: median = m0, mean = m0·sqrt(1 + CV²), CV of the draws = CV.
+        let m0 = 0.001871;
+        assert!((median / m0 - 1.0).abs() < 0.02, "median {median}");
+        assert!((m / (m0 * 1.16f64.sqrt()) - 1.0).abs() < 0.02, "mean {m}");
+        assert!((sd / m - 0.4).abs() < 0.02, "cv {}", sd / m);
+    }
+
+    #[test]
+    fn a_patient_depends_on_seed_and_index_alone() {
+        let pop = Population::builtin("primary-hc", DoseModel::Oral).unwrap();
+        assert_eq!(
+            pop.drawn_names(),
+            ["k0", "k1", "k2", "w3", "kappa", "ka", "F"]
+        );
+        let a = pop.draw(11, 57).unwrap().1;
+        let _ = pop.draw(11, 3).unwrap();
+        assert_eq!(pop.draw(11, 57).unwrap().1, a);
+        assert_ne!(pop.draw(12, 57).unwrap().1, a);
+        assert_ne!(pop.draw(11, 58).unwrap().1, a);
+        let (p, v) = pop.draw(11, 57).unwrap();
+        let w3 = p.specs().iter().find(|s| s.name == "w3").unwrap().value;
+        assert_eq!(w3, v[3]);
+    }
+
+    #[test]
+    fn truncation_keeps_draws_inside_the_bounds() {
+        let mut s = spec(&[("kappa", 1.0)]);
+        s.min.push(("kappa".into(), 0.8));
+        s.max.push(("kappa".into(), 1.1));
+        let pop = Population::from_spec("t", Preset::Secondary, &s).unwrap();
+        for i in 0..2000 {
+            let k = pop.draw(1, i).unwrap().1[0];
+            assert!((0.8..=1.1).contains(&k), "{k}");
+        }
+    }
+
+    #[test]
+    fn bad_specs_are_errors_naming_the_key() {
+        let e = |s: PopulationSpec| {
+            Population::from_spec("t", Preset::Primary, &s)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(e(spec(&[("k9", 0.1)])).contains("`k9`"));
+        assert!(e(spec(&[("w3", -0.1)])).contains("≥ 0"));
+        assert!(e(spec(&[("w3", f64::NAN)])).contains("`w3`"));
+        let mut s = spec(&[("w3", 0.1)]);
+        s.min.push(("kappa".into(), 0.5));
+        assert!(e(s).contains("`kappa` has no [cv] entry"));
+        let mut s = spec(&[("w3", 0.1)]);
+        s.min.push(("w3".into(), 0.01));
+        assert!(e(s).contains("median"));
+        let s = PopulationSpec {
+            median: vec![("psi".into(), 2.0)],
+            ..Default::default()
+        };
+        assert!(e(s).contains("psi"));
+        assert!(
+            Population::builtin("tertiary", DoseModel::Bolus)
+                .unwrap_err()
+                .to_string()
+                .contains("primary-hc")
+        );
+    }
+}
