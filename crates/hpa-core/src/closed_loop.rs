@@ -31,7 +31,7 @@ use crate::model::CORTISOL;
 use crate::model::circadian::DAY_MIN;
 use crate::patient::Patient;
 use crate::plant::noise::GaussianNoise;
-use crate::plant::simulate::{Plant, PlantState, Trajectory};
+use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory};
 
 /// Longest closed loop accepted [days].
 pub const MAX_DAYS: u32 = 730;
@@ -149,12 +149,30 @@ pub fn highest_sustainable_cortisol(
     )
 }
 
+/// How the closed loop simulates the patient.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClosedLoopOptions {
+    /// Integration settings of the simulated patient.
+    pub sim: SimOptions,
+}
+
 /// Run the closed loop for `days` days.
 pub fn run_closed_loop(
     patient: &Patient,
     cfg: &MpcConfig,
     reference: &Reference,
     days: u32,
+) -> Result<ClosedLoopResult> {
+    run_closed_loop_with(patient, cfg, reference, days, ClosedLoopOptions::default())
+}
+
+/// Run the closed loop for `days` days with the given simulation options.
+pub fn run_closed_loop_with(
+    patient: &Patient,
+    cfg: &MpcConfig,
+    reference: &Reference,
+    days: u32,
+    options: ClosedLoopOptions,
 ) -> Result<ClosedLoopResult> {
     cfg.validate()?;
     if days == 0 || days > MAX_DAYS {
@@ -213,7 +231,11 @@ pub fn run_closed_loop(
         ));
     }
 
-    let plant = Plant::new(patient, cfg.dose_model);
+    let plant = Plant {
+        patient,
+        dose_model: cfg.dose_model,
+        options: options.sim,
+    };
     let x0 = match cfg.initial_state {
         Some(x) => x,
         None => equilibrium_with_input(patient, 0.0)?.state,

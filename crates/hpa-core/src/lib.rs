@@ -24,6 +24,7 @@ pub(crate) mod params;
 pub mod patient;
 pub mod plant;
 pub mod population;
+pub mod trial;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
 pub use control::MpcConfig;

@@ -1,0 +1,322 @@
+//! One virtual patient of an in-silico trial under one dosing policy: simulate (open loop for a
+//! fixed regimen, closed loop for an MPC), then reduce the run to the trial's per-patient metrics,
+//! the doses given, cortisol at sample clocks and the last day's profile.
+//!
+//! The closed loop is reached through [`closed_loop_run`] only.
+
+use crate::closed_loop::{ClosedLoopOptions, run_closed_loop_with};
+use crate::control::MpcConfig;
+use crate::control::reference::Reference;
+use crate::design::equilibrium::equilibrium_with_input;
+use crate::dosing::{DoseModel, Regimen};
+use crate::error::{HpaError, Result};
+use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL};
+use crate::model::CORTISOL;
+use crate::model::circadian::DAY_MIN;
+use crate::patient::Patient;
+use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory, simulate};
+
+/// Relative tolerance of the trial's integrator (see docs/trial.md for the error it costs on the
+/// summary metrics against rtol 1e-10).
+pub const TRIAL_RTOL: f64 = 1e-6;
+/// Absolute tolerance of the trial's integrator.
+pub const TRIAL_ATOL: f64 = 1e-9;
+
+/// The trial's integration settings: Dopri5 at [`TRIAL_RTOL`], [`TRIAL_ATOL`].
+pub fn trial_sim_options() -> SimOptions {
+    SimOptions {
+        rtol: TRIAL_RTOL,
+        atol: TRIAL_ATOL,
+        ..SimOptions::default()
+    }
+}
+
+/// A dosing policy.
+#[derive(Debug, Clone)]
+pub enum Policy {
+    /// The same doses every day (`hc20`, `hc25`, `regimen:SPEC`).
+    Regimen(Regimen),
+    /// The MPC in closed loop (`paper`, `recommended`), limits already applied.
+    Mpc(Box<MpcConfig>),
+}
+
+/// Dose limits a policy is checked against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    pub max_dose_mg: f64,
+    pub daily_max_mg: f64,
+    pub dose_step_mg: f64,
+}
+
+/// What every patient run shares.
+#[derive(Debug, Clone)]
+pub struct TrialSetup {
+    pub days: u32,
+    pub reference: Reference,
+    pub dose_model: DoseModel,
+    pub limits: Limits,
+    /// Clock times of the sampled cortisol [min after midnight], every day.
+    pub sample_clock_min: Vec<f64>,
+    /// Clock times of the last-day profile [min after midnight].
+    pub profile_clock_min: Vec<f64>,
+    pub sim: SimOptions,
+}
+
+/// The trial's per-patient metrics (over t ≥ 1440 min, minute samples, as [`crate::metrics`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PatientMetrics {
+    pub rmse_ug_dl: f64,
+    /// Fractions of the samples within 3–25, below 3 and above 25 µg/dL.
+    pub time_in_range: f64,
+    pub time_below_3: f64,
+    pub time_above_25: f64,
+    pub min_cortisol_ug_dl: f64,
+    pub max_cortisol_ug_dl: f64,
+    /// Total dose over the run / days [mg].
+    pub mean_daily_mg: f64,
+    /// Doses above the per-dose maximum or off the dose step, plus days above the daily maximum.
+    pub limit_violations: u32,
+}
+
+/// A dose given (> 0 mg).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GivenDose {
+    /// Day from 1.
+    pub day: u32,
+    pub clock_min: f64,
+    pub dose_mg: f64,
+}
+
+/// Cortisol at a sample clock (before a dose given at that instant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub day: u32,
+    pub clock_min: f64,
+    pub cortisol_ug_dl: f64,
+}
+
+/// One patient's run under one policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatientRun {
+    pub metrics: PatientMetrics,
+    pub doses: Vec<GivenDose>,
+    pub samples: Vec<Sample>,
+    /// Cortisol on the last day at [`TrialSetup::profile_clock_min`] [µg/dL].
+    pub last_day_ug_dl: Vec<f64>,
+}
+
+/// Run `patient` under `policy`.
+pub fn run_patient(patient: &Patient, policy: &Policy, setup: &TrialSetup) -> Result<PatientRun> {
+    let traj = match policy {
+        Policy::Regimen(r) => open_loop_run(patient, r, setup)?,
+        Policy::Mpc(cfg) => closed_loop_run(patient, cfg, &setup.reference, setup.days, setup.sim)?,
+    };
+    Ok(reduce(patient, &traj, setup))
+}
+
+/// A regimen from the untreated equilibrium, minute samples.
+fn open_loop_run(patient: &Patient, r: &Regimen, setup: &TrialSetup) -> Result<Trajectory> {
+    let x0 = equilibrium_with_input(patient, 0.0)?.state;
+    let plant = Plant {
+        patient,
+        dose_model: setup.dose_model,
+        options: setup.sim,
+    };
+    let t_end = f64::from(setup.days) * DAY_MIN;
+    simulate(
+        &plant,
+        PlantState::new(x0),
+        &r.events(setup.days),
+        t_end,
+        1.0,
+    )
+}
+
+/// The closed loop (the MPC against the simulated patient), minute samples.
+fn closed_loop_run(
+    patient: &Patient,
+    cfg: &MpcConfig,
+    reference: &Reference,
+    days: u32,
+    sim: SimOptions,
+) -> Result<Trajectory> {
+    let r = run_closed_loop_with(patient, cfg, reference, days, ClosedLoopOptions { sim })?;
+    Ok(r.trajectory)
+}
+
+/// Metrics, doses, samples and last-day profile of a minute-sampled run.
+fn reduce(patient: &Patient, traj: &Trajectory, setup: &TrialSetup) -> PatientRun {
+    let days = setup.days;
+    let t_end = f64::from(days) * DAY_MIN;
+    let from = if t_end > METRICS_FROM_MIN {
+        METRICS_FROM_MIN
+    } else {
+        f64::NEG_INFINITY
+    };
+    let (mut se, mut n, mut inr, mut lo, mut hi) = (0.0, 0usize, 0usize, 0usize, 0usize);
+    let (mut cmin, mut cmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut doses = Vec::new();
+    let at = |t: f64| (t.round() as usize).min(traj.t_min.len() - 1);
+    for (i, (&t, x)) in traj.t_min.iter().zip(&traj.x).enumerate() {
+        let d = traj.dose_mg[i];
+        if d > 0.0 && t < t_end {
+            doses.push(GivenDose {
+                day: (t / DAY_MIN) as u32 + 1,
+                clock_min: t % DAY_MIN,
+                dose_mg: d,
+            });
+        }
+        if t < from {
+            continue;
+        }
+        let c = x[CORTISOL];
+        let e = c - setup.reference.value(t);
+        se += e * e;
+        n += 1;
+        cmin = cmin.min(c);
+        cmax = cmax.max(c);
+        if (NORMAL_RANGE_UG_DL.0..=NORMAL_RANGE_UG_DL.1).contains(&c) {
+            inr += 1;
+        } else if c < NORMAL_RANGE_UG_DL.0 {
+            lo += 1;
+        } else {
+            hi += 1;
+        }
+    }
+    let nf = n.max(1) as f64;
+    let pre_dose = |i: usize| {
+        let c = traj.x[i][CORTISOL];
+        match setup.dose_model {
+            DoseModel::Bolus => c - patient.dose.kappa * traj.dose_mg[i],
+            DoseModel::Oral => c,
+        }
+    };
+    let mut samples = Vec::with_capacity(setup.sample_clock_min.len() * days as usize);
+    for day in 0..days {
+        for &clock in &setup.sample_clock_min {
+            let i = at(f64::from(day) * DAY_MIN + clock);
+            samples.push(Sample {
+                day: day + 1,
+                clock_min: clock,
+                cortisol_ug_dl: pre_dose(i),
+            });
+        }
+    }
+    let last = f64::from(days - 1) * DAY_MIN;
+    let last_day_ug_dl = setup
+        .profile_clock_min
+        .iter()
+        .map(|&c| traj.x[at(last + c)][CORTISOL])
+        .collect();
+    let total: f64 = doses.iter().map(|d| d.dose_mg).sum();
+    PatientRun {
+        metrics: PatientMetrics {
+            rmse_ug_dl: (se / nf).sqrt(),
+            time_in_range: inr as f64 / nf,
+            time_below_3: lo as f64 / nf,
+            time_above_25: hi as f64 / nf,
+            min_cortisol_ug_dl: cmin,
+            max_cortisol_ug_dl: cmax,
+            mean_daily_mg: total / f64::from(days),
+            limit_violations: violations(&doses, days, &setup.limits),
+        },
+        doses,
+        samples,
+        last_day_ug_dl,
+    }
+}
+
+/// Doses above the maximum or off the dose step, plus days whose total exceeds the daily maximum.
+pub fn violations(doses: &[GivenDose], days: u32, l: &Limits) -> u32 {
+    let tol = 1e-9;
+    let mut n = 0;
+    let mut daily = vec![0.0; days as usize];
+    for d in doses {
+        let steps = d.dose_mg / l.dose_step_mg;
+        if d.dose_mg > l.max_dose_mg + tol || (steps - steps.round()).abs() > tol * steps.max(1.0) {
+            n += 1;
+        }
+        daily[(d.day - 1) as usize] += d.dose_mg;
+    }
+    n + daily.iter().filter(|&&t| t > l.daily_max_mg + tol).count() as u32
+}
+
+/// Check the setup's numbers (days ≥ 1, positive limits).
+pub fn check_setup(s: &TrialSetup) -> Result<()> {
+    if s.days == 0 {
+        return Err(HpaError::input("days", "0; expected at least 1 day"));
+    }
+    for (what, v) in [
+        ("max-dose-mg", s.limits.max_dose_mg),
+        ("daily-max-mg", s.limits.daily_max_mg),
+        ("dose-step-mg", s.limits.dose_step_mg),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(HpaError::input(what, format!("{v}; expected a number > 0")));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::patient::Preset;
+
+    fn setup(days: u32) -> TrialSetup {
+        TrialSetup {
+            days,
+            reference: Reference::constant(10.0).unwrap(),
+            dose_model: DoseModel::Bolus,
+            limits: Limits {
+                max_dose_mg: 15.0,
+                daily_max_mg: 30.0,
+                dose_step_mg: 5.0,
+            },
+            sample_clock_min: vec![480.0, 600.0],
+            profile_clock_min: vec![0.0, 720.0],
+            sim: SimOptions::default(),
+        }
+    }
+
+    #[test]
+    fn regimen_run_matches_the_shared_metrics_and_samples_before_doses() {
+        let p = Patient::preset(Preset::PrimaryHc);
+        let s = setup(3);
+        let run = run_patient(&p, &Policy::Regimen(Regimen::hc20()), &s).unwrap();
+        let traj = open_loop_run(&p, &Regimen::hc20(), &s).unwrap();
+        let reference = vec![10.0; traj.t_min.len()];
+        let m = crate::metrics::metrics(&traj, &reference);
+        assert!((run.metrics.rmse_ug_dl - m.rmse_ug_dl).abs() < 1e-12);
+        assert!((run.metrics.time_in_range - m.time_in_range).abs() < 1e-12);
+        let below = run.metrics.time_below_3 + run.metrics.time_above_25;
+        assert!((run.metrics.time_in_range + below - 1.0).abs() < 1e-12);
+        assert_eq!(run.metrics.mean_daily_mg, 20.0);
+        assert_eq!(run.doses.len(), 9);
+        // 12, 4 and 4 mg are off the 5-mg step: 9 violations in 3 days.
+        assert_eq!(run.metrics.limit_violations, 9);
+        // The 08:00 sample is the pre-dose value: the left limit of the trajectory.
+        let pre = traj.x[1440 + 479][CORTISOL];
+        let s8 = run.samples[2].cortisol_ug_dl;
+        assert_eq!((run.samples[2].day, run.samples[2].clock_min), (2, 480.0));
+        assert!((s8 - pre).abs() < 0.01 * pre, "{s8} vs {pre}");
+        assert!(traj.x[1440 + 480][CORTISOL] - s8 > 29.0);
+    }
+
+    #[test]
+    fn violations_count_doses_steps_and_days() {
+        let l = Limits {
+            max_dose_mg: 10.0,
+            daily_max_mg: 20.0,
+            dose_step_mg: 2.5,
+        };
+        let d = |day, dose_mg| GivenDose {
+            day,
+            clock_min: 0.0,
+            dose_mg,
+        };
+        assert_eq!(violations(&[d(1, 10.0), d(1, 7.5), d(2, 2.5)], 2, &l), 0);
+        assert_eq!(violations(&[d(1, 12.5), d(1, 3.0)], 2, &l), 2);
+        assert_eq!(violations(&[d(2, 10.0), d(2, 10.0), d(2, 2.5)], 2, &l), 1);
+    }
+}
