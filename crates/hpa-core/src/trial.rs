@@ -9,7 +9,7 @@ use crate::control::MpcConfig;
 use crate::control::reference::Reference;
 use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::{DoseModel, Regimen};
-use crate::error::{HpaError, Result};
+use crate::error::Result;
 use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL};
 use crate::model::CORTISOL;
 use crate::model::circadian::DAY_MIN;
@@ -107,11 +107,14 @@ pub struct PatientRun {
 
 /// Run `patient` under `policy`.
 pub fn run_patient(patient: &Patient, policy: &Policy, setup: &TrialSetup) -> Result<PatientRun> {
-    let traj = match policy {
-        Policy::Regimen(r) => open_loop_run(patient, r, setup)?,
-        Policy::Mpc(cfg) => closed_loop_run(patient, cfg, &setup.reference, setup.days, setup.sim)?,
+    let (traj, check_step) = match policy {
+        Policy::Regimen(r) => (open_loop_run(patient, r, setup)?, false),
+        Policy::Mpc(cfg) => (
+            closed_loop_run(patient, cfg, &setup.reference, setup.days, setup.sim)?,
+            true,
+        ),
     };
-    Ok(reduce(patient, &traj, setup))
+    Ok(reduce(patient, &traj, setup, check_step))
 }
 
 /// A regimen from the untreated equilibrium, minute samples.
@@ -144,8 +147,14 @@ fn closed_loop_run(
     Ok(r.trajectory)
 }
 
-/// Metrics, doses, samples and last-day profile of a minute-sampled run.
-fn reduce(patient: &Patient, traj: &Trajectory, setup: &TrialSetup) -> PatientRun {
+/// Metrics, doses, samples and last-day profile of a minute-sampled run (`check_step`: count
+/// doses off the dose step as violations, for the MPC, whose doses are quantized to it).
+fn reduce(
+    patient: &Patient,
+    traj: &Trajectory,
+    setup: &TrialSetup,
+    check_step: bool,
+) -> PatientRun {
     let days = setup.days;
     let t_end = f64::from(days) * DAY_MIN;
     let from = if t_end > METRICS_FROM_MIN {
@@ -218,7 +227,7 @@ fn reduce(patient: &Patient, traj: &Trajectory, setup: &TrialSetup) -> PatientRu
             min_cortisol_ug_dl: cmin,
             max_cortisol_ug_dl: cmax,
             mean_daily_mg: total / f64::from(days),
-            limit_violations: violations(&doses, days, &setup.limits),
+            limit_violations: violations(&doses, days, &setup.limits, check_step),
         },
         doses,
         samples,
@@ -226,36 +235,21 @@ fn reduce(patient: &Patient, traj: &Trajectory, setup: &TrialSetup) -> PatientRu
     }
 }
 
-/// Doses above the maximum or off the dose step, plus days whose total exceeds the daily maximum.
-pub fn violations(doses: &[GivenDose], days: u32, l: &Limits) -> u32 {
+/// Doses above the maximum (or off the dose step, if `check_step`), plus days whose total exceeds
+/// the daily maximum.
+pub fn violations(doses: &[GivenDose], days: u32, l: &Limits, check_step: bool) -> u32 {
     let tol = 1e-9;
     let mut n = 0;
     let mut daily = vec![0.0; days as usize];
     for d in doses {
         let steps = d.dose_mg / l.dose_step_mg;
-        if d.dose_mg > l.max_dose_mg + tol || (steps - steps.round()).abs() > tol * steps.max(1.0) {
+        let off_step = check_step && (steps - steps.round()).abs() > tol * steps.max(1.0);
+        if d.dose_mg > l.max_dose_mg + tol || off_step {
             n += 1;
         }
         daily[(d.day - 1) as usize] += d.dose_mg;
     }
     n + daily.iter().filter(|&&t| t > l.daily_max_mg + tol).count() as u32
-}
-
-/// Check the setup's numbers (days ≥ 1, positive limits).
-pub fn check_setup(s: &TrialSetup) -> Result<()> {
-    if s.days == 0 {
-        return Err(HpaError::input("days", "0; expected at least 1 day"));
-    }
-    for (what, v) in [
-        ("max-dose-mg", s.limits.max_dose_mg),
-        ("daily-max-mg", s.limits.daily_max_mg),
-        ("dose-step-mg", s.limits.dose_step_mg),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(HpaError::input(what, format!("{v}; expected a number > 0")));
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -293,8 +287,11 @@ mod tests {
         assert!((run.metrics.time_in_range + below - 1.0).abs() < 1e-12);
         assert_eq!(run.metrics.mean_daily_mg, 20.0);
         assert_eq!(run.doses.len(), 9);
-        // 12, 4 and 4 mg are off the 5-mg step: 9 violations in 3 days.
-        assert_eq!(run.metrics.limit_violations, 9);
+        // A regimen is not checked against the MPC's dose step; 12 mg ≤ 15, 20 mg/day ≤ 30.
+        assert_eq!(run.metrics.limit_violations, 0);
+        let doses: Vec<GivenDose> = run.doses.clone();
+        // 12, 4 and 4 mg are off a 5-mg step: 9 in 3 days.
+        assert_eq!(violations(&doses, 3, &s.limits, true), 9);
         // The 08:00 sample is the pre-dose value: the left limit of the trajectory.
         let pre = traj.x[1440 + 479][CORTISOL];
         let s8 = run.samples[2].cortisol_ug_dl;
@@ -315,8 +312,15 @@ mod tests {
             clock_min: 0.0,
             dose_mg,
         };
-        assert_eq!(violations(&[d(1, 10.0), d(1, 7.5), d(2, 2.5)], 2, &l), 0);
-        assert_eq!(violations(&[d(1, 12.5), d(1, 3.0)], 2, &l), 2);
-        assert_eq!(violations(&[d(2, 10.0), d(2, 10.0), d(2, 2.5)], 2, &l), 1);
+        assert_eq!(
+            violations(&[d(1, 10.0), d(1, 7.5), d(2, 2.5)], 2, &l, true),
+            0
+        );
+        assert_eq!(violations(&[d(1, 12.5), d(1, 3.0)], 2, &l, true), 2);
+        assert_eq!(violations(&[d(1, 12.5), d(1, 3.0)], 2, &l, false), 1);
+        assert_eq!(
+            violations(&[d(2, 10.0), d(2, 10.0), d(2, 2.5)], 2, &l, true),
+            1
+        );
     }
 }

@@ -5,6 +5,7 @@ mod cli;
 mod io;
 mod plot;
 mod reproduce;
+mod trial;
 mod web;
 
 use std::process::ExitCode;
@@ -32,6 +33,8 @@ enum Command {
     Mpc(cli::mpc::Args),
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
     Reproduce(cli::reproduce::Args),
+    /// Run an in-silico trial: a virtual cohort under dosing policies (and `trial merge`).
+    Trial(cli::trial::Args),
     /// Serve the physician's web assistant on a local port (loopback by default).
     Serve(web::Args),
 }
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
         Command::Linearize(a) => cli::linearize::run(a),
         Command::Mpc(a) => cli::mpc::run(a),
         Command::Reproduce(a) => cli::reproduce::run(a),
+        Command::Trial(a) => cli::trial::run(a),
         Command::Serve(a) => web::run(a),
     };
     match result {

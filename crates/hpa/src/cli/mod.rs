@@ -6,3 +6,4 @@ pub mod mpc;
 pub mod patient_args;
 pub mod reproduce;
 pub mod simulate;
+pub mod trial;

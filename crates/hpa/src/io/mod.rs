@@ -4,5 +4,6 @@
 pub mod doses;
 pub mod output;
 pub mod params;
+pub mod population;
 pub mod reference;
 pub mod table;

@@ -1,0 +1,127 @@
+//! Population files for `hpa trial --population FILE.toml`:
+//!
+//! ```toml
+//! base = "primary"   # a preset
+//! [median]           # optional; default: the preset's values
+//! w3 = 0.00538
+//! [cv]               # log-normal CV per parameter; parameters not listed stay fixed
+//! w3 = 0.35
+//! [min]              # optional truncation of drawn parameters
+//! w3 = 0.002
+//! [max]
+//! w3 = 0.02
+//! ```
+//!
+//! Unknown keys and tables, non-numbers, CVs < 0 are errors naming the file and the key.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use hpa_core::patient::Preset;
+use hpa_core::population::{Population, PopulationSpec};
+
+/// Parse the text of a population file (named `source` in messages).
+pub fn parse_population_toml(text: &str, source: &str) -> Result<Population> {
+    let table: toml::Table = text
+        .parse()
+        .with_context(|| format!("{source}: not a valid TOML file"))?;
+    let mut base = None;
+    let mut spec = PopulationSpec::default();
+    for (key, value) in &table {
+        match (key.as_str(), value) {
+            ("base", toml::Value::String(s)) => {
+                base = Some(
+                    s.parse::<Preset>()
+                        .with_context(|| format!("{source}: base"))?,
+                )
+            }
+            ("base", other) => bail!(
+                "{source}: `base` must be a preset name in quotes, found {}",
+                other.type_str()
+            ),
+            ("median" | "cv" | "min" | "max", toml::Value::Table(t)) => {
+                let list = numbers(t, key, source)?;
+                match key.as_str() {
+                    "median" => spec.median = list,
+                    "cv" => spec.cv = list,
+                    "min" => spec.min = list,
+                    _ => spec.max = list,
+                }
+            }
+            ("median" | "cv" | "min" | "max", other) => {
+                bail!(
+                    "{source}: `{key}` must be a table [{key}], found {}",
+                    other.type_str()
+                )
+            }
+            _ => {
+                bail!("{source}: unknown key `{key}`; expected base, [median], [cv], [min], [max]")
+            }
+        }
+    }
+    let base = base.with_context(|| format!("{source}: missing `base = \"PRESET\"`"))?;
+    Population::from_spec(source, base, &spec).with_context(|| source.to_string())
+}
+
+fn numbers(t: &toml::Table, table: &str, source: &str) -> Result<Vec<(String, f64)>> {
+    t.iter()
+        .map(|(k, v)| match v {
+            toml::Value::Float(f) => Ok((k.clone(), *f)),
+            toml::Value::Integer(i) => Ok((k.clone(), *i as f64)),
+            other => bail!(
+                "{source}: [{table}] `{k}` must be a number, found {}",
+                other.type_str()
+            ),
+        })
+        .collect()
+}
+
+/// `--population`: a built-in name, or a TOML file.
+pub fn population_arg(spec: &str, dose_model: hpa_core::dosing::DoseModel) -> Result<Population> {
+    if Population::BUILTIN.contains(&spec) {
+        return Ok(Population::builtin(spec, dose_model)?);
+    }
+    let path = Path::new(spec);
+    if path.extension().is_some_and(|e| e == "toml") || path.is_file() {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--population: cannot read {}", path.display()))?;
+        let mut p = parse_population_toml(&text, &format!("--population {}", path.display()))?;
+        p.name = path
+            .file_name()
+            .map_or_else(|| spec.to_string(), |n| n.to_string_lossy().into_owned());
+        return Ok(p);
+    }
+    bail!(
+        "--population `{spec}`: expected one of {} or a FILE.toml",
+        Population::BUILTIN.join(", ")
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_sets_base_medians_cvs_and_bounds() {
+        let p = parse_population_toml(
+            "base = \"primary\"\n[median]\nw3 = 0.00538\n[cv]\nw3 = 0.35\nkappa = 0.3\n[max]\nw3 = 0.02\n",
+            "f",
+        )
+        .unwrap();
+        assert_eq!(p.drawn_names(), ["w3", "kappa"]);
+        assert_eq!(p.varied[0].median, 0.00538);
+        assert_eq!(p.varied[0].max, Some(0.02));
+        assert_eq!(p.varied[1].median, 1.0);
+    }
+
+    #[test]
+    fn bad_files_name_the_key() {
+        let e = |t: &str| format!("{:#}", parse_population_toml(t, "f.toml").unwrap_err());
+        assert!(e("base = \"primary\"\nfoo = 1\n").contains("unknown key `foo`"));
+        assert!(e("base = \"primary\"\n[cv]\nw9 = 0.1\n").contains("`w9`"));
+        assert!(e("base = \"primary\"\n[cv]\nw3 = -0.1\n").contains("≥ 0"));
+        assert!(e("base = \"primary\"\n[cv]\nw3 = \"a\"\n").contains("must be a number"));
+        assert!(e("[cv]\nw3 = 0.1\n").contains("missing `base"));
+        assert!(e("base = \"tertiary\"\n").contains("tertiary"));
+    }
+}
