@@ -11,16 +11,16 @@ use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::{DoseModel, Regimen};
 use crate::error::Result;
 use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL};
-use crate::model::CORTISOL;
 use crate::model::circadian::DAY_MIN;
+use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
 use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory, simulate};
 
 /// Relative tolerance of the trial's integrator (see docs/trial.md for the error it costs on the
 /// summary metrics against rtol 1e-10).
-pub const TRIAL_RTOL: f64 = 1e-6;
+pub const TRIAL_RTOL: f64 = 1e-5;
 /// Absolute tolerance of the trial's integrator.
-pub const TRIAL_ATOL: f64 = 1e-9;
+pub const TRIAL_ATOL: f64 = 1e-8;
 
 /// The trial's integration settings: Dopri5 at [`TRIAL_RTOL`], [`TRIAL_ATOL`].
 pub fn trial_sim_options() -> SimOptions {
@@ -105,21 +105,39 @@ pub struct PatientRun {
     pub last_day_ug_dl: Vec<f64>,
 }
 
-/// Run `patient` under `policy`.
-pub fn run_patient(patient: &Patient, policy: &Policy, setup: &TrialSetup) -> Result<PatientRun> {
+/// The untreated equilibrium every run of a patient starts from (computed once per patient).
+pub fn untreated_state(patient: &Patient) -> Result<State> {
+    Ok(equilibrium_with_input(patient, 0.0)?.state)
+}
+
+/// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]).
+pub fn run_patient(
+    patient: &Patient,
+    x0: State,
+    policy: &Policy,
+    setup: &TrialSetup,
+) -> Result<PatientRun> {
     let (traj, check_step) = match policy {
-        Policy::Regimen(r) => (open_loop_run(patient, r, setup)?, false),
-        Policy::Mpc(cfg) => (
-            closed_loop_run(patient, cfg, &setup.reference, setup.days, setup.sim)?,
-            true,
-        ),
+        Policy::Regimen(r) => (open_loop_run(patient, x0, r, setup)?, false),
+        Policy::Mpc(cfg) => {
+            let cfg = MpcConfig {
+                initial_state: cfg.initial_state.or(Some(x0)),
+                ..(**cfg).clone()
+            };
+            let traj = closed_loop_run(patient, &cfg, &setup.reference, setup.days, setup.sim)?;
+            (traj, true)
+        }
     };
     Ok(reduce(patient, &traj, setup, check_step))
 }
 
-/// A regimen from the untreated equilibrium, minute samples.
-fn open_loop_run(patient: &Patient, r: &Regimen, setup: &TrialSetup) -> Result<Trajectory> {
-    let x0 = equilibrium_with_input(patient, 0.0)?.state;
+/// A regimen from `x0`, minute samples.
+fn open_loop_run(
+    patient: &Patient,
+    x0: State,
+    r: &Regimen,
+    setup: &TrialSetup,
+) -> Result<Trajectory> {
     let plant = Plant {
         patient,
         dose_model: setup.dose_model,
@@ -277,8 +295,9 @@ mod tests {
     fn regimen_run_matches_the_shared_metrics_and_samples_before_doses() {
         let p = Patient::preset(Preset::PrimaryHc);
         let s = setup(3);
-        let run = run_patient(&p, &Policy::Regimen(Regimen::hc20()), &s).unwrap();
-        let traj = open_loop_run(&p, &Regimen::hc20(), &s).unwrap();
+        let x0 = untreated_state(&p).unwrap();
+        let run = run_patient(&p, x0, &Policy::Regimen(Regimen::hc20()), &s).unwrap();
+        let traj = open_loop_run(&p, x0, &Regimen::hc20(), &s).unwrap();
         let reference = vec![10.0; traj.t_min.len()];
         let m = crate::metrics::metrics(&traj, &reference);
         assert!((run.metrics.rmse_ug_dl - m.rmse_ug_dl).abs() < 1e-12);
@@ -298,6 +317,42 @@ mod tests {
         assert_eq!((run.samples[2].day, run.samples[2].clock_min), (2, 480.0));
         assert!((s8 - pre).abs() < 0.01 * pre, "{s8} vs {pre}");
         assert!(traj.x[1440 + 480][CORTISOL] - s8 > 29.0);
+    }
+
+    #[test]
+    fn the_trial_tolerance_costs_under_1e_4_on_every_metric_against_rtol_1e_10() {
+        use crate::population::Population;
+        for dm in [DoseModel::Bolus, DoseModel::Oral] {
+            let pop = Population::builtin("primary-hc", dm).unwrap();
+            let mut loose = setup(3);
+            loose.dose_model = dm;
+            loose.sim = trial_sim_options();
+            let tight = TrialSetup {
+                sim: SimOptions::default(),
+                ..loose.clone()
+            };
+            let mut mpc = MpcConfig::recommended();
+            mpc.dose_model = dm;
+            for policy in [Policy::Regimen(Regimen::hc20()), Policy::Mpc(Box::new(mpc))] {
+                for i in 1..=4 {
+                    let (p, _) = pop.draw(5, i).unwrap();
+                    let x0 = untreated_state(&p).unwrap();
+                    let a = run_patient(&p, x0, &policy, &loose).unwrap();
+                    let b = run_patient(&p, x0, &policy, &tight).unwrap();
+                    assert_eq!(a.doses, b.doses, "{dm:?} patient {i}");
+                    let (ma, mb) = (a.metrics, b.metrics);
+                    for (x, y) in [
+                        (ma.rmse_ug_dl, mb.rmse_ug_dl),
+                        (ma.time_in_range, mb.time_in_range),
+                        (ma.time_below_3, mb.time_below_3),
+                        (ma.min_cortisol_ug_dl, mb.min_cortisol_ug_dl),
+                        (ma.max_cortisol_ug_dl, mb.max_cortisol_ug_dl),
+                    ] {
+                        assert!((x - y).abs() < 1e-4, "{dm:?} patient {i}: {x} vs {y}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]

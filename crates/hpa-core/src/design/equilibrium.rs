@@ -81,7 +81,14 @@ fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
     };
     let g = |x3: f64| point(x3).map(|x| m.rhs(&x, c_mean)[0]);
     const N: usize = 4000;
-    let grid = |i: usize| 1e-6 * 1e10f64.powf(i as f64 / N as f64);
+    // The grid is the same for every call: computed once (the `powf`s were a tenth of a trial).
+    static GRID: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    let table = GRID.get_or_init(|| {
+        (0..=N)
+            .map(|i| 1e-6 * 1e10f64.powf(i as f64 / N as f64))
+            .collect()
+    });
+    let grid = |i: usize| table[i];
     let mut roots = Vec::new();
     let mut prev: Option<(f64, f64)> = None;
     let mut last_invalid: Option<f64> = None;

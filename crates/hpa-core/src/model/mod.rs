@@ -62,7 +62,14 @@ pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
     if x <= 0.0 {
         return (0.0, 0.0);
     }
-    let r = (c / x).powf(n); // c^n / x^n
+    // c^n / x^n; integer exponents (all of the seed's and Table 1's) by multiplication, which is
+    // several times faster than `powf` and the trial's hot spot.
+    let q = c / x;
+    let r = if n == n.trunc() && n.abs() <= 64.0 {
+        q.powi(n as i32)
+    } else {
+        q.powf(n)
+    };
     let h = 1.0 / (1.0 + r);
     // d/dx [1/(1+r)] with dr/dx = -n r / x  →  n r / (x (1+r)^2)
     let dh = n * r / (x * (1.0 + r) * (1.0 + r));
@@ -108,6 +115,31 @@ pub(crate) mod test_support {
                     m.name(),
                     a[row][col],
                     f[row][col]
+                );
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod hill_tests {
+    use super::hill_and_derivative;
+
+    #[test]
+    fn integer_exponents_agree_with_powf() {
+        for n in [1.0, 2.0, 5.0, 6.0, 40.0] {
+            for i in 0..200 {
+                let x = 1e-3 * 1.1f64.powi(i);
+                let (h, dh) = hill_and_derivative(x, 1.42, n);
+                let r = (1.42 / x).powf(n);
+                let (h0, dh0) = (1.0 / (1.0 + r), n * r / (x * (1.0 + r) * (1.0 + r)));
+                assert!(
+                    (h - h0).abs() <= 1e-13 * h0.max(1e-300),
+                    "n {n} x {x}: {h} vs {h0}"
+                );
+                assert!(
+                    (dh - dh0).abs() <= 1e-12 * dh0.abs().max(1e-300),
+                    "n {n} x {x}"
                 );
             }
         }

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use hpa_core::population::Population;
-use hpa_core::trial::{PatientRun, TrialSetup, run_patient, trial_sim_options};
+use hpa_core::trial::{PatientRun, TrialSetup, run_patient, trial_sim_options, untreated_state};
 use rayon::prelude::*;
 
 use super::aggregate::{Aggregate, RowMetrics, profile_clocks};
@@ -51,15 +51,28 @@ pub fn run_one(
             };
         }
     };
+    let fail_all = |why: String| PatientResult {
+        number,
+        drawn: Ok(drawn.clone()),
+        runs: policies.iter().map(|_| Err(why.clone())).collect(),
+    };
+    let x0 = match catch_unwind(AssertUnwindSafe(|| untreated_state(&patient))) {
+        Ok(Ok(x0)) => x0,
+        Ok(Err(e)) => return fail_all(e.to_string()),
+        Err(panic) => return fail_all(format!("internal error: {}", panic_text(&panic))),
+    };
     let runs = policies
         .iter()
-        .map(
-            |p| match catch_unwind(AssertUnwindSafe(|| run_patient(&patient, &p.policy, setup))) {
+        .map(|p| {
+            let run = catch_unwind(AssertUnwindSafe(|| {
+                run_patient(&patient, x0, &p.policy, setup)
+            }));
+            match run {
                 Ok(Ok(run)) => Ok(run),
                 Ok(Err(e)) => Err(e.to_string()),
                 Err(panic) => Err(format!("internal error: {}", panic_text(&panic))),
-            },
-        )
+            }
+        })
         .collect();
     PatientResult {
         number,
