@@ -46,13 +46,19 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(100);
-    let pop = Population::builtin("primary-hc", DoseModel::Bolus).unwrap();
+    for dm in [DoseModel::Bolus, DoseModel::Oral] {
+        println!("{} doses:", dm.name());
+        study(n, dm);
+    }
+}
+
+fn study(n: u64, dm: DoseModel) {
+    let pop = Population::builtin("primary-hc", dm).unwrap();
+    let mut mpc = MpcConfig::recommended();
+    mpc.dose_model = dm;
     let policies = [
         ("hc20", Policy::Regimen(Regimen::hc20())),
-        (
-            "recommended",
-            Policy::Mpc(Box::new(MpcConfig::recommended())),
-        ),
+        ("recommended", Policy::Mpc(Box::new(mpc))),
     ];
     let tols = [
         (1e-10, 1e-12),
