@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use hpa_core::control::MpcConfig;
+use hpa_core::control::ControllerSettings;
 use hpa_core::control::reference::Reference;
 use hpa_core::dosing::{DoseModel, Regimen};
 use hpa_core::plant::simulate::SimOptions;
@@ -54,7 +54,7 @@ fn main() {
 
 fn study(n: u64, dm: DoseModel) {
     let pop = Population::builtin("primary-hc", dm).unwrap();
-    let mut mpc = MpcConfig::recommended();
+    let mut mpc = ControllerSettings::recommended();
     mpc.dose_model = dm;
     let policies = [
         ("hc20", Policy::Regimen(Regimen::hc20())),

@@ -4,9 +4,9 @@
 //!
 //! The closed loop is reached through [`closed_loop_run`] only.
 
-use crate::closed_loop::{ClosedLoopOptions, run_closed_loop_with};
-use crate::control::MpcConfig;
+use crate::closed_loop::run_closed_loop_with;
 use crate::control::reference::Reference;
+use crate::control::{ControllerSettings, Scenario};
 use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::{DoseModel, Regimen};
 use crate::error::Result;
@@ -37,7 +37,7 @@ pub enum Policy {
     /// The same doses every day (`hc20`, `hc25`, `regimen:SPEC`).
     Regimen(Regimen),
     /// The MPC in closed loop (`paper`, `recommended`), limits already applied.
-    Mpc(Box<MpcConfig>),
+    Mpc(Box<ControllerSettings>),
 }
 
 /// Dose limits a policy is checked against.
@@ -119,12 +119,15 @@ pub fn run_patient(
 ) -> Result<PatientRun> {
     let (traj, check_step) = match policy {
         Policy::Regimen(r) => (open_loop_run(patient, x0, r, setup)?, false),
-        Policy::Mpc(cfg) => {
-            let cfg = MpcConfig {
-                initial_state: cfg.initial_state.or(Some(x0)),
-                ..(**cfg).clone()
-            };
-            let traj = closed_loop_run(patient, &cfg, &setup.reference, setup.days, setup.sim)?;
+        Policy::Mpc(settings) => {
+            let traj = closed_loop_run(
+                patient,
+                settings,
+                &setup.reference,
+                setup.days,
+                x0,
+                setup.sim,
+            )?;
             (traj, true)
         }
     };
@@ -153,16 +156,21 @@ fn open_loop_run(
     )
 }
 
-/// The closed loop (the MPC against the simulated patient), minute samples.
+/// The closed loop (the MPC against the simulated patient) from `x0`, minute samples: the one
+/// call into [`crate::closed_loop`].
 fn closed_loop_run(
     patient: &Patient,
-    cfg: &MpcConfig,
+    settings: &ControllerSettings,
     reference: &Reference,
     days: u32,
+    x0: State,
     sim: SimOptions,
 ) -> Result<Trajectory> {
-    let r = run_closed_loop_with(patient, cfg, reference, days, ClosedLoopOptions { sim })?;
-    Ok(r.trajectory)
+    let scenario = Scenario {
+        initial_state: Some(x0),
+        ..Scenario::paper(days)
+    };
+    Ok(run_closed_loop_with(patient, settings, &scenario, reference, sim)?.trajectory)
 }
 
 /// Metrics, doses, samples and last-day profile of a minute-sampled run (`check_step`: count
@@ -331,7 +339,7 @@ mod tests {
                 sim: SimOptions::default(),
                 ..loose.clone()
             };
-            let mut mpc = MpcConfig::recommended();
+            let mut mpc = ControllerSettings::recommended();
             mpc.dose_model = dm;
             for policy in [Policy::Regimen(Regimen::hc20()), Policy::Mpc(Box::new(mpc))] {
                 for i in 1..=4 {

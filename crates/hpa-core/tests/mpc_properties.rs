@@ -5,10 +5,14 @@
 
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::reference::Reference;
-use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::DoseModel;
-use hpa_core::patient::{Patient, Preset};
+use hpa_core::patient::Preset;
 use proptest::prelude::*;
+
+mod common;
+
+use common::scaled_patient;
 
 const SCALED: [&str; 8] = ["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"];
 
@@ -49,25 +53,23 @@ proptest! {
         seed in any::<u64>(),
         oral in any::<bool>(),
     ) {
-        let mut p = Patient::preset(if secondary { Preset::Secondary } else { Preset::Primary });
-        for (name, s) in SCALED.iter().zip(&scales) {
-            let v = p.specs().iter().find(|x| x.name == *name).unwrap().value;
-            p.set_param(name, v * s).unwrap();
-        }
+        let preset = if secondary { Preset::Secondary } else { Preset::Primary };
+        let mut p = scaled_patient(preset, &scales, Some(&SCALED));
         p.set_param("kappa", kappa).unwrap();
-        let mut cfg = if paper { MpcConfig::paper() } else { MpcConfig::recommended() };
+        let mut cfg = if paper { ControllerSettings::paper() } else { ControllerSettings::recommended() };
+        let mut scenario = Scenario::paper(2);
         cfg.quantize = quantize;
         cfg.dose_step_mg = q;
         cfg.max_dose_mg = max_dose;
         cfg.daily_max_mg = daily_max;
         cfg.dose_times_min = (0..6).filter(|i| dose_mask & (1 << i) != 0).map(|i| 360.0 + 180.0 * i as f64).collect();
-        cfg.measurement_times_min = meas_mask.map(|m| (0..24).filter(|i| m & (1 << i) != 0).map(|i| 60.0 * i as f64).collect());
-        cfg.assay_noise_sd_ug_dl = noise;
-        cfg.noise_seed = seed;
+        scenario.measurement_times_min = meas_mask.map(|m| (0..24).filter(|i| m & (1 << i) != 0).map(|i| 60.0 * i as f64).collect());
+        scenario.assay_noise_sd_ug_dl = noise;
+        scenario.noise_seed = seed;
         if oral {
             cfg.dose_model = DoseModel::Oral;
         }
-        let res = run_closed_loop(&p, &cfg, &r, 2).unwrap();
+        let res = run_closed_loop(&p, &cfg, &scenario, &r).unwrap();
         let tr = &res.trajectory;
         prop_assert_eq!(tr.t_min.len(), 2 * 1440 + 1);
         prop_assert!(tr.x.iter().all(|x| x.iter().all(|v| v.is_finite())), "NaN in the trajectory");
@@ -93,5 +95,13 @@ proptest! {
             prop_assert!((from_traj - total).abs() < 1e-9);
         }
         prop_assert!(res.metrics.rmse_ug_dl.is_finite());
+        // A reference far above the untreated patient with limits that allow a step: the
+        // controller doses (a run that never doses passes every check above).
+        if r.daily_mean() >= 5.0 && max_dose >= q && daily_max >= q {
+            prop_assert!(
+                res.decisions.iter().any(|d| d.dose_mg > 0.0),
+                "no dose in 2 days for a daily mean of {} µg/dL: {:?}", r.daily_mean(), res.daily_totals_mg
+            );
+        }
     }
 }

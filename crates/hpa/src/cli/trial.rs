@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::MAX_DAYS;
-use hpa_core::control::MpcConfig;
+use hpa_core::control::ControllerSettings;
 use hpa_core::dosing::{DoseModel, Regimen, parse_clock};
 use hpa_core::trial::{Limits, Policy};
 
@@ -124,7 +124,7 @@ fn policy(spec: &str, limits: &Limits, a: &RunArgs) -> Result<NamedPolicy> {
         "hc20" => Policy::Regimen(Regimen::hc20()),
         "hc25" => Policy::Regimen(Regimen::hc25()),
         "paper" | "recommended" => {
-            let mut c = MpcConfig::preset(spec)?;
+            let mut c = ControllerSettings::preset(spec)?;
             c.max_dose_mg = limits.max_dose_mg;
             c.daily_max_mg = limits.daily_max_mg;
             c.dose_step_mg = limits.dose_step_mg;
@@ -160,7 +160,7 @@ pub fn spec(a: &RunArgs) -> Result<TrialSpec> {
     check_days(a.days, MAX_DAYS)?;
     let population = population_arg(a.population.as_deref().unwrap_or_default(), a.dose_model)?;
     let reference = reference_arg(&a.reference)?;
-    let defaults = MpcConfig::recommended();
+    let defaults = ControllerSettings::recommended();
     let limits = Limits {
         max_dose_mg: a.max_dose_mg.unwrap_or(defaults.max_dose_mg),
         daily_max_mg: a.daily_max_mg.unwrap_or(defaults.daily_max_mg),
