@@ -29,7 +29,7 @@ SlurmctldHost=$host
 SlurmUser=root
 SlurmdUser=root
 AuthType=auth/munge
-MungeSocket=$work/munge/munge.socket.2
+AuthInfo=socket=$work/munge/munge.socket.2
 StateSaveLocation=$work/spool/ctld
 SlurmdSpoolDir=$work/spool/d
 SlurmctldPidFile=$work/run/slurmctld.pid

@@ -20,6 +20,13 @@ echo "== clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== tests"
 cargo test --workspace --locked --release
+echo "== Slurm: a sharded trial on a one-node cluster, merged == unsharded"
+if [ "$(id -u)" = 0 ]; then
+  # Installs Debian's slurm-wlm and munge when missing; about 15 s once installed.
+  bash scripts/slurm-demo.sh
+else
+  echo "skipped: starting Slurm's daemons needs root"
+fi
 if [ -f scripts/e2e.sh ]; then
   echo "== browser end-to-end"
   bash scripts/e2e.sh
