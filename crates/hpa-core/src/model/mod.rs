@@ -65,7 +65,9 @@ pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
     // c^n / x^n; integer exponents (all of the seed's and Table 1's) by multiplication, which is
     // several times faster than `powf` and the trial's hot spot.
     let q = c / x;
-    let r = if n == n.trunc() && n.abs() <= 64.0 {
+    let r = if n == 1.0 {
+        q
+    } else if n.abs() <= 64.0 && f64::from(n as i32) == n {
         q.powi(n as i32)
     } else {
         q.powf(n)

@@ -74,7 +74,7 @@ pub struct RunArgs {
     /// Largest daily total [mg] (MPC limit; checked for every policy).
     #[arg(long, value_name = "Y", allow_negative_numbers = true)]
     pub daily_max_mg: Option<f64>,
-    /// Dose step [mg] (MPC quantization; checked for every policy).
+    /// Dose step [mg] (MPC quantization; the MPC policies' doses are checked against it).
     #[arg(long, value_name = "Q", allow_negative_numbers = true)]
     pub dose_step_mg: Option<f64>,
     /// Dosing opportunities of the MPC policies.

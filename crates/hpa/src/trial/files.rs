@@ -136,10 +136,6 @@ impl TrialFiles {
                     }
                 }
                 Err(why) => {
-                    let why = match &r.drawn {
-                        Err(d) => d,
-                        Ok(_) => why,
-                    };
                     row.extend((0..METRIC_COLUMNS.len() - 1).map(|_| String::new()));
                     row.push(format!("failed: {why}"));
                 }
