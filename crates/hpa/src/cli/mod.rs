@@ -2,10 +2,12 @@
 
 pub mod controller_args;
 pub mod equilibrium;
+pub mod flags;
 pub mod linearize;
 pub mod mpc;
 pub mod next;
 pub mod patient_args;
 pub mod reproduce;
 pub mod simulate;
+pub mod time_limit;
 pub mod trial;

@@ -10,7 +10,8 @@ use hpa_core::control::ControllerSettings;
 use hpa_core::dosing::{DoseModel, Regimen, parse_clock};
 use hpa_core::trial::{Limits, Policy};
 
-use super::simulate::{check_days, parse_dose_model};
+use super::flags::{clap_parser, cli_error};
+use crate::app::parse;
 use crate::io::population::population_arg;
 use crate::io::reference::reference_arg;
 use crate::trial::{NamedPolicy, Shard, TrialSpec};
@@ -66,7 +67,7 @@ pub struct RunArgs {
     )]
     pub reference: String,
     /// bolus or oral.
-    #[arg(long, default_value = "bolus", value_parser = parse_dose_model)]
+    #[arg(long, default_value = "bolus", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: DoseModel,
     /// Largest single dose [mg] (MPC limit; checked for every policy).
     #[arg(long, value_name = "X", allow_negative_numbers = true)]
@@ -124,7 +125,7 @@ fn policy(spec: &str, limits: &Limits, a: &RunArgs) -> Result<NamedPolicy> {
         "hc20" => Policy::Regimen(Regimen::hc20()),
         "hc25" => Policy::Regimen(Regimen::hc25()),
         "paper" | "recommended" => {
-            let mut c = ControllerSettings::preset(spec)?;
+            let mut c = ControllerSettings::preset(spec).map_err(cli_error)?;
             c.max_dose_mg = limits.max_dose_mg;
             c.daily_max_mg = limits.daily_max_mg;
             c.dose_step_mg = limits.dose_step_mg;
@@ -133,6 +134,7 @@ fn policy(spec: &str, limits: &Limits, a: &RunArgs) -> Result<NamedPolicy> {
                 c.dose_times_min = clock_list("dose-times", s)?;
             }
             c.validate()
+                .map_err(cli_error)
                 .with_context(|| format!("--policy {spec} with the limit flags"))?;
             Policy::Mpc(Box::new(c))
         }
@@ -157,7 +159,7 @@ pub fn spec(a: &RunArgs) -> Result<TrialSpec> {
     if patients == 0 {
         bail!("--patients 0: expected at least 1 patient");
     }
-    check_days(a.days, MAX_DAYS)?;
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let population = population_arg(a.population.as_deref().unwrap_or_default(), a.dose_model)?;
     let reference = reference_arg(&a.reference)?;
     let defaults = ControllerSettings::recommended();
