@@ -19,7 +19,7 @@ use crate::error::Result;
 use crate::metrics::{Metrics, metrics};
 use crate::patient::Patient;
 use crate::plant::sensor::Sensor;
-use crate::plant::simulate::Trajectory;
+use crate::plant::simulate::{SimOptions, Trajectory};
 use crate::plant::stepping::SteppingPlant;
 
 /// The record of one closed-loop run: what every output (CSV, JSON, plots, web) reads.
@@ -69,6 +69,24 @@ pub fn run_closed_loop(
     scenario: &Scenario,
     reference: &Reference,
 ) -> Result<ClosedLoopResult> {
+    run_closed_loop_with(
+        patient,
+        settings,
+        scenario,
+        reference,
+        SimOptions::default(),
+    )
+}
+
+/// [`run_closed_loop`] with the plant integrated at `sim` (an in-silico trial's looser
+/// tolerance; see `crate::trial`).
+pub fn run_closed_loop_with(
+    patient: &Patient,
+    settings: &ControllerSettings,
+    scenario: &Scenario,
+    reference: &Reference,
+    sim: SimOptions,
+) -> Result<ClosedLoopResult> {
     settings.validate()?;
     scenario.validate(settings.ts_min)?;
     let (mut ctl, feas) = Controller::new(patient, settings.clone(), reference.clone())?;
@@ -78,7 +96,8 @@ pub fn run_closed_loop(
         Some(x) => x,
         None => equilibrium_with_input(patient, 0.0)?.state,
     };
-    let mut plant = SteppingPlant::new(patient, settings.dose_model, x0, n_steps * ts as usize + 1);
+    let mut plant = SteppingPlant::new(patient, settings.dose_model, x0, n_steps * ts as usize + 1)
+        .with_options(sim);
     let s = scenario;
     let mut sensor = Sensor::new(
         ts,

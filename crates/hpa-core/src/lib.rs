@@ -26,6 +26,8 @@ pub mod model;
 pub(crate) mod params;
 pub mod patient;
 pub mod plant;
+pub mod population;
+pub mod trial;
 
 pub use closed_loop::{ClosedLoopResult, DoseDecision, SolverStats, run_closed_loop};
 pub use control::{Controller, ControllerPreset, ControllerSettings, Scenario};

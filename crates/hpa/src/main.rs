@@ -6,6 +6,7 @@ mod cli;
 mod io;
 mod plot;
 mod reproduce;
+mod trial;
 mod web;
 
 use std::process::ExitCode;
@@ -52,6 +53,8 @@ enum Command {
     Next(Box<cli::next::Args>),
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
     Reproduce(cli::reproduce::Args),
+    /// Run an in-silico trial: a virtual cohort under dosing policies (and `trial merge`).
+    Trial(cli::trial::Args),
     /// Serve the physician's web assistant on a local port (loopback by default).
     Serve(web::Args),
 }
@@ -80,6 +83,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             }
         }),
         Command::Reproduce(a) => cli::reproduce::run(a),
+        Command::Trial(a) => cli::trial::run(a),
         Command::Serve(a) => web::run(a),
     }
 }

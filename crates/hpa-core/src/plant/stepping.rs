@@ -5,7 +5,7 @@ use crate::dosing::DoseModel;
 use crate::error::Result;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
-use crate::plant::simulate::{Plant, PlantState, Trajectory};
+use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory};
 
 /// A patient's state at a time, with the trajectory so far.
 #[derive(Debug, Clone)]
@@ -41,6 +41,12 @@ impl<'a> SteppingPlant<'a> {
             t_min: 0.0,
             trajectory,
         }
+    }
+
+    /// The same plant integrated with `options`.
+    pub fn with_options(mut self, options: SimOptions) -> Self {
+        self.plant.options = options;
+        self
     }
 
     /// Cortisol now [µg/dL], before any dose at this instant.

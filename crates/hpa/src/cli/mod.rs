@@ -12,3 +12,4 @@ pub mod posterior;
 pub mod reproduce;
 pub mod simulate;
 pub mod time_limit;
+pub mod trial;

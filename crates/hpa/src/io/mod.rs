@@ -7,6 +7,7 @@ pub mod fit_json;
 pub mod measurements;
 pub mod output;
 pub mod params;
+pub mod population;
 pub mod reference;
 pub mod table;
 pub mod trace;

@@ -1,0 +1,389 @@
+//! One virtual patient of an in-silico trial under one dosing policy: simulate (open loop for a
+//! fixed regimen, closed loop for an MPC), then reduce the run to the trial's per-patient metrics,
+//! the doses given, cortisol at sample clocks and the last day's profile.
+//!
+//! The closed loop is reached through [`closed_loop_run`] only.
+
+use crate::closed_loop::run_closed_loop_with;
+use crate::control::reference::Reference;
+use crate::control::{ControllerSettings, Scenario};
+use crate::design::equilibrium::equilibrium_with_input;
+use crate::dosing::{DoseModel, Regimen};
+use crate::error::Result;
+use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL};
+use crate::model::circadian::DAY_MIN;
+use crate::model::{CORTISOL, State};
+use crate::patient::Patient;
+use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory, simulate};
+
+/// Relative tolerance of the trial's integrator (see docs/trial.md for the error it costs on the
+/// summary metrics against rtol 1e-10).
+pub const TRIAL_RTOL: f64 = 1e-5;
+/// Absolute tolerance of the trial's integrator.
+pub const TRIAL_ATOL: f64 = 1e-8;
+
+/// The trial's integration settings: Dopri5 at [`TRIAL_RTOL`], [`TRIAL_ATOL`].
+pub fn trial_sim_options() -> SimOptions {
+    SimOptions {
+        rtol: TRIAL_RTOL,
+        atol: TRIAL_ATOL,
+        ..SimOptions::default()
+    }
+}
+
+/// A dosing policy.
+#[derive(Debug, Clone)]
+pub enum Policy {
+    /// The same doses every day (`hc20`, `hc25`, `regimen:SPEC`).
+    Regimen(Regimen),
+    /// The MPC in closed loop (`paper`, `recommended`), limits already applied.
+    Mpc(Box<ControllerSettings>),
+}
+
+/// Dose limits a policy is checked against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    pub max_dose_mg: f64,
+    pub daily_max_mg: f64,
+    pub dose_step_mg: f64,
+}
+
+/// What every patient run shares.
+#[derive(Debug, Clone)]
+pub struct TrialSetup {
+    pub days: u32,
+    pub reference: Reference,
+    pub dose_model: DoseModel,
+    pub limits: Limits,
+    /// Clock times of the sampled cortisol [min after midnight], every day.
+    pub sample_clock_min: Vec<f64>,
+    /// Clock times of the last-day profile [min after midnight].
+    pub profile_clock_min: Vec<f64>,
+    pub sim: SimOptions,
+}
+
+/// The trial's per-patient metrics (over t ≥ 1440 min, minute samples, as [`crate::metrics`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PatientMetrics {
+    pub rmse_ug_dl: f64,
+    /// Fractions of the samples within 3–25, below 3 and above 25 µg/dL.
+    pub time_in_range: f64,
+    pub time_below_3: f64,
+    pub time_above_25: f64,
+    pub min_cortisol_ug_dl: f64,
+    pub max_cortisol_ug_dl: f64,
+    /// Total dose over the run / days [mg].
+    pub mean_daily_mg: f64,
+    /// Doses above the per-dose maximum or off the dose step, plus days above the daily maximum.
+    pub limit_violations: u32,
+}
+
+/// A dose given (> 0 mg).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GivenDose {
+    /// Day from 1.
+    pub day: u32,
+    pub clock_min: f64,
+    pub dose_mg: f64,
+}
+
+/// Cortisol at a sample clock (before a dose given at that instant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    pub day: u32,
+    pub clock_min: f64,
+    pub cortisol_ug_dl: f64,
+}
+
+/// One patient's run under one policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatientRun {
+    pub metrics: PatientMetrics,
+    pub doses: Vec<GivenDose>,
+    pub samples: Vec<Sample>,
+    /// Cortisol on the last day at [`TrialSetup::profile_clock_min`] [µg/dL].
+    pub last_day_ug_dl: Vec<f64>,
+}
+
+/// The untreated equilibrium every run of a patient starts from (computed once per patient).
+pub fn untreated_state(patient: &Patient) -> Result<State> {
+    Ok(equilibrium_with_input(patient, 0.0)?.state)
+}
+
+/// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]).
+pub fn run_patient(
+    patient: &Patient,
+    x0: State,
+    policy: &Policy,
+    setup: &TrialSetup,
+) -> Result<PatientRun> {
+    let (traj, check_step) = match policy {
+        Policy::Regimen(r) => (open_loop_run(patient, x0, r, setup)?, false),
+        Policy::Mpc(settings) => {
+            let traj = closed_loop_run(
+                patient,
+                settings,
+                &setup.reference,
+                setup.days,
+                x0,
+                setup.sim,
+            )?;
+            (traj, true)
+        }
+    };
+    Ok(reduce(patient, &traj, setup, check_step))
+}
+
+/// A regimen from `x0`, minute samples.
+fn open_loop_run(
+    patient: &Patient,
+    x0: State,
+    r: &Regimen,
+    setup: &TrialSetup,
+) -> Result<Trajectory> {
+    let plant = Plant {
+        patient,
+        dose_model: setup.dose_model,
+        options: setup.sim,
+    };
+    let t_end = f64::from(setup.days) * DAY_MIN;
+    simulate(
+        &plant,
+        PlantState::new(x0),
+        &r.events(setup.days),
+        t_end,
+        1.0,
+    )
+}
+
+/// The closed loop (the MPC against the simulated patient) from `x0`, minute samples: the one
+/// call into [`crate::closed_loop`].
+fn closed_loop_run(
+    patient: &Patient,
+    settings: &ControllerSettings,
+    reference: &Reference,
+    days: u32,
+    x0: State,
+    sim: SimOptions,
+) -> Result<Trajectory> {
+    let scenario = Scenario {
+        initial_state: Some(x0),
+        ..Scenario::paper(days)
+    };
+    Ok(run_closed_loop_with(patient, settings, &scenario, reference, sim)?.trajectory)
+}
+
+/// Metrics, doses, samples and last-day profile of a minute-sampled run (`check_step`: count
+/// doses off the dose step as violations, for the MPC, whose doses are quantized to it).
+fn reduce(
+    patient: &Patient,
+    traj: &Trajectory,
+    setup: &TrialSetup,
+    check_step: bool,
+) -> PatientRun {
+    let days = setup.days;
+    let t_end = f64::from(days) * DAY_MIN;
+    let from = if t_end > METRICS_FROM_MIN {
+        METRICS_FROM_MIN
+    } else {
+        f64::NEG_INFINITY
+    };
+    let (mut se, mut n, mut inr, mut lo, mut hi) = (0.0, 0usize, 0usize, 0usize, 0usize);
+    let (mut cmin, mut cmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut doses = Vec::new();
+    let at = |t: f64| (t.round() as usize).min(traj.t_min.len() - 1);
+    for (i, (&t, x)) in traj.t_min.iter().zip(&traj.x).enumerate() {
+        let d = traj.dose_mg[i];
+        if d > 0.0 && t < t_end {
+            doses.push(GivenDose {
+                day: (t / DAY_MIN) as u32 + 1,
+                clock_min: t % DAY_MIN,
+                dose_mg: d,
+            });
+        }
+        if t < from {
+            continue;
+        }
+        let c = x[CORTISOL];
+        let e = c - setup.reference.value(t);
+        se += e * e;
+        n += 1;
+        cmin = cmin.min(c);
+        cmax = cmax.max(c);
+        if (NORMAL_RANGE_UG_DL.0..=NORMAL_RANGE_UG_DL.1).contains(&c) {
+            inr += 1;
+        } else if c < NORMAL_RANGE_UG_DL.0 {
+            lo += 1;
+        } else {
+            hi += 1;
+        }
+    }
+    let nf = n.max(1) as f64;
+    let pre_dose = |i: usize| {
+        let c = traj.x[i][CORTISOL];
+        match setup.dose_model {
+            DoseModel::Bolus => c - patient.dose.kappa * traj.dose_mg[i],
+            DoseModel::Oral => c,
+        }
+    };
+    let mut samples = Vec::with_capacity(setup.sample_clock_min.len() * days as usize);
+    for day in 0..days {
+        for &clock in &setup.sample_clock_min {
+            let i = at(f64::from(day) * DAY_MIN + clock);
+            samples.push(Sample {
+                day: day + 1,
+                clock_min: clock,
+                cortisol_ug_dl: pre_dose(i),
+            });
+        }
+    }
+    let last = f64::from(days - 1) * DAY_MIN;
+    let last_day_ug_dl = setup
+        .profile_clock_min
+        .iter()
+        .map(|&c| traj.x[at(last + c)][CORTISOL])
+        .collect();
+    let total: f64 = doses.iter().map(|d| d.dose_mg).sum();
+    PatientRun {
+        metrics: PatientMetrics {
+            rmse_ug_dl: (se / nf).sqrt(),
+            time_in_range: inr as f64 / nf,
+            time_below_3: lo as f64 / nf,
+            time_above_25: hi as f64 / nf,
+            min_cortisol_ug_dl: cmin,
+            max_cortisol_ug_dl: cmax,
+            mean_daily_mg: total / f64::from(days),
+            limit_violations: violations(&doses, days, &setup.limits, check_step),
+        },
+        doses,
+        samples,
+        last_day_ug_dl,
+    }
+}
+
+/// Doses above the maximum (or off the dose step, if `check_step`), plus days whose total exceeds
+/// the daily maximum.
+pub fn violations(doses: &[GivenDose], days: u32, l: &Limits, check_step: bool) -> u32 {
+    let tol = 1e-9;
+    let mut n = 0;
+    let mut daily = vec![0.0; days as usize];
+    for d in doses {
+        let steps = d.dose_mg / l.dose_step_mg;
+        let off_step = check_step && (steps - steps.round()).abs() > tol * steps.max(1.0);
+        if d.dose_mg > l.max_dose_mg + tol || off_step {
+            n += 1;
+        }
+        daily[(d.day - 1) as usize] += d.dose_mg;
+    }
+    n + daily.iter().filter(|&&t| t > l.daily_max_mg + tol).count() as u32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::patient::Preset;
+
+    fn setup(days: u32) -> TrialSetup {
+        TrialSetup {
+            days,
+            reference: Reference::constant(10.0).unwrap(),
+            dose_model: DoseModel::Bolus,
+            limits: Limits {
+                max_dose_mg: 15.0,
+                daily_max_mg: 30.0,
+                dose_step_mg: 5.0,
+            },
+            sample_clock_min: vec![480.0, 600.0],
+            profile_clock_min: vec![0.0, 720.0],
+            sim: SimOptions::default(),
+        }
+    }
+
+    #[test]
+    fn regimen_run_matches_the_shared_metrics_and_samples_before_doses() {
+        let p = Patient::preset(Preset::PrimaryHc);
+        let s = setup(3);
+        let x0 = untreated_state(&p).unwrap();
+        let run = run_patient(&p, x0, &Policy::Regimen(Regimen::hc20()), &s).unwrap();
+        let traj = open_loop_run(&p, x0, &Regimen::hc20(), &s).unwrap();
+        let reference = vec![10.0; traj.t_min.len()];
+        let m = crate::metrics::metrics(&traj, &reference);
+        assert!((run.metrics.rmse_ug_dl - m.rmse_ug_dl).abs() < 1e-12);
+        assert!((run.metrics.time_in_range - m.time_in_range).abs() < 1e-12);
+        let below = run.metrics.time_below_3 + run.metrics.time_above_25;
+        assert!((run.metrics.time_in_range + below - 1.0).abs() < 1e-12);
+        assert_eq!(run.metrics.mean_daily_mg, 20.0);
+        assert_eq!(run.doses.len(), 9);
+        // A regimen is not checked against the MPC's dose step; 12 mg ≤ 15, 20 mg/day ≤ 30.
+        assert_eq!(run.metrics.limit_violations, 0);
+        let doses: Vec<GivenDose> = run.doses.clone();
+        // 12, 4 and 4 mg are off a 5-mg step: 9 in 3 days.
+        assert_eq!(violations(&doses, 3, &s.limits, true), 9);
+        // The 08:00 sample is the pre-dose value: the left limit of the trajectory.
+        let pre = traj.x[1440 + 479][CORTISOL];
+        let s8 = run.samples[2].cortisol_ug_dl;
+        assert_eq!((run.samples[2].day, run.samples[2].clock_min), (2, 480.0));
+        assert!((s8 - pre).abs() < 0.01 * pre, "{s8} vs {pre}");
+        assert!(traj.x[1440 + 480][CORTISOL] - s8 > 29.0);
+    }
+
+    #[test]
+    fn the_trial_tolerance_costs_under_1e_4_on_every_metric_against_rtol_1e_10() {
+        use crate::population::Population;
+        for dm in [DoseModel::Bolus, DoseModel::Oral] {
+            let pop = Population::builtin("primary-hc", dm).unwrap();
+            let mut loose = setup(3);
+            loose.dose_model = dm;
+            loose.sim = trial_sim_options();
+            let tight = TrialSetup {
+                sim: SimOptions::default(),
+                ..loose.clone()
+            };
+            let mut mpc = ControllerSettings::recommended();
+            mpc.dose_model = dm;
+            for policy in [Policy::Regimen(Regimen::hc20()), Policy::Mpc(Box::new(mpc))] {
+                for i in 1..=4 {
+                    let (p, _) = pop.draw(5, i).unwrap();
+                    let x0 = untreated_state(&p).unwrap();
+                    let a = run_patient(&p, x0, &policy, &loose).unwrap();
+                    let b = run_patient(&p, x0, &policy, &tight).unwrap();
+                    assert_eq!(a.doses, b.doses, "{dm:?} patient {i}");
+                    let (ma, mb) = (a.metrics, b.metrics);
+                    for (x, y) in [
+                        (ma.rmse_ug_dl, mb.rmse_ug_dl),
+                        (ma.time_in_range, mb.time_in_range),
+                        (ma.time_below_3, mb.time_below_3),
+                        (ma.min_cortisol_ug_dl, mb.min_cortisol_ug_dl),
+                        (ma.max_cortisol_ug_dl, mb.max_cortisol_ug_dl),
+                    ] {
+                        assert!((x - y).abs() < 1e-4, "{dm:?} patient {i}: {x} vs {y}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn violations_count_doses_steps_and_days() {
+        let l = Limits {
+            max_dose_mg: 10.0,
+            daily_max_mg: 20.0,
+            dose_step_mg: 2.5,
+        };
+        let d = |day, dose_mg| GivenDose {
+            day,
+            clock_min: 0.0,
+            dose_mg,
+        };
+        assert_eq!(
+            violations(&[d(1, 10.0), d(1, 7.5), d(2, 2.5)], 2, &l, true),
+            0
+        );
+        assert_eq!(violations(&[d(1, 12.5), d(1, 3.0)], 2, &l, true), 2);
+        assert_eq!(violations(&[d(1, 12.5), d(1, 3.0)], 2, &l, false), 1);
+        assert_eq!(
+            violations(&[d(2, 10.0), d(2, 10.0), d(2, 2.5)], 2, &l, true),
+            1
+        );
+    }
+}
