@@ -167,8 +167,7 @@ try {
 
   const measuredRows = await page.$$eval("#measured tbody tr", (rs) => rs.length);
   check(measuredRows === 2, "measured cortisol compared with the prediction");
-  const fitText = await page.textContent("#kappa-fit");
-  check(/Best-fitting rise per 10 mg/.test(fitText), `a rise per 10 mg fitted to the measurements is offered (${fitText.slice(0, 70)}…)`);
+  check((await page.$$("#use-kappa, #kappa-fit")).length === 0 && (await page.isHidden("#fit-result")), "no fit is shown before “Fit” is pressed");
   const warnings = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
   console.log(`   warnings shown: ${warnings.length}`);
 
@@ -226,17 +225,6 @@ try {
   const restored = await page.evaluate(() => [document.querySelector("#patient").value, document.querySelector("#goal-level").value, document.querySelector("#measurements").value.split("\n").length, document.querySelector("#dose-step").value]);
   check(restored.join() === "primary,10,2,2.5", `opening the file restores the patient (${restored})`);
 
-  // Use the fitted kappa: it goes into the parameters and the recommendation is asked again.
-  await page.click("#recommend");
-  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done") && document.querySelector("#use-kappa"), null, { timeout: 60000 });
-  const fitted = (await page.textContent("#kappa-fit")).match(/kappa = ([0-9.]+)/)[1];
-  await page.evaluate(() => { document.querySelector("#status").textContent = ""; });
-  await page.click("#use-kappa");
-  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
-  const kappaNow = await page.inputValue("input[data-param=kappa]");
-  const edited = await page.$$eval("#warnings li", (ls) => ls.some((l) => l.textContent.includes("edited")));
-  check(kappaNow === fitted && edited, `"use" recomputes with kappa = ${kappaNow} and warns of edited parameters`);
-
   // A bad input: the error sits at its field in the page's words, and the old results are gone.
   expect400 = true;
   await page.fill("#dose-times", "08:15");
@@ -275,6 +263,62 @@ try {
   const nmolAxis = await page.evaluate(() => window.hpaCharts[0].series[1].label + " " + document.querySelector("#chart-cortisol .u-title").textContent);
   check(/nmol\/L/.test(nmolAxis) && (await page.$$eval("#schedule tbody tr", (r) => r.length)) > 0,
     `recommended with the keyboard alone (${tabs} Tab presses), chart in nmol/L (${nmolAxis})`);
+
+  // Fit this patient: a day curve after a week on hc20 (docs/examples/fit-day-curve.csv, nmol/L).
+  const dayCurve = "7, 07:30, 4\n7, 09:00, 489\n7, 10:00, 255\n7, 12:00, 130\n7, 13:30, 60\n7, 15:00, 171\n7, 17:00, 89\n7, 19:30, 27\n7, 22:00, 103";
+  // The unit mixed up: nmol/L-sized values under µg/dL are refused at the field, nothing fitted.
+  expect400 = true;
+  await page.selectOption("#unit", "ug_dl");
+  await page.fill("#measurements", dayCurve);
+  await page.fill("#fit-days", "7");
+  await page.click("#fit");
+  await page.waitForFunction(() => document.querySelector("#fit-status").textContent.startsWith("Not fitted"), null, { timeout: 60000 });
+  const mixUp = await page.evaluate(() => {
+    const f = document.querySelector("#measurements");
+    const err = document.getElementById((f.getAttribute("aria-describedby") ?? "").split(" ")[0]);
+    return { invalid: f.getAttribute("aria-invalid"), text: err?.textContent ?? "", hidden: document.querySelector("#fit-result").hidden };
+  });
+  check(mixUp.invalid === "true" && /^Measured cortisol/.test(mixUp.text) && /nmol/.test(mixUp.text) && mixUp.hidden,
+    `nmol/L values under µg/dL are refused at the field (${mixUp.text})`);
+  expect400 = false;
+  // In nmol/L: fitted, in a physician's terms, with its chart and table.
+  await page.selectOption("#unit", "nmol_l");
+  await page.fill("#measurements", dayCurve);
+  await page.click("#fit");
+  await page.waitForFunction(() => document.querySelector("#fit-status").textContent.startsWith("Fitted"), null, { timeout: 90000 });
+  const fitShown = await page.evaluate(() => {
+    const cells = (p) => [...(document.querySelector(`#fit-params tr[data-param=${p}]`)?.querySelectorAll("th, td") ?? [])].map((c) => c.textContent);
+    return { w3: cells("w3"), kappa: cells("kappa"), invalid: document.querySelector("#measurements").getAttribute("aria-invalid") };
+  });
+  const hlFit = fitShown.w3.map((x) => parseFloat(x));
+  // The day curve was made with w3 = 0.00722 /min: a half-life of ln 2 / w3 = 1.60 h.
+  check(fitShown.w3[0] === "Cortisol half-life" && Math.abs(hlFit[1] - Math.LN2 / 0.00722 / 60) < 0.15 && /^\d\.\d\d h–\d\.\d\d h$/.test(fitShown.w3[2]) &&
+    parseFloat(fitShown.w3[2]) < hlFit[1] && hlFit[1] < parseFloat(fitShown.w3[2].split("–")[1]) && fitShown.invalid === null,
+    `fitted half-life shown with its 95 % interval (${fitShown.w3.join(" | ")})`);
+  // kappa = 2.0 µg/dL per mg: 20 µg/dL = 552 nmol/L per 10 mg.
+  const rise = parseFloat(fitShown.kappa[1]);
+  check(fitShown.kappa[0] === "Rise per 10 mg" && /nmol\/L/.test(fitShown.kappa[1]) && Math.abs(rise - 20 * 27.59) < 80,
+    `fitted rise per 10 mg in nmol/L (${fitShown.kappa.join(" | ")})`);
+  const fitChart = await page.evaluate(() => ({ labels: window.hpaFitChart?.series.map((s) => s.label) ?? [], canvas: !!document.querySelector("#chart-fit canvas"),
+    text: document.querySelector("#chart-fit-text").textContent, rows: document.querySelectorAll("#fit-table tbody tr").length }));
+  check(fitChart.canvas && ["Fitted patient", "Model before fitting", "Measured", "90 % band (upper)"].every((l) => fitChart.labels.includes(l)) &&
+    /nmol\/L/.test(fitChart.text) && fitChart.rows === 9, `fit chart with measured, fitted, band and population, and its text and table (${fitChart.rows} rows)`);
+  // Use the fitted patient: a plan for it, from the regimen it was measured on, said so.
+  await page.evaluate(() => { document.querySelector("#status").textContent = ""; });
+  await page.click("#use-fit");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  const fittedPlan = await page.evaluate(() => ({ note: document.querySelector("#fitted-plan-note").hidden ? "" : document.querySelector("#fitted-plan-note").textContent,
+    doses: document.querySelectorAll("#schedule tbody tr:not(.total)").length, hint: document.querySelector("#schedule-hint").textContent }));
+  check(/^This plan is for the fitted patient: cortisol half-life/.test(fittedPlan.note) && fittedPlan.doses > 0 && /switching from the current regimen/.test(fittedPlan.hint),
+    `“Use the fitted patient” gives a schedule for it (${fittedPlan.doses} doses; ${fittedPlan.note.slice(0, 90)}…)`);
+  if (shot) {
+    await page.locator("#fit-result").screenshot({ path: join(dirname(shot), "screenshot-fit.png") });
+  }
+  await page.fill("#measurements", "");
+  check(await page.isHidden("#fit-result"), "changing the measured values removes the fit");
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  check(await page.isHidden("#fitted-plan-note"), "“Recommend doses” plans for the model as entered again");
   await page.selectOption("#unit", "ug_dl");
 
   // A phone: 390 px wide, no horizontal scrolling, the results readable.

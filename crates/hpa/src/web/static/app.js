@@ -32,8 +32,8 @@ function clockOf(tMin) {
   return `${String(Math.floor(m / 60)).padStart(2, "0")}:${String(m % 60).padStart(2, "0")}`;
 }
 
-function setStatus(text, isError = false) {
-  const s = $("status");
+function setStatus(text, isError = false, id = "status") {
+  const s = $(id);
   s.textContent = text;
   s.classList.toggle("error", isError);
 }
@@ -88,6 +88,7 @@ function setUnit(name, convertInputs) {
     `Sinusoid of the paper (${cort(10)} ± ${cort(5)}, peak at 14:00)`;
   updateKeyHints();
   if (last) renderAll(last);
+  if (lastFit) renderFit(lastFit);
 }
 
 // ---------- form ----------
@@ -180,7 +181,8 @@ class FieldError extends Error {
   constructor(field, message) { super(message); this.field = field; }
 }
 
-function parseMeasurements() {
+// The measured lines as typed: `{day, clock, value}` with the value in the page's unit.
+function measurementLines() {
   const lines = $("measurements").value.split("\n").map((l) => l.trim()).filter(Boolean);
   return lines.map((line, i) => {
     const parts = line.split(/[,;\t ]+/).filter(Boolean);
@@ -188,8 +190,12 @@ function parseMeasurements() {
     if (parts.length !== 3 || !Number.isFinite(value) || !/^\d+$/.test(parts[0])) {
       throw new FieldError("measurements", `line ${i + 1} (“${line}”): expected “day, HH:MM, value in ${unit.label}”, for example “1, 09:00, ${unit.factor === 1 ? "14.2" : "390"}”`);
     }
-    return { day: Number(parts[0]), clock: parts[1], cortisol_ug_dl: sig(fromUnit(value), 6) };
+    return { day: Number(parts[0]), clock: parts[1], value };
   });
+}
+
+function parseMeasurements() {
+  return measurementLines().map((m) => ({ day: m.day, clock: m.clock, cortisol_ug_dl: sig(fromUnit(m.value), 6) }));
 }
 
 function goalValue() {
@@ -245,6 +251,7 @@ const FIELD_LABELS = {
   preset: "Controller", start: "Start of the plan", current_regimen: "What the patient takes now",
   measurements: "Measured cortisol", ts_min: "the controller's sample time", horizon: "Controller",
   control_horizon: "Controller", quantize: "Controller", dose_model: "Controller", params: "Patient",
+  fit_days: "Days on this regimen up to the measured day", fit: "Fit",
 };
 
 // The element of the page that a field path of the API (or of the page's own checks) names.
@@ -269,6 +276,7 @@ function fieldTarget(field) {
     patient: "patient", days: "days", dose_step_mg: "dose-step", max_dose_mg: "max-dose",
     daily_max_mg: "daily-max", dose_times: "dose-times", preset: "preset", start: "start",
     ts_min: "preset", horizon: "preset", control_horizon: "preset", quantize: "preset", dose_model: "dose-model",
+    fit_days: "fit-days", fit: "fit",
   };
   if (head === "reference") {
     const constant = $("goal-constant").checked;
@@ -295,7 +303,7 @@ function clearFieldErrors() {
   }
 }
 
-function showFieldError(field, message) {
+function showFieldError(field, message, status = { id: "status", prefix: "Not computed" }) {
   const { el: target, label } = fieldTarget(field);
   const id = `${target.id || "field"}-error`;
   const text = `${label}: ${pageWords(message, field)}`;
@@ -309,7 +317,7 @@ function showFieldError(field, message) {
   const details = target.closest("details");
   if (details) details.open = true;
   target.focus();
-  setStatus(`Not computed: ${text}`, true);
+  setStatus(`${status.prefix}: ${text}`, true, status.id);
 }
 
 // ---------- results stay in step with the inputs ----------
@@ -317,6 +325,7 @@ function showFieldError(field, message) {
 function clearResults() {
   last = null;
   lastBody = null;
+  planFit = null;
   for (const c of charts) c.destroy();
   charts = [];
   $("results").hidden = true;
@@ -402,18 +411,6 @@ function renderComparison(r) {
     box.append(el("h2", { text: "Measured cortisol" }),
       el("p", { text: `Compared with ${m.compared_with}: mean difference (measured − predicted) ` +
         `${cort(m.mean_difference_ug_dl, 1)}, RMS ${cort(m.rmse_ug_dl, 1)}.` }), el("div", { class: "table-wrap" }, t));
-    const f = m.kappa_fit;
-    if (f) {
-      const use = el("button", { type: "button", id: "use-kappa", class: "no-print", text: `Use a rise of ${cort(10 * f.kappa)} per 10 mg and recompute` });
-      use.addEventListener("click", () => {
-        paramInput("kappa").value = String(f.kappa);
-        syncKeyFromParams();
-        $("form").requestSubmit();
-      });
-      box.append(el("p", { id: "kappa-fit", text:
-        `Best-fitting rise per 10 mg: ${cort(10 * f.kappa)} (kappa = ${f.kappa} µg/dL per mg), RMS ${cort(f.rmse_ug_dl, 1)} ` +
-        `(with the current ${cort(10 * f.current_kappa)}: ${cort(f.current_rmse_ug_dl, 1)}). A suggestion only; it is not applied unless you choose it. ` }), use);
-    }
   }
   const ul = $("assumptions");
   ul.replaceChildren();
@@ -614,13 +611,263 @@ function renderCharts(r) {
 function renderAll(r) {
   $("results").hidden = false;
   $("print-header").textContent =
-    `Patient model: ${r.patient}${Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
+    `Patient model: ${r.patient}${planFit ? ", fitted to the measured values" : Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
     `goal: ${inUnit(r.goal.description)}; hpa ${r.hpa_version}; printed ${new Date().toLocaleString()}`;
   renderWarnings(r);
+  renderFittedNote();
   renderSchedule(r);
   renderComparison(r);
   renderCharts(r);
   renderHandout(r);
+}
+
+// ---------- fitting the patient to the measured values (POST /api/fit) ----------
+
+let lastFit = null;     // last /api/fit response
+let lastFitBody = null; // the request that gave it
+let fitChart = null;
+let planFit = null;     // the fit the shown plan is for (null: the model as entered)
+const FIT_STATUS = { id: "fit-status", prefix: "Not fitted" };
+const COLORS_FIT = { fitted: "#1f5fbf", band: "rgba(31, 95, 191, 0.16)", population: "#888", measured: "#000" };
+
+// The fit's request: the form's patient, the current regimen as the history, and the measured
+// values in the unit they were typed in (nmol/L is sent as nmol/L, never converted here).
+function fitBody() {
+  const key = unit.factor === 1 ? "cortisol_ug_dl" : "cortisol_nmol_l";
+  const measurements = measurementLines().map((m) => ({ day: m.day, clock: m.clock, [key]: m.value }));
+  if (!measurements.length) {
+    throw new FieldError("measurements", `enter the measured day curve to fit, one value per line: “day, HH:MM, value in ${unit.label}”`);
+  }
+  const regimen = currentRegimen();
+  if (regimen === "none") {
+    throw new FieldError("current_regimen", "fitting needs the hydrocortisone the measured values were taken on; choose it here");
+  }
+  const body = { patient: $("patient").value, dose_model: $("dose-model").value, regimen, measurements };
+  const params = changedParams();
+  if (Object.keys(params).length) body.params = params;
+  const d = $("fit-days").value.trim();
+  if (d !== "") {
+    const n = Number(d);
+    if (!Number.isInteger(n) || n < 1) throw new FieldError("fit_days", `“${d}” is not a whole number of days; enter for example 7, or leave it empty`);
+    body.days = n;
+  }
+  return body;
+}
+
+// The page's field for a field path of /api/fit.
+function fitField(field) {
+  const head = field.split(/[.[]/)[0];
+  if (head === "days") return "fit_days";
+  if (head === "regimen" || head === "doses") return "current_regimen";
+  if (["fit", "assay_cv", "initial", "seed"].includes(head)) return "fit";
+  return field;
+}
+
+function clearFit() {
+  lastFit = null;
+  lastFitBody = null;
+  if (fitChart) fitChart.destroy();
+  fitChart = null;
+  $("fit-result").hidden = true;
+}
+
+async function runFit() {
+  clearFieldErrors();
+  clearFit();
+  let body;
+  try {
+    body = fitBody();
+  } catch (e) {
+    if (e instanceof FieldError) showFieldError(e.field, e.message, FIT_STATUS);
+    else setStatus(`Not fitted: ${e.message}`, true, "fit-status");
+    return;
+  }
+  setStatus("Fitting the patient to the measured values…", false, "fit-status");
+  $("fit").disabled = true;
+  const t0 = performance.now();
+  try {
+    const resp = await fetch("/api/fit", {
+      method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body),
+    });
+    const r = await resp.json();
+    if (!resp.ok) {
+      if (r.field) showFieldError(fitField(r.field), r.error, FIT_STATUS);
+      else setStatus(`Not fitted: ${inUnit(r.error)}`, true, "fit-status");
+      return;
+    }
+    lastFit = r;
+    lastFitBody = body;
+    renderFit(r);
+    setStatus(`Fitted to ${r.n_measurements} values in ${((performance.now() - t0) / 1000).toFixed(1)} s.`, false, "fit-status");
+  } catch (e) {
+    setStatus(`Not fitted: ${e.message}`, true, "fit-status");
+  } finally {
+    $("fit").disabled = false;
+  }
+}
+
+// The fit's numbers in a physician's terms: [label, fitted, 95 % interval, before fitting].
+function fitRows(r) {
+  const rows = [];
+  for (const [name, p] of Object.entries(r.parameters)) {
+    const [lo, hi] = p.ci95;
+    if (name === "w3") {
+      const h = (w) => `${fmt(halfLifeH(w), 2)} h`;
+      rows.push({ name, label: "Cortisol half-life", fitted: h(p.estimate), ci: `${h(hi)}–${h(lo)}`, before: h(p.prior.median) });
+    } else if (name === "kappa") {
+      const c = (k) => cort(10 * k);
+      rows.push({ name, label: "Rise per 10 mg", fitted: c(p.estimate), ci: `${c(lo)}–${c(hi)}`, before: c(p.prior.median) });
+    } else if (name === "ka") {
+      const m = (k) => `${fmt(Math.LN2 / k, 0)} min`;
+      rows.push({ name, label: "Absorption half-time from the gut", fitted: m(p.estimate), ci: `${m(hi)}–${m(lo)}`, before: m(p.prior.median) });
+    } else {
+      rows.push({ name, label: `Parameter ${name}`, fitted: String(sig(p.estimate, 3)), ci: `${sig(lo, 3)}–${sig(hi, 3)}`, before: String(sig(p.prior.median, 3)) });
+    }
+  }
+  return rows;
+}
+
+// The core's warnings in the page's words: parameters by their meaning, numbers without exponents.
+function plainFitWarning(w) {
+  const names = { w3: "the cortisol elimination rate (w3)", kappa: "the rise per dose (kappa)", ka: "the gut absorption rate (ka)" };
+  return inUnit(w
+    .replace(/\b(w3|kappa|ka)\b/g, (n) => names[n])
+    .replace(/-?\d+(?:\.\d+)?e[-+]?\d+/g, (x) => String(sig(Number(x), 3)))
+    .replace(/^./, (c) => c.toUpperCase()));
+}
+
+function rmsOf(values) {
+  return Math.sqrt(values.reduce((a, x) => a + x * x, 0) / Math.max(1, values.length));
+}
+
+function regimenWords(spec) {
+  const named = presets.regimens.find((x) => x.name === spec);
+  return named ? `${named.daily_total_mg} mg/day (${spec})` : `“${spec}”`;
+}
+
+function renderFit(r) {
+  $("fit-result").hidden = false;
+  const warn = $("fit-warnings");
+  warn.replaceChildren();
+  const words = r.warnings.map(plainFitWarning);
+  if (!r.converged && !r.warnings.some((w) => /converge/.test(w))) words.unshift("The search for the best fit did not converge: the numbers may not be the best fit.");
+  if (words.length) {
+    const ul = el("ul");
+    for (const w of words) ul.append(el("li", { text: w }));
+    warn.append(el("div", { class: "warning", role: "alert" }, el("strong", { text: "Warnings about this fit" }), ul));
+  }
+  const tbody = $("fit-params").querySelector("tbody");
+  tbody.replaceChildren();
+  for (const row of fitRows(r)) {
+    tbody.append(el("tr", { "data-param": row.name },
+      el("th", { scope: "row", text: row.label }),
+      el("td", { class: "num", text: row.fitted }),
+      el("td", { class: "num", text: row.ci }),
+      el("td", { class: "num", text: row.before })));
+  }
+  const res = r.residuals;
+  const popRms = rmsOf(res.map((x) => x.measured_ug_dl - x.population_ug_dl));
+  $("fit-summary").textContent =
+    `Fitted to ${r.n_measurements} measured values after ${r.days} day${r.days > 1 ? "s" : ""} on ${regimenWords(lastFitBody.regimen)} ` +
+    `(${r.patient}, ${r.dose_model} dose model): RMS difference ${cort(r.rmse_ug_dl, 1)}, against ${cort(popRms, 1)} for the model before fitting. ` +
+    `The intervals are the fit's 95 % intervals; the band on the chart holds 90 % of the patients the fit allows.`;
+  renderFitChart(r);
+  renderFitText(r);
+}
+
+// Index of the grid point of `t` nearest `x`.
+function nearest(t, x) {
+  let best = 0;
+  for (let i = 0; i < t.length; i++) if (Math.abs(t[i] - x) < Math.abs(t[best] - x)) best = i;
+  return best;
+}
+
+function renderFitChart(r) {
+  const c = r.curves;
+  const conv = (v) => (v === null || v === undefined ? null : v * unit.factor);
+  const th = c.t_min.map((t) => t / 60);
+  const pts = th.map(() => null);
+  for (const x of r.residuals) pts[nearest(c.t_min, x.t_min)] = conv(x.measured_ug_dl);
+  const value = (u, v) => (v === null || v === undefined ? "–" : `${v.toFixed(unit.digits + 1)} ${unit.label}`);
+  const data = [th, c.p95_ug_dl.map(conv), c.p05_ug_dl.map(conv), c.fitted_ug_dl.map(conv), c.population_ug_dl.map(conv), pts];
+  const series = [
+    { label: "time", value: (u, v) => (v === null ? "–" : dayClock(v)) },
+    { label: "90 % band (upper)", stroke: "rgba(31, 95, 191, 0.35)", width: 1, value },
+    { label: "90 % band (lower)", stroke: "rgba(31, 95, 191, 0.35)", width: 1, value },
+    { label: "Fitted patient", stroke: COLORS_FIT.fitted, width: 2, value },
+    { label: "Model before fitting", stroke: COLORS_FIT.population, width: 1.5, dash: [6, 4], value },
+    { label: "Measured", stroke: COLORS_FIT.measured, width: 0, paths: () => null, points: { show: true, size: 8, fill: COLORS_FIT.measured }, value },
+  ];
+  const target = $("chart-fit");
+  target.replaceChildren();
+  target.setAttribute("aria-label", "Chart: measured cortisol with the fitted patient's curve, its 90 % band and the model before fitting; described below");
+  if (fitChart) fitChart.destroy();
+  fitChart = new uPlot({
+    title: `Cortisol: measured and fitted (${unit.label})`,
+    width: chartWidth(target),
+    height: 240,
+    cursor: { drag: { x: true, y: false } },
+    scales: { x: { time: false }, y: { range: (u, min, max) => [0, (max ?? 1) * 1.08] } },
+    axes: [
+      { values: (u, vals) => vals.map((v) => (v % 24 === 0 ? `day ${v / 24 + 1}` : clockOf(v * 60))), incrs: [1, 2, 3, 6, 12, 24] },
+      { label: unit.label, size: 56 },
+    ],
+    series,
+    bands: [{ series: [1, 2], fill: COLORS_FIT.band }],
+  }, data, target);
+  window.hpaFitChart = fitChart; // for the end-to-end test
+}
+
+function renderFitText(r) {
+  const c = r.curves;
+  const res = r.residuals;
+  const days = [...new Set(res.map((x) => x.day))];
+  const meas = res.map((x) => x.measured_ug_dl);
+  const [flo, fhi] = span(c.t_min, c.fitted_ug_dl, -Infinity);
+  const [plo, phi] = span(c.t_min, c.population_ug_dl, -Infinity);
+  $("chart-fit-text").textContent =
+    `Measured cortisol on day ${days.join(", ")}: ${res.length} values from ${cort(Math.min(...meas))} to ${cort(Math.max(...meas))}. ` +
+    `The fitted patient's curve runs from ${cort(flo)} to ${cort(fhi)} and passes the measured values with an RMS difference of ${cort(r.rmse_ug_dl, 1)}; ` +
+    `the model before fitting runs from ${cort(plo)} to ${cort(phi)}.`;
+  const table = $("fit-table");
+  const head = ["Day", "Time", `Measured (${unit.label})`, `Fitted (${unit.label})`, `90 % band (${unit.label})`, `Before fitting (${unit.label})`];
+  table.querySelector("thead").replaceChildren(el("tr", {}, ...head.map((h) => el("th", { scope: "col", text: h }))));
+  const tbody = table.querySelector("tbody");
+  tbody.replaceChildren();
+  const d = unit.digits + 1;
+  for (const x of res) {
+    const i = nearest(c.t_min, x.t_min);
+    tbody.append(el("tr", {},
+      el("td", { text: `Day ${x.day}` }), el("td", { text: x.time }),
+      el("td", { class: "num", text: fmt(toUnit(x.measured_ug_dl), d) }),
+      el("td", { class: "num", text: fmt(toUnit(x.predicted_ug_dl), d) }),
+      el("td", { class: "num", text: `${fmt(toUnit(c.p05_ug_dl[i]), d)}–${fmt(toUnit(c.p95_ug_dl[i]), d)}` }),
+      el("td", { class: "num", text: fmt(toUnit(x.population_ug_dl), d) })));
+  }
+}
+
+// The recommendation for the fitted patient: the form's goal and limits, the fit's patient, its
+// fitted parameters on top of the form's edits, from the regimen the measured values were taken on.
+function fittedRequest(body) {
+  const b = { ...body };
+  b.patient = lastFit.patient;
+  b.dose_model = lastFit.dose_model;
+  b.params = { ...(lastFitBody.params ?? {}), ...lastFit.params };
+  b.start = "current_regimen";
+  b.current_regimen = lastFitBody.regimen;
+  delete b.measurements; // they were taken before the plan (the fit's days), not on its days
+  return b;
+}
+
+function renderFittedNote() {
+  const note = $("fitted-plan-note");
+  if (!planFit) { note.hidden = true; note.replaceChildren(); return; }
+  const rows = fitRows(planFit.fit).map((x) => `${x.label.toLowerCase()} ${x.fitted} (95 % interval ${x.ci})`);
+  note.hidden = false;
+  note.textContent =
+    `This plan is for the fitted patient: ${rows.join(", ")}, fitted to ${planFit.fit.n_measurements} measured values on ` +
+    `${regimenWords(planFit.body.regimen)}. It starts from that regimen. The spread of the fit is not in this plan ` +
+    `(the command line's hpa mpc --posterior evaluates it); “Recommend doses” plans for the model as entered again.`;
 }
 
 // ---------- exports ----------
@@ -655,17 +902,24 @@ function curvesCsv(r) {
 
 async function recommend(ev) {
   ev.preventDefault();
+  await runRecommend(false);
+}
+
+// Ask for a plan: for the model as entered, or (`forFit`) for the last fitted patient.
+async function runRecommend(forFit) {
   clearFieldErrors();
   let body;
+  const fitCtx = forFit && lastFit ? { fit: lastFit, body: lastFitBody } : null;
   try {
     body = requestBody();
+    if (fitCtx) body = fittedRequest(body);
   } catch (e) {
     clearResults();
     if (e instanceof FieldError) showFieldError(e.field, e.message);
     else setStatus(`Not computed: ${e.message}`, true);
     return;
   }
-  setStatus("Computing the recommendation…");
+  setStatus(fitCtx ? "Computing the recommendation for the fitted patient…" : "Computing the recommendation…");
   $("recommend").disabled = true;
   const t0 = performance.now();
   try {
@@ -681,6 +935,7 @@ async function recommend(ev) {
     }
     last = r;
     lastBody = body;
+    planFit = fitCtx;
     $("stale").hidden = true;
     $("results").classList.remove("stale");
     renderAll(r);
@@ -986,6 +1241,13 @@ async function init() {
   $("form").addEventListener("input", markStale);
   $("form").addEventListener("change", markStale);
   $("form").addEventListener("submit", recommend);
+  $("fit").addEventListener("click", runFit);
+  $("use-fit").addEventListener("click", () => runRecommend(true));
+  // A fit is for the inputs it was made from: changing one of them removes it.
+  const fitInputs = new Set(["patient", "dose-model", "current-regimen", "custom-regimen", "measurements", "fit-days"]);
+  const clearFitOn = (e) => { if (lastFit && (fitInputs.has(e.target.id) || e.target.dataset?.param || ["half-life", "rise"].includes(e.target.id))) { clearFit(); setStatus("The fit was removed: its inputs changed. Press “Fit” again.", false, "fit-status"); } };
+  $("form").addEventListener("input", clearFitOn);
+  $("form").addEventListener("change", clearFitOn);
   $("unit").addEventListener("change", () => setUnit($("unit").value, true));
   $("export-schedule").addEventListener("click", () => last && download("hpa-schedule.csv", scheduleCsv(last)));
   $("export-curves").addEventListener("click", () => last && download("hpa-curves.csv", curvesCsv(last)));
@@ -999,6 +1261,7 @@ async function init() {
   offerLastPatient();
   window.addEventListener("resize", () => {
     for (const c of charts) c.setSize({ width: chartWidth(c.root.parentElement), height: 240 });
+    if (fitChart) fitChart.setSize({ width: chartWidth(fitChart.root.parentElement), height: 240 });
   });
   document.body.dataset.ready = "1";
 }
