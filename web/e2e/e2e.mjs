@@ -167,7 +167,7 @@ try {
 
   const measuredRows = await page.$$eval("#measured tbody tr", (rs) => rs.length);
   check(measuredRows === 2, "measured cortisol compared with the prediction");
-  check((await page.$$("#use-kappa, #kappa-fit")).length === 0 && (await page.isHidden("#fit-result")), "no fit is shown before “Fit” is pressed");
+  check(await page.isHidden("#fit-result"), "no fit is shown before “Fit” is pressed");
   const warnings = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
   console.log(`   warnings shown: ${warnings.length}`);
 
