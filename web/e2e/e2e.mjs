@@ -278,7 +278,7 @@ try {
     const err = document.getElementById((f.getAttribute("aria-describedby") ?? "").split(" ")[0]);
     return { invalid: f.getAttribute("aria-invalid"), text: err?.textContent ?? "", hidden: document.querySelector("#fit-result").hidden };
   });
-  check(mixUp.invalid === "true" && /^Measured cortisol/.test(mixUp.text) && /nmol/.test(mixUp.text) && mixUp.hidden,
+  check(mixUp.invalid === "true" && /^Measured cortisol, line 2: cortisol 489 µg\/dL is implausible/.test(mixUp.text) && /choose nmol\/L as the cortisol unit/.test(mixUp.text) && !/cortisol_/.test(mixUp.text) && mixUp.hidden,
     `nmol/L values under µg/dL are refused at the field (${mixUp.text})`);
   expect400 = false;
   // In nmol/L: fitted, in a physician's terms, with its chart and table.

@@ -291,6 +291,10 @@ function pageWords(message, field) {
   m = m.replace(/`?\b(ts_min|dose_times|dose_step_mg|max_dose_mg|daily_max_mg|current_regimen|control_horizon)\b`?/g,
     (w, name) => FIELD_LABELS[name].toLowerCase());
   m = m.replace(/\bmultiples of the controller's sample time\b/, "multiples of the controller's sample time (60 min)");
+  // The measurement checks speak of the columns of a file; the page has a unit selector instead.
+  m = m.replace(/^measurements\[\d+\]\.cortisol_(ug_dl|nmol_l): /, "");
+  m = m.replace(/write them under the header cortisol_nmol_l/, "choose nmol/L as the cortisol unit at the top of the page");
+  m = m.replace(/write them under the header cortisol_ug_dl/, "choose µg/dL as the cortisol unit at the top of the page");
   return inUnit(m);
 }
 
@@ -709,7 +713,9 @@ async function runFit() {
 // The fit's numbers in a physician's terms: [label, fitted, 95 % interval, before fitting].
 function fitRows(r) {
   const rows = [];
-  for (const [name, p] of Object.entries(r.parameters)) {
+  const order = (n) => { const i = ["w3", "kappa", "ka"].indexOf(n); return i < 0 ? 9 : i; };
+  const entries = Object.entries(r.parameters).sort((a, b) => order(a[0]) - order(b[0]) || a[0].localeCompare(b[0]));
+  for (const [name, p] of entries) {
     const [lo, hi] = p.ci95;
     if (name === "w3") {
       const h = (w) => `${fmt(halfLifeH(w), 2)} h`;
