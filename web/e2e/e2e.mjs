@@ -292,7 +292,7 @@ try {
   });
   const hlFit = fitShown.w3.map((x) => parseFloat(x));
   // The day curve was made with w3 = 0.00722 /min: a half-life of ln 2 / w3 = 1.60 h.
-  check(fitShown.w3[0] === "Cortisol half-life" && Math.abs(hlFit[1] - Math.LN2 / 0.00722 / 60) < 0.15 && /^\d\.\d\d h–\d\.\d\d h$/.test(fitShown.w3[2]) &&
+  check(fitShown.w3[0] === "Cortisol half-life" && Math.abs(hlFit[1] - Math.LN2 / 0.00722 / 60) < 0.15 && /^\d\.\d\d–\d\.\d\d h$/.test(fitShown.w3[2]) &&
     parseFloat(fitShown.w3[2]) < hlFit[1] && hlFit[1] < parseFloat(fitShown.w3[2].split("–")[1]) && fitShown.invalid === null,
     `fitted half-life shown with its 95 % interval (${fitShown.w3.join(" | ")})`);
   // kappa = 2.0 µg/dL per mg: 20 µg/dL = 552 nmol/L per 10 mg.

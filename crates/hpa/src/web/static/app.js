@@ -719,13 +719,13 @@ function fitRows(r) {
     const [lo, hi] = p.ci95;
     if (name === "w3") {
       const h = (w) => `${fmt(halfLifeH(w), 2)} h`;
-      rows.push({ name, label: "Cortisol half-life", fitted: h(p.estimate), ci: `${h(hi)}–${h(lo)}`, before: h(p.prior.median) });
+      rows.push({ name, label: "Cortisol half-life", fitted: h(p.estimate), ci: `${fmt(halfLifeH(hi), 2)}–${h(lo)}`, before: h(p.prior.median) });
     } else if (name === "kappa") {
       const c = (k) => cort(10 * k);
-      rows.push({ name, label: "Rise per 10 mg", fitted: c(p.estimate), ci: `${c(lo)}–${c(hi)}`, before: c(p.prior.median) });
+      rows.push({ name, label: "Rise per 10 mg", fitted: c(p.estimate), ci: `${fmt(toUnit(10 * lo), unit.digits)}–${c(hi)}`, before: c(p.prior.median) });
     } else if (name === "ka") {
       const m = (k) => `${fmt(Math.LN2 / k, 0)} min`;
-      rows.push({ name, label: "Absorption half-time from the gut", fitted: m(p.estimate), ci: `${m(hi)}–${m(lo)}`, before: m(p.prior.median) });
+      rows.push({ name, label: "Absorption half-time from the gut", fitted: m(p.estimate), ci: `${fmt(Math.LN2 / hi, 0)}–${m(lo)}`, before: m(p.prior.median) });
     } else {
       rows.push({ name, label: `Parameter ${name}`, fitted: String(sig(p.estimate, 3)), ci: `${sig(lo, 3)}–${sig(hi, 3)}`, before: String(sig(p.prior.median, 3)) });
     }
