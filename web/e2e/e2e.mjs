@@ -311,6 +311,10 @@ try {
     doses: document.querySelectorAll("#schedule tbody tr:not(.total)").length, hint: document.querySelector("#schedule-hint").textContent }));
   check(/^This plan is for the fitted patient: cortisol half-life/.test(fittedPlan.note) && fittedPlan.doses > 0 && /switching from the current regimen/.test(fittedPlan.hint),
     `“Use the fitted patient” gives a schedule for it (${fittedPlan.doses} doses; ${fittedPlan.note.slice(0, 90)}…)`);
+  const postShown = await page.evaluate(() => ({ labels: window.hpaCharts[0].series.map((s) => s.label), text: document.querySelector("#chart-cortisol-text").textContent }));
+  const below = fittedPlan.note.match(/falls below 83 nmol\/L in (\d+) % of them/);
+  check(below && Number(below[1]) <= 100 && /200 patients the fit allows/.test(fittedPlan.note) && postShown.labels.includes("Fit's 90 % band (upper)") && /the 90 % band/.test(postShown.text),
+    `the plan on the fit's uncertainty: band on the cortisol chart, ${below?.[1]} % of the draws below 3 µg/dL`);
   if (shot) {
     await page.locator("#fit-result").screenshot({ path: join(dirname(shot), "screenshot-fit.png") });
   }

@@ -33,6 +33,8 @@ use super::request::{
 use crate::app::numbers::{DoseDisplay, round_sig};
 use crate::app::parse;
 use crate::app::settings::SettingsInput;
+use crate::cli::posterior::{evaluate as posterior_plan, summary as posterior_summary};
+use crate::io::fit_json::parse_posterior;
 
 /// `reference`: a level in µg/dL, `"sin"`, `"healthy"`, or `[[t_min, cortisol], …]`.
 #[derive(Debug, Clone, Deserialize)]
@@ -76,6 +78,11 @@ pub struct RecommendRequest {
     pub start: Option<String>,
     pub compare: Option<bool>,
     pub sample_min: Option<u32>,
+    /// A fit's answer (`/api/fit` or fit.json: `parameters`, `correlation`): the schedule is also
+    /// evaluated on posterior draws around the patient, as `hpa mpc --posterior`.
+    pub posterior: Option<serde_json::Value>,
+    /// Seed of the posterior draws (default 1).
+    pub posterior_seed: Option<u64>,
 }
 
 /// The settings that ran (defaults filled in).
@@ -184,6 +191,9 @@ pub struct RecommendResponse {
     pub trajectory: Curves,
     pub comparison: Vec<Comparison>,
     pub measurements: Option<MeasurementComparison>,
+    /// The schedule on the posterior draws (with `posterior` in the request).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub posterior: Option<serde_json::Value>,
 }
 
 /// Lowest daily-mean goal accepted [µg/dL]: the lower end of the healthy nadir's 95 % range
@@ -665,9 +675,38 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         scenario.initial_state = Some(s.x);
     }
 
+    let posterior = req
+        .posterior
+        .as_ref()
+        .map(|v| parse_posterior(&v.to_string(), "posterior"))
+        .transpose()
+        .map_err(|e| ApiError::field("posterior", format!("{e:#}")))?;
+
     let res = run_closed_loop(&patient, &cfg, &scenario, &reference)
         .map_err(|e| ApiError::from_hpa("params", &e))?;
     let step = sample_min as usize;
+    let posterior = match &posterior {
+        None => None,
+        Some(p) => {
+            let seed = req.posterior_seed.unwrap_or(1);
+            let ev = posterior_plan(
+                &patient,
+                p,
+                &res,
+                scenario.initial_state,
+                &reference,
+                days,
+                seed,
+            )
+            .map_err(|e| ApiError::field("posterior", format!("{e:#}")))?;
+            let mut v = posterior_summary(&ev);
+            let r = |x: &[f64]| x.iter().map(|y| round_sig(*y, 5)).collect::<Vec<_>>();
+            v["band"] = serde_json::json!({
+                "t_min": ev.t_min, "p05_ug_dl": r(&ev.p05), "p50_ug_dl": r(&ev.p50), "p95_ug_dl": r(&ev.p95),
+            });
+            Some(v)
+        }
+    };
 
     let mut comparison = Vec::new();
     let mut measured_cmp = None;
@@ -784,5 +823,6 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         trajectory: Curves::from_trajectory(&res.trajectory, step, Some(&res.reference_ug_dl)),
         comparison,
         measurements: measured_cmp,
+        posterior,
     })
 }

@@ -602,6 +602,92 @@ async fn fit_answers_fit_json_with_params_and_curves_that_recommend_accepts() {
     )
     .await;
     assert_eq!(s, StatusCode::OK, "{r}");
+    assert!(r.get("posterior").is_none(), "no posterior unless asked");
+    // The same plan on the fit's posterior draws: an ordered band and probabilities.
+    let posterior = json!({"parameters": v["parameters"], "correlation": v["correlation"]});
+    let (s, r) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "params": v["params"], "reference": 5, "days": 2,
+               "compare": false, "start": "current_regimen", "current_regimen": "hc20",
+               "posterior": posterior}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{r}");
+    let p = &r["posterior"];
+    assert_eq!(p["draws"], 200, "{p}");
+    let pb = p["probability_below_3_ug_dl"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&pb), "{p}");
+    let band = &p["band"];
+    let col = |k: &str| -> Vec<f64> {
+        band[k]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let (t, lo, mid, hi) = (
+        col("t_min"),
+        col("p05_ug_dl"),
+        col("p50_ug_dl"),
+        col("p95_ug_dl"),
+    );
+    assert_eq!(t.len(), 2 * 288 + 1);
+    assert!((0..t.len()).all(|i| lo[i] <= mid[i] && mid[i] <= hi[i]));
+    assert!(
+        (0..t.len()).any(|i| hi[i] > lo[i] * 1.05),
+        "the band has a width"
+    );
+}
+
+/// A posterior with a 0.001 % spread collapses onto the patient: the band's median is the
+/// closed loop's own cortisol (simulated by the loop, not by the evaluation on the draws).
+#[tokio::test]
+async fn recommend_posterior_band_collapses_onto_the_plan_for_a_tiny_spread() {
+    let posterior = json!({
+        "parameters": {"w3": {"estimate": 0.00722, "rse_percent": 0.001},
+                       "kappa": {"estimate": 2.0, "rse_percent": 0.001}},
+        "correlation": {"w3": {"w3": 1.0, "kappa": 0.0}, "kappa": {"w3": 0.0, "kappa": 1.0}}});
+    let (s, r) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "params": {"w3": 0.00722, "kappa": 2.0}, "reference": 5,
+               "days": 1, "compare": false, "sample_min": 5, "posterior": posterior}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{r}");
+    let band = &r["posterior"]["band"];
+    let tr = &r["trajectory"];
+    let mut compared = 0;
+    for (i, t) in tr["t_min"].as_array().unwrap().iter().enumerate() {
+        // At a bolus the two samplings may sit on either side of the jump.
+        let dosed = tr["dose_mg"][i].as_f64().unwrap() > 0.0;
+        let Some(j) = band["t_min"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|x| x == t)
+        else {
+            continue;
+        };
+        if dosed {
+            continue;
+        }
+        let want = tr["cortisol"][i].as_f64().unwrap();
+        let got = band["p50_ug_dl"][j].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 0.01 * want.max(1.0),
+            "t {t}: {got} vs {want}"
+        );
+        compared += 1;
+    }
+    assert!(compared > 250, "{compared}");
+    assert_eq!(r["posterior"]["probability_above_25_ug_dl"], 0.0);
+    bad(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 5, "posterior": {"parameters": {}}}),
+        "posterior",
+    )
+    .await;
 }
 
 #[tokio::test]

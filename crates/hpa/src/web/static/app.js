@@ -486,6 +486,16 @@ function makeChart(target, title, unitLabel, key, range, r, isCortisol) {
     { label: "time", value: (u, v) => (v === null ? "–" : dayClock(v)) },
     { label: "Recommended", stroke: COLORS.mpc, width: 2, value },
   ];
+  const bands = [];
+  if (isCortisol && r.posterior) {
+    // The plan on the fit's posterior draws: their 5–95 % band.
+    const b = r.posterior.band;
+    for (const [key, label] of [["p95_ug_dl", "Fit's 90 % band (upper)"], ["p05_ug_dl", "Fit's 90 % band (lower)"]]) {
+      data.push(seriesOn(tr.t_min, b, key).map(conv));
+      series.push({ label, stroke: "rgba(31, 95, 191, 0.35)", width: 1, value });
+    }
+    bands.push({ series: [data.length - 2, data.length - 1], fill: "rgba(31, 95, 191, 0.16)" });
+  }
   if (isCortisol) {
     data.push(tr.reference.map(conv));
     series.push({ label: "Goal", stroke: COLORS.goal, width: 1.5, dash: [6, 4], value });
@@ -535,6 +545,7 @@ function makeChart(target, title, unitLabel, key, range, r, isCortisol) {
     axes,
     series,
     plugins: [bandPlugin(lo, hi, `normal ${fmtR(lo)}–${fmtR(hi)} ${unitLabel}`)],
+    bands,
   };
   target.replaceChildren();
   target.setAttribute("aria-label", `Chart: predicted ${title} over ${r.days} days; described below`);
@@ -568,7 +579,9 @@ function renderChartText(r) {
     `Cortisol on ${daysText}: the recommended plan ranges from ${cort(clo)} to ${cort(chi)} ` +
     `(normal range ${inUnit(`${nr.cortisol_ug_dl[0]}–${nr.cortisol_ug_dl[1]} µg/dL`)}, in range ` +
     `${fmt(100 * r.metrics.time_in_range, 0)} % of the time); goal: ${inUnit(r.goal.description)}.` +
-    (std.length ? ` Standard regimens: ${std.join("; ")}.` : "");
+    (std.length ? ` Standard regimens: ${std.join("; ")}.` : "") +
+    (r.posterior ? ` Over the fit's uncertainty the plan's cortisol lies between ${cort(span(r.posterior.band.t_min, r.posterior.band.p05_ug_dl, from)[0])} ` +
+      `and ${cort(span(r.posterior.band.t_min, r.posterior.band.p95_ug_dl, from)[1])} (the 90 % band).` : "");
   for (const [key, name, range] of [["acth", "ACTH", nr.acth_pg_ml], ["crh", "CRH", nr.crh_pg_ml]]) {
     const [a, b] = span(tr.t_min, tr[key], from);
     $(`chart-${key}-text`).textContent =
@@ -861,6 +874,7 @@ function fittedRequest(body) {
   b.params = { ...(lastFitBody.params ?? {}), ...lastFit.params };
   b.start = "current_regimen";
   b.current_regimen = lastFitBody.regimen;
+  b.posterior = { parameters: lastFit.parameters, correlation: lastFit.correlation };
   delete b.measurements; // they were taken before the plan (the fit's days), not on its days
   return b;
 }
@@ -870,10 +884,15 @@ function renderFittedNote() {
   if (!planFit) { note.hidden = true; note.replaceChildren(); return; }
   const rows = fitRows(planFit.fit).map((x) => `${x.label.toLowerCase()} ${x.fitted} (95 % interval ${x.ci})`);
   note.hidden = false;
+  const post = last?.posterior;
+  const spread = post
+    ? ` Over the fit's uncertainty (${post.draws} patients the fit allows, the shaded band on the cortisol chart): ` +
+      `cortisol falls below ${cort(3)} in ${fmt(100 * post.probability_below_3_ug_dl, 0)} % of them and rises above ${cort(25)} in ` +
+      `${fmt(100 * post.probability_above_25_ug_dl, 0)} % (from day 2, as the other numbers).`
+    : "";
   note.textContent =
     `This plan is for the fitted patient: ${rows.join(", ")}, fitted to ${planFit.fit.n_measurements} measured values on ` +
-    `${regimenWords(planFit.body.regimen)}. It starts from that regimen. The spread of the fit is not in this plan ` +
-    `(the command line's hpa mpc --posterior evaluates it); “Recommend doses” plans for the model as entered again.`;
+    `${regimenWords(planFit.body.regimen)}. It starts from that regimen.${spread} “Recommend doses” plans for the model as entered again.`;
 }
 
 // ---------- exports ----------
