@@ -888,7 +888,8 @@ function renderFittedNote() {
   const spread = post
     ? ` Over the fit's uncertainty (${post.draws} patients the fit allows, the shaded band on the cortisol chart): ` +
       `cortisol falls below ${cort(3)} in ${fmt(100 * post.probability_below_3_ug_dl, 0)} % of them and rises above ${cort(25)} in ` +
-      `${fmt(100 * post.probability_above_25_ug_dl, 0)} % (from day 2, as the other numbers).`
+      `${fmt(100 * post.probability_above_25_ug_dl, 0)} % (from day 2, as the other numbers` +
+      `${last.goal.kind === "healthy" ? `; the healthy profile itself is below ${cort(3)} at night` : ""}).`
     : "";
   note.textContent =
     `This plan is for the fitted patient: ${rows.join(", ")}, fitted to ${planFit.fit.n_measurements} measured values on ` +
