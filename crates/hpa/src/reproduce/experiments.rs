@@ -64,7 +64,7 @@ impl RefCase {
 
     /// The reference at every sample of `tr`.
     pub fn series(self, tr: &Trajectory) -> Vec<f64> {
-        tr.t_min.iter().map(|&t| self.value(t)).collect()
+        tr.sample(|t| self.value(t))
     }
 }
 

@@ -146,7 +146,7 @@ fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> Result
                 StatusCode::REQUEST_TIMEOUT,
                 format!(
                     "the request body did not arrive within {} s",
-                    super::BODY_TIMEOUT.as_secs()
+                    super::limits::BODY_TIMEOUT.as_secs()
                 ),
             );
         }
@@ -154,7 +154,7 @@ fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> Result
         let error = if status == StatusCode::PAYLOAD_TOO_LARGE {
             format!(
                 "request body too large: at most {} bytes are accepted",
-                super::MAX_BODY_BYTES
+                super::limits::MAX_BODY_BYTES
             )
         } else {
             format!("cannot read the request body: {e}")

@@ -34,7 +34,7 @@ use super::request::{
 };
 use crate::app::numbers::{DoseDisplay, round_sig};
 use crate::app::parse;
-use crate::app::settings::SettingsInput;
+use crate::app::settings::{ControllerView, SettingsInput};
 
 /// `reference`: a level in µg/dL, `"sin"`, `"healthy"`, or `[[t_min, cortisol], …]`.
 #[derive(Debug, Clone, Deserialize)]
@@ -84,15 +84,8 @@ pub struct RecommendRequest {
 #[derive(Debug, Clone, Serialize)]
 pub struct Settings {
     pub preset: String,
-    pub dose_step_mg: f64,
-    pub max_dose_mg: f64,
-    pub daily_max_mg: f64,
-    pub dose_times: Vec<String>,
-    pub quantize: &'static str,
-    pub horizon: usize,
-    pub control_horizon: usize,
-    pub ts_min: f64,
-    pub dose_model: &'static str,
+    #[serde(flatten)]
+    pub controller: ControllerView,
     pub sample_min: u32,
     /// `untreated` or `current_regimen`.
     pub start: &'static str,
@@ -472,7 +465,7 @@ fn daily_tablets(res: &ClosedLoopResult, day: u32) -> Vec<String> {
 }
 
 fn reference_values(tr: &Trajectory, r: &Reference) -> Vec<f64> {
-    tr.t_min.iter().map(|t| r.value(*t)).collect()
+    tr.sample(|t| r.value(t))
 }
 
 /// Validate, run the closed loop and the comparisons, and build the response.
@@ -608,19 +601,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         days,
         settings: Settings {
             preset: cfg.preset.clone(),
-            dose_step_mg: cfg.dose_step_mg,
-            max_dose_mg: cfg.max_dose_mg,
-            daily_max_mg: cfg.daily_max_mg,
-            dose_times: cfg
-                .dose_times_min
-                .iter()
-                .map(|t| format_clock(*t))
-                .collect(),
-            quantize: cfg.quantize.name(),
-            horizon: cfg.horizon,
-            control_horizon: cfg.control_horizon,
-            ts_min: cfg.ts_min,
-            dose_model: cfg.dose_model.name(),
+            controller: ControllerView::from(&cfg),
             sample_min,
             start: if on_current {
                 "current_regimen"

@@ -896,3 +896,58 @@ async fn recommended_doses_and_totals_read_to_the_dose_steps_precision() {
         assert!(totals[i] <= 60, "{day}");
     }
 }
+
+#[test]
+fn the_web_modules_import_each_other_without_circles() {
+    // Sibling modules (not the parent `mod.rs`) and which siblings each one names.
+    let files: [(&str, &str); 9] = [
+        ("assets", include_str!("assets.rs")),
+        ("error", include_str!("error.rs")),
+        ("fit", include_str!("fit.rs")),
+        ("limits", include_str!("limits.rs")),
+        ("presets", include_str!("presets.rs")),
+        ("recommend", include_str!("recommend.rs")),
+        ("request", include_str!("request.rs")),
+        ("simulate", include_str!("simulate.rs")),
+        ("tablets", include_str!("tablets.rs")),
+    ];
+    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
+    let uses = |text: &str, other: &str| {
+        // Test modules may reach anywhere; only the code above them counts.
+        let code = text.split("#[cfg(test)]").next().unwrap_or(text);
+        code.contains(&format!("super::{other}::"))
+            || code.contains(&format!("super::{other};"))
+            || code.contains(&format!("super::{{{other}"))
+    };
+    let edges: Vec<(usize, usize)> = (0..files.len())
+        .flat_map(|i| (0..files.len()).map(move |j| (i, j)))
+        .filter(|&(i, j)| i != j && uses(files[i].1, names[j]))
+        .collect();
+    assert!(
+        edges
+            .iter()
+            .any(|&(i, j)| names[i] == "recommend" && names[j] == "request")
+    );
+    // Depth-first search for a cycle.
+    fn visit(n: usize, edges: &[(usize, usize)], state: &mut [u8], path: &mut Vec<usize>) -> bool {
+        state[n] = 1;
+        path.push(n);
+        for &(_, m) in edges.iter().filter(|e| e.0 == n) {
+            if state[m] == 1 || (state[m] == 0 && visit(m, edges, state, path)) {
+                path.push(m);
+                return true;
+            }
+        }
+        state[n] = 2;
+        path.pop();
+        false
+    }
+    let mut state = vec![0u8; files.len()];
+    for n in 0..files.len() {
+        let mut path = Vec::new();
+        if state[n] == 0 && visit(n, &edges, &mut state, &mut path) {
+            let cycle: Vec<&str> = path.iter().map(|&i| names[i]).collect();
+            panic!("import circle: {}", cycle.join(" → "));
+        }
+    }
+}
