@@ -111,6 +111,8 @@ pub enum Setting {
     WU,
     /// Cortisol reference.
     Reference,
+    /// The present moment of a history (`hpa next`).
+    Now,
 }
 
 impl Setting {
@@ -139,6 +141,7 @@ impl Setting {
             Setting::WY => "output weight",
             Setting::WU => "dose weight",
             Setting::Reference => "reference",
+            Setting::Now => "present time",
         }
     }
 }

@@ -1,14 +1,16 @@
-//! The MPC settings: a preset with a front end's overrides, checked against the library's
-//! domains and the front end's own bounds, and one serde view of the settings that ran.
+//! The controller's settings (a preset with a front end's overrides, checked against the
+//! library's domains and the front end's own bounds), the simulated scenario, and one serde view
+//! of the settings that ran.
 
-use hpa_core::control::MpcConfig;
+use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::dosing::format_clock;
 use hpa_core::{HpaError, Result, Setting, num};
 use serde::Serialize;
 
 use super::parse;
 
-/// The settings a front end may override, as it received them (`None` = the preset's).
+/// The controller settings a front end may override, as it received them (`None` = the
+/// preset's).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SettingsInput {
     /// `paper` or `recommended` (default).
@@ -23,12 +25,39 @@ pub struct SettingsInput {
     /// Clock times `HH:MM`.
     pub dose_times: Option<Vec<String>>,
     pub dose_model: Option<String>,
-    /// Clock times `HH:MM`.
+    pub w_y: Option<f64>,
+    pub w_u: Option<f64>,
+}
+
+/// What a simulated closed loop runs against, as a front end received it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ScenarioInput {
+    pub days: u32,
+    /// Clock times `HH:MM` of the measurements (`None` = every sample).
     pub measure_times: Option<Vec<String>>,
     pub noise_sd_ug_dl: Option<f64>,
     pub seed: Option<u64>,
-    pub w_y: Option<f64>,
-    pub w_u: Option<f64>,
+    /// Initial state (`None` = the untreated equilibrium).
+    pub initial_state: Option<[f64; 3]>,
+}
+
+impl ScenarioInput {
+    /// The scenario, checked against the controller's sample time `ts_min`.
+    pub fn scenario(&self, ts_min: f64) -> Result<Scenario> {
+        let mut s = Scenario::paper(self.days);
+        if let Some(t) = &self.measure_times {
+            s.measurement_times_min = Some(parse::clock_list(Setting::MeasureTimes, t)?);
+        }
+        if let Some(v) = self.noise_sd_ug_dl {
+            s.assay_noise_sd_ug_dl = v;
+        }
+        if let Some(v) = self.seed {
+            s.noise_seed = v;
+        }
+        s.initial_state = self.initial_state;
+        s.validate(ts_min)?;
+        Ok(s)
+    }
 }
 
 /// A front end's own, tighter bounds (the web page's menus); `None` = the library's domain.
@@ -68,8 +97,8 @@ fn within(setting: Setting, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64>
 
 impl SettingsInput {
     /// The preset with every override applied, checked.
-    pub fn config(&self, bounds: &Bounds) -> Result<MpcConfig> {
-        let mut c = MpcConfig::preset(self.preset.as_deref().unwrap_or("recommended"))?;
+    pub fn settings(&self, bounds: &Bounds) -> Result<ControllerSettings> {
+        let mut c = ControllerSettings::preset(self.preset.as_deref().unwrap_or("recommended"))?;
         if let Some(v) = self.ts_min {
             if let Some((lo, hi)) = bounds.ts_min {
                 within(Setting::TsMin, v, lo, hi, " min")?;
@@ -145,15 +174,6 @@ impl SettingsInput {
         if let Some(m) = &self.dose_model {
             c.dose_model = parse::dose_model(m)?;
         }
-        if let Some(t) = &self.measure_times {
-            c.measurement_times_min = Some(parse::clock_list(Setting::MeasureTimes, t)?);
-        }
-        if let Some(v) = self.noise_sd_ug_dl {
-            c.assay_noise_sd_ug_dl = v;
-        }
-        if let Some(v) = self.seed {
-            c.noise_seed = v;
-        }
         if let Some(v) = self.w_y {
             c.w_y = v;
         }
@@ -182,8 +202,8 @@ pub struct ControllerView {
     pub dose_model: &'static str,
 }
 
-impl From<&MpcConfig> for ControllerView {
-    fn from(c: &MpcConfig) -> Self {
+impl From<&ControllerSettings> for ControllerView {
+    fn from(c: &ControllerSettings) -> Self {
         ControllerView {
             ts_min: c.ts_min,
             horizon: c.horizon,
@@ -213,8 +233,9 @@ pub struct SettingsView {
     pub seed: u64,
 }
 
-impl From<&MpcConfig> for SettingsView {
-    fn from(c: &MpcConfig) -> Self {
+impl SettingsView {
+    /// The view of controller settings `c` run in scenario `s`.
+    pub fn new(c: &ControllerSettings, s: &Scenario) -> Self {
         SettingsView {
             controller: c.into(),
             w_y: c.w_y,
@@ -222,12 +243,12 @@ impl From<&MpcConfig> for SettingsView {
             operating_point: c.operating_point.name(),
             affine_term: c.affine_term,
             circadian_feedforward: c.circadian_feedforward,
-            measure_times: c
+            measure_times: s
                 .measurement_times_min
                 .as_ref()
                 .map(|v| v.iter().map(|t| format_clock(*t)).collect()),
-            noise_sd_ug_dl: c.assay_noise_sd_ug_dl,
-            seed: c.noise_seed,
+            noise_sd_ug_dl: s.assay_noise_sd_ug_dl,
+            seed: s.noise_seed,
         }
     }
 }
@@ -244,7 +265,7 @@ mod tests {
             dose_times: Some(vec!["08:00".into(), "20:00".into()]),
             ..Default::default()
         };
-        let c = input.config(&Bounds::default()).unwrap();
+        let c = input.settings(&Bounds::default()).unwrap();
         assert_eq!(
             (c.horizon, c.dose_times_min.clone()),
             (20, vec![480.0, 1200.0])
@@ -257,7 +278,7 @@ mod tests {
             dose_step_mg: Some(1.0),
             ..Default::default()
         }
-        .config(&web)
+        .settings(&web)
         .unwrap_err();
         assert!(matches!(
             e,
@@ -266,12 +287,25 @@ mod tests {
                 ..
             }
         ));
+        let e = ScenarioInput {
+            days: 0,
+            ..Default::default()
+        }
+        .scenario(60.0)
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            HpaError::InvalidSetting {
+                setting: Setting::Days,
+                ..
+            }
+        ));
         for w in [f64::NAN, -1.0] {
             let e = SettingsInput {
                 w_y: Some(w),
                 ..Default::default()
             }
-            .config(&Bounds::default())
+            .settings(&Bounds::default())
             .unwrap_err();
             assert!(
                 matches!(
@@ -288,7 +322,11 @@ mod tests {
 
     #[test]
     fn the_view_keeps_the_documented_keys() {
-        let v = serde_json::to_value(SettingsView::from(&MpcConfig::paper())).unwrap();
+        let v = serde_json::to_value(SettingsView::new(
+            &ControllerSettings::paper(),
+            &Scenario::paper(1),
+        ))
+        .unwrap();
         let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
         keys.sort();
         assert_eq!(

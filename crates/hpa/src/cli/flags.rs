@@ -28,6 +28,7 @@ pub fn flag(s: Setting) -> &'static str {
         Setting::WY => "--w-y",
         Setting::WU => "--w-u",
         Setting::Reference => "--reference",
+        Setting::Now => "--now",
     }
 }
 

@@ -5,17 +5,18 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
-use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed_loop};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
 use serde_json::json;
 
+use super::controller_args::{ControllerArgs, list};
 use super::flags::{cli_error, whole};
 use super::patient_args::PatientArgs;
 use crate::app::numbers::DoseDisplay;
 use crate::app::parse;
-use crate::app::settings::{Bounds, SettingsInput, SettingsView};
+use crate::app::settings::{ScenarioInput, SettingsView};
 use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
@@ -24,43 +25,11 @@ use crate::io::table::trajectory_csv;
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
-    /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
-    /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
-    #[arg(long, value_name = "R", allow_negative_numbers = true)]
-    pub reference: String,
-    /// Controller preset: `recommended` (default) or `paper` (the seed's MATLAB controller).
-    #[arg(long, default_value = "recommended", value_name = "paper|recommended")]
-    pub preset: String,
+    #[command(flatten)]
+    pub controller: ControllerArgs,
     /// Days to run from the untreated equilibrium (1–730).
     #[arg(long, default_value_t = 6, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
-    /// Sample time Ts [min] (whole minutes dividing 1440); preset: 60.
-    #[arg(long, value_name = "M", allow_negative_numbers = true)]
-    pub ts_min: Option<f64>,
-    /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
-    #[arg(long, value_name = "NP", value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub horizon: Option<usize>,
-    /// Control horizon Nc [free dosing opportunities]; presets: paper 4, recommended 6.
-    #[arg(long, value_name = "NC", value_parser = whole::<usize>, allow_negative_numbers = true)]
-    pub control_horizon: Option<usize>,
-    /// Quantization: round (paper), exact (recommended) or none.
-    #[arg(long, value_name = "round|exact|none")]
-    pub quantize: Option<String>,
-    /// Dose step q [mg]; preset: 5.
-    #[arg(long, value_name = "Q", allow_negative_numbers = true)]
-    pub dose_step_mg: Option<f64>,
-    /// Largest single dose [mg]; preset: 15.
-    #[arg(long, value_name = "X", allow_negative_numbers = true)]
-    pub max_dose_mg: Option<f64>,
-    /// Largest total per calendar day [mg]; preset: 30.
-    #[arg(long, value_name = "Y", allow_negative_numbers = true)]
-    pub daily_max_mg: Option<f64>,
-    /// Dosing clock times HH:MM,…, on the sample grid; preset: 08:00,14:00,20:00.
-    #[arg(long, value_name = "HH:MM,…")]
-    pub dose_times: Option<String>,
-    /// Dose model: bolus (preset) or oral.
-    #[arg(long, value_name = "bolus|oral")]
-    pub dose_model: Option<String>,
     /// Measure cortisol only at these clock times HH:MM,… (default: every sample).
     #[arg(long, value_name = "HH:MM,…")]
     pub measure_times: Option<String>,
@@ -70,12 +39,6 @@ pub struct Args {
     /// Seed of the assay noise.
     #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
-    /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
-    #[arg(long, value_name = "W", allow_negative_numbers = true)]
-    pub w_y: Option<f64>,
-    /// Weight on the squared dose [1/mg²]; preset: 0.
-    #[arg(long, value_name = "W", allow_negative_numbers = true)]
-    pub w_u: Option<f64>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -85,49 +48,34 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-/// The settings as the command line gave them.
-pub fn settings_input(a: &Args) -> SettingsInput {
-    let list = |s: &Option<String>| {
-        s.as_deref()
-            .map(|t| parse::comma_list(t).into_iter().map(String::from).collect())
-    };
-    SettingsInput {
-        preset: Some(a.preset.clone()),
-        ts_min: a.ts_min,
-        horizon: a.horizon,
-        control_horizon: a.control_horizon,
-        quantize: a.quantize.clone(),
-        dose_step_mg: a.dose_step_mg,
-        max_dose_mg: a.max_dose_mg,
-        daily_max_mg: a.daily_max_mg,
-        dose_times: list(&a.dose_times),
-        dose_model: a.dose_model.clone(),
+/// The simulated scenario: `--days` from the untreated equilibrium, measured at
+/// `--measure-times` with `--noise-sd` from `--seed`.
+pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
+    ScenarioInput {
+        days: a.days,
         measure_times: list(&a.measure_times),
         noise_sd_ug_dl: a.noise_sd,
         seed: a.seed,
-        w_y: a.w_y,
-        w_u: a.w_u,
+        initial_state: None,
     }
+    .scenario(ts_min)
+    .map_err(cli_error)
 }
 
-/// The configuration: the preset with every given flag applied.
-pub fn config(a: &Args) -> Result<MpcConfig> {
-    settings_input(a)
-        .config(&Bounds::default())
-        .map_err(cli_error)
-}
-
-/// How the doses of a run are shown: to the dose step's precision.
-pub fn dose_display(c: &MpcConfig) -> DoseDisplay {
+/// How the doses of a controller are shown: to the dose step's precision.
+pub fn dose_display(c: &ControllerSettings) -> DoseDisplay {
     DoseDisplay::new(c.dose_step_mg, c.quantize != Quantize::None)
 }
 
-/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity, doses to the dose step's
-/// precision.
+/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
-    let shown = dose_display(&r.config);
+    decisions_csv(&r.decisions, dose_display(&r.settings))
+}
+
+/// Decisions as CSV `day,clock,dose_mg`, one row each, doses as `shown` shows them.
+pub fn decisions_csv(decisions: &[DoseDecision], shown: DoseDisplay) -> String {
     let mut s = String::from("day,clock,dose_mg\n");
-    for d in &r.decisions {
+    for d in decisions {
         s.push_str(&format!(
             "{},{},{}\n",
             d.day,
@@ -141,10 +89,11 @@ pub fn doses_csv(r: &ClosedLoopResult) -> String {
 /// `summary.json`.
 pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> serde_json::Value {
     let m = r.metrics;
-    let c = &r.config;
+    let c = &r.settings;
+    let sc = &r.scenario;
     let s = &r.solver;
     json!({
-        "preset": c.preset,
+        "preset": c.preset.name(),
         "patient": patient,
         "reference": reference,
         "rmse_ug_dl": m.rmse_ug_dl,
@@ -156,11 +105,13 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
         "daily_totals_mg": r.daily_totals_mg.iter().map(|t| dose_display(c).value(*t)).collect::<Vec<_>>(),
         "feasible": r.feasible,
         "highest_sustainable_ug_dl": r.highest_sustainable_ug_dl,
-        "notes": r.notes,
+        "notes": r.notes(),
         "solver": {
             "qp_solver": "clarabel",
             "solves": s.solves,
             "failures": s.failures,
+            "almost_solved": s.almost_solved,
+            "retries": s.retries,
             "fallbacks": s.fallbacks,
             "iterations": s.iterations,
             "solve_time_s": s.solve_time_s,
@@ -169,8 +120,18 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
             "dare_residual": s.dare_residual,
             "dare_iterations": s.dare_iterations,
         },
+        "decisions": r.decisions.iter().map(|d| json!({
+            "day": d.day,
+            "clock": format_clock(d.clock_min),
+            "dose_mg": dose_display(c).value(d.dose_mg),
+            "continuous_mg": d.continuous_mg.is_finite().then_some(d.continuous_mg),
+            "fallback": d.fallback,
+            "qp_status": d.qp_status.name(),
+            "qp_iterations": d.qp_iterations,
+            "qp_attempts": d.qp_attempts,
+        })).collect::<Vec<_>>(),
         "operating_point": {"crh": r.operating_point[0], "acth": r.operating_point[1], "cortisol": r.operating_point[2]},
-        "config": SettingsView::from(c),
+        "config": SettingsView::new(c, sc),
     })
 }
 
@@ -196,7 +157,7 @@ fn output_plan(a: &Args) -> Plan {
     if let Some(p) = &a.patient.params {
         plan.input("--params", p);
     }
-    let reference = Path::new(&a.reference);
+    let reference = Path::new(&a.controller.reference);
     if reference.is_file() {
         plan.input("--reference", reference);
     }
@@ -217,10 +178,11 @@ pub fn run(a: Args) -> Result<()> {
     }
     parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let patient = a.patient.build()?;
-    let reference = reference_arg(&a.reference)?;
-    let cfg = config(&a)?;
+    let reference = reference_arg(&a.controller.reference)?;
+    let cfg = a.controller.settings()?;
+    let scenario = scenario(&a, cfg.ts_min)?;
     let r =
-        run_closed_loop(&patient, &cfg, &reference, a.days).map_err(|e| a.patient.explain(e))?;
+        run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))?;
     let files = [
         (
             OUT_FILES[0],
@@ -234,15 +196,21 @@ pub fn run(a: Args) -> Result<()> {
         (OUT_FILES[1], doses_csv(&r)),
         (
             OUT_FILES[2],
-            serde_json::to_string_pretty(&summary_json(&r, patient.preset.name(), &a.reference))?
-                + "\n",
+            serde_json::to_string_pretty(&summary_json(
+                &r,
+                patient.preset.name(),
+                &a.controller.reference,
+            ))? + "\n",
         ),
     ];
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let fig =
-                crate::plot::figures::closed_loop_figure(&r, patient.preset.name(), &a.reference);
+            let fig = crate::plot::figures::closed_loop_figure(
+                &r,
+                patient.preset.name(),
+                &a.controller.reference,
+            );
             let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
             Some((path, bytes))
         }
@@ -265,7 +233,7 @@ pub fn run(a: Args) -> Result<()> {
         keep_created(&created);
     }
     written?;
-    for n in &r.notes {
+    for n in r.notes() {
         eprintln!("hpa: note: {n}");
     }
     Ok(())

@@ -7,22 +7,12 @@ use hpa_core::plant::simulate::Trajectory;
 
 use crate::app::numbers::DoseDisplay;
 
-/// A CSV reader over `text` (named `source` in messages) whose header must be `expected`.
+/// A CSV reader over `text` (named `source` in messages) whose header must be `expected`; a
+/// `time` column may also be called `clock` (the name `hpa mpc` writes in doses.csv).
 pub fn reader_with_header<'a>(
     text: &'a str,
     source: &str,
     expected: &[&str],
-) -> Result<csv::Reader<&'a [u8]>> {
-    let columns: Vec<&[&str]> = expected.iter().map(std::slice::from_ref).collect();
-    reader_with_columns(text, source, &columns)
-}
-
-/// A CSV reader over `text` whose header names each column by one of its accepted names
-/// (`&[&["day"], &["time", "clock"], &["dose_mg"]]`), the first being the documented one.
-pub fn reader_with_columns<'a>(
-    text: &'a str,
-    source: &str,
-    columns: &[&[&str]],
 ) -> Result<csv::Reader<&'a [u8]>> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
@@ -30,27 +20,17 @@ pub fn reader_with_columns<'a>(
     let headers = rdr
         .headers()
         .with_context(|| format!("{source}: cannot read the CSV header"))?;
-    let ok = headers.len() == columns.len()
-        && headers
-            .iter()
-            .zip(columns)
-            .all(|(h, names)| names.contains(&h));
-    if !ok {
-        let documented: Vec<&str> = columns.iter().map(|c| c[0]).collect();
-        let aliases: Vec<String> = columns
-            .iter()
-            .filter(|c| c.len() > 1)
-            .map(|c| format!("`{}` for `{}`", c[1..].join("`, `"), c[0]))
-            .collect();
+    let same = |got: &str, want: &str| got == want || (want == "time" && got == "clock");
+    if headers.len() != expected.len() || !headers.iter().zip(expected).all(|(g, w)| same(g, w)) {
+        let alias = if expected.contains(&"time") {
+            " (`clock` may replace `time`)"
+        } else {
+            ""
+        };
         bail!(
-            "{source}: header is `{}`; expected `{}`{}",
+            "{source}: header is `{}`; expected `{}`{alias}",
             headers.iter().collect::<Vec<_>>().join(","),
-            documented.join(","),
-            if aliases.is_empty() {
-                String::new()
-            } else {
-                format!(" (or {})", aliases.join(", "))
-            }
+            expected.join(",")
         );
     }
     Ok(rdr)

@@ -93,6 +93,7 @@ pub fn field_name(s: Setting) -> &'static str {
         Setting::WY => "w_y",
         Setting::WU => "w_u",
         Setting::Reference => "reference",
+        Setting::Now => "now",
     }
 }
 

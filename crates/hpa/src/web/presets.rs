@@ -8,7 +8,7 @@ use hpa_core::metrics::{NORMAL_ACTH_PG_ML, NORMAL_CORTISOL_UG_DL, NORMAL_CRH_PG_
 use hpa_core::patient::{Patient, Preset};
 use serde::Serialize;
 
-use hpa_core::control::MpcConfig;
+use hpa_core::control::ControllerSettings;
 
 use super::limits::{self, DEFAULT_DAYS, MAX_DAYS, MAX_LIST_ITEMS, MAX_SAMPLE_MIN};
 use super::tablets::TABLET_STRENGTHS_MG;
@@ -115,6 +115,12 @@ fn description(p: Preset) -> &'static str {
         Preset::Normal => "Healthy individual (Bangsgaard & Ottesen 2017, subject f)",
         Preset::Primary => "Primary adrenal insufficiency (seed Table 2)",
         Preset::Secondary => "Secondary adrenal insufficiency (seed Table 2)",
+        Preset::PrimaryHc => {
+            "Primary adrenal insufficiency (seed Table 2) with published hydrocortisone kinetics"
+        }
+        Preset::SecondaryHc => {
+            "Secondary adrenal insufficiency (seed Table 2) with published hydrocortisone kinetics"
+        }
     }
 }
 
@@ -175,21 +181,24 @@ pub fn presets() -> PresetsResponse {
             cortisol_ug_dl: NORMAL_CORTISOL_UG_DL,
         },
         tablets_mg: TABLET_STRENGTHS_MG.iter().rev().copied().collect(),
-        controllers: [MpcConfig::recommended(), MpcConfig::paper()]
-            .into_iter()
-            .map(|c| ControllerInfo {
-                dose_step_mg: c.dose_step_mg,
-                max_dose_mg: c.max_dose_mg,
-                daily_max_mg: c.daily_max_mg,
-                dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
-                quantize: c.quantize.name(),
-                horizon: c.horizon,
-                control_horizon: c.control_horizon,
-                ts_min: c.ts_min,
-                dose_model: c.dose_model.name(),
-                name: c.preset,
-            })
-            .collect(),
+        controllers: [
+            ControllerSettings::recommended(),
+            ControllerSettings::paper(),
+        ]
+        .into_iter()
+        .map(|c| ControllerInfo {
+            dose_step_mg: c.dose_step_mg,
+            max_dose_mg: c.max_dose_mg,
+            daily_max_mg: c.daily_max_mg,
+            dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
+            quantize: c.quantize.name(),
+            horizon: c.horizon,
+            control_horizon: c.control_horizon,
+            ts_min: c.ts_min,
+            dose_model: c.dose_model.name(),
+            name: c.preset.name().to_string(),
+        })
+        .collect(),
         limits: Limits {
             max_days: MAX_DAYS,
             default_days: DEFAULT_DAYS,

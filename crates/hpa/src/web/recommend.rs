@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
 use hpa_core::control::reference::Reference;
-use hpa_core::control::{MpcConfig, Quantize};
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::metrics::{Metrics, metrics};
 use hpa_core::model::circadian::DAY_MIN;
@@ -109,6 +109,8 @@ pub struct PlannedDose {
     pub continuous_mg: Option<f64>,
     /// The optimizer failed and the documented safe fallback decided.
     pub fallback: bool,
+    /// How the optimizer's solve ended: `solved`, `almost_solved` or `failed`.
+    pub qp_status: &'static str,
     /// The dose equals the per-dose maximum.
     pub at_dose_limit: bool,
 }
@@ -286,11 +288,11 @@ fn settings_input(req: &RecommendRequest) -> SettingsInput {
     }
 }
 
-/// The MPC settings from the preset and the request's overrides, checked against the page's
-/// bounds.
-fn build_config(req: &RecommendRequest) -> Result<MpcConfig, ApiError> {
+/// The controller settings from the preset and the request's overrides, checked against the
+/// page's bounds.
+fn build_config(req: &RecommendRequest) -> Result<ControllerSettings, ApiError> {
     let mut cfg = settings_input(req)
-        .config(&SETTINGS_BOUNDS)
+        .settings(&SETTINGS_BOUNDS)
         .map_err(|e| ApiError::from_hpa("params", &e))?;
     cfg.dose_times_min.sort_by(f64::total_cmp);
     Ok(cfg)
@@ -321,7 +323,7 @@ fn is_at(v: f64, limit: f64) -> bool {
 
 fn warnings_for(
     res: &ClosedLoopResult,
-    cfg: &MpcConfig,
+    cfg: &ControllerSettings,
     goal: &Goal,
     patient_edited: bool,
 ) -> Vec<String> {
@@ -398,9 +400,9 @@ fn warnings_for(
                 .to_string(),
         );
     }
-    for n in &res.notes {
-        if !w.contains(n) {
-            w.push(n.clone());
+    for n in res.notes() {
+        if !w.contains(&n) {
+            w.push(n);
         }
     }
     w
@@ -409,7 +411,12 @@ fn warnings_for(
 /// Days on the current regimen before the plan when `start` is `current_regimen`.
 pub const RUN_IN_DAYS: u32 = 6;
 
-fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> Vec<String> {
+fn assumptions(
+    cfg: &ControllerSettings,
+    goal: &Goal,
+    preset: &str,
+    on_current: bool,
+) -> Vec<String> {
     vec![
         format!(
             "Patient model: the {preset} preset of the seed paper's HPA-axis model, with the \
@@ -433,7 +440,7 @@ fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> 
                 .collect::<Vec<_>>()
                 .join(", "),
             cfg.dose_model.name(),
-            if cfg.dose_model == DoseModel::Bolus {
+            if !cfg.dose_model.has_gut() {
                 " (an immediate rise of cortisol by kappa µg/dL per mg)"
             } else {
                 " (first-order absorption from the gut)"
@@ -442,7 +449,9 @@ fn assumptions(cfg: &MpcConfig, goal: &Goal, preset: &str, on_current: bool) -> 
         format!(
             "Goal: {}; the controller ({} preset) re-plans at every dose from the model's own \
              cortisol, sampled every {} min; no stress, illness or missed doses are modelled.",
-            goal.description, cfg.preset, cfg.ts_min
+            goal.description,
+            cfg.preset.name(),
+            cfg.ts_min
         ),
         "Tablets: hydrocortisone 5, 10 and 20 mg, scored, so halves (2.5, 5, 10 mg) can be taken."
             .to_string(),
@@ -480,7 +489,8 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             format!("{sample_min}: expected a whole number of minutes from 1 to 60"),
         ));
     }
-    let mut cfg = build_config(req)?;
+    let cfg = build_config(req)?;
+    let mut scenario = Scenario::paper(days);
     let measured = parse_measurements(&req.measurements, days)?;
     let current = match &req.current_regimen {
         None => Regimen::hc20(),
@@ -507,10 +517,10 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             RUN_IN_DAYS,
             60.0,
         )?;
-        cfg.initial_state = run_in.x.last().copied();
+        scenario.initial_state = run_in.x.last().copied();
     }
 
-    let res = run_closed_loop(&patient, &cfg, &reference, days)
+    let res = run_closed_loop(&patient, &cfg, &scenario, &reference)
         .map_err(|e| ApiError::from_hpa("params", &e))?;
     let step = sample_min as usize;
 
@@ -581,6 +591,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
                 .is_finite()
                 .then(|| round_sig(d.continuous_mg, 4)),
             fallback: d.fallback,
+            qp_status: d.qp_status.name(),
             at_dose_limit: is_at(d.dose_mg, cfg.max_dose_mg),
         })
         .collect();
@@ -600,7 +611,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         patient: req.patient.clone(),
         days,
         settings: Settings {
-            preset: cfg.preset.clone(),
+            preset: cfg.preset.name().to_string(),
             controller: ControllerView::from(&cfg),
             sample_min,
             start: if on_current {
@@ -616,7 +627,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         feasible: res.feasible,
         highest_sustainable_ug_dl: round_sig(res.highest_sustainable_ug_dl, 4),
         warnings,
-        notes: res.notes.clone(),
+        notes: res.notes(),
         metrics: res.metrics.into(),
         trajectory: Curves::from_trajectory(&res.trajectory, step, Some(&res.reference_ug_dl)),
         comparison,
