@@ -230,6 +230,23 @@ fn an_output_that_is_also_an_input_is_refused_and_the_input_kept() {
         let e = stderr(&o);
         assert!(e.contains("also the input"), "{extra:?}: {e}");
     }
+    // hpa next: the doses taken are not overwritten by the plan.
+    let o = hpa(&[
+        "next",
+        "--patient",
+        "primary",
+        "--reference",
+        "10",
+        "--doses",
+        &doses,
+        "--out",
+        &dotted,
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("also the input"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(fs::read_to_string(&doses).unwrap(), doses_text);
     assert_eq!(fs::read_to_string(&params).unwrap(), "kappa = 0.5\n");
     assert_eq!(fs::read_to_string(&params_svg).unwrap(), "kappa = 0.5\n");
