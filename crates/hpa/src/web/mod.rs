@@ -203,9 +203,11 @@ async fn simulate_handler(
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Json<simulate::SimulateResponse>, ApiError> {
     let req: simulate::SimulateRequest = error::parse_json(&headers, body)?;
-    compute(&state, move || simulate::simulate(&req))
-        .await
-        .map(Json)
+    compute(&state, move || {
+        simulate::simulate(&req).map_err(|e| request::blame_numerical(&req.patient, &req.params, e))
+    })
+    .await
+    .map(Json)
 }
 
 async fn recommend_handler(
@@ -214,9 +216,12 @@ async fn recommend_handler(
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Json<recommend::RecommendResponse>, ApiError> {
     let req: recommend::RecommendRequest = error::parse_json(&headers, body)?;
-    compute(&state, move || recommend::recommend(&req))
-        .await
-        .map(Json)
+    compute(&state, move || {
+        recommend::recommend(&req)
+            .map_err(|e| request::blame_numerical(&req.patient, &req.params, e))
+    })
+    .await
+    .map(Json)
 }
 
 /// The host name of a well-formed `Host` header value (RFC 9110 `uri-host [":" port]`): a name

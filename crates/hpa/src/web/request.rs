@@ -27,6 +27,24 @@ pub fn patient_spec(preset: &str, params: &BTreeMap<String, f64>) -> Result<Pati
     })
 }
 
+/// A numerical failure (422) on the patient `preset` + `params`, with the changed parameter
+/// furthest from its preset named as the likely cause.
+pub fn blame_numerical(preset: &str, params: &BTreeMap<String, f64>, e: ApiError) -> ApiError {
+    let hint = patient_spec(preset, params)
+        .ok()
+        .and_then(|s| s.furthest_override());
+    match hint {
+        Some(h) if e.status == axum::http::StatusCode::UNPROCESSABLE_ENTITY => ApiError {
+            error: format!(
+                "{}; of the changed parameters, {h} is furthest from its preset",
+                e.error
+            ),
+            ..e
+        },
+        _ => e,
+    }
+}
+
 /// The patient of [`patient_spec`].
 pub fn build_patient(preset: &str, params: &BTreeMap<String, f64>) -> Result<Patient, ApiError> {
     patient_spec(preset, params)?

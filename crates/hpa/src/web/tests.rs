@@ -960,3 +960,19 @@ fn the_web_modules_import_each_other_without_circles() {
         }
     }
 }
+
+#[tokio::test]
+async fn a_numerical_failure_is_422_naming_the_parameter_not_the_solver() {
+    let (s, v) = post(
+        "/api/simulate",
+        json!({"patient": "secondary", "params": {"k0": 1e300, "kappa": 0.9},
+               "regimen": "hc20", "days": 1, "sample_min": 60}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    let e = v["error"].as_str().unwrap();
+    assert!(e.contains("`k0` = 1e300"), "{e}");
+    for leaked in ["Initial step size", "max_steps", "Bad input"] {
+        assert!(!e.contains(leaked), "{e}");
+    }
+}
