@@ -95,8 +95,13 @@ impl SuffixBounds {
         let blocks = (0..n)
             .map(|j| {
                 let hs = h.view((j, j), (n - j, n - j)).into_owned();
-                let e = nalgebra::SymmetricEigen::new((&hs + hs.transpose()) * 0.5);
-                (e.eigenvalues, e.eigenvectors)
+                // Bounded: the unbounded `SymmetricEigen::new` never ends on a NaN block. A
+                // block it cannot decompose gets no curvature (a −∞ bound: no pruning there).
+                let m = (&hs + hs.transpose()) * 0.5;
+                match nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, 10_000) {
+                    Some(e) => (e.eigenvalues, e.eigenvectors),
+                    None => (DVector::zeros(n - j), DMatrix::identity(n - j, n - j)),
+                }
             })
             .collect();
         SuffixBounds { blocks }
@@ -361,6 +366,13 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn suffix_bounds_of_a_nan_hessian_end_instead_of_iterating_forever() {
+        let h = DMatrix::from_element(3, 3, f64::NAN);
+        let b = SuffixBounds::new(&h);
+        assert_eq!(b.blocks.len(), 3);
+    }
 
     #[test]
     fn round_follows_the_paper() {
