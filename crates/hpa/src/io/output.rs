@@ -247,9 +247,9 @@ impl Staged {
         }
         check_output_path(path, None)?;
         let tmp = temp_sibling(path)?;
-        write_new(&tmp, bytes)?;
-        self.files.push((tmp, path.to_path_buf()));
-        Ok(())
+        // Pushed first, so that a failed write is removed with the rest on drop.
+        self.files.push((tmp.clone(), path.to_path_buf()));
+        write_new(&tmp, bytes)
     }
 
     /// Move every staged file into place. If one move fails, the files moved before it are
