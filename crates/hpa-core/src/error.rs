@@ -111,7 +111,7 @@ pub enum Setting {
     WU,
     /// Cortisol reference.
     Reference,
-    /// The present moment of a history (`hpa next`).
+    /// The instant a recommendation is made from (after the history).
     Now,
 }
 
@@ -141,7 +141,7 @@ impl Setting {
             Setting::WY => "output weight",
             Setting::WU => "dose weight",
             Setting::Reference => "reference",
-            Setting::Now => "present time",
+            Setting::Now => "time of the recommendation",
         }
     }
 }

@@ -1,6 +1,5 @@
-//! The controller's settings (a preset with a front end's overrides, checked against the
-//! library's domains and the front end's own bounds), the simulated scenario, and one serde view
-//! of the settings that ran.
+//! The MPC settings: a preset with a front end's overrides, checked against the library's
+//! domains and the front end's own bounds, and one serde view of the settings that ran.
 
 use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::dosing::format_clock;
@@ -9,8 +8,7 @@ use serde::Serialize;
 
 use super::parse;
 
-/// The controller settings a front end may override, as it received them (`None` = the
-/// preset's).
+/// The settings a front end may override, as it received them (`None` = the preset's).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SettingsInput {
     /// `paper` or `recommended` (default).
@@ -25,39 +23,12 @@ pub struct SettingsInput {
     /// Clock times `HH:MM`.
     pub dose_times: Option<Vec<String>>,
     pub dose_model: Option<String>,
-    pub w_y: Option<f64>,
-    pub w_u: Option<f64>,
-}
-
-/// What a simulated closed loop runs against, as a front end received it.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct ScenarioInput {
-    pub days: u32,
-    /// Clock times `HH:MM` of the measurements (`None` = every sample).
+    /// Clock times `HH:MM`.
     pub measure_times: Option<Vec<String>>,
     pub noise_sd_ug_dl: Option<f64>,
     pub seed: Option<u64>,
-    /// Initial state (`None` = the untreated equilibrium).
-    pub initial_state: Option<[f64; 3]>,
-}
-
-impl ScenarioInput {
-    /// The scenario, checked against the controller's sample time `ts_min`.
-    pub fn scenario(&self, ts_min: f64) -> Result<Scenario> {
-        let mut s = Scenario::paper(self.days);
-        if let Some(t) = &self.measure_times {
-            s.measurement_times_min = Some(parse::clock_list(Setting::MeasureTimes, t)?);
-        }
-        if let Some(v) = self.noise_sd_ug_dl {
-            s.assay_noise_sd_ug_dl = v;
-        }
-        if let Some(v) = self.seed {
-            s.noise_seed = v;
-        }
-        s.initial_state = self.initial_state;
-        s.validate(ts_min)?;
-        Ok(s)
-    }
+    pub w_y: Option<f64>,
+    pub w_u: Option<f64>,
 }
 
 /// A front end's own, tighter bounds (the web page's menus); `None` = the library's domain.
@@ -96,8 +67,8 @@ fn within(setting: Setting, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64>
 }
 
 impl SettingsInput {
-    /// The preset with every override applied, checked.
-    pub fn settings(&self, bounds: &Bounds) -> Result<ControllerSettings> {
+    /// The controller: the preset with every override applied, checked.
+    pub fn config(&self, bounds: &Bounds) -> Result<ControllerSettings> {
         let mut c = ControllerSettings::preset(self.preset.as_deref().unwrap_or("recommended"))?;
         if let Some(v) = self.ts_min {
             if let Some((lo, hi)) = bounds.ts_min {
@@ -186,6 +157,23 @@ impl SettingsInput {
         c.validate()?;
         Ok(c)
     }
+
+    /// The simulated scenario of `days` days from the untreated equilibrium, measured at the
+    /// given times with the given assay noise, checked against the controller's sample time.
+    pub fn scenario(&self, days: u32, ts_min: f64) -> Result<Scenario> {
+        let mut s = Scenario::paper(days);
+        if let Some(t) = &self.measure_times {
+            s.measurement_times_min = Some(parse::clock_list(Setting::MeasureTimes, t)?);
+        }
+        if let Some(v) = self.noise_sd_ug_dl {
+            s.assay_noise_sd_ug_dl = v;
+        }
+        if let Some(v) = self.seed {
+            s.noise_seed = v;
+        }
+        s.validate(ts_min)?;
+        Ok(s)
+    }
 }
 
 /// The controller settings every front end reports, under the same JSON keys.
@@ -234,8 +222,8 @@ pub struct SettingsView {
 }
 
 impl SettingsView {
-    /// The view of controller settings `c` run in scenario `s`.
-    pub fn new(c: &ControllerSettings, s: &Scenario) -> Self {
+    /// The view of controller `c` run in scenario `sc`.
+    pub fn new(c: &ControllerSettings, sc: &Scenario) -> Self {
         SettingsView {
             controller: c.into(),
             w_y: c.w_y,
@@ -243,12 +231,12 @@ impl SettingsView {
             operating_point: c.operating_point.name(),
             affine_term: c.affine_term,
             circadian_feedforward: c.circadian_feedforward,
-            measure_times: s
+            measure_times: sc
                 .measurement_times_min
                 .as_ref()
                 .map(|v| v.iter().map(|t| format_clock(*t)).collect()),
-            noise_sd_ug_dl: s.assay_noise_sd_ug_dl,
-            seed: s.noise_seed,
+            noise_sd_ug_dl: sc.assay_noise_sd_ug_dl,
+            seed: sc.noise_seed,
         }
     }
 }
@@ -265,7 +253,7 @@ mod tests {
             dose_times: Some(vec!["08:00".into(), "20:00".into()]),
             ..Default::default()
         };
-        let c = input.settings(&Bounds::default()).unwrap();
+        let c = input.config(&Bounds::default()).unwrap();
         assert_eq!(
             (c.horizon, c.dose_times_min.clone()),
             (20, vec![480.0, 1200.0])
@@ -278,7 +266,7 @@ mod tests {
             dose_step_mg: Some(1.0),
             ..Default::default()
         }
-        .settings(&web)
+        .config(&web)
         .unwrap_err();
         assert!(matches!(
             e,
@@ -287,25 +275,12 @@ mod tests {
                 ..
             }
         ));
-        let e = ScenarioInput {
-            days: 0,
-            ..Default::default()
-        }
-        .scenario(60.0)
-        .unwrap_err();
-        assert!(matches!(
-            e,
-            HpaError::InvalidSetting {
-                setting: Setting::Days,
-                ..
-            }
-        ));
         for w in [f64::NAN, -1.0] {
             let e = SettingsInput {
                 w_y: Some(w),
                 ..Default::default()
             }
-            .settings(&Bounds::default())
+            .config(&Bounds::default())
             .unwrap_err();
             assert!(
                 matches!(
@@ -324,7 +299,7 @@ mod tests {
     fn the_view_keeps_the_documented_keys() {
         let v = serde_json::to_value(SettingsView::new(
             &ControllerSettings::paper(),
-            &Scenario::paper(1),
+            &Scenario::paper(6),
         ))
         .unwrap();
         let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();

@@ -1,5 +1,5 @@
 //! The controller options shared by `hpa mpc` and `hpa next`: the reference, the preset and
-//! every setting that overrides it.
+//! every setting that overrides it, read into the application layer's [`SettingsInput`].
 
 use anyhow::Result;
 use hpa_core::control::ControllerSettings;
@@ -9,7 +9,7 @@ use crate::app::parse;
 use crate::app::settings::{Bounds, SettingsInput};
 
 /// The cortisol goal and the controller that follows it.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct ControllerArgs {
     /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
     /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
@@ -53,14 +53,14 @@ pub struct ControllerArgs {
     pub w_u: Option<f64>,
 }
 
-/// A comma-separated flag value as a list.
+/// A comma-separated flag value as a list of strings.
 pub fn list(s: &Option<String>) -> Option<Vec<String>> {
     s.as_deref()
         .map(|t| parse::comma_list(t).into_iter().map(String::from).collect())
 }
 
 impl ControllerArgs {
-    /// The settings as the command line gave them.
+    /// The controller's settings as the command line gave them (no scenario).
     pub fn input(&self) -> SettingsInput {
         SettingsInput {
             preset: Some(self.preset.clone()),
@@ -75,11 +75,12 @@ impl ControllerArgs {
             dose_model: self.dose_model.clone(),
             w_y: self.w_y,
             w_u: self.w_u,
+            ..SettingsInput::default()
         }
     }
 
     /// The controller's settings: the preset with every given flag applied, checked.
     pub fn settings(&self) -> Result<ControllerSettings> {
-        self.input().settings(&Bounds::default()).map_err(cli_error)
+        self.input().config(&Bounds::default()).map_err(cli_error)
     }
 }

@@ -16,7 +16,7 @@ use super::flags::{cli_error, whole};
 use super::patient_args::PatientArgs;
 use crate::app::numbers::DoseDisplay;
 use crate::app::parse;
-use crate::app::settings::{ScenarioInput, SettingsView};
+use crate::app::settings::{SettingsInput, SettingsView};
 use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
@@ -51,28 +51,28 @@ pub struct Args {
 /// The simulated scenario: `--days` from the untreated equilibrium, measured at
 /// `--measure-times` with `--noise-sd` from `--seed`.
 pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
-    ScenarioInput {
-        days: a.days,
+    SettingsInput {
         measure_times: list(&a.measure_times),
         noise_sd_ug_dl: a.noise_sd,
         seed: a.seed,
-        initial_state: None,
+        ..SettingsInput::default()
     }
-    .scenario(ts_min)
+    .scenario(a.days, ts_min)
     .map_err(cli_error)
 }
 
-/// How the doses of a controller are shown: to the dose step's precision.
+/// How the doses of a run are shown: to the dose step's precision.
 pub fn dose_display(c: &ControllerSettings) -> DoseDisplay {
     DoseDisplay::new(c.dose_step_mg, c.quantize != Quantize::None)
 }
 
-/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
+/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity, doses to the dose step's
+/// precision.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
     decisions_csv(&r.decisions, dose_display(&r.settings))
 }
 
-/// Decisions as CSV `day,clock,dose_mg`, one row each, doses as `shown` shows them.
+/// Decisions as CSV `day,clock,dose_mg`, one row each, doses as `shown` writes them.
 pub fn decisions_csv(decisions: &[DoseDecision], shown: DoseDisplay) -> String {
     let mut s = String::from("day,clock,dose_mg\n");
     for d in decisions {

@@ -61,28 +61,6 @@ fn parse_now(spec: &str) -> Result<f64> {
     Ok(f64::from(day - 1) * DAY_MIN + clock)
 }
 
-/// The files `hpa next` reads and writes.
-fn output_plan(a: &Args) -> Plan {
-    let mut plan = Plan::new();
-    for (flag, p) in [
-        ("--params", &a.patient.params),
-        ("--doses", &a.doses),
-        ("--measurements", &a.measurements),
-    ] {
-        if let Some(p) = p {
-            plan.input(flag, p);
-        }
-    }
-    let reference = Path::new(&a.controller.reference);
-    if reference.is_file() {
-        plan.input("--reference", reference);
-    }
-    if let Some(p) = &a.out {
-        plan.output("--out", p);
-    }
-    plan
-}
-
 pub fn run(a: Args) -> Result<()> {
     parse::days(a.days, MAX_NEXT_DAYS).map_err(cli_error)?;
     output_plan(&a).check(None)?;
@@ -93,7 +71,6 @@ pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
     let reference = reference_arg(&a.controller.reference)?;
     let settings = a.controller.settings()?;
-    let settings_shown = settings.clone();
     let doses: Vec<DoseEvent> = match &a.doses {
         Some(f) => read_doses_file(f, MAX_DAYS).context("--doses")?,
         None => vec![],
@@ -111,15 +88,16 @@ pub fn run(a: Args) -> Result<()> {
     };
     let next = next_doses(
         &patient,
-        settings,
+        settings.clone(),
         reference,
         &doses,
         &measurements,
         now,
         a.days,
     )
+    // A bad setting is named by its flag; the history's own errors name the file's entry.
     .map_err(|e| a.patient.explain(e))?;
-    let csv = decisions_csv(&next.doses, dose_display(&settings_shown));
+    let csv = decisions_csv(&next.doses, dose_display(&settings));
     let mut staged = Staged::new();
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
     staged.commit()?;
@@ -127,4 +105,26 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("hpa: note: {e}");
     }
     Ok(())
+}
+
+/// The files `hpa next` reads and writes.
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    if let Some(p) = &a.patient.params {
+        plan.input("--params", p);
+    }
+    if let Some(p) = &a.doses {
+        plan.input("--doses", p);
+    }
+    if let Some(p) = &a.measurements {
+        plan.input("--measurements", p);
+    }
+    let reference = Path::new(&a.controller.reference);
+    if reference.is_file() {
+        plan.input("--reference", reference);
+    }
+    if let Some(p) = &a.out {
+        plan.output("--out", p);
+    }
+    plan
 }

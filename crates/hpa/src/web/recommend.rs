@@ -288,11 +288,11 @@ fn settings_input(req: &RecommendRequest) -> SettingsInput {
     }
 }
 
-/// The controller settings from the preset and the request's overrides, checked against the
-/// page's bounds.
+/// The MPC settings from the preset and the request's overrides, checked against the page's
+/// bounds.
 fn build_config(req: &RecommendRequest) -> Result<ControllerSettings, ApiError> {
     let mut cfg = settings_input(req)
-        .settings(&SETTINGS_BOUNDS)
+        .config(&SETTINGS_BOUNDS)
         .map_err(|e| ApiError::from_hpa("params", &e))?;
     cfg.dose_times_min.sort_by(f64::total_cmp);
     Ok(cfg)

@@ -21,6 +21,25 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A CSV text as its header fields and rows of fields (no quoting: hpa writes none).
+pub fn csv_rows(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut lines = text.lines();
+    let split = |l: &str| l.split(',').map(str::to_string).collect::<Vec<_>>();
+    let header = split(lines.next().expect("a header line"));
+    (header, lines.map(split).collect())
+}
+
+/// A CSV file as its header and rows of numbers (NaN where a field is not a number).
+pub fn csv_numbers(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).expect("read the CSV file");
+    let (header, rows) = csv_rows(&text);
+    let rows = rows
+        .iter()
+        .map(|r| r.iter().map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    (header, rows)
+}
+
 /// Run `hpa` with `args`, killing it after `limit_s` seconds; `None` if it had to be killed.
 pub fn hpa_within(args: &[&str], limit_s: f64) -> Option<Output> {
     use std::time::{Duration, Instant};
@@ -40,23 +59,4 @@ pub fn hpa_within(args: &[&str], limit_s: f64) -> Option<Output> {
     let _ = child.kill();
     let _ = child.wait();
     None
-}
-
-/// A CSV text as its header fields and rows of fields (no quoting: hpa writes none).
-pub fn csv_rows(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut lines = text.lines();
-    let split = |l: &str| l.split(',').map(str::to_string).collect::<Vec<_>>();
-    let header = split(lines.next().expect("a header line"));
-    (header, lines.map(split).collect())
-}
-
-/// A CSV file as its header and rows of numbers (NaN where a field is not a number).
-pub fn csv_numbers(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).expect("read the CSV file");
-    let (header, rows) = csv_rows(&text);
-    let rows = rows
-        .iter()
-        .map(|r| r.iter().map(|v| v.parse().unwrap_or(f64::NAN)).collect())
-        .collect();
-    (header, rows)
 }
