@@ -8,6 +8,7 @@ use hpa_core::patient::{Patient, Preset};
 use super::flags::clap_parser;
 use crate::app::patient::{PatientSpec, blame, parse_preset};
 use crate::io::params::read_params_file;
+use crate::io::trace::{ParamsFile, traced_overrides};
 
 /// Which patient to model.
 #[derive(clap::Args, Debug, Clone)]
@@ -59,5 +60,19 @@ impl PatientArgs {
             (Some(f), true) => e.context(format!("with the parameters of {}", f.display())),
             _ => e,
         }
+    }
+
+    /// The patient, and the parameter file's path and SHA-256 when one was given.
+    pub fn build_traced(&self) -> Result<(Patient, Option<ParamsFile>)> {
+        let mut spec = PatientSpec::new(self.patient);
+        let trace = match &self.params {
+            Some(path) => {
+                let (trace, overrides) = traced_overrides(path)?;
+                spec.overrides = overrides;
+                Some(trace)
+            }
+            None => None,
+        };
+        Ok((spec.build().with_context(|| self.source())?, trace))
     }
 }

@@ -421,3 +421,5 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()>> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_clinical;
