@@ -169,7 +169,7 @@ impl ControllerSettings {
         (DAY_MIN / self.ts_min).round() as usize
     }
 
-    /// Check every field; the error names the setting (as its command-line flag).
+    /// Check every field; the error names the setting ([`Setting`]).
     pub fn validate(&self) -> Result<()> {
         check_ts(self.ts_min)?;
         if self.horizon == 0 || self.horizon as f64 * self.ts_min > MAX_HORIZON_MIN {

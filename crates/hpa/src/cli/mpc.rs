@@ -148,7 +148,7 @@ pub fn summary_json(
         "decisions": r.decisions.iter().map(|d| json!({
             "day": d.day,
             "clock": format_clock(d.clock_min),
-            "dose_mg": d.dose_mg,
+            "dose_mg": dose_display(c).value(d.dose_mg),
             "continuous_mg": d.continuous_mg.is_finite().then_some(d.continuous_mg),
             "fallback": d.fallback,
             "qp_status": d.qp_status.name(),

@@ -41,7 +41,6 @@ pub fn csv_numbers(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// Run `hpa` with `args`, killing it after `limit_s` seconds; `None` if it had to be killed.
-#[allow(dead_code)] // not every test file uses every helper
 pub fn hpa_within(args: &[&str], limit_s: f64) -> Option<Output> {
     use std::time::{Duration, Instant};
     let mut child = Command::new(env!("CARGO_BIN_EXE_hpa"))
