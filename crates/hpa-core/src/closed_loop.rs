@@ -43,6 +43,9 @@ pub struct ClosedLoopResult {
     /// Highest daily-mean cortisol sustainable under the limits [µg/dL] (see
     /// [`highest_sustainable_cortisol`]).
     pub highest_sustainable_ug_dl: f64,
+    /// The most the limits let be given per day [mg] (see
+    /// [`ControllerSettings::deliverable_daily_mg`]).
+    pub deliverable_daily_mg: f64,
     /// Measurements used by the filter.
     pub measurements: Vec<Measurement>,
     /// The filter's estimate at every sample (after any measurement update).
@@ -78,7 +81,8 @@ pub fn run_closed_loop(
         Some(x) => x,
         None => equilibrium_with_input(patient, 0.0)?.state,
     };
-    let mut plant = SteppingPlant::new(patient, settings.dose_model, x0, n_steps * ts as usize + 1);
+    let mut plant =
+        SteppingPlant::new(patient, settings.dose_model, x0, n_steps * ts as usize + 1)?;
     let s = scenario;
     let mut sensor = Sensor::new(
         ts,
@@ -87,7 +91,7 @@ pub fn run_closed_loop(
         s.noise_seed,
     );
     let (mut decisions, mut measurements, mut estimates) = (vec![], vec![], vec![]);
-    let mut events: Vec<Event> = Event::infeasible_reference(&feas).into_iter().collect();
+    let mut events = Event::of_design(&feas, settings);
     for k in 0..n_steps {
         let t_min = k as f64 * ts;
         let y = sensor.measure(t_min, plant.cortisol_ug_dl());
@@ -117,6 +121,7 @@ pub fn run_closed_loop(
         events,
         solver: ctl.stats().clone(),
         highest_sustainable_ug_dl: feas.highest_sustainable_ug_dl,
+        deliverable_daily_mg: feas.deliverable_daily_mg,
         measurements,
         estimates,
         operating_point: ctl.operating_point(),

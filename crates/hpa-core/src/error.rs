@@ -47,3 +47,14 @@ impl HpaError {
 
 /// Result alias of the library.
 pub type Result<T> = std::result::Result<T, HpaError>;
+
+/// A number as a person reads it in a message: plain, or in exponent form when huge or tiny
+/// (`1e300`, not three hundred digits).
+pub fn readable(x: f64) -> String {
+    let a = x.abs();
+    if x.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}

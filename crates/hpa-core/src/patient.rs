@@ -7,7 +7,7 @@
 //! elimination half-life about 2 h, one-compartment volume about 40 L, F about 0.96, ka about
 //! 1.4 /h (Werumeus Buning et al. 2017).
 
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, readable};
 use crate::model::circadian::Circadian;
 use crate::model::{Bangsgaard2017, HpaModel, SeedModel, State};
 use crate::params::{Domain, ParamSpec, param_struct};
@@ -196,6 +196,26 @@ impl Patient {
         v.extend(self.circadian.specs());
         v.extend(self.dose.specs());
         v
+    }
+
+    /// The parameters changed from the preset, furthest first (by |log(value / preset value)|),
+    /// as `name = value (preset p)`, at most `n`: the likely cause when the model misbehaves.
+    pub fn changed_from_preset(&self, n: usize) -> Vec<String> {
+        let base = Patient::preset(self.preset).specs();
+        let mut changed: Vec<(f64, String)> = self
+            .specs()
+            .iter()
+            .zip(&base)
+            .filter(|(s, b)| s.value != b.value)
+            .map(|(s, b)| {
+                let far = (s.value / b.value).abs().ln().abs();
+                let far = if far.is_finite() { far } else { f64::INFINITY };
+                let (v, p) = (readable(s.value), readable(b.value));
+                (far, format!("{} = {v} (preset {p})", s.name))
+            })
+            .collect();
+        changed.sort_by(|a, b| b.0.total_cmp(&a.0));
+        changed.into_iter().take(n).map(|(_, s)| s).collect()
     }
 
     /// Right-hand side at time `t_min` with cortisol input `u` [µg/dL/min] (seed eqs. 1–3).

@@ -3,6 +3,7 @@
 //! recommendation keeps every limit: doses are multiples of q (unless `none`), within
 //! [0, max per dose], only at dosing times, every day's total ≤ the daily maximum, no NaN.
 
+use hpa_core::HpaError;
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
@@ -68,6 +69,13 @@ proptest! {
         scenario.noise_seed = seed;
         if oral {
             cfg.dose_model = DoseModel::Oral;
+        }
+        let below_step = |v: f64| v > 0.0 && v < q;
+        if quantize != Quantize::None && (below_step(max_dose) || below_step(daily_max)) {
+            // No dose could ever be given: an input error naming the limit, not a silent plan.
+            let e = run_closed_loop(&p, &cfg, &scenario, &r).unwrap_err();
+            prop_assert!(matches!(&e, HpaError::InvalidInput { what, .. } if what.ends_with("-mg")), "{e}");
+            return Ok(());
         }
         let res = run_closed_loop(&p, &cfg, &scenario, &r).unwrap();
         let tr = &res.trajectory;

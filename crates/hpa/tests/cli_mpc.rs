@@ -402,3 +402,127 @@ fn the_case_that_stalled_the_qp_solver_solves_every_decision() {
         assert!(d["continuous_mg"].as_f64().unwrap().is_finite());
     }
 }
+
+/// Run `hpa mpc` for primary AI, reference 10, 2 days, with `extra` flags: (success, stderr,
+/// summary if written).
+fn mpc_run(extra: &[&str]) -> (bool, String, Option<serde_json::Value>) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut args = vec![
+        "mpc",
+        "--patient",
+        "primary",
+        "--reference",
+        "10",
+        "--days",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let o = hpa(&args);
+    let summary = std::fs::read_to_string(out.join("summary.json"))
+        .ok()
+        .map(|t| serde_json::from_str(&t).unwrap());
+    assert!(
+        o.status.success() || !out.exists(),
+        "a failed run left {}",
+        out.display()
+    );
+    (o.status.success(), stderr(&o), summary)
+}
+
+#[test]
+fn limits_below_the_dose_step_are_input_errors() {
+    // These used to give 0 mg every day with feasible: true and no note.
+    for (extra, flag) in [
+        (
+            &["--max-dose-mg", "1"][..],
+            "--max-dose-mg 1 mg is below the dose step of 5 mg",
+        ),
+        (
+            &["--dose-step-mg", "40"][..],
+            "--max-dose-mg 15 mg is below the dose step of 40 mg",
+        ),
+        (
+            &["--daily-max-mg", "4.9"][..],
+            "--daily-max-mg 4.9 mg is below the dose step",
+        ),
+    ] {
+        let (ok, e, _) = mpc_run(extra);
+        assert!(
+            !ok && e.contains(flag) && e.contains("no dose could ever be given"),
+            "{extra:?}: {e}"
+        );
+    }
+    // Without quantization any positive limit can dose.
+    let (ok, e, s) = mpc_run(&["--max-dose-mg", "1", "--quantize", "none"]);
+    assert!(ok, "{e}");
+    assert!(s.unwrap()["daily_totals_mg"][1].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn a_zero_maximum_is_legal_but_infeasible_and_said_loudly() {
+    let (ok, e, s) = mpc_run(&["--max-dose-mg", "0"]);
+    assert!(ok, "{e}");
+    let s = s.unwrap();
+    assert_eq!(s["feasible"], false);
+    assert!(e.contains("NO DOSE CAN BE GIVEN"), "{e}");
+    assert!(
+        s["notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("NO DOSE CAN BE GIVEN")
+    );
+    assert_eq!(s["daily_totals_mg"], serde_json::json!([0.0, 0.0]));
+}
+
+#[test]
+fn feasibility_counts_the_dosing_times_and_the_per_dose_maximum() {
+    // One dose a day of at most 15 mg: 15 mg/day sustain about 5.6 µg/dL, not 10.
+    let (ok, e, s) = mpc_run(&["--dose-times", "08:00"]);
+    assert!(ok, "{e}");
+    let s = s.unwrap();
+    assert_eq!(s["feasible"], false);
+    let h = s["highest_sustainable_ug_dl"].as_f64().unwrap();
+    assert!((h - 5.57).abs() < 0.05, "{h}");
+    assert!(
+        e.contains("under 15 mg/day") && e.contains("1 dosing time"),
+        "{e}"
+    );
+    // 12 mg per dose in 5-mg steps: 10 mg a day.
+    let (_, e, s) = mpc_run(&["--dose-times", "08:00", "--max-dose-mg", "12"]);
+    assert!(
+        e.contains("under 10 mg/day") && e.contains("in 5-mg steps"),
+        "{e}"
+    );
+    assert!(s.unwrap()["highest_sustainable_ug_dl"].as_f64().unwrap() < h);
+    // The default three times × 15 mg reach the 30-mg maximum: 10 µg/dL is feasible.
+    let (_, _, s) = mpc_run(&[]);
+    assert_eq!(s.unwrap()["feasible"], true);
+}
+
+#[test]
+fn absurd_weights_and_absurd_patients_are_errors() {
+    for (extra, needle) in [
+        (
+            &["--w-y", "1e300"][..],
+            "--w-y 1e300; expected a weight from 1e-6 to 1e6",
+        ),
+        (&["--w-y", "1e-9"][..], "--w-y 1e-9"),
+        (&["--w-u", "1e7"][..], "--w-u 1e7"),
+    ] {
+        let (ok, e, _) = mpc_run(extra);
+        assert!(!ok && e.contains(needle), "{extra:?}: {e}");
+    }
+    // Nc = 1e300 used to run to cortisol near 1e297 with rmse null and exit 0.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("p.toml");
+    std::fs::write(&p, "Nc = 1e300\n").unwrap();
+    let (ok, e, _) = mpc_run(&["--params", p.to_str().unwrap()]);
+    assert!(!ok, "{e}");
+    assert!(
+        e.contains("Nc = 1e300 (preset 0.5217)") && e.contains("outside any physiology"),
+        "{e}"
+    );
+}

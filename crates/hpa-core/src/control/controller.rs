@@ -31,6 +31,7 @@ use crate::error::{HpaError, Result};
 use crate::model::CORTISOL;
 use crate::model::circadian::DAY_MIN;
 use crate::patient::Patient;
+use crate::plant::stepping::check_plausible;
 
 /// One dosing opportunity and what the controller decided.
 #[derive(Debug, Clone, PartialEq)]
@@ -156,6 +157,7 @@ impl Controller {
         settings.validate()?;
         let ts = settings.ts_min;
         let design = design_model(patient, &settings, &reference)?;
+        check_plausible(patient, "controller design", 0.0, &design.x_op, 0.0)?;
         let kal = Kalman::new(&design, &settings.estimator)?;
         let per_day = settings.samples_per_day();
         let known = (0..per_day)
@@ -175,7 +177,7 @@ impl Controller {
         let feasibility = Feasibility::assess(
             patient,
             settings.dose_model,
-            settings.daily_max_mg,
+            settings.deliverable_daily_mg(),
             reference.daily_mean(),
         )?;
         let stats = SolverStats {
@@ -413,7 +415,9 @@ fn design_model(
     match s.operating_point {
         OperatingPointChoice::Untreated => linearize_untreated(patient, s.dose_model, s.ts_min),
         OperatingPointChoice::ReferenceMean => {
-            let u_max = s.dose_model.mean_input_rate(&patient.dose, s.daily_max_mg);
+            let u_max = s
+                .dose_model
+                .mean_input_rate(&patient.dose, s.deliverable_daily_mg());
             let (x, u) = treated_operating_point(patient, reference.daily_mean(), u_max)?;
             linearize_at(patient, x, u, s.dose_model, s.ts_min)
         }

@@ -161,9 +161,7 @@ pub fn next_doses(
     let (mut ctl, feasibility) = Controller::new(patient, settings, reference)?;
     let k_now = h.dose_mg.len() - 1;
     let end = k_now + days as usize * ctl.settings().samples_per_day();
-    let mut events: Vec<Event> = Event::infeasible_reference(&feasibility)
-        .into_iter()
-        .collect();
+    let mut events = Event::of_design(&feasibility, ctl.settings());
     let mut planned = vec![];
     for k in 0..end {
         let history = k < k_now || (k == k_now && h.dosed[k]);

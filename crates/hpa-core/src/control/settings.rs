@@ -3,15 +3,19 @@
 //! noise). The controller never reads the scenario: a real patient has none.
 
 use super::estimator::EstimatorConfig;
-use super::quantize::Quantize;
+use super::quantize::{Quantize, floor_to_step};
 use crate::design::linearize::check_ts;
 use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
-use crate::error::{HpaError, Result};
+use crate::error::{HpaError, Result, readable};
 use crate::model::State;
 use crate::model::circadian::DAY_MIN;
 
 /// Longest closed loop accepted [days].
 pub const MAX_DAYS: u32 = 730;
+
+/// Smallest and largest weights accepted (w_y; w_u may also be 0).
+pub const MIN_WEIGHT: f64 = 1e-6;
+pub const MAX_WEIGHT: f64 = 1e6;
 
 /// Longest prediction horizon accepted [min] (7 days).
 pub const MAX_HORIZON_MIN: f64 = 7.0 * 1440.0;
@@ -202,16 +206,26 @@ impl ControllerSettings {
     }
 
     fn validate_weights(&self) -> Result<()> {
-        if !(self.w_y.is_finite() && self.w_y > 0.0) {
+        // Only the ratio w_u/w_y shapes the answer (the QP's cost is scaled); beyond these
+        // bounds the two terms differ by more than the solver's 1e-10 tolerances can resolve.
+        if !(self.w_y.is_finite() && (MIN_WEIGHT..=MAX_WEIGHT).contains(&self.w_y)) {
             return Err(HpaError::input(
                 "w-y",
-                format!("{}; expected a weight > 0", self.w_y),
+                format!(
+                    "{}; expected a weight from {MIN_WEIGHT:e} to {MAX_WEIGHT:e}",
+                    readable(self.w_y)
+                ),
             ));
         }
-        if !(self.w_u.is_finite() && self.w_u >= 0.0) {
+        if !(self.w_u.is_finite()
+            && (self.w_u == 0.0 || (MIN_WEIGHT..=MAX_WEIGHT).contains(&self.w_u)))
+        {
             return Err(HpaError::input(
                 "w-u",
-                format!("{}; expected a weight >= 0", self.w_u),
+                format!(
+                    "{}; expected 0 or a weight from {MIN_WEIGHT:e} to {MAX_WEIGHT:e}",
+                    readable(self.w_u)
+                ),
             ));
         }
         Ok(())
@@ -240,8 +254,34 @@ impl ControllerSettings {
                     format!("{v} mg; expected 0 to {MAX_INPUT_DOSE_MG} mg"),
                 ));
             }
+            // A limit between 0 and one step: no dose could ever be given, silently.
+            let q = self.dose_step_mg;
+            if self.quantize != Quantize::None && v > 0.0 && v < q * (1.0 - 1e-9) {
+                return Err(HpaError::input(
+                    flag,
+                    format!(
+                        "{v} mg is below the dose step of {q} mg, so no dose could ever be \
+                         given; expected 0 (no doses at all) or at least one step"
+                    ),
+                ));
+            }
         }
         Ok(())
+    }
+
+    /// The most that can be given per day under every limit [mg]: min(daily maximum, dosing
+    /// times × per-dose maximum), each dose and the total in whole steps unless quantization is
+    /// `none`.
+    pub fn deliverable_daily_mg(&self) -> f64 {
+        let n = self.dose_times_min.len() as f64;
+        match self.quantize {
+            Quantize::None => self.daily_max_mg.min(n * self.max_dose_mg),
+            _ => {
+                let q = self.dose_step_mg;
+                let per_dose = floor_to_step(self.max_dose_mg, q);
+                floor_to_step(self.daily_max_mg.min(n * per_dose), q).min(self.daily_max_mg)
+            }
+        }
     }
 }
 

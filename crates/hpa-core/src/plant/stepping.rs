@@ -2,7 +2,7 @@
 //! the next sample, recording every minute (a wrapper over [`Plant`]).
 
 use crate::dosing::DoseModel;
-use crate::error::Result;
+use crate::error::{HpaError, Result, readable};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
 use crate::plant::simulate::{Plant, PlantState, Trajectory};
@@ -24,7 +24,8 @@ impl<'a> SteppingPlant<'a> {
         dose_model: DoseModel,
         x0: State,
         expected_minutes: usize,
-    ) -> Self {
+    ) -> Result<Self> {
+        check_plausible(patient, "closed loop", 0.0, &x0, 0.0)?;
         let mut trajectory = Trajectory::default();
         for v in [
             &mut trajectory.t_min,
@@ -35,12 +36,12 @@ impl<'a> SteppingPlant<'a> {
             v.reserve(expected_minutes);
         }
         trajectory.x.reserve(expected_minutes);
-        SteppingPlant {
+        Ok(SteppingPlant {
             plant: Plant::new(patient, dose_model),
             state: PlantState::new(x0),
             t_min: 0.0,
             trajectory,
-        }
+        })
     }
 
     /// Cortisol now [µg/dL], before any dose at this instant.
@@ -61,8 +62,10 @@ impl<'a> SteppingPlant<'a> {
             .collect();
         let (states, end) = self.plant.advance(self.state, t, t_next_min, &inside)?;
         for (ti, s) in inside.iter().zip(states) {
+            check_plausible(patient, "closed loop", *ti, &s.x, s.gut_mg)?;
             self.trajectory.push(patient, *ti, s, 0.0);
         }
+        check_plausible(patient, "closed loop", t_next_min, &end.x, end.gut_mg)?;
         self.state = end;
         self.t_min = t_next_min;
         Ok(())
@@ -74,4 +77,48 @@ impl<'a> SteppingPlant<'a> {
         self.trajectory.push(patient, self.t_min, self.state, 0.0);
         self.trajectory
     }
+}
+
+/// Largest hormone levels taken as physiology: CRH and ACTH [pg/mL], cortisol [µg/dL] (the
+/// highest measured serum cortisol is about 100 µg/dL; these bounds are far above any), and
+/// hydrocortisone in the gut [mg].
+pub const PLAUSIBLE_MAX: [f64; 4] = [1e6, 1e6, 1e4, 1e4];
+
+/// Check that a state of `patient` at `t_min` is finite and not absurd; the error names the
+/// state, the time and the parameters most changed from the preset (their likely cause).
+pub fn check_plausible(
+    patient: &Patient,
+    what: &str,
+    t_min: f64,
+    x: &State,
+    gut_mg: f64,
+) -> Result<()> {
+    let names = ["CRH", "ACTH", "cortisol", "gut content"];
+    let units = ["pg/mL", "pg/mL", "µg/dL", "mg"];
+    let values = [x[0], x[1], x[2], gut_mg];
+    let Some(i) = (0..4).find(|&i| !(values[i].is_finite() && values[i].abs() <= PLAUSIBLE_MAX[i]))
+    else {
+        return Ok(());
+    };
+    let changed = patient.changed_from_preset(3);
+    let cause = if changed.is_empty() {
+        format!("the {} preset itself", patient.preset.name())
+    } else {
+        format!(
+            "the parameters furthest from the {} preset: {}",
+            patient.preset.name(),
+            changed.join(", ")
+        )
+    };
+    Err(HpaError::numerical(
+        what,
+        format!(
+            "{} reached {} {} at t = {t_min} min (above {} {}, outside any physiology); check {cause}",
+            names[i],
+            readable(values[i]),
+            units[i],
+            readable(PLAUSIBLE_MAX[i]),
+            units[i]
+        ),
+    ))
 }

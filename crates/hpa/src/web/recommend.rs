@@ -445,7 +445,7 @@ fn warnings_for(
             "Goal not reachable: its daily mean of {} µg/dL cannot be sustained with at most {} mg \
              a day; the highest sustainable daily-mean cortisol is about {:.1} µg/dL. Lower the \
              goal or, if clinically justified, raise the daily maximum.",
-            goal.daily_mean_ug_dl, cfg.daily_max_mg, res.highest_sustainable_ug_dl
+            goal.daily_mean_ug_dl, res.deliverable_daily_mg, res.highest_sustainable_ug_dl
         ));
     }
     let mut at_dose: BTreeMap<String, Vec<u32>> = BTreeMap::new();

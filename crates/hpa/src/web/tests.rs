@@ -694,3 +694,49 @@ fn only_loopback_host_names_pass_the_rebinding_guard() {
         assert!(!loopback_host(bad), "{bad:?}");
     }
 }
+
+#[tokio::test]
+async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
+    // A per-dose maximum below the dose step: 400 naming the field.
+    let v = bad(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 1}),
+        "max_dose_mg",
+    )
+    .await;
+    assert!(
+        v["error"].as_str().unwrap().contains("below the dose step"),
+        "{v}"
+    );
+    // A maximum of 0 is legal: feasible false and a warning that no dose can be given.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 0, "compare": false}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["feasible"], false);
+    let warned = v["warnings"].as_array().unwrap();
+    assert!(
+        warned
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("NO DOSE CAN BE GIVEN")),
+        "{v}"
+    );
+    // One dosing time: feasibility counts it.
+    let (_, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "dose_times": "08:00", "compare": false}),
+    )
+    .await;
+    assert_eq!(v["feasible"], false, "{v}");
+    assert!(v["schedule"][0]["qp_status"] == "solved", "{v}");
+    // Nc = 1e300: 422 naming the parameter, not 200 with rmse null.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "params": {"Nc": 1e300}}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("Nc = 1e300"), "{v}");
+}
