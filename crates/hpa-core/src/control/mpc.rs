@@ -113,7 +113,9 @@ fn constraints(
         } else {
             0.0
         };
-        let bound = (cfg.daily_max_mg - given).max(0.0);
+        // What rounding leaves of a used-up allowance (1e-11 mg) is nothing.
+        let left = cfg.daily_max_mg - given;
+        let bound = if left < 1e-6 { 0.0 } else { left };
         if row.iter().sum::<f64>() * cfg.max_dose_mg > bound {
             rows.push((row, bound));
         }

@@ -154,6 +154,10 @@ impl Qp {
                 "non-finite problem data",
             ));
         }
+        let fixed = self.fixed_at_zero();
+        if fixed.iter().any(|f| *f) {
+            return self.solve_reduced(&fixed);
+        }
         let sc = Scaling::new(self);
         let first = DefaultSettings::<f64> {
             verbose: false,
@@ -191,6 +195,75 @@ impl Qp {
             ));
         }
         Ok(b)
+    }
+
+    /// Variables the constraints force to 0 (or, to 1e-9 of the largest bound, nearly so):
+    /// those of a row `Σ aᵢⱼ·vⱼ ≤ bᵢ` with bᵢ ≤ 0 and every aᵢⱼ > 0 on variables that are
+    /// ≥ 0 (a day whose allowance is used up). Such a
+    /// feasible set has no interior, and one of width 1e-11 mg (an allowance left over by
+    /// rounding) made both attempts fail.
+    fn fixed_at_zero(&self) -> Vec<bool> {
+        let (m, n) = self.a.shape();
+        let nonzeros = |i: usize| (0..n).filter(move |&j| self.a[(i, j)] != 0.0);
+        let mut nonneg = vec![false; n];
+        for i in 0..m {
+            if let [j] = nonzeros(i).collect::<Vec<_>>()[..]
+                && self.a[(i, j)] < 0.0
+                && self.b[i] >= 0.0
+            {
+                nonneg[j] = nonneg[j] || self.b[i] == 0.0;
+            }
+        }
+        // A bound within 1e-9 of the largest is 0 for this purpose (fixing at 0 stays feasible).
+        let tiny = 1e-9 * self.b.amax().max(1.0);
+        let mut fixed = vec![false; n];
+        for i in 0..m {
+            let cols: Vec<usize> = nonzeros(i).collect();
+            if self.b[i] <= tiny
+                && !cols.is_empty()
+                && cols.iter().all(|&j| self.a[(i, j)] > 0.0 && nonneg[j])
+            {
+                for j in cols {
+                    fixed[j] = true;
+                }
+            }
+        }
+        fixed
+    }
+
+    /// Solve over the variables not fixed at 0 (they are 0 in the answer; the multipliers of
+    /// the rows that only held fixed variables are reported as 0).
+    fn solve_reduced(&self, fixed: &[bool]) -> Result<QpSolution> {
+        let free: Vec<usize> = (0..fixed.len()).filter(|&j| !fixed[j]).collect();
+        let rows: Vec<usize> = (0..self.b.len())
+            .filter(|&i| free.iter().any(|&j| self.a[(i, j)] != 0.0))
+            .collect();
+        let mut v = DVector::zeros(fixed.len());
+        let mut dual = DVector::zeros(self.b.len());
+        if free.is_empty() {
+            return Ok(QpSolution {
+                v,
+                dual,
+                iterations: 0,
+                solve_time_s: 0.0,
+                status: QpStatus::Solved,
+                attempts: 1,
+            });
+        }
+        let reduced = Qp {
+            h: DMatrix::from_fn(free.len(), free.len(), |r, c| self.h[(free[r], free[c])]),
+            g: DVector::from_fn(free.len(), |r, _| self.g[free[r]]),
+            a: DMatrix::from_fn(rows.len(), free.len(), |r, c| self.a[(rows[r], free[c])]),
+            b: DVector::from_fn(rows.len(), |r, _| self.b[rows[r]]),
+        };
+        let sol = reduced.solve()?;
+        for (k, &j) in free.iter().enumerate() {
+            v[j] = sol.v[k];
+        }
+        for (k, &i) in rows.iter().enumerate() {
+            dual[i] = sol.dual[k];
+        }
+        Ok(QpSolution { v, dual, ..sol })
     }
 
     /// One Clarabel solve of the scaled problem, mapped back.
@@ -369,6 +442,34 @@ mod tests {
             qp.solve_scaled(&unit, failed).unwrap().status,
             QpStatus::Failed
         );
+    }
+
+    #[test]
+    fn a_used_up_allowance_fixes_its_doses_at_zero_and_the_rest_is_solved() {
+        // Two doses, a box of 15 mg each, and a day row v0 ≤ 2.9e-11 (what rounding left of
+        // the day's allowance): both attempts failed on this before the presolve.
+        let h = DMatrix::from_row_slice(2, 2, &[9.4, 2.0, 2.0, 8.0]);
+        let g = DVector::from_column_slice(&[-35.5, -40.0]);
+        let mut a = DMatrix::zeros(5, 2);
+        let mut b = DVector::zeros(5);
+        for i in 0..2 {
+            a[(i, i)] = -1.0;
+            a[(2 + i, i)] = 1.0;
+            b[2 + i] = 15.0;
+        }
+        a[(4, 0)] = 1.0;
+        b[4] = 2.9e-11;
+        let qp = Qp { h, g, a, b };
+        let s = qp.solve().unwrap();
+        // v0 = 0; v1 minimizes 4·v1² − 40·v1: 5 mg.
+        assert_eq!(s.v[0], 0.0);
+        assert!((s.v[1] - 5.0).abs() < 1e-8, "{}", s.v);
+        assert_eq!(s.status, QpStatus::Solved);
+        // Everything fixed: the zero answer without a solve.
+        let mut all = qp.clone();
+        all.a[(4, 1)] = 1.0;
+        let s = all.solve().unwrap();
+        assert_eq!((s.v.amax(), s.iterations), (0.0, 0));
     }
 
     #[test]
