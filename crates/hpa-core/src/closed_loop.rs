@@ -105,6 +105,9 @@ pub fn run_closed_loop(
         decisions.extend(step.decision);
         events.extend(step.events);
     }
+    let totals = ctl.daily_totals_mg();
+    events.extend(Event::no_dose_days(totals, &decisions, &feas, settings));
+    events.extend(Event::outside_guideline(totals));
     let trajectory = plant.finish();
     let reference_ug_dl: Vec<f64> = trajectory
         .t_min
@@ -327,5 +330,63 @@ mod tests {
             assert_ne!(x.cortisol_ug_dl, y.cortisol_ug_dl, "{x:?} {y:?}");
         }
         assert_ne!(a.estimates, c.estimates);
+    }
+
+    #[test]
+    fn a_daily_minimum_is_kept_like_the_maximum_and_totals_outside_the_guideline_are_said() {
+        // A low reference wants about 10 mg/day; a 20-mg minimum lifts every day to it.
+        let p = Patient::preset(Preset::Primary);
+        let r = Reference::Constant(4.0);
+        let free = run(&p, &ControllerSettings::recommended(), &r, 3);
+        assert!(
+            free.daily_totals_mg[1..].iter().all(|t| *t < 15.0),
+            "{:?}",
+            free.daily_totals_mg
+        );
+        let guideline = free.events.iter().find_map(|e| match e {
+            Event::OutsideGuideline { days } => Some(days.clone()),
+            _ => None,
+        });
+        assert_eq!(guideline.unwrap()[0].0, 2, "{:?}", free.events);
+        for base in [
+            ControllerSettings::paper(),
+            ControllerSettings::recommended(),
+        ] {
+            for quantize in [Quantize::Round, Quantize::Exact, Quantize::None] {
+                let s = ControllerSettings {
+                    daily_min_mg: 20.0,
+                    quantize,
+                    ..base.clone()
+                };
+                let res = run(&p, &s, &r, 3);
+                for t in &res.daily_totals_mg {
+                    assert!(
+                        *t >= 20.0 && *t <= 30.0,
+                        "{quantize:?}: {:?}",
+                        res.daily_totals_mg
+                    );
+                }
+                assert_eq!(res.solver.fallbacks, 0);
+                assert!(res.decisions.iter().all(|d| d.dose_mg <= 15.0));
+            }
+        }
+        // 22 mg in 5-mg steps is reached as 25; a minimum the limits cannot give is refused.
+        let s = ControllerSettings {
+            daily_min_mg: 22.0,
+            ..ControllerSettings::recommended()
+        };
+        assert!(
+            run(&p, &s, &r, 2)
+                .daily_totals_mg
+                .iter()
+                .all(|t| *t >= 25.0)
+        );
+        let two = ControllerSettings {
+            daily_min_mg: 30.0,
+            dose_times_min: vec![480.0],
+            ..ControllerSettings::recommended()
+        };
+        let e = run_closed_loop(&p, &two, &Scenario::paper(1), &r).unwrap_err();
+        assert!(e.to_string().contains("at most 15 mg a day"), "{e}");
     }
 }

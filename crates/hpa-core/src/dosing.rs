@@ -12,6 +12,10 @@ use crate::error::{HpaError, Result};
 use crate::model::circadian::DAY_MIN;
 use crate::patient::DoseParams;
 
+/// The Endocrine Society guideline's range of hydrocortisone per day in adrenal insufficiency
+/// [mg/day] (Bornstein et al. 2016: 15–25 mg/day in two or three doses).
+pub const GUIDELINE_DAILY_MG: [f64; 2] = [15.0, 25.0];
+
 /// Largest single dose accepted as input [mg]; anything above is an input error, not a regimen.
 pub const MAX_INPUT_DOSE_MG: f64 = 500.0;
 

@@ -117,7 +117,9 @@ fn check_not_silently_empty(
         let said = r.events.iter().any(|e| {
             matches!(
                 e,
-                Event::NoDosePossible { .. } | Event::InfeasibleReference { .. }
+                Event::NoDosePossible { .. }
+                    | Event::InfeasibleReference { .. }
+                    | Event::NoDoseDays { .. }
             )
         });
         prop_assert!(
@@ -177,6 +179,7 @@ proptest! {
         q in prop_oneof![Just(2.5f64), Just(5.0)],
         max_dose in prop_oneof![Just(0.0f64), 0.0f64..25.0],
         daily_max in prop_oneof![Just(0.0f64), 0.0f64..50.0],
+        daily_min in prop_oneof![Just(0.0f64), 0.0f64..40.0],
         mask in 1u32..(1 << 24),
         horizon_h in 1usize..48,
         nc in 1usize..8,
@@ -189,16 +192,25 @@ proptest! {
             Some(s) => scaled_patient(preset, s, Some(&["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"])),
             None => Patient::preset(preset),
         };
-        let s = settings(paper, quantize, q, max_dose, daily_max, mask, horizon_h, nc, w_u, oral);
+        let mut s = settings(paper, quantize, q, max_dose, daily_max, mask, horizon_h, nc, w_u, oral);
+        s.daily_min_mg = daily_min;
         let scenario = Scenario { assay_noise_sd_ug_dl: noise, noise_seed: seed, ..Scenario::paper(2) };
         let below_step = |v: f64| v > 0.0 && v < q;
         match run_closed_loop(&p, &s, &scenario, &r) {
+            Err(HpaError::InvalidInput { what, .. }) if what == "daily-min-mg" => {
+                // Refused only when the limits cannot give it.
+                let out_of_reach = daily_min > daily_max || s.daily_min_reached_mg() > s.deliverable_daily_mg() + 1e-9;
+                prop_assert!(out_of_reach, "{daily_min} refused under {:?}", s);
+            }
             Err(HpaError::InvalidInput { what, .. }) => {
                 prop_assert!(quantize != Quantize::None && (below_step(max_dose) || below_step(daily_max)), "{what}");
             }
             Err(e) => prop_assert!(false, "{e}"),
             Ok(res) => {
                 check_limits(&res, &s)?;
+                for t in &res.daily_totals_mg {
+                    prop_assert!(*t >= s.daily_min_reached_mg() - 1e-9, "total {} below the minimum {}", t, daily_min);
+                }
                 check_not_silently_empty(&res, &p, &r)?;
             }
         }
@@ -280,6 +292,10 @@ fn qp_fallbacks_are_rare_over_the_whole_random_domain() {
             if rng.next() < 0.5 { 0.0 } else { rng.next() },
             rng.next() < 0.3,
         );
+        let mut s = s;
+        if rng.next() < 0.3 {
+            s.daily_min_mg = rng.next() * s.deliverable_daily_mg();
+        }
         let r = match rng.below(3) {
             0 => Reference::Constant(rng.next() * 25.0),
             1 => Reference::Sin,

@@ -19,14 +19,14 @@ use super::estimator::Kalman;
 use super::events::Event;
 use super::mpc::{HorizonData, MpcProblem, build_problem};
 use super::qp::{QpSolution, QpStatus};
-use super::quantize::{Quantize, exact_search, floor_to_step, round_dose};
+use super::quantize::{Quantize, ceil_to_step, exact_search, floor_to_step, round_dose};
 use super::reference::Reference;
 use super::settings::{ControllerSettings, OperatingPointChoice};
 use crate::design::feasibility::Feasibility;
 use crate::design::linearize::{
     DesignModel, linearize_at, linearize_untreated, treated_operating_point,
 };
-use crate::dosing::check_dose_mg;
+use crate::dosing::{MAX_INPUT_DOSE_MG, check_dose_mg};
 use crate::error::{HpaError, Result};
 use crate::model::CORTISOL;
 use crate::model::circadian::DAY_MIN;
@@ -332,7 +332,7 @@ impl Controller {
     }
 
     /// The QP over the horizon from sample k.
-    fn problem(&self, k: usize) -> MpcProblem {
+    fn problem(&self, k: usize, with_minimums: bool) -> MpcProblem {
         let (ts, per_day, np) = (self.settings.ts_min, self.per_day, self.settings.horizon);
         let t_k = k as f64 * ts;
         let day = k / per_day;
@@ -348,6 +348,7 @@ impl Controller {
             opportunity_days: vec![],
             current_day: day,
             given_today_mg: self.daily_mg[day],
+            day_minimums: vec![],
         };
         for i in 0..np {
             if self.is_dose[(k + i) % per_day] {
@@ -355,14 +356,80 @@ impl Controller {
                 h.opportunity_days.push((k + i) / per_day);
             }
         }
+        if with_minimums {
+            h.day_minimums = self.day_minimums(k, &h.opportunity_days);
+        }
         build_problem(&self.kal, &self.settings, &h)
+    }
+
+    /// For a daily minimum: (day, what must still be given) for each day of the horizon from
+    /// sample k whose remaining opportunities all lie in the horizon, capped at what those
+    /// opportunities can give.
+    fn day_minimums(&self, k: usize, opportunity_days: &[usize]) -> Vec<(usize, f64)> {
+        let s = &self.settings;
+        if s.daily_min_mg <= 0.0 {
+            return vec![];
+        }
+        let last_slot = (0..self.per_day)
+            .rev()
+            .find(|&i| self.is_dose[i])
+            .unwrap_or(0);
+        let mut days = opportunity_days.to_vec();
+        days.dedup();
+        days.into_iter()
+            .filter(|&d| d * self.per_day + last_slot < k + s.horizon)
+            .map(|d| {
+                let given = self.daily_mg.get(d).copied().unwrap_or(0.0);
+                let n = opportunity_days.iter().filter(|&&od| od == d).count() as f64;
+                let need = (s.daily_min_reached_mg() - given).max(0.0);
+                (d, need.min(n * self.per_dose_cap_mg()))
+            })
+            .collect()
+    }
+
+    /// Largest dose one opportunity can give: the per-dose maximum, in whole steps unless
+    /// quantization is `none` [mg].
+    fn per_dose_cap_mg(&self) -> f64 {
+        let s = &self.settings;
+        match s.quantize {
+            Quantize::None => s.max_dose_mg,
+            _ => floor_to_step(s.max_dose_mg, s.dose_step_mg),
+        }
+    }
+
+    /// The least dose at dosing sample k that still lets today reach the daily minimum with the
+    /// day's later opportunities at their cap [mg] (a step multiple unless `none`).
+    fn lower_bound_mg(&self, k: usize) -> f64 {
+        let s = &self.settings;
+        if s.daily_min_mg <= 0.0 {
+            return 0.0;
+        }
+        let (day, slot) = (k / self.per_day, k % self.per_day);
+        let later = ((slot + 1)..self.per_day)
+            .filter(|&i| self.is_dose[i])
+            .count() as f64;
+        let need = s.daily_min_reached_mg() - self.daily_mg[day] - later * self.per_dose_cap_mg();
+        match s.quantize {
+            // The least r with given + r ≥ minimum in floating point, as the allowance is the
+            // largest r with given + r ≤ maximum.
+            Quantize::None if later == 0.0 => {
+                let (min, given) = (s.daily_min_reached_mg(), self.daily_mg[day]);
+                let mut r = need.max(0.0);
+                while r < MAX_INPUT_DOSE_MG && given + r < min {
+                    r = f64::from_bits(r.to_bits() + 1);
+                }
+                r
+            }
+            Quantize::None => need.max(0.0),
+            _ => ceil_to_step(need, s.dose_step_mg),
+        }
     }
 
     /// The decision at dosing sample k.
     fn decide(&mut self, k: usize, events: &mut Vec<Event>) -> DoseDecision {
         let t_k = k as f64 * self.settings.ts_min;
         let day = k / self.per_day;
-        let problem = self.problem(k);
+        let mut problem = self.problem(k, true);
         let limit = self.settings.max_dose_mg.min(remaining_allowance_mg(
             self.settings.daily_max_mg,
             self.daily_mg[day],
@@ -379,7 +446,22 @@ impl Controller {
             day: day as u32 + 1,
             clock_min: clock,
         };
-        let solved = problem.qp.solve();
+        let lower = self.lower_bound_mg(k);
+        if lower > limit {
+            events.push(Event::DailyMinimumUnreachable {
+                day: day as u32 + 1,
+                daily_min_mg: self.settings.daily_min_mg,
+                given_mg: self.daily_mg[day],
+            });
+        }
+        let mut solved = problem.qp.solve();
+        if solved.is_err() && self.settings.daily_min_mg > 0.0 {
+            // Blocking ties doses of different days together, so the minimum of one day and the
+            // maximum of another can leave no (or no interior) point; the QP then plans without
+            // the minimums and the final guard keeps them.
+            problem = self.problem(k, false);
+            solved = problem.qp.solve();
+        }
         let (status, iterations, attempts) = match &solved {
             Ok(s) => (s.status, s.iterations, s.attempts),
             Err(_) => (QpStatus::Failed, 0, 2),
@@ -396,7 +478,7 @@ impl Controller {
             day: day as u32 + 1,
             clock_min: clock,
             t_min: t_k,
-            dose_mg: guard(raw, limit, &self.settings),
+            dose_mg: guard(raw, lower, limit, &self.settings),
             continuous_mg: continuous,
             fallback,
             qp_status: status,
@@ -505,20 +587,31 @@ fn remaining_allowance_mg(daily_max_mg: f64, given_mg: f64) -> f64 {
     r
 }
 
-/// The final guard: a dose in [0, limit], a multiple of q unless quantization is `none` (to
-/// rounding: the multiple is capped at `limit` itself when the two differ by an ulp).
-fn guard(dose: f64, limit: f64, cfg: &ControllerSettings) -> f64 {
+/// The final guard: a dose in [lower, limit] (the limit wins when they cross: a maximum is never
+/// broken for a minimum), a multiple of q unless quantization is `none` (to rounding: the
+/// multiple is capped at `limit` itself when the two differ by an ulp). `lower` is 0 without a
+/// daily minimum and a multiple of q otherwise.
+fn guard(dose: f64, lower: f64, limit: f64, cfg: &ControllerSettings) -> f64 {
     let limit = limit.max(0.0);
     let d = if dose.is_finite() {
         dose.clamp(0.0, limit)
     } else {
         0.0
     };
-    match cfg.quantize {
+    let d = match cfg.quantize {
         Quantize::None => d,
         _ => floor_to_step(d, cfg.dose_step_mg)
             .min(floor_to_step(limit, cfg.dose_step_mg))
             .min(limit),
+    };
+    if lower > d {
+        let cap = match cfg.quantize {
+            Quantize::None => limit,
+            _ => floor_to_step(limit, cfg.dose_step_mg).min(limit),
+        };
+        d.max(lower.min(cap))
+    } else {
+        d
     }
 }
 
@@ -560,7 +653,7 @@ mod tests {
         ));
         let (raw, cont, fb) = decide(&cfg, &tiny_problem(), failed, &ctx, &mut stats, &mut events);
         assert!(fb && cont.is_nan() && raw == 15.0);
-        assert_eq!(guard(raw, ctx.limit_mg, &cfg), 5.0);
+        assert_eq!(guard(raw, 0.0, ctx.limit_mg, &cfg), 5.0);
         assert_eq!((stats.failures, stats.fallbacks), (1, 1));
         let note = events[0].to_string();
         assert!(
@@ -591,7 +684,7 @@ mod tests {
                 1e9,
             ] {
                 for limit in [-1.0, 0.0, 3.0, 12.0, 15.0] {
-                    let d = guard(raw, limit, &cfg);
+                    let d = guard(raw, 0.0, limit, &cfg);
                     assert!(
                         d.is_finite() && d >= 0.0 && d <= limit.max(0.0),
                         "{q:?} {raw} {limit} → {d}"
@@ -654,6 +747,34 @@ mod tests {
         assert!(s.decision.is_some() && s.dose_mg <= 5.0, "{s:?}");
         assert!(c.step(f64::NAN, None).is_err());
         assert!(c.step(900.0, Some(f64::INFINITY)).is_err());
+    }
+
+    #[test]
+    fn a_daily_minimum_out_of_reach_after_missed_doses_is_said_and_the_maximum_kept() {
+        let p = Patient::preset(Preset::Primary);
+        let s = ControllerSettings {
+            daily_min_mg: 25.0,
+            ..ControllerSettings::paper()
+        };
+        let (mut c, _) = Controller::new(&p, s, Reference::Constant(3.0)).unwrap();
+        let mut last = None;
+        for k in 0..=20 {
+            let step = c.step(60.0 * k as f64, Some(3.0)).unwrap();
+            if step.decision.is_some() && k < 20 {
+                c.record_dose(0.0).unwrap(); // missed
+            }
+            last = Some(step);
+        }
+        let s = last.unwrap();
+        assert_eq!(s.dose_mg, 15.0, "{s:?}");
+        assert!(
+            matches!(
+                s.events[..],
+                [Event::DailyMinimumUnreachable { day: 1, .. }]
+            ),
+            "{:?}",
+            s.events
+        );
     }
 
     #[test]

@@ -3,11 +3,13 @@
 
 use std::fmt;
 
+use super::controller::DoseDecision;
 use super::quantize::Quantize;
 use super::settings::ControllerSettings;
 use crate::design::feasibility::Feasibility;
-use crate::dosing::format_clock;
+use crate::dosing::{GUIDELINE_DAILY_MG, format_clock};
 use crate::error::HpaError;
+use crate::error::readable;
 
 /// Something a user of a recommendation must be told.
 #[derive(Debug, Clone, PartialEq)]
@@ -44,6 +46,28 @@ pub enum Event {
         /// The previous day's dose the fallback repeated, before the final guard [mg].
         fallback_mg: f64,
     },
+    /// The doses taken so far leave today's minimum out of reach under the maxima (which win).
+    DailyMinimumUnreachable {
+        day: u32,
+        daily_min_mg: f64,
+        /// Taken that day before the decision [mg].
+        given_mg: f64,
+    },
+    /// Days without any dose although the limits allow doses and the reference lies above the
+    /// untreated patient (the quantizer rounded every small optimum to 0).
+    NoDoseDays {
+        /// Calendar days from 1.
+        days: Vec<u32>,
+        /// Largest continuous optimum of those days' decisions [mg].
+        largest_continuous_mg: f64,
+        /// Dose step [mg].
+        dose_step_mg: f64,
+    },
+    /// Days whose total lies outside the guideline's 15–25 mg/day (Bornstein et al. 2016).
+    OutsideGuideline {
+        /// (calendar day from 1, total [mg]) of each such day.
+        days: Vec<(u32, f64)>,
+    },
     /// An `exact` search hit its node cap and `round` decided (reported the first time only).
     ExactCapped {
         day: u32,
@@ -54,6 +78,44 @@ pub enum Event {
 }
 
 impl Event {
+    /// The days of `daily_totals_mg` without any dose, when the limits allow doses and the
+    /// reference lies above the untreated patient: not a silent plan.
+    pub fn no_dose_days(
+        daily_totals_mg: &[f64],
+        decisions: &[DoseDecision],
+        f: &Feasibility,
+        s: &ControllerSettings,
+    ) -> Option<Event> {
+        if f.deliverable_daily_mg <= 0.0 || f.reference_mean_ug_dl <= f.untreated_ug_dl {
+            return None;
+        }
+        let days: Vec<u32> = (0..daily_totals_mg.len())
+            .filter(|&d| daily_totals_mg[d] == 0.0)
+            .map(|d| d as u32 + 1)
+            .collect();
+        let largest = decisions
+            .iter()
+            .filter(|d| days.contains(&d.day) && d.continuous_mg.is_finite())
+            .fold(0.0f64, |m, d| m.max(d.continuous_mg));
+        (!days.is_empty()).then_some(Event::NoDoseDays {
+            days,
+            largest_continuous_mg: largest,
+            dose_step_mg: s.dose_step_mg,
+        })
+    }
+
+    /// The days of `daily_totals_mg` (day 1 first) outside the guideline's range, if any.
+    pub fn outside_guideline(daily_totals_mg: &[f64]) -> Option<Event> {
+        let [lo, hi] = GUIDELINE_DAILY_MG;
+        let days: Vec<(u32, f64)> = daily_totals_mg
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| **t < lo - 1e-9 || **t > hi + 1e-9)
+            .map(|(i, t)| (i as u32 + 1, *t))
+            .collect();
+        (!days.is_empty()).then_some(Event::OutsideGuideline { days })
+    }
+
     /// What the design must report: that no dose can be given, that the reference cannot be
     /// sustained.
     pub fn of_design(f: &Feasibility, s: &ControllerSettings) -> Vec<Event> {
@@ -124,6 +186,39 @@ impl fmt::Display for Event {
                 "day {day} {}: {error}; fallback: repeated the previous day's {fallback_mg} mg at this time, within the limits",
                 format_clock(*clock_min)
             ),
+            Event::DailyMinimumUnreachable {
+                day,
+                daily_min_mg,
+                given_mg,
+            } => write!(
+                f,
+                "day {day}: the daily minimum of {daily_min_mg} mg cannot be reached with {given_mg} mg taken so far and the per-dose and daily maxima; the maxima are kept"
+            ),
+            Event::NoDoseDays {
+                days,
+                largest_continuous_mg,
+                dose_step_mg,
+            } => {
+                let list: Vec<String> = days.iter().map(u32::to_string).collect();
+                write!(
+                    f,
+                    "NO DOSE on day {} although the goal lies above the untreated patient: every optimal dose (at most {} mg) was rounded to 0 in {dose_step_mg}-mg steps; `exact` quantization or a smaller step can dose",
+                    list.join(", "),
+                    readable((largest_continuous_mg * 1e3).round() / 1e3)
+                )
+            }
+            Event::OutsideGuideline { days } => {
+                let [lo, hi] = GUIDELINE_DAILY_MG;
+                let list: Vec<String> = days
+                    .iter()
+                    .map(|(d, t)| format!("day {d} {t} mg"))
+                    .collect();
+                write!(
+                    f,
+                    "daily total outside the guideline's {lo}–{hi} mg/day of hydrocortisone (Endocrine Society, Bornstein et al. 2016): {}",
+                    list.join(", ")
+                )
+            }
             Event::ExactCapped {
                 day,
                 clock_min,

@@ -175,6 +175,31 @@ pub fn next_doses(
             events.extend(step.events);
         }
     }
+    // The guideline's range, for the days whose every dose is taken or planned by the end.
+    let per_day = ctl.settings().samples_per_day();
+    let last_dose = ctl
+        .settings()
+        .dose_times_min
+        .iter()
+        .fold(0.0f64, |a, b| a.max(*b));
+    let last_slot = (last_dose / ts).round() as usize;
+    let totals: Vec<f64> = ctl
+        .daily_totals_mg()
+        .iter()
+        .enumerate()
+        .map(|(d, t)| {
+            let covered = d >= k_now / per_day && d * per_day + last_slot < end;
+            if covered { *t } else { f64::NAN }
+        })
+        .collect();
+    // A day not covered is NaN: never outside the range, never without a dose.
+    events.extend(Event::no_dose_days(
+        &totals,
+        &planned,
+        &feasibility,
+        ctl.settings(),
+    ));
+    events.extend(Event::outside_guideline(&totals));
     Ok(NextDoses {
         now_t_min: k_now as f64 * ts,
         doses: planned,

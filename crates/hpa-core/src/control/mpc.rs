@@ -41,6 +41,9 @@ pub struct HorizonData<'a> {
     /// Calendar day of sample k and the doses already given on it [mg].
     pub current_day: usize,
     pub given_today_mg: f64,
+    /// (calendar day, what must still be given that day [mg]) for the days with a daily minimum
+    /// whose remaining opportunities all lie in the horizon.
+    pub day_minimums: Vec<(usize, f64)>,
 }
 
 /// Build the QP for the estimate in `kal` and the horizon data `h`.
@@ -120,6 +123,18 @@ fn constraints(
             rows.push((row, bound));
         }
     }
+    // Daily minimums: −(given that day + planned) ≤ −minimum.
+    for &(d, need) in &h.day_minimums {
+        if need > 0.0 {
+            let mut row = vec![0.0; nv];
+            for (o, &od) in h.opportunity_days.iter().enumerate() {
+                if od == d {
+                    row[blocking[o]] -= 1.0;
+                }
+            }
+            rows.push((row, -need));
+        }
+    }
     let m = 2 * nv + rows.len();
     let mut a = DMatrix::zeros(m, nv);
     let mut b = DVector::zeros(m);
@@ -176,6 +191,7 @@ mod tests {
             opportunity_days: vec![0, 0, 0, 1],
             current_day: 0,
             given_today_mg: 5.0,
+            day_minimums: vec![],
         };
         (kal, cfg, known, h)
     }

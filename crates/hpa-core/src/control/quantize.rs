@@ -58,6 +58,14 @@ pub fn floor_to_step(x: f64, q: f64) -> f64 {
     (x / q + 1e-9).floor() * q
 }
 
+/// Smallest multiple of `q` not below `x` (with the same 1e-9 tolerance); 0 for x ≤ 0.
+pub fn ceil_to_step(x: f64, q: f64) -> f64 {
+    if x.is_nan() || x <= 0.0 {
+        return 0.0;
+    }
+    (x / q - 1e-9).ceil() * q
+}
+
 /// The paper's rounding: nearest multiple of q, lowered to fit `limit_mg` (per dose and the
 /// day's remaining allowance).
 pub fn round_dose(continuous_mg: f64, q: f64, limit_mg: f64) -> f64 {

@@ -3,7 +3,7 @@
 //! noise). The controller never reads the scenario: a real patient has none.
 
 use super::estimator::EstimatorConfig;
-use super::quantize::{Quantize, floor_to_step};
+use super::quantize::{Quantize, ceil_to_step, floor_to_step};
 use crate::design::linearize::check_ts;
 use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
 use crate::error::{HpaError, Result, readable};
@@ -107,6 +107,9 @@ pub struct ControllerSettings {
     pub max_dose_mg: f64,
     /// Largest total per calendar day [mg].
     pub daily_max_mg: f64,
+    /// Smallest total per calendar day [mg] (0: none), honoured by the QP, the quantizer and
+    /// the final guard as the maximum is.
+    pub daily_min_mg: f64,
     /// Dosing clock times [min after midnight], each a multiple of Ts.
     pub dose_times_min: Vec<f64>,
     pub dose_model: DoseModel,
@@ -136,6 +139,7 @@ impl ControllerSettings {
             dose_step_mg: 5.0,
             max_dose_mg: 15.0,
             daily_max_mg: 30.0,
+            daily_min_mg: 0.0,
             dose_times_min: vec![480.0, 840.0, 1200.0],
             dose_model: DoseModel::Bolus,
             operating_point: OperatingPointChoice::Untreated,
@@ -202,7 +206,49 @@ impl ControllerSettings {
                 "no dosing time; expected at least one HH:MM",
             ));
         }
+        self.validate_minimum()
+    }
+
+    /// The daily minimum: from 0 to the daily maximum, and reachable (in whole steps) under
+    /// every limit.
+    fn validate_minimum(&self) -> Result<()> {
+        let min = self.daily_min_mg;
+        if !(min.is_finite() && (0.0..=self.daily_max_mg).contains(&min)) {
+            return Err(HpaError::input(
+                "daily-min-mg",
+                format!(
+                    "{} mg; expected 0 to the daily maximum of {} mg",
+                    readable(min),
+                    self.daily_max_mg
+                ),
+            ));
+        }
+        let need = self.daily_min_reached_mg();
+        let can = self.deliverable_daily_mg();
+        if need > can + 1e-9 {
+            return Err(HpaError::input(
+                "daily-min-mg",
+                format!(
+                    "{min} mg cannot be given: at most {can} mg a day can ({} dosing time(s) of at most {} mg{})",
+                    self.dose_times_min.len(),
+                    self.max_dose_mg,
+                    if self.quantize == Quantize::None {
+                        String::new()
+                    } else {
+                        format!(" in {}-mg steps", self.dose_step_mg)
+                    }
+                ),
+            ));
+        }
         Ok(())
+    }
+
+    /// The daily minimum as it is reached: in whole steps unless quantization is `none` [mg].
+    pub fn daily_min_reached_mg(&self) -> f64 {
+        match self.quantize {
+            Quantize::None => self.daily_min_mg,
+            _ => ceil_to_step(self.daily_min_mg, self.dose_step_mg),
+        }
     }
 
     fn validate_weights(&self) -> Result<()> {

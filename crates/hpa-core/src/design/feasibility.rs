@@ -18,6 +18,8 @@ pub struct Feasibility {
     pub highest_sustainable_ug_dl: f64,
     /// Most hydrocortisone the limits let be given per day [mg].
     pub deliverable_daily_mg: f64,
+    /// Daily-mean cortisol of the untreated patient [µg/dL] (the equilibrium without input).
+    pub untreated_ug_dl: f64,
 }
 
 impl Feasibility {
@@ -29,7 +31,9 @@ impl Feasibility {
         reference_mean_ug_dl: f64,
     ) -> Result<Self> {
         let highest = highest_sustainable_cortisol(patient, dose_model, daily_mg)?;
+        let untreated = highest_sustainable_cortisol(patient, dose_model, 0.0)?;
         Ok(Feasibility {
+            untreated_ug_dl: untreated,
             feasible: reference_mean_ug_dl <= highest + 1e-9,
             reference_mean_ug_dl,
             highest_sustainable_ug_dl: highest,

@@ -38,6 +38,9 @@ pub struct ControllerArgs {
     /// Largest total per calendar day [mg]; preset: 30.
     #[arg(long, value_name = "Y", allow_negative_numbers = true)]
     pub daily_max_mg: Option<f64>,
+    /// Smallest total per calendar day [mg], kept like the maximum (default 0: none).
+    #[arg(long, value_name = "Z", allow_negative_numbers = true)]
+    pub daily_min_mg: Option<f64>,
     /// Dosing clock times HH:MM,…, on the sample grid; preset: 08:00,14:00,20:00.
     #[arg(long, value_name = "HH:MM,…")]
     pub dose_times: Option<String>,
@@ -86,7 +89,7 @@ impl ControllerArgs {
             dose_step_mg,
             max_dose_mg
         );
-        set!(daily_max_mg, dose_model, w_y, w_u);
+        set!(daily_max_mg, daily_min_mg, dose_model, w_y, w_u);
         if let Some(s) = &self.dose_times {
             c.dose_times_min = clock_list("dose-times", s)?;
         }

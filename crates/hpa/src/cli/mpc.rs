@@ -136,6 +136,7 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
             "dose_step_mg": c.dose_step_mg,
             "max_dose_mg": c.max_dose_mg,
             "daily_max_mg": c.daily_max_mg,
+            "daily_min_mg": c.daily_min_mg,
             "dose_times": c.dose_times_min.iter().map(|t| format_clock(*t)).collect::<Vec<_>>(),
             "dose_model": c.dose_model.name(),
             "operating_point": c.operating_point.name(),

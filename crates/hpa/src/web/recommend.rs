@@ -76,6 +76,7 @@ pub struct RecommendRequest {
     pub dose_step_mg: Option<f64>,
     pub max_dose_mg: Option<f64>,
     pub daily_max_mg: Option<f64>,
+    pub daily_min_mg: Option<f64>,
     pub dose_times: Option<ClockList>,
     pub quantize: Option<String>,
     pub horizon: Option<usize>,
@@ -97,6 +98,7 @@ pub struct Settings {
     pub dose_step_mg: f64,
     pub max_dose_mg: f64,
     pub daily_max_mg: f64,
+    pub daily_min_mg: f64,
     pub dose_times: Vec<String>,
     pub quantize: &'static str,
     pub horizon: usize,
@@ -200,6 +202,7 @@ fn config_error(e: &HpaError) -> ApiError {
             "dose-step-mg" => "dose_step_mg",
             "max-dose-mg" => "max_dose_mg",
             "daily-max-mg" => "daily_max_mg",
+            "daily-min-mg" => "daily_min_mg",
             "control-horizon" => "control_horizon",
             "horizon" => "horizon",
             "ts-min" | "ts_min" | "sample time" => "ts_min",
@@ -363,6 +366,9 @@ fn build_config(req: &RecommendRequest) -> Result<ControllerSettings, ApiError> 
     }
     if let Some(v) = req.daily_max_mg {
         cfg.daily_max_mg = check_limit("daily_max_mg", v, DAILY_MAX_LIMIT_MG)?;
+    }
+    if let Some(v) = req.daily_min_mg {
+        cfg.daily_min_mg = check_limit("daily_min_mg", v, DAILY_MAX_LIMIT_MG)?;
     }
     if let Some(t) = &req.dose_times {
         cfg.dose_times_min = parse_clock_list(t)?;
@@ -722,6 +728,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
             dose_step_mg: cfg.dose_step_mg,
             max_dose_mg: cfg.max_dose_mg,
             daily_max_mg: cfg.daily_max_mg,
+            daily_min_mg: cfg.daily_min_mg,
             dose_times: cfg
                 .dose_times_min
                 .iter()
