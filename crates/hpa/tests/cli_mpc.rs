@@ -403,22 +403,16 @@ fn the_case_that_stalled_the_qp_solver_solves_every_decision() {
     }
 }
 
-/// Run `hpa mpc` for primary AI, reference 10, 2 days, with `extra` flags: (success, stderr,
+/// Run `hpa mpc` for primary AI, 2 days, reference 10 unless `extra` gives one, with `extra` flags: (success, stderr,
 /// summary if written).
 fn mpc_run(extra: &[&str]) -> (bool, String, Option<serde_json::Value>) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let mut args = vec![
-        "mpc",
-        "--patient",
-        "primary",
-        "--reference",
-        "10",
-        "--days",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    let mut args = vec!["mpc", "--patient", "primary", "--days", "2"];
+    args.extend(["--out", out.to_str().unwrap()]);
+    if !extra.contains(&"--reference") {
+        args.extend(["--reference", "10"]);
+    }
     args.extend(extra);
     let o = hpa(&args);
     let summary = std::fs::read_to_string(out.join("summary.json"))
@@ -525,4 +519,39 @@ fn absurd_weights_and_absurd_patients_are_errors() {
         e.contains("Nc = 1e300 (preset 0.5217)") && e.contains("outside any physiology"),
         "{e}"
     );
+}
+
+#[test]
+fn a_daily_minimum_is_kept_and_days_outside_the_guideline_are_noted() {
+    // A low goal: about 10 mg a day, below the guideline's 15–25 mg, said in the notes.
+    let (ok, e, s) = mpc_run(&["--reference", "4"]);
+    assert!(ok, "{e}");
+    assert!(e.contains("outside the guideline's 15–25 mg/day"), "{e}");
+    let notes = s.unwrap()["notes"].to_string();
+    assert!(notes.contains("day 2 10 mg"), "{notes}");
+    // With --daily-min-mg 20 every day gives at least 20 mg, and the note is gone.
+    let (ok, e, s) = mpc_run(&["--reference", "4", "--daily-min-mg", "20"]);
+    assert!(ok, "{e}");
+    let s = s.unwrap();
+    for t in s["daily_totals_mg"].as_array().unwrap() {
+        let t = t.as_f64().unwrap();
+        assert!((20.0..=30.0).contains(&t), "{s}");
+    }
+    assert_eq!(s["config"]["daily_min_mg"], 20.0);
+    assert!(!e.contains("guideline"), "{e}");
+    // A minimum the limits cannot give is an input error naming the flag.
+    for (extra, needle) in [
+        (
+            &["--daily-min-mg", "31"][..],
+            "--daily-min-mg 31 mg; expected 0 to the daily maximum",
+        ),
+        (
+            &["--daily-min-mg", "20", "--dose-times", "08:00"][..],
+            "--daily-min-mg 20 mg cannot be given: at most 15 mg a day",
+        ),
+        (&["--daily-min-mg", "-1"][..], "--daily-min-mg -1 mg"),
+    ] {
+        let (ok, e, _) = mpc_run(extra);
+        assert!(!ok && e.contains(needle), "{extra:?}: {e}");
+    }
 }

@@ -740,3 +740,25 @@ async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
     assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
     assert!(v["error"].as_str().unwrap().contains("Nc = 1e300"), "{v}");
 }
+
+#[tokio::test]
+async fn a_daily_minimum_is_kept_and_the_guideline_is_a_warning() {
+    let body = |min: Option<f64>| {
+        let mut b = json!({"patient": "primary", "reference": 4, "days": 2, "compare": false});
+        if let Some(m) = min {
+            b["daily_min_mg"] = json!(m);
+        }
+        b
+    };
+    let (s, v) = post("/api/recommend", body(None)).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let warned = v["warnings"].to_string();
+    assert!(warned.contains("guideline"), "{warned}");
+    let (s, v) = post("/api/recommend", body(Some(20.0))).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["settings"]["daily_min_mg"], 20.0);
+    for d in v["days_summary"].as_array().unwrap() {
+        assert!(d["total_mg"].as_f64().unwrap() >= 20.0, "{d}");
+    }
+    bad("/api/recommend", body(Some(40.0)), "daily_min_mg").await;
+}
