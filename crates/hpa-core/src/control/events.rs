@@ -142,6 +142,7 @@ impl Event {
 }
 
 impl fmt::Display for Event {
+    /// One arm per event: the wording users read (long only because there are several).
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Event::InfeasibleReference {

@@ -4,8 +4,9 @@
 //! physician's measured cortisol compared with the model's prediction.
 //!
 //! Measured values are compared, not assimilated: the closed loop's Kalman filter reads the
-//! simulated patient's cortisol at every sample (as in the paper), and the library has no entry
-//! for outside measurements. The comparison is made against the regimen the patient was on when
+//! simulated patient's cortisol at every sample (as in the paper). (The controller can take
+//! outside measurements, `hpa_core::control::next_doses`, as `hpa next` does; this endpoint
+//! does not use it yet.) The comparison is made against the regimen the patient was on when
 //! measured (`current_regimen`, default hc20), and a large mismatch is a warning that the model's
 //! parameters may not fit the patient.
 
