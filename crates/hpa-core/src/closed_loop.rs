@@ -106,7 +106,8 @@ pub fn run_closed_loop(
         events.extend(step.events);
     }
     let totals = ctl.daily_totals_mg();
-    events.extend(Event::no_dose_days(totals, &decisions, &feas, settings));
+    let continuous: Vec<(u32, f64)> = decisions.iter().map(|d| (d.day, d.continuous_mg)).collect();
+    events.extend(Event::no_dose_days(totals, &continuous, &feas, settings));
     events.extend(Event::outside_guideline(totals));
     let trajectory = plant.finish();
     let reference_ug_dl: Vec<f64> = trajectory

@@ -3,7 +3,6 @@
 
 use std::fmt;
 
-use super::controller::DoseDecision;
 use super::quantize::Quantize;
 use super::settings::ControllerSettings;
 use crate::design::feasibility::Feasibility;
@@ -79,10 +78,11 @@ pub enum Event {
 
 impl Event {
     /// The days of `daily_totals_mg` without any dose, when the limits allow doses and the
-    /// reference lies above the untreated patient: not a silent plan.
+    /// reference lies above the untreated patient: not a silent plan. `continuous` holds
+    /// (day from 1, the QP's continuous dose [mg]) of each decision.
     pub fn no_dose_days(
         daily_totals_mg: &[f64],
-        decisions: &[DoseDecision],
+        continuous: &[(u32, f64)],
         f: &Feasibility,
         s: &ControllerSettings,
     ) -> Option<Event> {
@@ -93,10 +93,10 @@ impl Event {
             .filter(|&d| daily_totals_mg[d] == 0.0)
             .map(|d| d as u32 + 1)
             .collect();
-        let largest = decisions
+        let largest = continuous
             .iter()
-            .filter(|d| days.contains(&d.day) && d.continuous_mg.is_finite())
-            .fold(0.0f64, |m, d| m.max(d.continuous_mg));
+            .filter(|(d, c)| days.contains(d) && c.is_finite())
+            .fold(0.0f64, |m, (_, c)| m.max(*c));
         (!days.is_empty()).then_some(Event::NoDoseDays {
             days,
             largest_continuous_mg: largest,

@@ -193,9 +193,10 @@ pub fn next_doses(
         })
         .collect();
     // A day not covered is NaN: never outside the range, never without a dose.
+    let continuous: Vec<(u32, f64)> = planned.iter().map(|d| (d.day, d.continuous_mg)).collect();
     events.extend(Event::no_dose_days(
         &totals,
-        &planned,
+        &continuous,
         &feasibility,
         ctl.settings(),
     ));
