@@ -7,7 +7,7 @@
 //! elimination half-life about 2 h, one-compartment volume about 40 L, F about 0.96, ka about
 //! 1.4 /h (Werumeus Buning et al. 2017).
 
-use crate::error::{HpaError, Result, readable};
+use crate::error::{HpaError, Result, num};
 use crate::model::circadian::Circadian;
 use crate::model::{Bangsgaard2017, HpaModel, SeedModel, State};
 use crate::params::{Domain, ParamSpec, param_struct};
@@ -210,7 +210,7 @@ impl Patient {
             .map(|(s, b)| {
                 let far = (s.value / b.value).abs().ln().abs();
                 let far = if far.is_finite() { far } else { f64::INFINITY };
-                let (v, p) = (readable(s.value), readable(b.value));
+                let (v, p) = (num(s.value), num(b.value));
                 (far, format!("{} = {v} (preset {p})", s.name))
             })
             .collect();

@@ -3,12 +3,12 @@
 //! recommendation keeps every limit: doses are multiples of q (unless `none`), within
 //! [0, max per dose], only at dosing times, every day's total ≤ the daily maximum, no NaN.
 
-use hpa_core::HpaError;
 use hpa_core::closed_loop::run_closed_loop;
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::Preset;
+use hpa_core::{HpaError, Setting};
 use proptest::prelude::*;
 
 mod common;
@@ -74,7 +74,7 @@ proptest! {
         if quantize != Quantize::None && (below_step(max_dose) || below_step(daily_max)) {
             // No dose could ever be given: an input error naming the limit, not a silent plan.
             let e = run_closed_loop(&p, &cfg, &scenario, &r).unwrap_err();
-            prop_assert!(matches!(&e, HpaError::InvalidInput { what, .. } if what.ends_with("-mg")), "{e}");
+            prop_assert!(matches!(&e, HpaError::InvalidSetting { setting: Setting::MaxDoseMg | Setting::DailyMaxMg, .. }), "{e}");
             return Ok(());
         }
         let res = run_closed_loop(&p, &cfg, &scenario, &r).unwrap();

@@ -4,13 +4,13 @@
 //! with sane settings never need the QP fallback. The fallback rate over the whole random domain
 //! is measured and bounded (docs/mpc.md gives the numbers).
 
-use hpa_core::HpaError;
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop};
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Event, Quantize, Scenario};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::{Patient, Preset};
+use hpa_core::{HpaError, Setting};
 use proptest::prelude::*;
 
 mod common;
@@ -197,13 +197,13 @@ proptest! {
         let scenario = Scenario { assay_noise_sd_ug_dl: noise, noise_seed: seed, ..Scenario::paper(2) };
         let below_step = |v: f64| v > 0.0 && v < q;
         match run_closed_loop(&p, &s, &scenario, &r) {
-            Err(HpaError::InvalidInput { what, .. }) if what == "daily-min-mg" => {
+            Err(HpaError::InvalidSetting { setting: Setting::DailyMinMg, .. }) => {
                 // Refused only when the limits cannot give it.
                 let out_of_reach = daily_min > daily_max || s.daily_min_reached_mg() > s.deliverable_daily_mg() + 1e-9;
                 prop_assert!(out_of_reach, "{daily_min} refused under {:?}", s);
             }
-            Err(HpaError::InvalidInput { what, .. }) => {
-                prop_assert!(quantize != Quantize::None && (below_step(max_dose) || below_step(daily_max)), "{what}");
+            Err(HpaError::InvalidSetting { setting, .. }) => {
+                prop_assert!(quantize != Quantize::None && (below_step(max_dose) || below_step(daily_max)), "{setting:?}");
             }
             Err(e) => prop_assert!(false, "{e}"),
             Ok(res) => {

@@ -504,7 +504,10 @@ fn absurd_weights_and_absurd_patients_are_errors() {
             "--w-y 1e300; expected a weight from 1e-6 to 1e6",
         ),
         (&["--w-y", "1e-9"][..], "--w-y 1e-9"),
-        (&["--w-u", "1e7"][..], "--w-u 1e7"),
+        (
+            &["--w-u", "1e7"][..],
+            "--w-u 10000000; expected 0 or a weight",
+        ),
     ] {
         let (ok, e, _) = mpc_run(extra);
         assert!(!ok && e.contains(needle), "{extra:?}: {e}");

@@ -211,7 +211,7 @@ fn bad_history_is_named_by_file_and_line_and_writes_nothing() {
                 "--doses".to_string(),
                 write(&dir.path().join("d2.csv"), "day,hour,dose_mg\n"),
             ],
-            "`clock` may replace `time`",
+            "(or `clock` for `time`)",
         ),
         (
             vec![

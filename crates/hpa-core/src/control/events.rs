@@ -8,7 +8,7 @@ use super::settings::ControllerSettings;
 use crate::design::feasibility::Feasibility;
 use crate::dosing::{GUIDELINE_DAILY_MG, format_clock};
 use crate::error::HpaError;
-use crate::error::readable;
+use crate::error::num;
 
 /// Something a user of a recommendation must be told.
 #[derive(Debug, Clone, PartialEq)]
@@ -205,7 +205,7 @@ impl fmt::Display for Event {
                     f,
                     "NO DOSE on day {} although the goal lies above the untreated patient: every optimal dose (at most {} mg) was rounded to 0 in {dose_step_mg}-mg steps; `exact` quantization or a smaller step can dose",
                     list.join(", "),
-                    readable((largest_continuous_mg * 1e3).round() / 1e3)
+                    num((largest_continuous_mg * 1e3).round() / 1e3)
                 )
             }
             Event::OutsideGuideline { days } => {

@@ -6,7 +6,7 @@ use super::estimator::EstimatorConfig;
 use super::quantize::{Quantize, ceil_to_step, floor_to_step};
 use crate::design::linearize::check_ts;
 use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
-use crate::error::{HpaError, Result, readable};
+use crate::error::{HpaError, Result, Setting, num};
 use crate::model::State;
 use crate::model::circadian::DAY_MIN;
 
@@ -76,8 +76,8 @@ impl std::str::FromStr for ControllerPreset {
         match s {
             "paper" => Ok(ControllerPreset::Paper),
             "recommended" => Ok(ControllerPreset::Recommended),
-            _ => Err(HpaError::input(
-                "preset",
+            _ => Err(HpaError::setting(
+                Setting::Preset,
                 format!("`{s}`; expected paper or recommended"),
             )),
         }
@@ -181,8 +181,8 @@ impl ControllerSettings {
     pub fn validate(&self) -> Result<()> {
         check_ts(self.ts_min)?;
         if self.horizon == 0 || self.horizon as f64 * self.ts_min > MAX_HORIZON_MIN {
-            return Err(HpaError::input(
-                "horizon",
+            return Err(HpaError::setting(
+                Setting::Horizon,
                 format!(
                     "{} samples of {} min; expected 1 to {} samples (at most 7 days)",
                     self.horizon,
@@ -192,17 +192,17 @@ impl ControllerSettings {
             ));
         }
         if self.control_horizon == 0 || self.control_horizon > 64 {
-            return Err(HpaError::input(
-                "control-horizon",
+            return Err(HpaError::setting(
+                Setting::ControlHorizon,
                 format!("{}; expected 1 to 64 free doses", self.control_horizon),
             ));
         }
         self.validate_weights()?;
         self.validate_limits()?;
-        check_clock_list("dose-times", &self.dose_times_min, self.ts_min)?;
+        check_clock_list(Setting::DoseTimes, &self.dose_times_min, self.ts_min)?;
         if self.dose_times_min.is_empty() {
-            return Err(HpaError::input(
-                "dose-times",
+            return Err(HpaError::setting(
+                Setting::DoseTimes,
                 "no dosing time; expected at least one HH:MM",
             ));
         }
@@ -214,11 +214,11 @@ impl ControllerSettings {
     fn validate_minimum(&self) -> Result<()> {
         let min = self.daily_min_mg;
         if !(min.is_finite() && (0.0..=self.daily_max_mg).contains(&min)) {
-            return Err(HpaError::input(
-                "daily-min-mg",
+            return Err(HpaError::setting(
+                Setting::DailyMinMg,
                 format!(
                     "{} mg; expected 0 to the daily maximum of {} mg",
-                    readable(min),
+                    num(min),
                     self.daily_max_mg
                 ),
             ));
@@ -226,8 +226,8 @@ impl ControllerSettings {
         let need = self.daily_min_reached_mg();
         let can = self.deliverable_daily_mg();
         if need > can + 1e-9 {
-            return Err(HpaError::input(
-                "daily-min-mg",
+            return Err(HpaError::setting(
+                Setting::DailyMinMg,
                 format!(
                     "{min} mg cannot be given: at most {can} mg a day can ({} dosing time(s) of at most {} mg{})",
                     self.dose_times_min.len(),
@@ -255,22 +255,22 @@ impl ControllerSettings {
         // Only the ratio w_u/w_y shapes the answer (the QP's cost is scaled); beyond these
         // bounds the two terms differ by more than the solver's 1e-10 tolerances can resolve.
         if !(self.w_y.is_finite() && (MIN_WEIGHT..=MAX_WEIGHT).contains(&self.w_y)) {
-            return Err(HpaError::input(
-                "w-y",
+            return Err(HpaError::setting(
+                Setting::WY,
                 format!(
                     "{}; expected a weight from {MIN_WEIGHT:e} to {MAX_WEIGHT:e}",
-                    readable(self.w_y)
+                    num(self.w_y)
                 ),
             ));
         }
         if !(self.w_u.is_finite()
             && (self.w_u == 0.0 || (MIN_WEIGHT..=MAX_WEIGHT).contains(&self.w_u)))
         {
-            return Err(HpaError::input(
-                "w-u",
+            return Err(HpaError::setting(
+                Setting::WU,
                 format!(
                     "{}; expected 0 or a weight from {MIN_WEIGHT:e} to {MAX_WEIGHT:e}",
-                    readable(self.w_u)
+                    num(self.w_u)
                 ),
             ));
         }
@@ -282,8 +282,8 @@ impl ControllerSettings {
             && self.dose_step_mg > 0.0
             && self.dose_step_mg <= MAX_INPUT_DOSE_MG)
         {
-            return Err(HpaError::input(
-                "dose-step-mg",
+            return Err(HpaError::setting(
+                Setting::DoseStepMg,
                 format!(
                     "{} mg; expected a step > 0 and at most {MAX_INPUT_DOSE_MG} mg",
                     self.dose_step_mg
@@ -291,11 +291,11 @@ impl ControllerSettings {
             ));
         }
         for (flag, v) in [
-            ("max-dose-mg", self.max_dose_mg),
-            ("daily-max-mg", self.daily_max_mg),
+            (Setting::MaxDoseMg, self.max_dose_mg),
+            (Setting::DailyMaxMg, self.daily_max_mg),
         ] {
             if !(v.is_finite() && (0.0..=MAX_INPUT_DOSE_MG).contains(&v)) {
-                return Err(HpaError::input(
+                return Err(HpaError::setting(
                     flag,
                     format!("{v} mg; expected 0 to {MAX_INPUT_DOSE_MG} mg"),
                 ));
@@ -303,7 +303,7 @@ impl ControllerSettings {
             // A limit between 0 and one step: no dose could ever be given, silently.
             let q = self.dose_step_mg;
             if self.quantize != Quantize::None && v > 0.0 && v < q * (1.0 - 1e-9) {
-                return Err(HpaError::input(
+                return Err(HpaError::setting(
                     flag,
                     format!(
                         "{v} mg is below the dose step of {q} mg, so no dose could ever be \
@@ -363,27 +363,27 @@ impl Scenario {
     /// Check every field against the controller's sample time `ts_min`.
     pub fn validate(&self, ts_min: f64) -> Result<()> {
         if let Some(m) = &self.measurement_times_min {
-            check_clock_list("measure-times", m, ts_min)?;
+            check_clock_list(Setting::MeasureTimes, m, ts_min)?;
         }
         if !(self.assay_noise_sd_ug_dl.is_finite()
             && (0.0..=100.0).contains(&self.assay_noise_sd_ug_dl))
         {
-            return Err(HpaError::input(
-                "noise-sd",
+            return Err(HpaError::setting(
+                Setting::NoiseSd,
                 format!("{} µg/dL; expected 0 to 100", self.assay_noise_sd_ug_dl),
             ));
         }
         if let Some(x) = self.initial_state
             && !x.iter().all(|v| v.is_finite() && *v >= 0.0)
         {
-            return Err(HpaError::input(
-                "initial",
+            return Err(HpaError::setting(
+                Setting::Initial,
                 format!("{x:?}; expected finite concentrations >= 0"),
             ));
         }
         if self.days == 0 || self.days > MAX_DAYS {
-            return Err(HpaError::input(
-                "days",
+            return Err(HpaError::setting(
+                Setting::Days,
                 format!(
                     "{}; expected a whole number of days from 1 to {MAX_DAYS}",
                     self.days
@@ -394,25 +394,25 @@ impl Scenario {
     }
 }
 
-fn check_clock_list(flag: &str, times: &[f64], ts_min: f64) -> Result<()> {
+fn check_clock_list(flag: Setting, times: &[f64], ts_min: f64) -> Result<()> {
     for (i, &t) in times.iter().enumerate() {
         if !(t.is_finite() && (0.0..1440.0).contains(&t)) {
-            return Err(HpaError::input(
+            return Err(HpaError::setting(
                 flag,
                 format!("{t} min; expected a clock time 00:00–23:59"),
             ));
         }
         if t % ts_min != 0.0 {
-            return Err(HpaError::input(
+            return Err(HpaError::setting(
                 flag,
                 format!(
-                    "{} is not on the {ts_min}-min sample grid; expected multiples of --ts-min",
+                    "{} is not on the {ts_min}-min sample grid; expected multiples of the sample time Ts",
                     format_clock(t)
                 ),
             ));
         }
         if times[..i].contains(&t) {
-            return Err(HpaError::input(
+            return Err(HpaError::setting(
                 flag,
                 format!("{} is given twice", format_clock(t)),
             ));
@@ -461,31 +461,31 @@ mod tests {
     #[test]
     fn scenario_errors_name_the_setting() {
         let bad = |s: Scenario| match s.validate(60.0).unwrap_err() {
-            HpaError::InvalidInput { what, .. } => what,
+            HpaError::InvalidSetting { setting, .. } => setting,
             e => panic!("{e}"),
         };
-        assert_eq!(bad(Scenario::paper(0)), "days");
-        assert_eq!(bad(Scenario::paper(MAX_DAYS + 1)), "days");
+        assert_eq!(bad(Scenario::paper(0)), Setting::Days);
+        assert_eq!(bad(Scenario::paper(MAX_DAYS + 1)), Setting::Days);
         assert_eq!(
             bad(Scenario {
                 measurement_times_min: Some(vec![30.0]),
                 ..Scenario::paper(1)
             }),
-            "measure-times"
+            Setting::MeasureTimes
         );
         assert_eq!(
             bad(Scenario {
                 assay_noise_sd_ug_dl: -1.0,
                 ..Scenario::paper(1)
             }),
-            "noise-sd"
+            Setting::NoiseSd
         );
         assert_eq!(
             bad(Scenario {
                 initial_state: Some([1.0, f64::NAN, 1.0]),
                 ..Scenario::paper(1)
             }),
-            "initial"
+            Setting::Initial
         );
     }
 }

@@ -2,7 +2,7 @@
 //! the next sample, recording every minute (a wrapper over [`Plant`]).
 
 use crate::dosing::DoseModel;
-use crate::error::{HpaError, Result, readable};
+use crate::error::{HpaError, Result, num};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
 use crate::plant::simulate::{Plant, PlantState, Trajectory};
@@ -115,9 +115,9 @@ pub fn check_plausible(
         format!(
             "{} reached {} {} at t = {t_min} min (above {} {}, outside any physiology); check {cause}",
             names[i],
-            readable(values[i]),
+            num(values[i]),
             units[i],
-            readable(PLAUSIBLE_MAX[i]),
+            num(PLAUSIBLE_MAX[i]),
             units[i]
         ),
     ))

@@ -1,14 +1,15 @@
 //! The controller options shared by `hpa mpc` and `hpa next`: the reference, the preset and
-//! every setting that overrides it.
+//! every setting that overrides it, read into the application layer's [`SettingsInput`].
 
-use anyhow::{Context, Result};
-use hpa_core::control::{ControllerSettings, Quantize};
-use hpa_core::dosing::{DoseModel, parse_clock};
+use anyhow::Result;
+use hpa_core::control::ControllerSettings;
 
-use super::simulate::parse_dose_model;
+use super::flags::{cli_error, whole};
+use crate::app::parse;
+use crate::app::settings::{Bounds, SettingsInput};
 
 /// The cortisol goal and the controller that follows it.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct ControllerArgs {
     /// Cortisol reference: a level in µg/dL (10), `sin` (10 + 5·cos(2π(t − 840)/1440), peak 15 at
     /// 14:00), or a CSV file `t_min,cortisol` (daily, interpolated linearly).
@@ -21,14 +22,14 @@ pub struct ControllerArgs {
     #[arg(long, value_name = "M", allow_negative_numbers = true)]
     pub ts_min: Option<f64>,
     /// Prediction horizon Np [samples]; presets: paper 10, recommended 30.
-    #[arg(long, value_name = "NP")]
+    #[arg(long, value_name = "NP", value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub horizon: Option<usize>,
     /// Control horizon Nc [free dosing opportunities]; presets: paper 4, recommended 6.
-    #[arg(long, value_name = "NC")]
+    #[arg(long, value_name = "NC", value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub control_horizon: Option<usize>,
     /// Quantization: round (paper), exact (recommended) or none.
-    #[arg(long, value_parser = parse_quantize)]
-    pub quantize: Option<Quantize>,
+    #[arg(long, value_name = "round|exact|none")]
+    pub quantize: Option<String>,
     /// Dose step q [mg]; preset: 5.
     #[arg(long, value_name = "Q", allow_negative_numbers = true)]
     pub dose_step_mg: Option<f64>,
@@ -45,8 +46,8 @@ pub struct ControllerArgs {
     #[arg(long, value_name = "HH:MM,…")]
     pub dose_times: Option<String>,
     /// Dose model: bolus (preset) or oral.
-    #[arg(long, value_parser = parse_dose_model)]
-    pub dose_model: Option<DoseModel>,
+    #[arg(long, value_name = "bolus|oral")]
+    pub dose_model: Option<String>,
     /// Weight on the squared output error [1/(µg/dL)²]; preset: 1.
     #[arg(long, value_name = "W", allow_negative_numbers = true)]
     pub w_y: Option<f64>,
@@ -55,45 +56,35 @@ pub struct ControllerArgs {
     pub w_u: Option<f64>,
 }
 
-fn parse_quantize(s: &str) -> Result<Quantize, String> {
-    s.parse().map_err(|e: hpa_core::HpaError| e.to_string())
-}
-
-/// A comma-separated list of clock times given to `--flag`.
-pub fn clock_list(flag: &str, spec: &str) -> Result<Vec<f64>> {
-    spec.split(',')
-        .map(|s| parse_clock(s.trim()).with_context(|| format!("--{flag} `{spec}`")))
-        .collect()
-}
-
-/// A configuration error names its setting as the flag: `--horizon 0: …`.
-pub fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
-    match e {
-        hpa_core::HpaError::InvalidInput { what, detail } => anyhow::anyhow!("--{what} {detail}"),
-        e => e.into(),
-    }
+/// A comma-separated flag value as a list of strings.
+pub fn list(s: &Option<String>) -> Option<Vec<String>> {
+    s.as_deref()
+        .map(|t| parse::comma_list(t).into_iter().map(String::from).collect())
 }
 
 impl ControllerArgs {
+    /// The controller's settings as the command line gave them (no scenario).
+    pub fn input(&self) -> SettingsInput {
+        SettingsInput {
+            preset: Some(self.preset.clone()),
+            ts_min: self.ts_min,
+            horizon: self.horizon,
+            control_horizon: self.control_horizon,
+            quantize: self.quantize.clone(),
+            dose_step_mg: self.dose_step_mg,
+            max_dose_mg: self.max_dose_mg,
+            daily_max_mg: self.daily_max_mg,
+            daily_min_mg: self.daily_min_mg,
+            dose_times: list(&self.dose_times),
+            dose_model: self.dose_model.clone(),
+            w_y: self.w_y,
+            w_u: self.w_u,
+            ..SettingsInput::default()
+        }
+    }
+
     /// The controller's settings: the preset with every given flag applied, checked.
     pub fn settings(&self) -> Result<ControllerSettings> {
-        let mut c = ControllerSettings::preset(&self.preset).context("--preset")?;
-        macro_rules! set {
-            ($($field:ident),*) => { $( if let Some(v) = self.$field { c.$field = v; } )* };
-        }
-        set!(
-            ts_min,
-            horizon,
-            control_horizon,
-            quantize,
-            dose_step_mg,
-            max_dose_mg
-        );
-        set!(daily_max_mg, daily_min_mg, dose_model, w_y, w_u);
-        if let Some(s) = &self.dose_times {
-            c.dose_times_min = clock_list("dose-times", s)?;
-        }
-        c.validate().map_err(as_flag)?;
-        Ok(c)
+        self.input().config(&Bounds::default()).map_err(cli_error)
     }
 }

@@ -1,5 +1,5 @@
 //! File formats: parameter files, dose files, reference files, CSV/JSON output written
-//! atomically.
+//! atomically, and the trace of a run (version, parameters, parameter file's hash).
 
 pub mod doses;
 #[allow(dead_code)] // `hpa next` reads only part of it
@@ -8,3 +8,4 @@ pub mod output;
 pub mod params;
 pub mod reference;
 pub mod table;
+pub mod trace;
