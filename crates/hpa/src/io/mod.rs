@@ -2,6 +2,7 @@
 //! atomically, and the trace of a run (version, parameters, parameter file's hash).
 
 pub mod doses;
+pub mod fit_json;
 #[allow(dead_code)] // `hpa next` reads only part of it
 pub mod measurements;
 pub mod output;
