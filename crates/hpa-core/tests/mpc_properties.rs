@@ -8,6 +8,7 @@ use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::Preset;
+use hpa_core::{HpaError, Setting};
 use proptest::prelude::*;
 
 mod common;
@@ -68,6 +69,13 @@ proptest! {
         scenario.noise_seed = seed;
         if oral {
             cfg.dose_model = DoseModel::Oral;
+        }
+        let below_step = |v: f64| v > 0.0 && v < q;
+        if quantize != Quantize::None && (below_step(max_dose) || below_step(daily_max)) {
+            // No dose could ever be given: an input error naming the limit, not a silent plan.
+            let e = run_closed_loop(&p, &cfg, &scenario, &r).unwrap_err();
+            prop_assert!(matches!(&e, HpaError::InvalidSetting { setting: Setting::MaxDoseMg | Setting::DailyMaxMg, .. }), "{e}");
+            return Ok(());
         }
         let res = run_closed_loop(&p, &cfg, &scenario, &r).unwrap();
         let tr = &res.trajectory;

@@ -41,6 +41,9 @@ pub struct HorizonData<'a> {
     /// Calendar day of sample k and the doses already given on it [mg].
     pub current_day: usize,
     pub given_today_mg: f64,
+    /// (calendar day, what must still be given that day [mg]) for the days with a daily minimum
+    /// whose remaining opportunities all lie in the horizon.
+    pub day_minimums: Vec<(usize, f64)>,
 }
 
 /// Build the QP for the estimate in `kal` and the horizon data `h`.
@@ -113,9 +116,23 @@ fn constraints(
         } else {
             0.0
         };
-        let bound = (cfg.daily_max_mg - given).max(0.0);
+        // What rounding leaves of a used-up allowance (1e-11 mg) is nothing.
+        let left = cfg.daily_max_mg - given;
+        let bound = if left < 1e-6 { 0.0 } else { left };
         if row.iter().sum::<f64>() * cfg.max_dose_mg > bound {
             rows.push((row, bound));
+        }
+    }
+    // Daily minimums: −(given that day + planned) ≤ −minimum.
+    for &(d, need) in &h.day_minimums {
+        if need > 0.0 {
+            let mut row = vec![0.0; nv];
+            for (o, &od) in h.opportunity_days.iter().enumerate() {
+                if od == d {
+                    row[blocking[o]] -= 1.0;
+                }
+            }
+            rows.push((row, -need));
         }
     }
     let m = 2 * nv + rows.len();
@@ -174,6 +191,7 @@ mod tests {
             opportunity_days: vec![0, 0, 0, 1],
             current_day: 0,
             given_today_mg: 5.0,
+            day_minimums: vec![],
         };
         (kal, cfg, known, h)
     }

@@ -3,15 +3,19 @@
 //! noise). The controller never reads the scenario: a real patient has none.
 
 use super::estimator::EstimatorConfig;
-use super::quantize::Quantize;
+use super::quantize::{Quantize, ceil_to_step, floor_to_step};
 use crate::design::linearize::check_ts;
 use crate::dosing::{DoseModel, MAX_INPUT_DOSE_MG, format_clock};
-use crate::error::{HpaError, Result, Setting};
+use crate::error::{HpaError, Result, Setting, num};
 use crate::model::State;
 use crate::model::circadian::DAY_MIN;
 
 /// Longest closed loop accepted [days].
 pub const MAX_DAYS: u32 = 730;
+
+/// Smallest and largest weights accepted (w_y; w_u may also be 0).
+pub const MIN_WEIGHT: f64 = 1e-6;
+pub const MAX_WEIGHT: f64 = 1e6;
 
 /// Longest prediction horizon accepted [min] (7 days).
 pub const MAX_HORIZON_MIN: f64 = 7.0 * 1440.0;
@@ -103,6 +107,9 @@ pub struct ControllerSettings {
     pub max_dose_mg: f64,
     /// Largest total per calendar day [mg].
     pub daily_max_mg: f64,
+    /// Smallest total per calendar day [mg] (0: none), honoured by the QP, the quantizer and
+    /// the final guard as the maximum is.
+    pub daily_min_mg: f64,
     /// Dosing clock times [min after midnight], each a multiple of Ts.
     pub dose_times_min: Vec<f64>,
     pub dose_model: DoseModel,
@@ -132,6 +139,7 @@ impl ControllerSettings {
             dose_step_mg: 5.0,
             max_dose_mg: 15.0,
             daily_max_mg: 30.0,
+            daily_min_mg: 0.0,
             dose_times_min: vec![480.0, 840.0, 1200.0],
             dose_model: DoseModel::Bolus,
             operating_point: OperatingPointChoice::Untreated,
@@ -198,20 +206,72 @@ impl ControllerSettings {
                 "no dosing time; expected at least one HH:MM",
             ));
         }
+        self.validate_minimum()
+    }
+
+    /// The daily minimum: from 0 to the daily maximum, and reachable (in whole steps) under
+    /// every limit.
+    fn validate_minimum(&self) -> Result<()> {
+        let min = self.daily_min_mg;
+        if !(min.is_finite() && (0.0..=self.daily_max_mg).contains(&min)) {
+            return Err(HpaError::setting(
+                Setting::DailyMinMg,
+                format!(
+                    "{} mg; expected 0 to the daily maximum of {} mg",
+                    num(min),
+                    self.daily_max_mg
+                ),
+            ));
+        }
+        let need = self.daily_min_reached_mg();
+        let can = self.deliverable_daily_mg();
+        if need > can + 1e-9 {
+            return Err(HpaError::setting(
+                Setting::DailyMinMg,
+                format!(
+                    "{min} mg cannot be given: at most {can} mg a day can ({} dosing time(s) of at most {} mg{})",
+                    self.dose_times_min.len(),
+                    self.max_dose_mg,
+                    if self.quantize == Quantize::None {
+                        String::new()
+                    } else {
+                        format!(" in {}-mg steps", self.dose_step_mg)
+                    }
+                ),
+            ));
+        }
         Ok(())
     }
 
+    /// The daily minimum as it is reached: in whole steps unless quantization is `none` [mg].
+    pub fn daily_min_reached_mg(&self) -> f64 {
+        match self.quantize {
+            Quantize::None => self.daily_min_mg,
+            _ => ceil_to_step(self.daily_min_mg, self.dose_step_mg),
+        }
+    }
+
     fn validate_weights(&self) -> Result<()> {
-        if !(self.w_y.is_finite() && self.w_y > 0.0) {
+        // Only the ratio w_u/w_y shapes the answer (the QP's cost is scaled); beyond these
+        // bounds the two terms differ by more than the solver's 1e-10 tolerances can resolve.
+        if !(self.w_y.is_finite() && (MIN_WEIGHT..=MAX_WEIGHT).contains(&self.w_y)) {
             return Err(HpaError::setting(
                 Setting::WY,
-                format!("{}; expected a weight > 0", self.w_y),
+                format!(
+                    "{}; expected a weight from {MIN_WEIGHT:e} to {MAX_WEIGHT:e}",
+                    num(self.w_y)
+                ),
             ));
         }
-        if !(self.w_u.is_finite() && self.w_u >= 0.0) {
+        if !(self.w_u.is_finite()
+            && (self.w_u == 0.0 || (MIN_WEIGHT..=MAX_WEIGHT).contains(&self.w_u)))
+        {
             return Err(HpaError::setting(
                 Setting::WU,
-                format!("{}; expected a weight >= 0", self.w_u),
+                format!(
+                    "{}; expected 0 or a weight from {MIN_WEIGHT:e} to {MAX_WEIGHT:e}",
+                    num(self.w_u)
+                ),
             ));
         }
         Ok(())
@@ -240,8 +300,34 @@ impl ControllerSettings {
                     format!("{v} mg; expected 0 to {MAX_INPUT_DOSE_MG} mg"),
                 ));
             }
+            // A limit between 0 and one step: no dose could ever be given, silently.
+            let q = self.dose_step_mg;
+            if self.quantize != Quantize::None && v > 0.0 && v < q * (1.0 - 1e-9) {
+                return Err(HpaError::setting(
+                    flag,
+                    format!(
+                        "{v} mg is below the dose step of {q} mg, so no dose could ever be \
+                         given; expected 0 (no doses at all) or at least one step"
+                    ),
+                ));
+            }
         }
         Ok(())
+    }
+
+    /// The most that can be given per day under every limit [mg]: min(daily maximum, dosing
+    /// times × per-dose maximum), each dose and the total in whole steps unless quantization is
+    /// `none`.
+    pub fn deliverable_daily_mg(&self) -> f64 {
+        let n = self.dose_times_min.len() as f64;
+        match self.quantize {
+            Quantize::None => self.daily_max_mg.min(n * self.max_dose_mg),
+            _ => {
+                let q = self.dose_step_mg;
+                let per_dose = floor_to_step(self.max_dose_mg, q);
+                floor_to_step(self.daily_max_mg.min(n * per_dose), q).min(self.daily_max_mg)
+            }
+        }
     }
 }
 

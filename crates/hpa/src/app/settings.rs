@@ -20,6 +20,7 @@ pub struct SettingsInput {
     pub dose_step_mg: Option<f64>,
     pub max_dose_mg: Option<f64>,
     pub daily_max_mg: Option<f64>,
+    pub daily_min_mg: Option<f64>,
     /// Clock times `HH:MM`.
     pub dose_times: Option<Vec<String>>,
     pub dose_model: Option<String>,
@@ -131,6 +132,12 @@ impl SettingsInput {
                 None => v,
             };
         }
+        if let Some(v) = self.daily_min_mg {
+            c.daily_min_mg = match bounds.daily_max_mg {
+                Some(max) => within(Setting::DailyMinMg, v, 0.0, max, " mg")?,
+                None => v,
+            };
+        }
         if let Some(t) = &self.dose_times {
             if let Some(max) = bounds.max_dose_times
                 && (t.is_empty() || t.len() > max)
@@ -186,6 +193,7 @@ pub struct ControllerView {
     pub dose_step_mg: f64,
     pub max_dose_mg: f64,
     pub daily_max_mg: f64,
+    pub daily_min_mg: f64,
     pub dose_times: Vec<String>,
     pub dose_model: &'static str,
 }
@@ -200,6 +208,7 @@ impl From<&ControllerSettings> for ControllerView {
             dose_step_mg: c.dose_step_mg,
             max_dose_mg: c.max_dose_mg,
             daily_max_mg: c.daily_max_mg,
+            daily_min_mg: c.daily_min_mg,
             dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
             dose_model: c.dose_model.name(),
         }
@@ -311,6 +320,7 @@ mod tests {
                 "circadian_feedforward",
                 "control_horizon",
                 "daily_max_mg",
+                "daily_min_mg",
                 "dose_model",
                 "dose_step_mg",
                 "dose_times",

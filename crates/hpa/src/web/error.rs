@@ -87,6 +87,7 @@ pub fn field_name(s: Setting) -> &'static str {
         Setting::DoseStepMg => "dose_step_mg",
         Setting::MaxDoseMg => "max_dose_mg",
         Setting::DailyMaxMg => "daily_max_mg",
+        Setting::DailyMinMg => "daily_min_mg",
         Setting::DoseTimes => "dose_times",
         Setting::MeasureTimes => "measure_times",
         Setting::NoiseSd => "noise_sd",

@@ -4,8 +4,9 @@
 //! physician's measured cortisol compared with the model's prediction.
 //!
 //! Measured values are compared, not assimilated: the closed loop's Kalman filter reads the
-//! simulated patient's cortisol at every sample (as in the paper), and the library has no entry
-//! for outside measurements. The comparison is made against the regimen the patient was on when
+//! simulated patient's cortisol at every sample (as in the paper). (The controller can take
+//! outside measurements, `hpa_core::control::next_doses`, as `hpa next` does; this endpoint
+//! does not use it yet.) The comparison is made against the regimen the patient was on when
 //! measured (`current_regimen`, default hc20), and a large mismatch is a warning that the model's
 //! parameters may not fit the patient.
 
@@ -64,6 +65,7 @@ pub struct RecommendRequest {
     pub dose_step_mg: Option<f64>,
     pub max_dose_mg: Option<f64>,
     pub daily_max_mg: Option<f64>,
+    pub daily_min_mg: Option<f64>,
     pub dose_times: Option<ClockList>,
     pub quantize: Option<String>,
     pub horizon: Option<usize>,
@@ -268,6 +270,7 @@ fn settings_input(req: &RecommendRequest) -> SettingsInput {
         dose_step_mg: req.dose_step_mg,
         max_dose_mg: req.max_dose_mg,
         daily_max_mg: req.daily_max_mg,
+        daily_min_mg: req.daily_min_mg,
         dose_times: req.dose_times.as_ref().map(|t| match t {
             ClockList::Text(s) => parse::comma_list(s).into_iter().map(String::from).collect(),
             ClockList::List(v) => v.clone(),
@@ -328,7 +331,7 @@ fn warnings_for(
             "Goal not reachable: its daily mean of {} µg/dL cannot be sustained with at most {} mg \
              a day; the highest sustainable daily-mean cortisol is about {:.1} µg/dL. Lower the \
              goal or, if clinically justified, raise the daily maximum.",
-            goal.daily_mean_ug_dl, cfg.daily_max_mg, res.highest_sustainable_ug_dl
+            goal.daily_mean_ug_dl, res.deliverable_daily_mg, res.highest_sustainable_ug_dl
         ));
     }
     let mut at_dose: BTreeMap<String, Vec<u32>> = BTreeMap::new();

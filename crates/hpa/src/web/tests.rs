@@ -1103,3 +1103,71 @@ async fn a_numerical_failure_is_422_naming_the_parameter_not_the_solver() {
         assert!(!e.contains(leaked), "{e}");
     }
 }
+
+#[tokio::test]
+async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
+    // A per-dose maximum below the dose step: 400 naming the field.
+    let v = bad(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 1}),
+        "max_dose_mg",
+    )
+    .await;
+    assert!(
+        v["error"].as_str().unwrap().contains("below the dose step"),
+        "{v}"
+    );
+    // A maximum of 0 is legal: feasible false and a warning that no dose can be given.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 0, "compare": false}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["feasible"], false);
+    let warned = v["warnings"].as_array().unwrap();
+    assert!(
+        warned
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("NO DOSE CAN BE GIVEN")),
+        "{v}"
+    );
+    // One dosing time: feasibility counts it.
+    let (_, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "dose_times": "08:00", "compare": false}),
+    )
+    .await;
+    assert_eq!(v["feasible"], false, "{v}");
+    assert!(v["schedule"][0]["qp_status"] == "solved", "{v}");
+    // Nc = 1e300: 422 naming the parameter, not 200 with rmse null.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "params": {"Nc": 1e300}}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("Nc = 1e300"), "{v}");
+}
+
+#[tokio::test]
+async fn a_daily_minimum_is_kept_and_the_guideline_is_a_warning() {
+    let body = |min: Option<f64>| {
+        let mut b = json!({"patient": "primary", "reference": 4, "days": 2, "compare": false});
+        if let Some(m) = min {
+            b["daily_min_mg"] = json!(m);
+        }
+        b
+    };
+    let (s, v) = post("/api/recommend", body(None)).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let warned = v["warnings"].to_string();
+    assert!(warned.contains("guideline"), "{warned}");
+    let (s, v) = post("/api/recommend", body(Some(20.0))).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["settings"]["daily_min_mg"], 20.0);
+    for d in v["days_summary"].as_array().unwrap() {
+        assert!(d["total_mg"].as_f64().unwrap() >= 20.0, "{d}");
+    }
+    bad("/api/recommend", body(Some(40.0)), "daily_min_mg").await;
+}
