@@ -1,15 +1,11 @@
 //! `hpa`: the command-line edge of hpa. Parses arguments, reads and writes files, and turns
-//! errors into one clear message; all the science is in `hpa-core`.
-
-mod cli;
-mod io;
-mod plot;
-mod reproduce;
-mod web;
+//! errors into one clear message; the commands live in the `hpa` library, all the science in
+//! `hpa-core`.
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use hpa::{cli, web};
 
 /// A virtual assistant for cortisol replacement in adrenal insufficiency: simulate the HPA axis,
 /// simulate hydrocortisone regimens, and recommend doses by model predictive control.

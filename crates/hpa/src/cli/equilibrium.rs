@@ -3,6 +3,7 @@
 
 use anyhow::{Result, bail};
 use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
+use hpa_core::patient::Patient;
 use serde_json::json;
 
 use super::patient_args::PatientArgs;
@@ -21,12 +22,19 @@ pub fn run(a: Args) -> Result<()> {
         bail!("hpa equilibrium prints JSON only: add --json");
     }
     let patient = a.patient.build()?;
-    let eq = equilibrium(&patient)?;
+    let out = equilibrium_json(&patient)?;
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+/// What `hpa equilibrium --json` prints for `patient`.
+pub fn equilibrium_json(patient: &Patient) -> Result<serde_json::Value> {
+    let eq = equilibrium(patient)?;
     let ev: Vec<_> = eigenvalues(&eq.jacobian)
         .into_iter()
         .map(|(re, im)| json!({"re": re, "im": im}))
         .collect();
-    let out = json!({
+    Ok(json!({
         "patient": patient.preset.name(),
         "state": {"crh": eq.state[0], "acth": eq.state[1], "cortisol": eq.state[2]},
         "circadian_mean": eq.circadian_mean,
@@ -34,7 +42,5 @@ pub fn run(a: Args) -> Result<()> {
         "eigenvalues": ev,
         "residual": eq.residual,
         "positive_roots_found": eq.roots_found,
-    });
-    println!("{}", serde_json::to_string_pretty(&out)?);
-    Ok(())
+    }))
 }

@@ -8,7 +8,7 @@ use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
-use hpa_core::plant::simulate::{Method, Plant, PlantState, sample_grid, simulate};
+use hpa_core::plant::simulate::{Method, Plant, PlantState, Trajectory, sample_grid, simulate};
 
 use super::patient_args::PatientArgs;
 use crate::io::doses::read_doses_file;
@@ -104,9 +104,26 @@ pub fn initial_state(patient: &Patient, spec: &str) -> Result<PlantState> {
     Ok(PlantState::new(x))
 }
 
+/// The run `a` asks for, of `patient` (built from `a.patient` by the CLI), with the one-off
+/// doses `extra` besides the regimen and the dose file.
+pub fn trajectory(a: &Args, patient: &Patient, extra: &[DoseEvent]) -> Result<Trajectory> {
+    let t_end = check_days(a.days, MAX_DAYS)?;
+    let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
+    let mut events: Vec<DoseEvent> = regimen.events(a.days);
+    if let Some(f) = &a.doses {
+        events.extend(read_doses_file(f, a.days)?);
+    }
+    events.extend_from_slice(extra);
+    let x0 = initial_state(patient, &a.initial)?;
+    let mut plant = Plant::new(patient, a.dose_model);
+    plant.options.method = a.method;
+    sample_grid(t_end, a.sample_min).context("--sample-min")?;
+    Ok(simulate(&plant, x0, &events, t_end, a.sample_min)?)
+}
+
 pub fn run(a: Args) -> Result<()> {
     let patient = a.patient.build()?;
-    let t_end = check_days(a.days, MAX_DAYS)?;
+    check_days(a.days, MAX_DAYS)?;
     if let Some(p) = &a.plot {
         Format::from_path(p)?;
         check_output_path(p, None).context("--plot")?;
@@ -114,16 +131,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.out {
         check_output_path(p, None).context("--out")?;
     }
-    let regimen = Regimen::parse(&a.regimen).context("--regimen")?;
-    let mut events: Vec<DoseEvent> = regimen.events(a.days);
-    if let Some(f) = &a.doses {
-        events.extend(read_doses_file(f, a.days)?);
-    }
-    let x0 = initial_state(&patient, &a.initial)?;
-    let mut plant = Plant::new(&patient, a.dose_model);
-    plant.options.method = a.method;
-    sample_grid(t_end, a.sample_min).context("--sample-min")?;
-    let tr = simulate(&plant, x0, &events, t_end, a.sample_min)?;
+    let tr = trajectory(&a, &patient, &[])?;
     // The figure is rendered before anything is written, so a failure writes nothing.
     let mut figure = None;
     if let Some(path) = &a.plot {
