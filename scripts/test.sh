@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The full test suite, from a fresh machine: installs what is missing, then runs formatting,
-# lints, every Rust test and (when present) the browser end-to-end test.
+# lints, every Rust test, the Python package's tests and (when present) the browser end-to-end
+# test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,6 +21,8 @@ echo "== clippy"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== tests"
 cargo test --workspace --locked --release
+echo "== python package"
+bash scripts/python-test.sh
 if [ -f scripts/e2e.sh ]; then
   echo "== browser end-to-end"
   bash scripts/e2e.sh

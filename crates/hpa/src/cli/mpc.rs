@@ -9,6 +9,7 @@ use hpa_core::closed_loop::{ClosedLoopResult, MAX_DAYS, run_closed_loop};
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::{DoseModel, format_clock, parse_clock};
 use hpa_core::metrics::METRICS_FROM_MIN;
+use hpa_core::patient::Patient;
 use serde_json::json;
 
 use super::patient_args::PatientArgs;
@@ -150,7 +151,7 @@ pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
 }
 
 /// A configuration error names its setting as the flag: `--horizon 0: …`.
-fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
+pub fn as_flag(e: hpa_core::HpaError) -> anyhow::Error {
     match e {
         hpa_core::HpaError::InvalidInput { what, detail } => anyhow::anyhow!("--{what} {detail}"),
         e => e.into(),
@@ -233,6 +234,15 @@ fn check_out(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The closed loop `a` asks for, of `patient` (built from `a.patient` by the CLI).
+pub fn closed_loop(a: &Args, patient: &Patient) -> Result<ClosedLoopResult> {
+    check_days(a.days, MAX_DAYS)?;
+    let reference = reference_arg(&a.reference)?;
+    let cfg = settings(a)?;
+    let scenario = scenario(a, cfg.ts_min)?;
+    run_closed_loop(patient, &cfg, &scenario, &reference).map_err(as_flag)
+}
+
 pub fn run(a: Args) -> Result<()> {
     check_out(&a.out)?;
     if let Some(p) = &a.plot {
@@ -241,10 +251,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     check_days(a.days, MAX_DAYS)?;
     let patient = a.patient.build()?;
-    let reference = reference_arg(&a.reference)?;
-    let cfg = settings(&a)?;
-    let scenario = scenario(&a, cfg.ts_min)?;
-    let r = run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(as_flag)?;
+    let r = closed_loop(&a, &patient)?;
     let files = [
         (
             "trajectory.csv",

@@ -1,0 +1,244 @@
+//! `hpa.Controller`, the stepping MPC for a caller's own plant, and `hpa.Plant`, the simulated
+//! patient stepped the same way the closed loop of `hpa mpc` steps it.
+
+use hpa::cli::mpc;
+use hpa::cli::simulate::initial_state;
+use hpa::io::reference::reference_arg;
+use hpa_core::control::{Controller, Event};
+use hpa_core::dosing::DoseModel;
+use hpa_core::plant::stepping::SteppingPlant;
+use numpy::IntoPyArray;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::args::flag_value;
+use crate::convert;
+use crate::error::{core_err, py_err};
+use crate::patient::PyPatient;
+use crate::run::mpc_args;
+
+/// Flags of `hpa mpc` that describe its simulated scenario, not the controller.
+const SCENARIO: [(&str, &str); 4] = [
+    (
+        "days",
+        "not a controller setting: step the controller as long as you like",
+    ),
+    (
+        "measure_times",
+        "not a controller setting: pass measurements to step()",
+    ),
+    (
+        "noise_sd",
+        "not a controller setting: your measurements carry their own noise",
+    ),
+    (
+        "seed",
+        "not a controller setting: your measurements carry their own noise",
+    ),
+];
+
+/// The MPC stepped sample by sample, for a plant of your own.
+///
+/// `Controller(patient, reference=10, preset="recommended", **settings)` designs the controller
+/// (the settings are `hpa mpc`'s flags: `ts_min`, `horizon`, `control_horizon`, `quantize`,
+/// `dose_step_mg`, `max_dose_mg`, `daily_max_mg`, `dose_times`, `dose_model`, `w_y`, `w_u`).
+/// Then call `step(t_min, measured_ug_dl)` at t = 0, Ts, 2·Ts, … with the cortisol measured
+/// there [µg/dL] (before any dose at t_min), or `None` when nothing was measured. The
+/// recommended dose is assumed taken unless `record_dose(dose_mg)` says otherwise before the
+/// next step.
+#[pyclass(module = "hpa", name = "Controller")]
+pub struct PyController {
+    inner: Controller,
+    feasible: bool,
+    highest_sustainable_ug_dl: f64,
+    design_events: Vec<Event>,
+}
+
+#[pymethods]
+impl PyController {
+    #[new]
+    #[pyo3(signature = (patient, reference=None, **settings))]
+    fn new(
+        py: Python<'_>,
+        patient: &Bound<'_, PyPatient>,
+        reference: Option<&Bound<'_, PyAny>>,
+        settings: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let p = &patient.get().inner;
+        let a = mpc_args(p, reference, settings, &SCENARIO)?;
+        let cfg = mpc::settings(&a).map_err(py_err)?;
+        let reference = reference_arg(&a.reference).map_err(py_err)?;
+        let (inner, feas) = py
+            .detach(|| Controller::new(p, cfg, reference))
+            .map_err(|e| py_err(mpc::as_flag(e)))?;
+        Ok(PyController {
+            inner,
+            feasible: feas.feasible,
+            highest_sustainable_ug_dl: feas.highest_sustainable_ug_dl,
+            design_events: Event::infeasible_reference(&feas).into_iter().collect(),
+        })
+    }
+
+    /// Step to sample `t_min` [min] (the next of the Ts grid) with the cortisol measured there
+    /// [µg/dL] or `None`. Returns `t_min`, `dose_mg` (0 when t_min is not a dosing time),
+    /// `decision` (None, or day, clock, t_min, dose_mg, continuous_mg — the QP's optimum before
+    /// quantization — and fallback), `estimate` (t_min, cortisol_ug_dl, disturbance_ug_dl) and
+    /// `events` (kind, message, fields).
+    #[pyo3(signature = (t_min, measured_ug_dl=None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        t_min: f64,
+        measured_ug_dl: Option<f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let ctl = &mut self.inner;
+        let s = py
+            .detach(|| ctl.step(t_min, measured_ug_dl))
+            .map_err(core_err)?;
+        let out = PyDict::new(py);
+        out.set_item("t_min", s.t_min)?;
+        out.set_item("dose_mg", s.dose_mg)?;
+        match &s.decision {
+            Some(d) => out.set_item("decision", convert::decision(py, d)?)?,
+            None => out.set_item("decision", py.None())?,
+        }
+        out.set_item("estimate", convert::estimate(py, &s.estimate)?)?;
+        out.set_item("events", convert::events(py, &s.events)?)?;
+        Ok(out)
+    }
+
+    /// The dose actually taken at the last stepped sample [mg], instead of the recommendation:
+    /// the estimate and the day's total follow it.
+    fn record_dose(&mut self, dose_mg: f64) -> PyResult<()> {
+        self.inner.record_dose(dose_mg).map_err(core_err)
+    }
+
+    /// Time of the next sample to step [min].
+    #[getter]
+    fn next_t_min(&self) -> f64 {
+        self.inner.next_t_min()
+    }
+
+    /// Sample time Ts [min].
+    #[getter]
+    fn ts_min(&self) -> f64 {
+        self.inner.settings().ts_min
+    }
+
+    /// Whether the clock time of `t_min` [min] (any day) is a dosing time.
+    fn is_dosing_time(&self, t_min: f64) -> bool {
+        self.inner.is_dosing_time(t_min)
+    }
+
+    /// Hydrocortisone taken per calendar day so far [mg], day 1 first.
+    #[getter]
+    fn daily_totals_mg(&self) -> Vec<f64> {
+        self.inner.daily_totals_mg().to_vec()
+    }
+
+    /// Operating point of the design model {crh, acth [pg/mL], cortisol [µg/dL]}.
+    #[getter]
+    fn operating_point<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let x = self.inner.operating_point();
+        let d = PyDict::new(py);
+        for (k, v) in ["crh", "acth", "cortisol"].into_iter().zip(x) {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// False if the reference's daily mean cannot be sustained under the limits.
+    #[getter]
+    fn feasible(&self) -> bool {
+        self.feasible
+    }
+
+    /// Highest daily-mean cortisol sustainable under the limits [µg/dL].
+    #[getter]
+    fn highest_sustainable_ug_dl(&self) -> f64 {
+        self.highest_sustainable_ug_dl
+    }
+
+    /// What the design must report (an infeasible reference), as `step`'s events.
+    #[getter]
+    fn design_events<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        convert::events(py, &self.design_events)
+    }
+
+    /// Solver statistics so far (as summary.json's `solver`, without the solver's name).
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.inner.stats();
+        let d = PyDict::new(py);
+        d.set_item("solves", s.solves)?;
+        d.set_item("failures", s.failures)?;
+        d.set_item("fallbacks", s.fallbacks)?;
+        d.set_item("iterations", s.iterations)?;
+        d.set_item("solve_time_s", s.solve_time_s)?;
+        d.set_item("exact_nodes", s.exact_nodes)?;
+        d.set_item("exact_capped", s.exact_capped)?;
+        d.set_item("dare_residual", s.dare_residual)?;
+        d.set_item("dare_iterations", s.dare_iterations)?;
+        Ok(d)
+    }
+}
+
+/// The simulated patient stepped in time: `Plant(patient, dose_model="bolus",
+/// initial="equilibrium")` at t = 0; `step(dose_mg, t_next_min)` gives a dose now and integrates
+/// to `t_next_min` (whole minutes later), recording every minute. It is the plant of `hpa mpc`'s
+/// closed loop.
+#[pyclass(module = "hpa", name = "Plant")]
+pub struct PyPlant {
+    inner: SteppingPlant<'static>,
+}
+
+#[pymethods]
+impl PyPlant {
+    #[new]
+    #[pyo3(signature = (patient, dose_model="bolus", initial=None))]
+    fn new(
+        py: Python<'_>,
+        patient: &Bound<'_, PyPatient>,
+        dose_model: &str,
+        initial: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let p = patient.get().inner.clone();
+        let dm: DoseModel = dose_model.parse().map_err(core_err)?;
+        let spec = match initial.filter(|i| !i.is_none()) {
+            Some(i) => flag_value("initial", i)?,
+            None => "equilibrium".to_string(),
+        };
+        let x0 = py.detach(|| initial_state(&p, &spec)).map_err(py_err)?;
+        Ok(PyPlant {
+            inner: SteppingPlant::owned(p, dm, x0.x, 1441),
+        })
+    }
+
+    /// Time now [min].
+    #[getter]
+    fn t_min(&self) -> f64 {
+        self.inner.t_min()
+    }
+
+    /// Cortisol now [µg/dL], before any dose at this instant.
+    #[getter]
+    fn cortisol_ug_dl(&self) -> f64 {
+        self.inner.cortisol_ug_dl()
+    }
+
+    /// Give `dose_mg` [mg] now, then integrate to `t_next_min` [min].
+    fn step(&mut self, py: Python<'_>, dose_mg: f64, t_next_min: f64) -> PyResult<()> {
+        let plant = &mut self.inner;
+        py.detach(|| plant.step(dose_mg, t_next_min))
+            .map_err(core_err)
+    }
+
+    /// The minutes so far (not the state now) as numpy arrays `t_min, crh, acth, cortisol,
+    /// circadian, dose_mg`.
+    fn trajectory<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let tr = self.inner.trajectory();
+        let d = convert::trajectory(py, tr, "circadian", tr.circadian.clone())?;
+        d.set_item("gut_mg", tr.gut_mg.clone().into_pyarray(py))?;
+        Ok(d)
+    }
+}

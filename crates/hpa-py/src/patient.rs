@@ -1,0 +1,117 @@
+//! `hpa.Patient`: a preset with parameter overrides, by the papers' names.
+
+use std::path::PathBuf;
+
+use hpa::cli::equilibrium::equilibrium_json;
+use hpa::cli::patient_args::PatientArgs;
+use hpa_core::patient::{Patient, Preset};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+use crate::convert;
+use crate::error::{core_err, py_err};
+
+/// A patient model: a preset (`hpa.presets()`) with parameter overrides.
+///
+/// `Patient("primary", params="my.toml", k2=2e-5)` applies the TOML file first (as
+/// `--params`), then the keyword overrides. Keys are the papers' names (model, circadian and
+/// dose-model parameters, see `parameter_table()`); each value is checked against its physical
+/// domain. A Patient is immutable; `with_params(...)` makes a changed copy.
+#[pyclass(module = "hpa", name = "Patient", frozen)]
+#[derive(Clone)]
+pub struct PyPatient {
+    pub inner: Patient,
+}
+
+/// Apply keyword overrides `{name: number}` to `p`.
+fn apply(p: &mut Patient, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+    for (k, v) in overrides.into_iter().flat_map(|d| d.iter()) {
+        let key: String = k.extract()?;
+        let value: f64 = v
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("parameter `{key}` must be a number")))?;
+        p.set_param(&key, value).map_err(core_err)?;
+    }
+    Ok(())
+}
+
+#[pymethods]
+impl PyPatient {
+    #[new]
+    #[pyo3(signature = (preset, params=None, **overrides))]
+    fn new(
+        preset: &str,
+        params: Option<PathBuf>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let patient: Preset = preset.parse().map_err(core_err)?;
+        let mut inner = PatientArgs { patient, params }.build().map_err(py_err)?;
+        apply(&mut inner, overrides)?;
+        Ok(PyPatient { inner })
+    }
+
+    /// The preset it started from.
+    #[getter]
+    fn preset(&self) -> &'static str {
+        self.inner.preset.name()
+    }
+
+    /// Every parameter value by name: model, then circadian, then dose model.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for s in self.inner.specs() {
+            d.set_item(s.name, s.value)?;
+        }
+        Ok(d)
+    }
+
+    /// The parameter table: one dict per parameter with `name`, `value`, `unit`, `domain` and
+    /// `description`.
+    fn parameter_table<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        self.inner
+            .specs()
+            .into_iter()
+            .map(|s| {
+                let d = PyDict::new(py);
+                d.set_item("name", s.name)?;
+                d.set_item("value", s.value)?;
+                d.set_item("unit", s.unit)?;
+                d.set_item("domain", s.domain.describe())?;
+                d.set_item("description", s.description)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// A copy with the keyword overrides applied.
+    #[pyo3(signature = (**overrides))]
+    fn with_params(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let mut inner = self.inner.clone();
+        apply(&mut inner, overrides)?;
+        Ok(PyPatient { inner })
+    }
+
+    /// The equilibrium of the circadian-averaged, untreated model, as `hpa equilibrium --json`:
+    /// `state` (crh, acth [pg/mL], cortisol [µg/dL]), `circadian_mean`, `jacobian` (row =
+    /// equation, per min), `eigenvalues` ({re, im}, per min), `residual`, `positive_roots_found`.
+    fn equilibrium<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = py
+            .detach(|| equilibrium_json(&self.inner))
+            .map_err(py_err)?;
+        convert::json(py, &v)
+    }
+
+    /// Pickle support (for Dask and multiprocessing): the preset and every parameter.
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        Ok((PyTuple::new(py, [self.preset()])?, self.params(py)?))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Patient({:?})", self.preset())
+    }
+}

@@ -1,0 +1,29 @@
+"""Every script in examples/python runs and says what it should."""
+
+import os
+import subprocess
+import sys
+
+from conftest import ROOT
+
+EXAMPLES = ROOT / "examples" / "python"
+
+
+def run_example(name, *args, cwd):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    p = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env
+    )
+    assert p.returncode == 0, p.stderr
+    return p.stdout
+
+
+def test_simulate_and_plot(tmp_path):
+    out = run_example("simulate_plot.py", tmp_path / "c.png", cwd=tmp_path)
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "hc20: day-6 cortisol" in out
+
+
+def test_own_plant(tmp_path):
+    out = run_example("own_plant.py", cwd=tmp_path)
+    assert "day 4:" in out and "last day: mean cortisol" in out

@@ -1,0 +1,57 @@
+"""Step the MPC with a plant of your own: here a one-compartment model of cortisol written in
+Python (oral hydrocortisone absorbed from the gut, first-order elimination, no endogenous
+production), measured three times a day with assay noise. The controller is designed on the
+hpa model of primary AI with hydrocortisone kinetics; the plant is not that model.
+
+    python examples/python/own_plant.py
+"""
+
+import numpy as np
+
+import hpa
+
+DAYS = 4
+KA, KE, KAPPA, F = 1.4 / 60, np.log(2) / 100, 2.5, 0.9  # per min, per min, ug/dL per mg, -
+
+
+class OneCompartment:
+    """Gut G [mg] and cortisol C [ug/dL], integrated by RK4 with 1-min steps."""
+
+    def __init__(self, cortisol_ug_dl):
+        self.g, self.c, self.t = 0.0, cortisol_ug_dl, 0.0
+
+    def step(self, dose_mg, t_next_min):
+        self.g += F * dose_mg
+        f = lambda g, c: (-KA * g, KAPPA * KA * g - KE * c)  # noqa: E731
+        while self.t < t_next_min:
+            g, c, h = self.g, self.c, 1.0
+            k1 = f(g, c)
+            k2 = f(g + h / 2 * k1[0], c + h / 2 * k1[1])
+            k3 = f(g + h / 2 * k2[0], c + h / 2 * k2[1])
+            k4 = f(g + h * k3[0], c + h * k3[1])
+            self.g += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            self.c += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            self.t += h
+
+
+rng = np.random.default_rng(1)
+ctl = hpa.Controller(hpa.Patient("primary-hc"), 8, dose_model="oral", dose_step_mg=2.5, max_dose_mg=15)
+plant = OneCompartment(cortisol_ug_dl=1.0)
+measured_at = {7 * 60, 13 * 60, 19 * 60}
+doses, cortisol = [], []
+for k in range(int(DAYS * 1440 / ctl.ts_min)):
+    t = k * ctl.ts_min
+    y = plant.c + rng.normal(0, 0.3) if t % 1440 in measured_at else None
+    step = ctl.step(t, y)
+    if step["decision"] is not None:
+        doses.append((step["decision"]["day"], step["decision"]["clock"], step["dose_mg"]))
+    cortisol.append(plant.c)
+    plant.step(step["dose_mg"], t + ctl.ts_min)
+
+for day, total in enumerate(ctl.daily_totals_mg, start=1):
+    given = " ".join(f"{c}={d:g}" for (dd, c, d) in doses if dd == day)
+    print(f"day {day}: {given}  total {total:g} mg")
+last = np.array(cortisol[-24:])
+print(f"last day: mean cortisol {last.mean():.2f} ug/dL, range {last.min():.2f}-{last.max():.2f}")
+assert all(d <= 15 and d % 2.5 == 0 for (_, _, d) in doses)
+assert all(t <= 30 for t in ctl.daily_totals_mg)
