@@ -1,0 +1,149 @@
+"""Type stubs of the compiled module hpa._hpa (see the docstrings for units)."""
+
+import os
+from typing import Any, Literal, Sequence, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Array = npt.NDArray[np.float64]
+PathLike = Union[str, os.PathLike[str]]
+Flag = Union[str, int, float, Sequence[Union[str, int, float]], PathLike, None]
+
+class Decision(TypedDict):
+    day: int  # calendar day, from 1
+    clock: str  # HH:MM
+    t_min: float  # min from 00:00 of day 1
+    dose_mg: float  # recommended dose [mg]
+    continuous_mg: float  # the QP's optimal first dose before quantization [mg] (NaN if it failed)
+    fallback: bool  # True if the QP failed and the fallback decided
+
+class Estimate(TypedDict):
+    t_min: float
+    cortisol_ug_dl: float  # estimated cortisol [µg/dL]
+    disturbance_ug_dl: float  # estimated output disturbance [µg/dL]
+
+class Event(TypedDict, total=False):
+    kind: Literal["infeasible_reference", "qp_failed", "exact_capped"]
+    message: str  # the note the CLI prints
+    reference_mean_ug_dl: float
+    highest_ug_dl: float
+    deliverable_daily_mg: float
+    day: int
+    clock: str
+    error: str
+    fallback_mg: float
+    max_nodes: int
+
+class Step(TypedDict):
+    t_min: float
+    dose_mg: float  # 0 when t_min is not a dosing time
+    decision: Decision | None
+    estimate: Estimate
+    events: list[Event]
+
+class ParamRow(TypedDict):
+    name: str
+    value: float
+    unit: str
+    domain: str
+    description: str
+
+def presets() -> list[str]:
+    """Patient presets: normal, primary, secondary, primary-hc, secondary-hc."""
+
+def controller_presets() -> list[str]:
+    """Controller presets: recommended, paper."""
+
+class Patient:
+    """A preset with overrides: Patient(preset, params=TOML path, **{name: value})."""
+
+    def __init__(self, preset: str, params: PathLike | None = None, **overrides: float) -> None: ...
+    @property
+    def preset(self) -> str: ...
+    @property
+    def params(self) -> dict[str, float]:
+        """Every parameter value by name (model, circadian, dose model)."""
+    def parameter_table(self) -> list[ParamRow]: ...
+    def with_params(self, **overrides: float) -> Patient: ...
+    def equilibrium(self) -> dict[str, Any]:
+        """As `hpa equilibrium --json`: state (crh, acth pg/mL; cortisol µg/dL), circadian_mean,
+        jacobian [1/min], eigenvalues [1/min], residual, positive_roots_found."""
+
+def simulate(
+    patient: Patient,
+    *,
+    doses: PathLike | Sequence[tuple[float, float]] | None = None,
+    as_frame: bool = False,
+    regimen: str = "none",
+    days: int = 6,
+    dose_model: Literal["bolus", "oral"] = "bolus",
+    initial: str | Sequence[float] = "equilibrium",
+    sample_min: float = 1.0,
+    method: Literal["dopri5", "dop853", "kvaerno745", "stiff"] = "dopri5",
+) -> dict[str, Array] | Any:
+    """{t_min [min], crh, acth [pg/mL], cortisol [µg/dL], circadian, dose_mg [mg]} as numpy
+    arrays, or a pandas DataFrame with as_frame=True. doses: a file day,time,dose_mg or
+    (t_min, dose_mg) pairs."""
+
+def mpc(
+    patient: Patient,
+    reference: float | str | PathLike | None = 10,
+    *,
+    as_frame: bool = False,
+    preset: Literal["recommended", "paper"] = "recommended",
+    days: int = 6,
+    **settings: Flag,
+) -> dict[str, Any]:
+    """{trajectory: t_min, crh, acth, cortisol, reference, dose_mg arrays (1 per minute);
+    doses: day, clock, t_min, dose_mg, continuous_mg, fallback; summary: summary.json as a dict;
+    events: list of events}."""
+
+class Controller:
+    """The stepping MPC: Controller(patient, reference=10, preset="recommended", **settings)."""
+
+    def __init__(
+        self,
+        patient: Patient,
+        reference: float | str | PathLike | None = 10,
+        *,
+        preset: Literal["recommended", "paper"] = "recommended",
+        **settings: Flag,
+    ) -> None: ...
+    def step(self, t_min: float, measured_ug_dl: float | None = None) -> Step: ...
+    def record_dose(self, dose_mg: float) -> None: ...
+    def is_dosing_time(self, t_min: float) -> bool: ...
+    @property
+    def next_t_min(self) -> float: ...
+    @property
+    def ts_min(self) -> float: ...
+    @property
+    def daily_totals_mg(self) -> list[float]: ...
+    @property
+    def operating_point(self) -> dict[str, float]: ...
+    @property
+    def feasible(self) -> bool: ...
+    @property
+    def highest_sustainable_ug_dl(self) -> float: ...
+    @property
+    def design_events(self) -> list[Event]: ...
+    @property
+    def stats(self) -> dict[str, float]: ...
+
+class Plant:
+    """The simulated patient stepped in time, as in `hpa mpc`'s closed loop."""
+
+    def __init__(
+        self,
+        patient: Patient,
+        dose_model: Literal["bolus", "oral"] = "bolus",
+        initial: str | Sequence[float] | None = None,
+    ) -> None: ...
+    @property
+    def t_min(self) -> float: ...
+    @property
+    def cortisol_ug_dl(self) -> float: ...
+    def step(self, dose_mg: float, t_next_min: float) -> None: ...
+    def trajectory(self) -> dict[str, Array]: ...
