@@ -1,7 +1,7 @@
 //! `hpa.Controller`, the stepping MPC for a caller's own plant, and `hpa.Plant`, the simulated
 //! patient stepped the same way the closed loop of `hpa mpc` steps it.
 
-use hpa::cli::mpc;
+use hpa::cli::controller_args::{ControllerArgs, as_flag};
 use hpa::cli::simulate::initial_state;
 use hpa::io::reference::reference_arg;
 use hpa_core::control::{Controller, Event};
@@ -12,10 +12,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::args::flag_value;
+use crate::args::{flags, parse};
 use crate::convert;
 use crate::error::{core_err, py_err};
 use crate::patient::PyPatient;
-use crate::run::mpc_args;
+use crate::run::WRITES;
 
 /// Flags of `hpa mpc` that describe its simulated scenario, not the controller.
 const SCENARIO: [(&str, &str); 4] = [
@@ -36,6 +37,23 @@ const SCENARIO: [(&str, &str); 4] = [
         "not a controller setting: your measurements carry their own noise",
     ),
 ];
+
+/// The controller arguments of `hpa mpc` and `hpa next` for `reference` (10 µg/dL when
+/// `None`) and the keyword settings.
+fn controller_args(
+    reference: Option<&Bound<'_, PyAny>>,
+    settings: Option<&Bound<'_, PyDict>>,
+) -> PyResult<ControllerArgs> {
+    let reference = match reference.filter(|r| !r.is_none()) {
+        Some(r) => flag_value("reference", r)?,
+        None => "10".to_string(),
+    };
+    let mut refused: Vec<(&str, &str)> = WRITES.to_vec();
+    refused.extend_from_slice(&SCENARIO);
+    let mut argv = vec![format!("--reference={reference}")];
+    argv.extend(flags(settings, &refused)?);
+    parse("controller", argv)
+}
 
 /// The MPC stepped sample by sample, for a plant of your own.
 ///
@@ -65,12 +83,12 @@ impl PyController {
         settings: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let p = &patient.get().inner;
-        let a = mpc_args(p, reference, settings, &SCENARIO)?;
-        let cfg = mpc::settings(&a).map_err(py_err)?;
+        let a = controller_args(reference, settings)?;
+        let cfg = a.settings().map_err(py_err)?;
         let reference = reference_arg(&a.reference).map_err(py_err)?;
         let (inner, feas) = py
             .detach(|| Controller::new(p, cfg, reference))
-            .map_err(|e| py_err(mpc::as_flag(e)))?;
+            .map_err(|e| py_err(as_flag(e)))?;
         Ok(PyController {
             inner,
             feasible: feas.feasible,

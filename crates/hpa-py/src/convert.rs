@@ -45,6 +45,9 @@ pub fn decision<'py>(py: Python<'py>, d: &DoseDecision) -> PyResult<Bound<'py, P
     out.set_item("dose_mg", d.dose_mg)?;
     out.set_item("continuous_mg", d.continuous_mg)?;
     out.set_item("fallback", d.fallback)?;
+    out.set_item("qp_status", d.qp_status.name())?;
+    out.set_item("qp_iterations", d.qp_iterations)?;
+    out.set_item("qp_attempts", d.qp_attempts)?;
     Ok(out)
 }
 

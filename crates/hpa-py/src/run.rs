@@ -15,7 +15,7 @@ use crate::patient::PyPatient;
 
 /// Flags of a command that name files it writes or the patient: the Python call takes a
 /// `Patient` and returns values instead.
-const WRITES: [(&str, &str); 4] = [
+pub const WRITES: [(&str, &str); 4] = [
     ("out", "not an argument here: the results are returned"),
     (
         "plot",
@@ -117,7 +117,7 @@ pub fn mpc<'py>(
     kwargs: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = &patient.get().inner;
-    let a = mpc_args(p, reference, kwargs, &[])?;
+    let a = mpc_args(p, reference, kwargs)?;
     let r = py.detach(|| mpc_cmd::closed_loop(&a, p)).map_err(py_err)?;
     let out = PyDict::new(py);
     let tr = convert::trajectory(py, &r.trajectory, "reference", r.reference_ug_dl.clone())?;
@@ -140,20 +140,18 @@ pub fn mpc<'py>(
         r.decisions.iter().map(|d| d.fallback).collect::<Vec<_>>(),
     )?;
     out.set_item("doses", frame(py, doses, as_frame)?)?;
-    let summary = mpc_cmd::summary_json(&r, p.preset.name(), &a.reference);
+    let summary = mpc_cmd::summary_json(&r, p.preset.name(), &a.controller.reference);
     out.set_item("summary", convert::json(py, &summary)?)?;
     out.set_item("events", convert::events(py, &r.events)?)?;
     Ok(out)
 }
 
 /// The arguments of `hpa mpc` for `patient`, `reference` (10 µg/dL when `None`) and the
-/// keyword flags; `refused` are flags this call does not take. `--out` is required by the
-/// command but never used here (nothing is written).
-pub fn mpc_args(
+/// keyword flags. `--out` is required by the command but never used here (nothing is written).
+fn mpc_args(
     p: &hpa_core::patient::Patient,
     reference: Option<&Bound<'_, PyAny>>,
     kwargs: Option<&Bound<'_, PyDict>>,
-    refused: &[(&str, &str)],
 ) -> PyResult<mpc_cmd::Args> {
     let reference = match reference.filter(|r| !r.is_none()) {
         Some(r) => flag_value("reference", r)?,
@@ -164,8 +162,6 @@ pub fn mpc_args(
         format!("--reference={reference}"),
         "--out=.".to_string(),
     ];
-    let mut all: Vec<(&str, &str)> = WRITES.to_vec();
-    all.extend_from_slice(refused);
-    argv.extend(flags(kwargs, &all)?);
+    argv.extend(flags(kwargs, &WRITES)?);
     parse("mpc", argv)
 }

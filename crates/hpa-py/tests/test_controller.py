@@ -79,7 +79,9 @@ def test_decision_estimate_and_events():
         s = ctl.step(60.0 * k, None)
     d = s["decision"]
     assert d["clock"] == "08:00" and d["day"] == 1 and d["dose_mg"] == 15.0
-    assert d["continuous_mg"] >= 15.0 and not d["fallback"]
+    # The paper's controller rounds the QP's optimum to the nearest 5 mg (then the guard).
+    assert abs(d["continuous_mg"] - d["dose_mg"]) <= 2.5 and not d["fallback"]
+    assert d["qp_status"] == "solved" and d["qp_iterations"] > 0
     assert ctl.next_t_min == 540.0 and ctl.is_dosing_time(840.0) and not ctl.is_dosing_time(900.0)
     assert ctl.stats["solves"] == 1
 
