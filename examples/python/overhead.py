@@ -1,6 +1,8 @@
 """The time of a call from Python, to compare with the same call in Rust
 (`cargo run --release -p hpa --example call_timing`): the median of 30 calls of a 6-day hc20
-simulation and of a 6-day closed loop with the recommended controller, primary patient.
+simulation and of a 6-day closed loop with the recommended controller, primary patient: the
+process's CPU time per call over 50 calls (other processes on a busy machine do not count) and the
+median wall time.
 
     python examples/python/overhead.py
 """
@@ -11,16 +13,21 @@ import time
 import hpa
 
 
-def median_ms(f, n=30):
+def time_ms(f, n=50):
     f()
     times = []
+    cpu0 = time.process_time()
     for _ in range(n):
         start = time.perf_counter()
         f()
         times.append((time.perf_counter() - start) * 1e3)
-    return statistics.median(times)
+    return (time.process_time() - cpu0) * 1e3 / n, statistics.median(times)
 
 
 p = hpa.Patient("primary")
-print(f"simulate 6 d hc20: {median_ms(lambda: hpa.simulate(p, regimen='hc20', days=6)):.2f} ms")
-print(f"mpc 6 d recommended: {median_ms(lambda: hpa.mpc(p, 10, days=6)):.2f} ms")
+for name, f in [
+    ("simulate 6 d hc20", lambda: hpa.simulate(p, regimen="hc20", days=6)),
+    ("mpc 6 d recommended", lambda: hpa.mpc(p, 10, days=6)),
+]:
+    cpu, wall = time_ms(f)
+    print(f"{name}: CPU {cpu:.2f} ms per call, median wall {wall:.2f} ms")

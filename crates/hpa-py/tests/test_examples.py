@@ -27,3 +27,13 @@ def test_simulate_and_plot(tmp_path):
 def test_own_plant(tmp_path):
     out = run_example("own_plant.py", cwd=tmp_path)
     assert "day 4:" in out and "last day: mean cortisol" in out
+
+
+def test_overhead_timing(tmp_path):
+    out = run_example("overhead.py", cwd=tmp_path)
+    assert "simulate 6 d hc20: CPU" in out and "mpc 6 d recommended: CPU" in out
+
+
+def test_every_example_is_run_here():
+    tested = {"simulate_plot.py", "own_plant.py", "overhead.py"}
+    assert {p.name for p in EXAMPLES.glob("*.py")} == tested
