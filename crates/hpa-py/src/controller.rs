@@ -1,8 +1,8 @@
 //! `hpa.Controller`, the stepping MPC for a caller's own plant, and `hpa.Plant`, the simulated
 //! patient stepped the same way the closed loop of `hpa mpc` steps it.
 
-use hpa::cli::controller_args::{ControllerArgs, as_flag};
-use hpa::cli::simulate::initial_state;
+use hpa::app::parse;
+use hpa::cli::controller_args::ControllerArgs;
 use hpa::io::reference::reference_arg;
 use hpa_core::control::{Controller, Event};
 use hpa_core::dosing::DoseModel;
@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::args::flag_value;
-use crate::args::{flags, parse};
+use crate::args::{self, flags};
 use crate::convert;
 use crate::error::{core_err, py_err};
 use crate::patient::PyPatient;
@@ -52,7 +52,7 @@ fn controller_args(
     refused.extend_from_slice(&SCENARIO);
     let mut argv = vec![format!("--reference={reference}")];
     argv.extend(flags(settings, &refused)?);
-    parse("controller", argv)
+    args::parse("controller", argv)
 }
 
 /// The MPC stepped sample by sample, for a plant of your own.
@@ -88,7 +88,7 @@ impl PyController {
         let reference = reference_arg(&a.reference).map_err(py_err)?;
         let (inner, feas) = py
             .detach(|| Controller::new(p, cfg, reference))
-            .map_err(|e| py_err(as_flag(e)))?;
+            .map_err(core_err)?;
         Ok(PyController {
             inner,
             feasible: feas.feasible,
@@ -226,7 +226,9 @@ impl PyPlant {
             Some(i) => flag_value("initial", i)?,
             None => "equilibrium".to_string(),
         };
-        let x0 = py.detach(|| initial_state(&p, &spec)).map_err(py_err)?;
+        let x0 = py
+            .detach(|| parse::initial_text(&spec).and_then(|g| parse::initial_state(&p, g)))
+            .map_err(core_err)?;
         Ok(PyPlant {
             inner: SteppingPlant::owned(p, dm, x0.x, 1441),
         })

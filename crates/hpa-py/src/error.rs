@@ -24,7 +24,8 @@ pub fn py_err(e: anyhow::Error) -> PyErr {
     }
 }
 
-/// An error of the science library as a Python exception.
+/// An error of the science library as a Python exception, a bad setting named by its flag as
+/// the command line names it.
 pub fn core_err(e: HpaError) -> PyErr {
-    py_err(e.into())
+    py_err(hpa::cli::flags::cli_error(e))
 }

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use hpa::app::patient::parse_preset;
 use hpa::cli::equilibrium::equilibrium_json;
 use hpa::cli::patient_args::PatientArgs;
 use hpa_core::patient::{Patient, Preset};
@@ -45,7 +46,7 @@ impl PyPatient {
         params: Option<PathBuf>,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let patient: Preset = preset.parse().map_err(core_err)?;
+        let patient: Preset = parse_preset(preset).map_err(core_err)?;
         let mut inner = PatientArgs { patient, params }.build().map_err(py_err)?;
         apply(&mut inner, overrides)?;
         Ok(PyPatient { inner })
@@ -99,7 +100,7 @@ impl PyPatient {
     fn equilibrium<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let v = py
             .detach(|| equilibrium_json(&self.inner))
-            .map_err(py_err)?;
+            .map_err(core_err)?;
         convert::json(py, &v)
     }
 

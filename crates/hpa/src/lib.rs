@@ -1,8 +1,9 @@
-//! The application layer of hpa: command-line arguments and what each command does with them
-//! ([`cli`]), file formats ([`io`]), plots ([`plot`]), the paper's reproduction ([`reproduce`]) and
+//! The application layer of hpa ([`app`]: patients, parsing, settings shared by the CLI and the
+//! web), command-line arguments and what each command does with them ([`cli`]), file formats ([`io`]), plots ([`plot`]), the paper's reproduction ([`reproduce`]) and
 //! the web assistant ([`web`]). The `hpa` binary (`main.rs`) and the Python package
 //! (`crates/hpa-py`) are both thin edges over it; all the science is in `hpa-core`.
 
+pub mod app;
 pub mod cli;
 pub mod io;
 pub mod plot;

@@ -1,7 +1,7 @@
 //! `hpa equilibrium`: the equilibrium of the circadian-averaged, untreated patient, its
 //! Jacobian and eigenvalues.
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
 use hpa_core::patient::Patient;
 use serde_json::json;
@@ -22,15 +22,20 @@ pub fn run(a: Args) -> Result<()> {
         bail!("hpa equilibrium prints JSON only: add --json");
     }
     let patient = a.patient.build()?;
-    let out = equilibrium_json(&patient)?;
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    let out = equilibrium_json(&patient).map_err(|e| a.patient.explain(e))?;
+    let text = serde_json::to_string_pretty(&out)? + "\n";
+    use std::io::Write;
+    std::io::stdout()
+        .lock()
+        .write_all(text.as_bytes())
+        .context("cannot write to stdout")?;
     Ok(())
 }
 
 /// What `hpa equilibrium --json` prints for `patient`.
-pub fn equilibrium_json(patient: &Patient) -> Result<serde_json::Value> {
+pub fn equilibrium_json(patient: &Patient) -> hpa_core::Result<serde_json::Value> {
     let eq = equilibrium(patient)?;
-    let ev: Vec<_> = eigenvalues(&eq.jacobian)
+    let ev: Vec<_> = eigenvalues(&eq.jacobian)?
         .into_iter()
         .map(|(re, im)| json!({"re": re, "im": im}))
         .collect();

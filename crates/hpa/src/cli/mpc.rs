@@ -6,16 +6,19 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed_loop};
-use hpa_core::control::Scenario;
+use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
 use hpa_core::patient::Patient;
 use serde_json::json;
 
-use super::controller_args::{ControllerArgs, as_flag, clock_list};
+use super::controller_args::{ControllerArgs, list};
+use super::flags::{cli_error, whole};
 use super::patient_args::PatientArgs;
-use super::simulate::check_days;
-use crate::io::output::{check_output_path, write_atomic};
+use crate::app::numbers::DoseDisplay;
+use crate::app::parse;
+use crate::app::settings::{SettingsInput, SettingsView};
+use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
 
@@ -26,7 +29,7 @@ pub struct Args {
     #[command(flatten)]
     pub controller: ControllerArgs,
     /// Days to run from the untreated equilibrium (1–730).
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = 6, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
     /// Measure cortisol only at these clock times HH:MM,… (default: every sample).
     #[arg(long, value_name = "HH:MM,…")]
@@ -35,7 +38,7 @@ pub struct Args {
     #[arg(long, value_name = "SD", allow_negative_numbers = true)]
     pub noise_sd: Option<f64>,
     /// Seed of the assay noise.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json).
     #[arg(long, value_name = "DIR")]
@@ -49,34 +52,36 @@ pub struct Args {
 /// The simulated scenario: `--days` from the untreated equilibrium, measured at
 /// `--measure-times` with `--noise-sd` from `--seed`.
 pub fn scenario(a: &Args, ts_min: f64) -> Result<Scenario> {
-    let mut s = Scenario::paper(a.days);
-    if let Some(m) = &a.measure_times {
-        s.measurement_times_min = Some(clock_list("measure-times", m)?);
+    SettingsInput {
+        measure_times: list(&a.measure_times),
+        noise_sd_ug_dl: a.noise_sd,
+        seed: a.seed,
+        ..SettingsInput::default()
     }
-    if let Some(v) = a.noise_sd {
-        s.assay_noise_sd_ug_dl = v;
-    }
-    if let Some(v) = a.seed {
-        s.noise_seed = v;
-    }
-    s.validate(ts_min).map_err(as_flag)?;
-    Ok(s)
+    .scenario(a.days, ts_min)
+    .map_err(cli_error)
 }
 
-/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity.
+/// How the doses of a run are shown: to the dose step's precision.
+pub fn dose_display(c: &ControllerSettings) -> DoseDisplay {
+    DoseDisplay::new(c.dose_step_mg, c.quantize != Quantize::None)
+}
+
+/// `doses.csv`: `day,clock,dose_mg`, one row per dosing opportunity, doses to the dose step's
+/// precision.
 pub fn doses_csv(r: &ClosedLoopResult) -> String {
-    decisions_csv(&r.decisions)
+    decisions_csv(&r.decisions, dose_display(&r.settings))
 }
 
-/// Decisions as CSV `day,clock,dose_mg`, one row each.
-pub fn decisions_csv(decisions: &[DoseDecision]) -> String {
+/// Decisions as CSV `day,clock,dose_mg`, one row each, doses as `shown` writes them.
+pub fn decisions_csv(decisions: &[DoseDecision], shown: DoseDisplay) -> String {
     let mut s = String::from("day,clock,dose_mg\n");
     for d in decisions {
         s.push_str(&format!(
             "{},{},{}\n",
             d.day,
             format_clock(d.clock_min),
-            d.dose_mg
+            shown.text(d.dose_mg)
         ));
     }
     s
@@ -98,7 +103,7 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
         "max_cortisol_ug_dl": m.max_cortisol_ug_dl,
         "time_in_range": m.time_in_range,
         "metrics_from_min": METRICS_FROM_MIN,
-        "daily_totals_mg": r.daily_totals_mg,
+        "daily_totals_mg": r.daily_totals_mg.iter().map(|t| dose_display(c).value(*t)).collect::<Vec<_>>(),
         "feasible": r.feasible,
         "highest_sustainable_ug_dl": r.highest_sustainable_ug_dl,
         "notes": r.notes(),
@@ -127,61 +132,76 @@ pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> ser
             "qp_attempts": d.qp_attempts,
         })).collect::<Vec<_>>(),
         "operating_point": {"crh": r.operating_point[0], "acth": r.operating_point[1], "cortisol": r.operating_point[2]},
-        "config": {
-            "ts_min": c.ts_min,
-            "horizon": c.horizon,
-            "control_horizon": c.control_horizon,
-            "w_y": c.w_y,
-            "w_u": c.w_u,
-            "quantize": c.quantize.name(),
-            "dose_step_mg": c.dose_step_mg,
-            "max_dose_mg": c.max_dose_mg,
-            "daily_max_mg": c.daily_max_mg,
-            "dose_times": c.dose_times_min.iter().map(|t| format_clock(*t)).collect::<Vec<_>>(),
-            "dose_model": c.dose_model.name(),
-            "operating_point": c.operating_point.name(),
-            "affine_term": c.affine_term,
-            "circadian_feedforward": c.circadian_feedforward,
-            "measure_times": sc.measurement_times_min.as_ref().map(|v| v.iter().map(|t| format_clock(*t)).collect::<Vec<_>>()),
-            "noise_sd_ug_dl": sc.assay_noise_sd_ug_dl,
-            "seed": sc.noise_seed,
-        },
+        "config": SettingsView::new(c, sc),
     })
 }
 
+/// The files of a run written into `--out DIR`.
+pub const OUT_FILES: [&str; 3] = ["trajectory.csv", "doses.csv", "summary.json"];
+
 fn check_out(out: &Path) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        bail!("--out {}: exists and is not a folder", out.display());
+    if let Ok(meta) = std::fs::symlink_metadata(out)
+        && !meta.is_dir()
+    {
+        bail!(
+            "--out {}: exists and is not a folder (hpa writes into a real folder, not through a \
+             link); choose another --out",
+            out.display()
+        );
     }
     Ok(())
 }
 
+/// The files `hpa mpc` reads and writes.
+fn output_plan(a: &Args) -> Plan {
+    let mut plan = Plan::new();
+    if let Some(p) = &a.patient.params {
+        plan.input("--params", p);
+    }
+    let reference = Path::new(&a.controller.reference);
+    if reference.is_file() {
+        plan.input("--reference", reference);
+    }
+    for name in OUT_FILES {
+        plan.output(&format!("--out {}", a.out.display()), &a.out.join(name));
+    }
+    if let Some(p) = &a.plot {
+        plan.output("--plot", p);
+    }
+    plan
+}
+
 /// The closed loop `a` asks for, of `patient` (built from `a.patient` by the CLI).
 pub fn closed_loop(a: &Args, patient: &Patient) -> Result<ClosedLoopResult> {
-    check_days(a.days, MAX_DAYS)?;
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let reference = reference_arg(&a.controller.reference)?;
     let cfg = a.controller.settings()?;
     let scenario = scenario(a, cfg.ts_min)?;
-    run_closed_loop(patient, &cfg, &scenario, &reference).map_err(as_flag)
+    run_closed_loop(patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))
 }
 
 pub fn run(a: Args) -> Result<()> {
     check_out(&a.out)?;
+    output_plan(&a).check(Some(&a.out))?;
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
-        check_output_path(p, Some(&a.out)).context("--plot")?;
     }
-    check_days(a.days, MAX_DAYS)?;
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let patient = a.patient.build()?;
     let r = closed_loop(&a, &patient)?;
     let files = [
         (
-            "trajectory.csv",
-            trajectory_csv(&r.trajectory, "reference", &r.reference_ug_dl),
+            OUT_FILES[0],
+            trajectory_csv(
+                &r.trajectory,
+                "reference",
+                &r.reference_ug_dl,
+                Some(dose_display(&r.settings)),
+            ),
         ),
-        ("doses.csv", doses_csv(&r)),
+        (OUT_FILES[1], doses_csv(&r)),
         (
-            "summary.json",
+            OUT_FILES[2],
             serde_json::to_string_pretty(&summary_json(
                 &r,
                 patient.preset.name(),
@@ -202,14 +222,23 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("--out {}: cannot create the folder", a.out.display()))?;
-    for (name, text) in files {
-        write_atomic(&a.out.join(name), text.as_bytes())?;
+    let created = create_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
+    let written = (|| -> Result<()> {
+        let mut staged = Staged::new();
+        for (name, text) in files {
+            staged.add(&a.out.join(name), text.as_bytes())?;
+        }
+        if let Some((path, bytes)) = figure {
+            staged.add(path, &bytes)?;
+        }
+        staged.commit()
+    })();
+    if written.is_err() {
+        remove_created(&created);
+    } else {
+        keep_created(&created);
     }
-    if let Some((path, bytes)) = figure {
-        write_atomic(path, &bytes)?;
-    }
+    written?;
     for n in r.notes() {
         eprintln!("hpa: note: {n}");
     }
