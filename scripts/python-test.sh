@@ -8,12 +8,14 @@ cd "$(dirname "$0")/.."
 ROOT=$PWD
 PY=${PYTHON:-python3}
 VENV=target/python-venv
-# crates/hpa-py is outside the workspace; sharing the workspace's target/ reuses its release build.
+# crates/hpa-py is outside the workspace; sharing the workspace's target/ reuses what its build
+# has in common with the workspace's. Its Cargo.lock holds the workspace's versions plus PyO3's;
+# it is not `--locked`, so that a dependency added to hpa or hpa-core is added to it, not an error.
 export CARGO_TARGET_DIR=$ROOT/target
 
 echo "== python: format and lints of crates/hpa-py"
 cargo fmt --manifest-path crates/hpa-py/Cargo.toml -- --check
-PYO3_PYTHON=$(command -v "$PY") cargo clippy --manifest-path crates/hpa-py/Cargo.toml --locked -- -D warnings
+PYO3_PYTHON=$(command -v "$PY") cargo clippy --manifest-path crates/hpa-py/Cargo.toml -- -D warnings
 
 echo "== python: virtual environment ($VENV)"
 [ -x "$VENV/bin/python" ] || "$PY" -m venv "$VENV"
@@ -22,7 +24,7 @@ echo "== python: virtual environment ($VENV)"
 echo "== python: build"
 cargo build --release --locked -p hpa
 rm -rf target/wheels
-"$VENV/bin/maturin" build --release --locked --quiet -m crates/hpa-py/Cargo.toml -i "$VENV/bin/python"
+"$VENV/bin/maturin" build --release --quiet -m crates/hpa-py/Cargo.toml -i "$VENV/bin/python"
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check --force-reinstall --no-deps target/wheels/hpa-*.whl
 
 echo "== python: tests"
