@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use hpa::app::patient::parse_preset;
 use hpa::cli::equilibrium::equilibrium_json;
 use hpa::cli::patient_args::PatientArgs;
+use hpa::io::trace::ParamsFile;
 use hpa_core::patient::{Patient, Preset};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -23,6 +24,8 @@ use crate::error::{core_err, py_err};
 #[derive(Clone)]
 pub struct PyPatient {
     pub inner: Patient,
+    /// The parameter file it was built from, as `hpa mpc`'s summary records it.
+    pub params_file: Option<ParamsFile>,
 }
 
 /// Apply keyword overrides `{name: number}` to `p`.
@@ -47,9 +50,11 @@ impl PyPatient {
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let patient: Preset = parse_preset(preset).map_err(core_err)?;
-        let mut inner = PatientArgs { patient, params }.build().map_err(py_err)?;
+        let (mut inner, params_file) = PatientArgs { patient, params }
+            .build_traced()
+            .map_err(py_err)?;
         apply(&mut inner, overrides)?;
-        Ok(PyPatient { inner })
+        Ok(PyPatient { inner, params_file })
     }
 
     /// The preset it started from.
@@ -91,7 +96,10 @@ impl PyPatient {
     fn with_params(&self, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let mut inner = self.inner.clone();
         apply(&mut inner, overrides)?;
-        Ok(PyPatient { inner })
+        Ok(PyPatient {
+            inner,
+            params_file: self.params_file.clone(),
+        })
     }
 
     /// The equilibrium of the circadian-averaged, untreated model, as `hpa equilibrium --json`:

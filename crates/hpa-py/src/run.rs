@@ -117,6 +117,7 @@ pub fn mpc<'py>(
     kwargs: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = &patient.get().inner;
+    let params_file = patient.get().params_file.as_ref();
     let a = mpc_args(p, reference, kwargs)?;
     let r = py.detach(|| mpc_cmd::closed_loop(&a, p)).map_err(py_err)?;
     let out = PyDict::new(py);
@@ -140,14 +141,14 @@ pub fn mpc<'py>(
         r.decisions.iter().map(|d| d.fallback).collect::<Vec<_>>(),
     )?;
     out.set_item("doses", frame(py, doses, as_frame)?)?;
-    let summary = mpc_cmd::summary_json(&r, p.preset.name(), &a.controller.reference);
+    let summary = mpc_cmd::summary_json(&r, p, &a.controller.reference, params_file);
     out.set_item("summary", convert::json(py, &summary)?)?;
     out.set_item("events", convert::events(py, &r.events)?)?;
     Ok(out)
 }
 
 /// The arguments of `hpa mpc` for `patient`, `reference` (10 µg/dL when `None`) and the
-/// keyword flags. `--out` is required by the command but never used here (nothing is written).
+/// keyword flags (nothing is written: no `--out`).
 fn mpc_args(
     p: &hpa_core::patient::Patient,
     reference: Option<&Bound<'_, PyAny>>,
@@ -160,7 +161,6 @@ fn mpc_args(
     let mut argv = vec![
         format!("--patient={}", p.preset.name()),
         format!("--reference={reference}"),
-        "--out=.".to_string(),
     ];
     argv.extend(flags(kwargs, &WRITES)?);
     parse("mpc", argv)

@@ -1,6 +1,8 @@
 //! `hpa mpc`: a closed-loop dose recommendation by MPC; writes `trajectory.csv`, `doses.csv` and
-//! `summary.json` into `--out DIR`. Everything is computed before anything is written, and every
-//! file is written atomically, so bad input leaves no output behind.
+//! `summary.json` into `--out DIR`, or prints `doses.csv` to stdout without `--out` (or with
+//! `--out -`). Everything is computed before anything is written, and every file is written
+//! atomically, so bad input leaves no output behind. `summary.json` records what ran: the hpa
+//! version, every parameter, the parameter file's SHA-256, the dose model and the assay noise.
 
 use std::path::{Path, PathBuf};
 
@@ -9,7 +11,6 @@ use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
-use hpa_core::patient::Patient;
 use serde_json::json;
 
 use super::controller_args::{ControllerArgs, list};
@@ -21,6 +22,8 @@ use crate::app::settings::{SettingsInput, SettingsView};
 use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
+use crate::io::trace::{HPA_VERSION, ParamsFile, parameters};
+use hpa_core::patient::Patient;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -40,9 +43,10 @@ pub struct Args {
     /// Seed of the assay noise.
     #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
-    /// Output folder (created; trajectory.csv, doses.csv, summary.json).
+    /// Output folder (created; trajectory.csv, doses.csv, summary.json). Absent or `-`: print
+    /// doses.csv to stdout and write no files.
     #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    pub out: Option<PathBuf>,
     /// Also draw the run (doses, CRH, ACTH, cortisol with the reference) to a figure; the format
     /// follows the extension (.svg or .png).
     #[arg(long, value_name = "FILE.{svg,png}")]
@@ -88,14 +92,24 @@ pub fn decisions_csv(decisions: &[DoseDecision], shown: DoseDisplay) -> String {
 }
 
 /// `summary.json`.
-pub fn summary_json(r: &ClosedLoopResult, patient: &str, reference: &str) -> serde_json::Value {
+pub fn summary_json(
+    r: &ClosedLoopResult,
+    patient: &Patient,
+    reference: &str,
+    params_file: Option<&ParamsFile>,
+) -> serde_json::Value {
     let m = r.metrics;
     let c = &r.settings;
     let sc = &r.scenario;
     let s = &r.solver;
     json!({
+        "hpa_version": HPA_VERSION,
         "preset": c.preset.name(),
-        "patient": patient,
+        "patient": patient.preset.name(),
+        "parameters": parameters(patient),
+        "params_file": params_file,
+        "dose_model": c.dose_model.name(),
+        "assay_noise": {"sd_ug_dl": sc.assay_noise_sd_ug_dl, "seed": sc.noise_seed},
         "reference": reference,
         "rmse_ug_dl": m.rmse_ug_dl,
         "mean_cortisol_ug_dl": m.mean_cortisol_ug_dl,
@@ -153,7 +167,7 @@ fn check_out(out: &Path) -> Result<()> {
 }
 
 /// The files `hpa mpc` reads and writes.
-fn output_plan(a: &Args) -> Plan {
+fn output_plan(a: &Args, out: Option<&Path>) -> Plan {
     let mut plan = Plan::new();
     if let Some(p) = &a.patient.params {
         plan.input("--params", p);
@@ -162,8 +176,10 @@ fn output_plan(a: &Args) -> Plan {
     if reference.is_file() {
         plan.input("--reference", reference);
     }
-    for name in OUT_FILES {
-        plan.output(&format!("--out {}", a.out.display()), &a.out.join(name));
+    if let Some(out) = out {
+        for name in OUT_FILES {
+            plan.output(&format!("--out {}", out.display()), &out.join(name));
+        }
     }
     if let Some(p) = &a.plot {
         plan.output("--plot", p);
@@ -181,13 +197,16 @@ pub fn closed_loop(a: &Args, patient: &Patient) -> Result<ClosedLoopResult> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    check_out(&a.out)?;
-    output_plan(&a).check(Some(&a.out))?;
+    let out = a.out.as_deref().filter(|o| *o != Path::new("-"));
+    if let Some(out) = out {
+        check_out(out)?;
+    }
+    output_plan(&a, out).check(out)?;
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
     }
     parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
-    let patient = a.patient.build()?;
+    let (patient, params_file) = a.patient.build_traced()?;
     let r = closed_loop(&a, &patient)?;
     let files = [
         (
@@ -204,40 +223,51 @@ pub fn run(a: Args) -> Result<()> {
             OUT_FILES[2],
             serde_json::to_string_pretty(&summary_json(
                 &r,
-                patient.preset.name(),
+                &patient,
                 &a.controller.reference,
+                params_file.as_ref(),
             ))? + "\n",
         ),
     ];
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let fig = crate::plot::figures::closed_loop_figure(
-                &r,
-                patient.preset.name(),
-                &a.controller.reference,
-            );
+            let fig =
+                crate::plot::figures::closed_loop_figure(&r, &patient, &a.controller.reference);
             let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
             Some((path, bytes))
         }
         None => None,
     };
-    let created = create_folder(&a.out).with_context(|| format!("--out {}", a.out.display()))?;
-    let written = (|| -> Result<()> {
-        let mut staged = Staged::new();
-        for (name, text) in files {
-            staged.add(&a.out.join(name), text.as_bytes())?;
+    let written = match out {
+        Some(out) => {
+            let created = create_folder(out).with_context(|| format!("--out {}", out.display()))?;
+            let written = (|| -> Result<()> {
+                let mut staged = Staged::new();
+                for (name, text) in files {
+                    staged.add(&out.join(name), text.as_bytes())?;
+                }
+                if let Some((path, bytes)) = figure {
+                    staged.add(path, &bytes)?;
+                }
+                staged.commit()
+            })();
+            if written.is_err() {
+                remove_created(&created);
+            } else {
+                keep_created(&created);
+            }
+            written
         }
-        if let Some((path, bytes)) = figure {
-            staged.add(path, &bytes)?;
+        None => {
+            let mut staged = Staged::new();
+            staged.add(Path::new("-"), doses_csv(&r).as_bytes())?;
+            if let Some((path, bytes)) = figure {
+                staged.add(path, &bytes)?;
+            }
+            staged.commit()
         }
-        staged.commit()
-    })();
-    if written.is_err() {
-        remove_created(&created);
-    } else {
-        keep_created(&created);
-    }
+    };
     written?;
     for n in r.notes() {
         eprintln!("hpa: note: {n}");
