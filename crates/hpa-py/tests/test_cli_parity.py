@@ -95,3 +95,14 @@ def test_as_frame_gives_a_dataframe():
     assert isinstance(df, pd.DataFrame)
     assert list(df.columns) == COLUMNS and len(df) == 1441
     assert df["dose_mg"].sum() == 20.0
+
+
+def test_mpc_summary_records_the_parameter_file_as_the_cli(hpa_bin, tmp_path):
+    params = tmp_path / "p.toml"
+    params.write_text("k2 = 2e-5\n")
+    py = hpa.mpc(hpa.Patient("primary", params=params), 10, days=1)
+    run_cli(hpa_bin, "mpc", "--patient", "primary", "--params", params, "--reference", 10, "--days", 1, "--out", tmp_path / "o")
+    summary = read_json(tmp_path / "o" / "summary.json")
+    assert py["summary"]["params_file"] == summary["params_file"] is not None
+    assert py["summary"]["parameters"] == summary["parameters"]
+    assert py["summary"]["parameters"]["k2"] == 2e-5
