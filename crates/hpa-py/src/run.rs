@@ -15,7 +15,11 @@ use crate::patient::PyPatient;
 
 /// Flags of a command that name files it writes or the patient: the Python call takes a
 /// `Patient` and returns values instead.
-pub const WRITES: [(&str, &str); 4] = [
+pub const WRITES: [(&str, &str); 5] = [
+    (
+        "posterior",
+        "not taken here: `hpa mpc --posterior fit.json` evaluates a schedule on posterior draws",
+    ),
     ("out", "not an argument here: the results are returned"),
     (
         "plot",
@@ -119,7 +123,7 @@ pub fn mpc<'py>(
     let p = &patient.get().inner;
     let params_file = patient.get().params_file.as_ref();
     let a = mpc_args(p, reference, kwargs)?;
-    let r = py.detach(|| mpc_cmd::closed_loop(&a, p)).map_err(py_err)?;
+    let (r, _) = py.detach(|| mpc_cmd::closed_loop(&a, p)).map_err(py_err)?;
     let out = PyDict::new(py);
     let tr = convert::trajectory(py, &r.trajectory, "reference", r.reference_ug_dl.clone())?;
     out.set_item("trajectory", frame(py, tr, as_frame)?)?;

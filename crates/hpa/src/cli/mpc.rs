@@ -8,22 +8,25 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed_loop};
+use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
+use hpa_core::patient::Patient;
 use serde_json::json;
 
 use super::controller_args::{ControllerArgs, list};
 use super::flags::{cli_error, whole};
 use super::patient_args::PatientArgs;
+use super::posterior;
 use crate::app::numbers::DoseDisplay;
 use crate::app::parse;
 use crate::app::settings::{SettingsInput, SettingsView};
+use crate::io::fit_json::read_posterior;
 use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_created};
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
 use crate::io::trace::{HPA_VERSION, ParamsFile, parameters};
-use hpa_core::patient::Patient;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -43,6 +46,14 @@ pub struct Args {
     /// Seed of the assay noise.
     #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
+    /// Start from the periodic steady state of this daily regimen (the patient's current one:
+    /// hc20, hc25 or HH:MM=mg,…) instead of the untreated equilibrium, so day 1 is no loading day.
+    #[arg(long, value_name = "SPEC")]
+    pub start_regimen: Option<String>,
+    /// fit.json of `hpa fit`: evaluate the recommended schedule on 200 posterior draws of the
+    /// fitted parameters (seeded by --seed); writes band.csv and summary.json's `posterior`.
+    #[arg(long, value_name = "DIR/fit.json")]
+    pub posterior: Option<PathBuf>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json). Absent or `-`: print
     /// doses.csv to stdout and write no files.
     #[arg(long, value_name = "DIR")]
@@ -181,19 +192,35 @@ fn output_plan(a: &Args, out: Option<&Path>) -> Plan {
             plan.output(&format!("--out {}", out.display()), &out.join(name));
         }
     }
+    if let Some(p) = &a.posterior {
+        plan.input("--posterior", p);
+        if let Some(out) = out {
+            plan.output(&format!("--out {}", out.display()), &out.join("band.csv"));
+        }
+    }
     if let Some(p) = &a.plot {
         plan.output("--plot", p);
     }
     plan
 }
 
-/// The closed loop `a` asks for, of `patient` (built from `a.patient` by the CLI).
-pub fn closed_loop(a: &Args, patient: &Patient) -> Result<ClosedLoopResult> {
+/// The closed loop `a` asks for, of `patient` (built from `a.patient` by the CLI), and the
+/// reference it followed.
+pub fn closed_loop(a: &Args, patient: &Patient) -> Result<(ClosedLoopResult, Reference)> {
     parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let reference = reference_arg(&a.controller.reference)?;
     let cfg = a.controller.settings()?;
-    let scenario = scenario(a, cfg.ts_min)?;
-    run_closed_loop(patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))
+    let mut scenario = scenario(a, cfg.ts_min)?;
+    if let Some(spec) = &a.start_regimen {
+        scenario.initial_state = Some(posterior::start_from_regimen(
+            patient,
+            cfg.dose_model,
+            spec,
+        )?);
+    }
+    let r =
+        run_closed_loop(patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))?;
+    Ok((r, reference))
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -207,8 +234,25 @@ pub fn run(a: Args) -> Result<()> {
     }
     parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let (patient, params_file) = a.patient.build_traced()?;
-    let r = closed_loop(&a, &patient)?;
-    let files = [
+    let post = a.posterior.as_deref().map(read_posterior).transpose()?;
+    let (r, reference) = closed_loop(&a, &patient)?;
+    let evaluation = match &post {
+        Some(p) => Some(posterior::evaluate(
+            &patient,
+            p,
+            &r,
+            a.start_regimen.as_ref().and(r.scenario.initial_state),
+            &reference,
+            a.days,
+            r.scenario.noise_seed,
+        )?),
+        None => None,
+    };
+    let mut summary = summary_json(&r, &patient, &a.controller.reference, params_file.as_ref());
+    if let Some(ev) = &evaluation {
+        summary["posterior"] = posterior::summary(ev);
+    }
+    let mut files = vec![
         (
             OUT_FILES[0],
             trajectory_csv(
@@ -219,21 +263,19 @@ pub fn run(a: Args) -> Result<()> {
             ),
         ),
         (OUT_FILES[1], doses_csv(&r)),
-        (
-            OUT_FILES[2],
-            serde_json::to_string_pretty(&summary_json(
-                &r,
-                &patient,
-                &a.controller.reference,
-                params_file.as_ref(),
-            ))? + "\n",
-        ),
+        (OUT_FILES[2], serde_json::to_string_pretty(&summary)? + "\n"),
     ];
+    if let Some(ev) = &evaluation {
+        files.push(("band.csv", posterior::band_csv(ev)));
+    }
     // The figure is rendered before anything is written, so a failure leaves no output folder.
     let figure = match &a.plot {
         Some(path) => {
-            let fig =
+            let mut fig =
                 crate::plot::figures::closed_loop_figure(&r, &patient, &a.controller.reference);
+            if let Some(ev) = &evaluation {
+                crate::plot::figures::add_cortisol_band(&mut fig, &ev.t_min, &ev.p05, &ev.p95);
+            }
             let bytes = crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?;
             Some((path, bytes))
         }

@@ -1,5 +1,5 @@
 //! `hpa serve`: the physician's web assistant. A small JSON API over the same library as the CLI
-//! (`GET /api/presets`, `POST /api/simulate`, `POST /api/recommend`, documented in
+//! (`GET /api/presets`, `POST /api/simulate`, `POST /api/recommend`, `POST /api/fit`, documented in
 //! `docs/web.md`) and one embedded page that calls it.
 //!
 //! Bounded by design against slow, idle or hostile clients: at most [`MAX_CONNECTIONS`] open
@@ -104,6 +104,10 @@ fn routes() -> Router<AppState> {
             "/api/recommend",
             post(recommend_handler).fallback(|| async { method_not_allowed() }),
         )
+        .route(
+            "/api/fit",
+            post(fit_handler).fallback(|| async { method_not_allowed() }),
+        )
         .route("/api", any(|| async { api_not_found() }))
         .route("/api/{*rest}", any(|| async { api_not_found() }))
         .fallback(static_asset)
@@ -113,15 +117,15 @@ fn method_not_allowed() -> ApiError {
     ApiError::status(
         StatusCode::METHOD_NOT_ALLOWED,
         "method not allowed: use GET for /api/presets and POST with a JSON body for \
-         /api/simulate and /api/recommend",
+         /api/simulate, /api/recommend and /api/fit",
     )
 }
 
 fn api_not_found() -> ApiError {
     ApiError::status(
         StatusCode::NOT_FOUND,
-        "no such API endpoint; the API has GET /api/presets, POST /api/simulate and POST \
-         /api/recommend",
+        "no such API endpoint; the API has GET /api/presets, POST /api/simulate, POST \
+         /api/recommend and POST /api/fit",
     )
 }
 
@@ -204,6 +208,17 @@ async fn simulate_handler(
 ) -> Result<Json<simulate::SimulateResponse>, ApiError> {
     let req: simulate::SimulateRequest = error::parse_json(&headers, body)?;
     compute(&state, move || simulate::simulate(&req))
+        .await
+        .map(Json)
+}
+
+async fn fit_handler(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let req: fit::FitRequest = error::parse_json(&headers, body)?;
+    compute(&state, move || fit::fit_patient(&req))
         .await
         .map(Json)
 }
