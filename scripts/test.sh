@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The full test suite, from a fresh machine: installs what is missing, then runs formatting,
-# lints, every Rust test and (when present) the browser end-to-end test.
+# lints, every Rust test, the Python package's tests and (when present) the browser end-to-end
+# test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,6 +28,8 @@ if [ "$(id -u)" = 0 ]; then
 else
   echo "skipped: starting Slurm's daemons needs root"
 fi
+echo "== python package"
+bash scripts/python-test.sh
 if [ -f scripts/e2e.sh ]; then
   echo "== browser end-to-end"
   bash scripts/e2e.sh

@@ -1,16 +1,22 @@
 //! The simulated patient stepped in time, as a closed loop drives it: give a dose, integrate to
 //! the next sample, recording every minute (a wrapper over [`Plant`]).
 
-use crate::dosing::DoseModel;
+use std::borrow::Cow;
+
+use crate::dosing::{DoseModel, check_dose_mg};
 use crate::error::{HpaError, Result, num};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
 use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory};
 
-/// A patient's state at a time, with the trajectory so far.
+/// A patient's state at a time, with the trajectory so far. It borrows its patient
+/// ([`SteppingPlant::new`]) or owns it ([`SteppingPlant::owned`], for front ends that keep a
+/// plant between calls).
 #[derive(Debug, Clone)]
 pub struct SteppingPlant<'a> {
-    plant: Plant<'a>,
+    patient: Cow<'a, Patient>,
+    dose_model: DoseModel,
+    options: SimOptions,
     state: PlantState,
     t_min: f64,
     trajectory: Trajectory,
@@ -25,7 +31,16 @@ impl<'a> SteppingPlant<'a> {
         x0: State,
         expected_minutes: usize,
     ) -> Result<Self> {
-        check_plausible(patient, "closed loop", 0.0, &x0, 0.0)?;
+        Self::with(Cow::Borrowed(patient), dose_model, x0, expected_minutes)
+    }
+
+    fn with(
+        patient: Cow<'a, Patient>,
+        dose_model: DoseModel,
+        x0: State,
+        expected_minutes: usize,
+    ) -> Result<Self> {
+        check_plausible(&patient, "closed loop", 0.0, &x0, 0.0)?;
         let mut trajectory = Trajectory::default();
         for v in [
             &mut trajectory.t_min,
@@ -37,7 +52,9 @@ impl<'a> SteppingPlant<'a> {
         }
         trajectory.x.reserve(expected_minutes);
         Ok(SteppingPlant {
-            plant: Plant::new(patient, dose_model),
+            patient,
+            dose_model,
+            options: SimOptions::default(),
             state: PlantState::new(x0),
             t_min: 0.0,
             trajectory,
@@ -46,8 +63,13 @@ impl<'a> SteppingPlant<'a> {
 
     /// The same plant integrated with `options`.
     pub fn with_options(mut self, options: SimOptions) -> Self {
-        self.plant.options = options;
+        self.options = options;
         self
+    }
+
+    /// Time now [min].
+    pub fn t_min(&self) -> f64 {
+        self.t_min
     }
 
     /// Cortisol now [µg/dL], before any dose at this instant.
@@ -60,13 +82,23 @@ impl<'a> SteppingPlant<'a> {
     /// `t_next_min`.
     pub fn step(&mut self, dose_mg: f64, t_next_min: f64) -> Result<()> {
         let t = self.t_min;
-        self.plant.apply_dose(&mut self.state, dose_mg);
-        let patient = self.plant.patient;
+        check_dose_mg("dose", dose_mg)?;
+        let minutes = t_next_min - t;
+        if !(minutes >= 1.0 && minutes.fract() == 0.0) {
+            return Err(HpaError::input(
+                "next time",
+                format!("{t_next_min} min; expected a whole number of minutes after {t} min"),
+            ));
+        }
+        let patient: &Patient = &self.patient;
+        let mut plant = Plant::new(patient, self.dose_model);
+        plant.options = self.options;
+        plant.apply_dose(&mut self.state, dose_mg);
         self.trajectory.push(patient, t, self.state, dose_mg);
         let inside: Vec<f64> = (1..(t_next_min - t) as usize)
             .map(|m| t + m as f64)
             .collect();
-        let (states, end) = self.plant.advance(self.state, t, t_next_min, &inside)?;
+        let (states, end) = plant.advance(self.state, t, t_next_min, &inside)?;
         for (ti, s) in inside.iter().zip(states) {
             check_plausible(patient, "closed loop", *ti, &s.x, s.gut_mg)?;
             self.trajectory.push(patient, *ti, s, 0.0);
@@ -79,9 +111,26 @@ impl<'a> SteppingPlant<'a> {
 
     /// The trajectory, closed with the state now (no dose).
     pub fn finish(mut self) -> Trajectory {
-        let patient = self.plant.patient;
-        self.trajectory.push(patient, self.t_min, self.state, 0.0);
         self.trajectory
+            .push(&self.patient, self.t_min, self.state, 0.0);
+        self.trajectory
+    }
+
+    /// The trajectory so far, without the state now.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+}
+
+impl SteppingPlant<'static> {
+    /// As [`SteppingPlant::new`], owning its patient.
+    pub fn owned(
+        patient: Patient,
+        dose_model: DoseModel,
+        x0: State,
+        expected_minutes: usize,
+    ) -> Result<Self> {
+        Self::with(Cow::Owned(patient), dose_model, x0, expected_minutes)
     }
 }
 

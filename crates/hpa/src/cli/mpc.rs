@@ -8,9 +8,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::{ClosedLoopResult, DoseDecision, MAX_DAYS, run_closed_loop};
+use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::format_clock;
 use hpa_core::metrics::METRICS_FROM_MIN;
+use hpa_core::patient::Patient;
 use serde_json::json;
 
 use super::controller_args::{ControllerArgs, list};
@@ -25,7 +27,6 @@ use crate::io::output::{Plan, Staged, create_folder, keep_created, remove_create
 use crate::io::reference::reference_arg;
 use crate::io::table::trajectory_csv;
 use crate::io::trace::{HPA_VERSION, ParamsFile, parameters};
-use hpa_core::patient::Patient;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -203,6 +204,25 @@ fn output_plan(a: &Args, out: Option<&Path>) -> Plan {
     plan
 }
 
+/// The closed loop `a` asks for, of `patient` (built from `a.patient` by the CLI), and the
+/// reference it followed.
+pub fn closed_loop(a: &Args, patient: &Patient) -> Result<(ClosedLoopResult, Reference)> {
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
+    let reference = reference_arg(&a.controller.reference)?;
+    let cfg = a.controller.settings()?;
+    let mut scenario = scenario(a, cfg.ts_min)?;
+    if let Some(spec) = &a.start_regimen {
+        scenario.initial_state = Some(posterior::start_from_regimen(
+            patient,
+            cfg.dose_model,
+            spec,
+        )?);
+    }
+    let r =
+        run_closed_loop(patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))?;
+    Ok((r, reference))
+}
+
 pub fn run(a: Args) -> Result<()> {
     let out = a.out.as_deref().filter(|o| *o != Path::new("-"));
     if let Some(out) = out {
@@ -214,28 +234,17 @@ pub fn run(a: Args) -> Result<()> {
     }
     parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
     let (patient, params_file) = a.patient.build_traced()?;
-    let reference = reference_arg(&a.controller.reference)?;
-    let cfg = a.controller.settings()?;
-    let mut scenario = scenario(&a, cfg.ts_min)?;
-    if let Some(spec) = &a.start_regimen {
-        scenario.initial_state = Some(posterior::start_from_regimen(
-            &patient,
-            cfg.dose_model,
-            spec,
-        )?);
-    }
     let post = a.posterior.as_deref().map(read_posterior).transpose()?;
-    let r =
-        run_closed_loop(&patient, &cfg, &scenario, &reference).map_err(|e| a.patient.explain(e))?;
+    let (r, reference) = closed_loop(&a, &patient)?;
     let evaluation = match &post {
         Some(p) => Some(posterior::evaluate(
             &patient,
             p,
             &r,
-            a.start_regimen.as_ref().and(scenario.initial_state),
+            a.start_regimen.as_ref().and(r.scenario.initial_state),
             &reference,
             a.days,
-            scenario.noise_seed,
+            r.scenario.noise_seed,
         )?),
         None => None,
     };
@@ -250,7 +259,7 @@ pub fn run(a: Args) -> Result<()> {
                 &r.trajectory,
                 "reference",
                 &r.reference_ug_dl,
-                Some(dose_display(&cfg)),
+                Some(dose_display(&r.settings)),
             ),
         ),
         (OUT_FILES[1], doses_csv(&r)),
