@@ -43,6 +43,9 @@ pub struct ClosedLoopResult {
     /// Highest daily-mean cortisol sustainable under the limits [µg/dL] (see
     /// [`highest_sustainable_cortisol`]).
     pub highest_sustainable_ug_dl: f64,
+    /// The most the limits let be given per day [mg] (see
+    /// [`ControllerSettings::deliverable_daily_mg`]).
+    pub deliverable_daily_mg: f64,
     /// Measurements used by the filter.
     pub measurements: Vec<Measurement>,
     /// The filter's estimate at every sample (after any measurement update).
@@ -96,8 +99,9 @@ pub fn run_closed_loop_with(
         Some(x) => x,
         None => equilibrium_with_input(patient, 0.0)?.state,
     };
-    let mut plant = SteppingPlant::new(patient, settings.dose_model, x0, n_steps * ts as usize + 1)
-        .with_options(sim);
+    let mut plant =
+        SteppingPlant::new(patient, settings.dose_model, x0, n_steps * ts as usize + 1)?
+            .with_options(sim);
     let s = scenario;
     let mut sensor = Sensor::new(
         ts,
@@ -106,7 +110,7 @@ pub fn run_closed_loop_with(
         s.noise_seed,
     );
     let (mut decisions, mut measurements, mut estimates) = (vec![], vec![], vec![]);
-    let mut events: Vec<Event> = Event::infeasible_reference(&feas).into_iter().collect();
+    let mut events = Event::of_design(&feas, settings);
     for k in 0..n_steps {
         let t_min = k as f64 * ts;
         let y = sensor.measure(t_min, plant.cortisol_ug_dl());
@@ -120,6 +124,10 @@ pub fn run_closed_loop_with(
         decisions.extend(step.decision);
         events.extend(step.events);
     }
+    let totals = ctl.daily_totals_mg();
+    let continuous: Vec<(u32, f64)> = decisions.iter().map(|d| (d.day, d.continuous_mg)).collect();
+    events.extend(Event::no_dose_days(totals, &continuous, &feas, settings));
+    events.extend(Event::outside_guideline(totals));
     let trajectory = plant.finish();
     let reference_ug_dl: Vec<f64> = trajectory
         .t_min
@@ -136,6 +144,7 @@ pub fn run_closed_loop_with(
         events,
         solver: ctl.stats().clone(),
         highest_sustainable_ug_dl: feas.highest_sustainable_ug_dl,
+        deliverable_daily_mg: feas.deliverable_daily_mg,
         measurements,
         estimates,
         operating_point: ctl.operating_point(),
@@ -341,5 +350,63 @@ mod tests {
             assert_ne!(x.cortisol_ug_dl, y.cortisol_ug_dl, "{x:?} {y:?}");
         }
         assert_ne!(a.estimates, c.estimates);
+    }
+
+    #[test]
+    fn a_daily_minimum_is_kept_like_the_maximum_and_totals_outside_the_guideline_are_said() {
+        // A low reference wants about 10 mg/day; a 20-mg minimum lifts every day to it.
+        let p = Patient::preset(Preset::Primary);
+        let r = Reference::Constant(4.0);
+        let free = run(&p, &ControllerSettings::recommended(), &r, 3);
+        assert!(
+            free.daily_totals_mg[1..].iter().all(|t| *t < 15.0),
+            "{:?}",
+            free.daily_totals_mg
+        );
+        let guideline = free.events.iter().find_map(|e| match e {
+            Event::OutsideGuideline { days } => Some(days.clone()),
+            _ => None,
+        });
+        assert_eq!(guideline.unwrap()[0].0, 2, "{:?}", free.events);
+        for base in [
+            ControllerSettings::paper(),
+            ControllerSettings::recommended(),
+        ] {
+            for quantize in [Quantize::Round, Quantize::Exact, Quantize::None] {
+                let s = ControllerSettings {
+                    daily_min_mg: 20.0,
+                    quantize,
+                    ..base.clone()
+                };
+                let res = run(&p, &s, &r, 3);
+                for t in &res.daily_totals_mg {
+                    assert!(
+                        *t >= 20.0 && *t <= 30.0,
+                        "{quantize:?}: {:?}",
+                        res.daily_totals_mg
+                    );
+                }
+                assert_eq!(res.solver.fallbacks, 0);
+                assert!(res.decisions.iter().all(|d| d.dose_mg <= 15.0));
+            }
+        }
+        // 22 mg in 5-mg steps is reached as 25; a minimum the limits cannot give is refused.
+        let s = ControllerSettings {
+            daily_min_mg: 22.0,
+            ..ControllerSettings::recommended()
+        };
+        assert!(
+            run(&p, &s, &r, 2)
+                .daily_totals_mg
+                .iter()
+                .all(|t| *t >= 25.0)
+        );
+        let two = ControllerSettings {
+            daily_min_mg: 30.0,
+            dose_times_min: vec![480.0],
+            ..ControllerSettings::recommended()
+        };
+        let e = run_closed_loop(&p, &two, &Scenario::paper(1), &r).unwrap_err();
+        assert!(e.to_string().contains("at most 15 mg a day"), "{e}");
     }
 }

@@ -99,6 +99,8 @@ pub enum Setting {
     MaxDoseMg,
     /// Largest daily total [mg].
     DailyMaxMg,
+    /// Smallest daily total [mg].
+    DailyMinMg,
     /// Dosing clock times.
     DoseTimes,
     /// Measurement clock times.
@@ -135,6 +137,7 @@ impl Setting {
             Setting::DoseStepMg => "dose step",
             Setting::MaxDoseMg => "per-dose maximum",
             Setting::DailyMaxMg => "daily maximum",
+            Setting::DailyMinMg => "daily minimum",
             Setting::DoseTimes => "dosing times",
             Setting::MeasureTimes => "measurement times",
             Setting::NoiseSd => "assay noise",

@@ -22,6 +22,7 @@ pub fn flag(s: Setting) -> &'static str {
         Setting::DoseStepMg => "--dose-step-mg",
         Setting::MaxDoseMg => "--max-dose-mg",
         Setting::DailyMaxMg => "--daily-max-mg",
+        Setting::DailyMinMg => "--daily-min-mg",
         Setting::DoseTimes => "--dose-times",
         Setting::MeasureTimes => "--measure-times",
         Setting::NoiseSd => "--noise-sd",

@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use hpa_core::HpaError;
 use hpa_core::closed_loop::MAX_DAYS;
 use hpa_core::control::{Measurement, next_doses};
 use hpa_core::dosing::{DoseEvent, parse_clock};
@@ -43,7 +42,7 @@ pub struct Args {
     /// Days of recommendations from now (1–30).
     #[arg(long, default_value_t = 1, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
-    /// Output CSV file (stdout without it).
+    /// Output CSV file (standard output without it, or with `-`).
     #[arg(long, value_name = "FILE.csv")]
     pub out: Option<PathBuf>,
 }
@@ -96,15 +95,8 @@ pub fn run(a: Args) -> Result<()> {
         now,
         a.days,
     )
-    .map_err(|e| match &e {
-        // The history's own errors are not flags.
-        HpaError::InvalidInput { what, .. }
-            if ["history", "measurement", "dose taken"].contains(&what.as_str()) =>
-        {
-            anyhow::Error::from(e)
-        }
-        _ => a.patient.explain(e),
-    })?;
+    // A bad setting is named by its flag; the history's own errors name the file's entry.
+    .map_err(|e| a.patient.explain(e))?;
     let csv = decisions_csv(&next.doses, dose_display(&settings));
     let mut staged = Staged::new();
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;

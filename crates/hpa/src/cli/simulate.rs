@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use hpa_core::dosing::{DoseEvent, DoseModel};
-use hpa_core::patient::Preset;
-use hpa_core::plant::simulate::{Method, Plant, sample_grid, simulate};
+use hpa_core::patient::{Patient, Preset};
+use hpa_core::plant::simulate::{Method, Plant, Trajectory, sample_grid, simulate};
 
 use super::flags::{clap_parser, cli_error, whole};
 use super::patient_args::PatientArgs;
@@ -65,25 +65,32 @@ pub struct Args {
     pub plot: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> Result<()> {
-    let patient = a.patient.build()?;
+/// The run `a` asks for, of `patient` (built from `a.patient` by the CLI), with the one-off
+/// doses `extra` besides the regimen and the dose file.
+pub fn trajectory(a: &Args, patient: &Patient, extra: &[DoseEvent]) -> Result<Trajectory> {
     let t_end = parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
-    output_plan(&a).check(None)?;
-    if let Some(p) = &a.plot {
-        Format::from_path(p)?;
-    }
     let regimen = parse::regimen(&a.regimen).map_err(cli_error)?;
     let mut events: Vec<DoseEvent> = regimen.events(a.days);
     if let Some(f) = &a.doses {
         events.extend(read_doses_file(f, a.days)?);
     }
+    events.extend_from_slice(extra);
     let given = parse::initial_text(&a.initial).map_err(cli_error)?;
-    let x0 = parse::initial_state(&patient, given).map_err(|e| a.patient.explain(e))?;
-    let mut plant = Plant::new(&patient, a.dose_model);
+    let x0 = parse::initial_state(patient, given).map_err(|e| a.patient.explain(e))?;
+    let mut plant = Plant::new(patient, a.dose_model);
     plant.options.method = a.method;
     sample_grid(t_end, a.sample_min).context("--sample-min")?;
-    let tr =
-        simulate(&plant, x0, &events, t_end, a.sample_min).map_err(|e| a.patient.explain(e))?;
+    simulate(&plant, x0, &events, t_end, a.sample_min).map_err(|e| a.patient.explain(e))
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let patient = a.patient.build()?;
+    parse::days(a.days, MAX_DAYS).map_err(cli_error)?;
+    output_plan(&a).check(None)?;
+    if let Some(p) = &a.plot {
+        Format::from_path(p)?;
+    }
+    let tr = trajectory(&a, &patient, &[])?;
     // The figure is rendered before anything is written, so a failure writes nothing.
     let mut figure = None;
     if let Some(path) = &a.plot {

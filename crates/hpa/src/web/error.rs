@@ -87,6 +87,7 @@ pub fn field_name(s: Setting) -> &'static str {
         Setting::DoseStepMg => "dose_step_mg",
         Setting::MaxDoseMg => "max_dose_mg",
         Setting::DailyMaxMg => "daily_max_mg",
+        Setting::DailyMinMg => "daily_min_mg",
         Setting::DoseTimes => "dose_times",
         Setting::MeasureTimes => "measure_times",
         Setting::NoiseSd => "noise_sd",
@@ -147,7 +148,7 @@ fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> Result
                 StatusCode::REQUEST_TIMEOUT,
                 format!(
                     "the request body did not arrive within {} s",
-                    super::BODY_TIMEOUT.as_secs()
+                    super::limits::BODY_TIMEOUT.as_secs()
                 ),
             );
         }
@@ -155,7 +156,7 @@ fn json_body(headers: &HeaderMap, body: Result<Bytes, BytesRejection>) -> Result
         let error = if status == StatusCode::PAYLOAD_TOO_LARGE {
             format!(
                 "request body too large: at most {} bytes are accepted",
-                super::MAX_BODY_BYTES
+                super::limits::MAX_BODY_BYTES
             )
         } else {
             format!("cannot read the request body: {e}")

@@ -4,8 +4,9 @@
 //! physician's measured cortisol compared with the model's prediction.
 //!
 //! Measured values are compared, not assimilated: the closed loop's Kalman filter reads the
-//! simulated patient's cortisol at every sample (as in the paper), and the library has no entry
-//! for outside measurements. The comparison is made against the regimen the patient was on when
+//! simulated patient's cortisol at every sample (as in the paper). (The controller can take
+//! outside measurements, `hpa_core::control::next_doses`, as `hpa next` does; this endpoint
+//! does not use it yet.) The comparison is made against the regimen the patient was on when
 //! measured (`current_regimen`, default hc20), and a large mismatch is a warning that the model's
 //! parameters may not fit the patient.
 
@@ -32,7 +33,7 @@ use super::request::{
 };
 use crate::app::numbers::{DoseDisplay, round_sig};
 use crate::app::parse;
-use crate::app::settings::SettingsInput;
+use crate::app::settings::{ControllerView, SettingsInput};
 use crate::cli::posterior::{evaluate as posterior_plan, summary as posterior_summary};
 use crate::io::fit_json::parse_posterior;
 
@@ -66,6 +67,7 @@ pub struct RecommendRequest {
     pub dose_step_mg: Option<f64>,
     pub max_dose_mg: Option<f64>,
     pub daily_max_mg: Option<f64>,
+    pub daily_min_mg: Option<f64>,
     pub dose_times: Option<ClockList>,
     pub quantize: Option<String>,
     pub horizon: Option<usize>,
@@ -89,15 +91,8 @@ pub struct RecommendRequest {
 #[derive(Debug, Clone, Serialize)]
 pub struct Settings {
     pub preset: String,
-    pub dose_step_mg: f64,
-    pub max_dose_mg: f64,
-    pub daily_max_mg: f64,
-    pub dose_times: Vec<String>,
-    pub quantize: &'static str,
-    pub horizon: usize,
-    pub control_horizon: usize,
-    pub ts_min: f64,
-    pub dose_model: &'static str,
+    #[serde(flatten)]
+    pub controller: ControllerView,
     pub sample_min: u32,
     /// `untreated` or `current_regimen`.
     pub start: &'static str,
@@ -285,6 +280,7 @@ fn settings_input(req: &RecommendRequest) -> SettingsInput {
         dose_step_mg: req.dose_step_mg,
         max_dose_mg: req.max_dose_mg,
         daily_max_mg: req.daily_max_mg,
+        daily_min_mg: req.daily_min_mg,
         dose_times: req.dose_times.as_ref().map(|t| match t {
             ClockList::Text(s) => parse::comma_list(s).into_iter().map(String::from).collect(),
             ClockList::List(v) => v.clone(),
@@ -345,7 +341,7 @@ fn warnings_for(
             "Goal not reachable: its daily mean of {} µg/dL cannot be sustained with at most {} mg \
              a day; the highest sustainable daily-mean cortisol is about {:.1} µg/dL. Lower the \
              goal or, if clinically justified, raise the daily maximum.",
-            goal.daily_mean_ug_dl, cfg.daily_max_mg, res.highest_sustainable_ug_dl
+            goal.daily_mean_ug_dl, res.deliverable_daily_mg, res.highest_sustainable_ug_dl
         ));
     }
     let mut at_dose: BTreeMap<String, Vec<u32>> = BTreeMap::new();
@@ -635,7 +631,7 @@ fn daily_tablets(res: &ClosedLoopResult, day: u32) -> Vec<String> {
 }
 
 fn reference_values(tr: &Trajectory, r: &Reference) -> Vec<f64> {
-    tr.t_min.iter().map(|t| r.value(*t)).collect()
+    tr.sample(|t| r.value(t))
 }
 
 /// Validate, run the closed loop and the comparisons, and build the response.
@@ -789,19 +785,7 @@ pub fn recommend(req: &RecommendRequest) -> Result<RecommendResponse, ApiError> 
         days,
         settings: Settings {
             preset: cfg.preset.name().to_string(),
-            dose_step_mg: cfg.dose_step_mg,
-            max_dose_mg: cfg.max_dose_mg,
-            daily_max_mg: cfg.daily_max_mg,
-            dose_times: cfg
-                .dose_times_min
-                .iter()
-                .map(|t| format_clock(*t))
-                .collect(),
-            quantize: cfg.quantize.name(),
-            horizon: cfg.horizon,
-            control_horizon: cfg.control_horizon,
-            ts_min: cfg.ts_min,
-            dose_model: cfg.dose_model.name(),
+            controller: ControllerView::from(&cfg),
             sample_min,
             start: if on_current {
                 "current_regimen"

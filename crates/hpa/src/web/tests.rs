@@ -1118,3 +1118,142 @@ async fn recommended_doses_and_totals_read_to_the_dose_steps_precision() {
         assert!(totals[i] <= 60, "{day}");
     }
 }
+
+#[test]
+fn the_web_modules_import_each_other_without_circles() {
+    // Sibling modules (not the parent `mod.rs`) and which siblings each one names.
+    let files: [(&str, &str); 9] = [
+        ("assets", include_str!("assets.rs")),
+        ("error", include_str!("error.rs")),
+        ("fit", include_str!("fit.rs")),
+        ("limits", include_str!("limits.rs")),
+        ("presets", include_str!("presets.rs")),
+        ("recommend", include_str!("recommend.rs")),
+        ("request", include_str!("request.rs")),
+        ("simulate", include_str!("simulate.rs")),
+        ("tablets", include_str!("tablets.rs")),
+    ];
+    let names: Vec<&str> = files.iter().map(|f| f.0).collect();
+    let uses = |text: &str, other: &str| {
+        // Test modules may reach anywhere; only the code above them counts.
+        let code = text.split("#[cfg(test)]").next().unwrap_or(text);
+        code.contains(&format!("super::{other}::"))
+            || code.contains(&format!("super::{other};"))
+            || code.contains(&format!("super::{{{other}"))
+    };
+    let edges: Vec<(usize, usize)> = (0..files.len())
+        .flat_map(|i| (0..files.len()).map(move |j| (i, j)))
+        .filter(|&(i, j)| i != j && uses(files[i].1, names[j]))
+        .collect();
+    assert!(
+        edges
+            .iter()
+            .any(|&(i, j)| names[i] == "recommend" && names[j] == "request")
+    );
+    // Depth-first search for a cycle.
+    fn visit(n: usize, edges: &[(usize, usize)], state: &mut [u8], path: &mut Vec<usize>) -> bool {
+        state[n] = 1;
+        path.push(n);
+        for &(_, m) in edges.iter().filter(|e| e.0 == n) {
+            if state[m] == 1 || (state[m] == 0 && visit(m, edges, state, path)) {
+                path.push(m);
+                return true;
+            }
+        }
+        state[n] = 2;
+        path.pop();
+        false
+    }
+    let mut state = vec![0u8; files.len()];
+    for n in 0..files.len() {
+        let mut path = Vec::new();
+        if state[n] == 0 && visit(n, &edges, &mut state, &mut path) {
+            let cycle: Vec<&str> = path.iter().map(|&i| names[i]).collect();
+            panic!("import circle: {}", cycle.join(" → "));
+        }
+    }
+}
+
+#[tokio::test]
+async fn a_numerical_failure_is_422_naming_the_parameter_not_the_solver() {
+    let (s, v) = post(
+        "/api/simulate",
+        json!({"patient": "secondary", "params": {"k0": 1e300, "kappa": 0.9},
+               "regimen": "hc20", "days": 1, "sample_min": 60}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    let e = v["error"].as_str().unwrap();
+    assert!(e.contains("`k0` = 1e300"), "{e}");
+    for leaked in ["Initial step size", "max_steps", "Bad input"] {
+        assert!(!e.contains(leaked), "{e}");
+    }
+}
+
+#[tokio::test]
+async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
+    // A per-dose maximum below the dose step: 400 naming the field.
+    let v = bad(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 1}),
+        "max_dose_mg",
+    )
+    .await;
+    assert!(
+        v["error"].as_str().unwrap().contains("below the dose step"),
+        "{v}"
+    );
+    // A maximum of 0 is legal: feasible false and a warning that no dose can be given.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 0, "compare": false}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["feasible"], false);
+    let warned = v["warnings"].as_array().unwrap();
+    assert!(
+        warned
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("NO DOSE CAN BE GIVEN")),
+        "{v}"
+    );
+    // One dosing time: feasibility counts it.
+    let (_, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "dose_times": "08:00", "compare": false}),
+    )
+    .await;
+    assert_eq!(v["feasible"], false, "{v}");
+    assert!(v["schedule"][0]["qp_status"] == "solved", "{v}");
+    // Nc = 1e300: 422 naming the parameter, not 200 with rmse null.
+    let (s, v) = post(
+        "/api/recommend",
+        json!({"patient": "primary", "reference": 10, "days": 1, "params": {"Nc": 1e300}}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("Nc = 1e300"), "{v}");
+}
+
+#[tokio::test]
+async fn a_daily_minimum_is_kept_and_the_guideline_is_a_warning() {
+    let body = |min: Option<f64>| {
+        let mut b = json!({"patient": "primary", "reference": 4, "days": 2, "compare": false});
+        if let Some(m) = min {
+            b["daily_min_mg"] = json!(m);
+        }
+        b
+    };
+    let (s, v) = post("/api/recommend", body(None)).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let warned = v["warnings"].to_string();
+    assert!(warned.contains("guideline"), "{warned}");
+    let (s, v) = post("/api/recommend", body(Some(20.0))).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    assert_eq!(v["settings"]["daily_min_mg"], 20.0);
+    for d in v["days_summary"].as_array().unwrap() {
+        assert!(d["total_mg"].as_f64().unwrap() >= 20.0, "{d}");
+    }
+    bad("/api/recommend", body(Some(40.0)), "daily_min_mg").await;
+}
