@@ -189,17 +189,31 @@ pub struct Input {
 
 /// Read and check every input of a fit.
 pub fn read_input(a: &Args) -> Result<Input> {
-    let patient = a.patient.build()?;
+    let source = a.measurements.display().to_string();
+    read_input_with(a, a.patient.build()?, &source, |days| {
+        read_measurements_file(&a.measurements, days)
+    })
+}
+
+/// [`read_input`] for `patient` (instead of `--patient/--params`) with the measurements of a
+/// `days`-day history from `measurements` (named `source` in messages) instead of the file
+/// `--measurements`.
+pub fn read_input_with(
+    a: &Args,
+    patient: Patient,
+    source: &str,
+    measurements: impl Fn(u32) -> Result<Vec<MeasuredCortisol>>,
+) -> Result<Input> {
     if a.regimen.is_none() && a.doses.is_none() {
         bail!("no dose history: give --regimen SPEC (with --days N) and/or --doses FILE.csv");
     }
-    let measured_any = read_measurements_file(&a.measurements, MAX_DAYS)?;
+    let measured_any = measurements(MAX_DAYS)?;
     let days = match a.days {
         Some(d) => d,
         None => measured_any.iter().map(|m| m.day).max().unwrap_or(1),
     };
     parse::days(days, MAX_DAYS).map_err(cli_error)?;
-    let measured = read_measurements_file(&a.measurements, days)?;
+    let measured = measurements(days)?;
     let mut doses: Vec<DoseEvent> = match &a.regimen {
         Some(spec) => parse::regimen(spec).map_err(cli_error)?.events(days),
         None => Vec::new(),
@@ -210,8 +224,7 @@ pub fn read_input(a: &Args) -> Result<Input> {
     let priors = priors(a, &patient)?;
     if measured.len() < priors.len() + 1 {
         bail!(
-            "{}: {} measurements for {} free parameters ({}); at least {} are needed",
-            a.measurements.display(),
+            "{source}: {} measurements for {} free parameters ({}); at least {} are needed",
             measured.len(),
             priors.len(),
             priors

@@ -109,25 +109,20 @@ fn row_metrics(run: &PatientRun) -> RowMetrics {
     }
 }
 
-/// Run the spec's patients into `dir`: trial.json, patients.csv, doses.csv, samples.csv,
-/// profile_counts.csv. Returns the aggregate for the summary and report.
-pub fn run(
+/// Run patients `first..end` of `spec` on `threads` workers (default: the machine's cores), a
+/// chunk at a time, and hand each chunk to `each` in patient order.
+pub fn for_each_chunk(
     spec: &TrialSpec,
-    manifest: &Manifest,
-    dir: &Path,
+    (first, end): (u64, u64),
     threads: Option<usize>,
-) -> Result<Aggregate> {
+    mut each: impl FnMut(&[PatientResult]) -> Result<()>,
+) -> Result<()> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
         builder = builder.num_threads(t);
     }
     let pool = builder.build().context("cannot start the worker threads")?;
-    std::fs::write(dir.join("trial.json"), manifest.to_text()?)?;
-    let mut files = TrialFiles::create(dir, manifest)?;
     let setup = setup(spec);
-    let mut agg = Aggregate::new(spec.policies.len());
-    let (first, end) = (manifest.first_patient, manifest.end_patient);
-    let mut progress = Progress::new(end - first);
     // A panicking model is recorded in patients.csv; keep the default hook from printing it.
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
@@ -141,17 +136,36 @@ pub fn run(
                     .map(|i| run_one(&spec.population, spec.seed, i, &spec.policies, &setup))
                     .collect()
             });
-            for r in &chunk {
-                files.write(r)?;
-                aggregate(&mut agg, r);
-            }
-            progress.add(stop - start);
+            each(&chunk)?;
             start = stop;
         }
         Ok(())
     })();
     std::panic::set_hook(hook);
-    result?;
+    result
+}
+
+/// Run the spec's patients into `dir`: trial.json, patients.csv, doses.csv, samples.csv,
+/// profile_counts.csv. Returns the aggregate for the summary and report.
+pub fn run(
+    spec: &TrialSpec,
+    manifest: &Manifest,
+    dir: &Path,
+    threads: Option<usize>,
+) -> Result<Aggregate> {
+    std::fs::write(dir.join("trial.json"), manifest.to_text()?)?;
+    let mut files = TrialFiles::create(dir, manifest)?;
+    let mut agg = Aggregate::new(spec.policies.len());
+    let range = (manifest.first_patient, manifest.end_patient);
+    let mut progress = Progress::new(range.1 - range.0);
+    for_each_chunk(spec, range, threads, |chunk| {
+        for r in chunk {
+            files.write(r)?;
+            aggregate(&mut agg, r);
+        }
+        progress.add(chunk.len() as u64);
+        Ok(())
+    })?;
     files.finish()?;
     write_profile_counts(dir, manifest, &agg)?;
     progress.finish();
