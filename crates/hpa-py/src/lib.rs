@@ -8,8 +8,10 @@ mod args;
 mod controller;
 mod convert;
 mod error;
+mod fit;
 mod patient;
 mod run;
+mod trial;
 
 use pyo3::prelude::*;
 
@@ -39,6 +41,8 @@ fn _hpa(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<patient::PyPatient>()?;
     m.add_function(wrap_pyfunction!(run::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(run::mpc, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::fit, m)?)?;
+    m.add_function(wrap_pyfunction!(trial::trial, m)?)?;
     m.add_class::<controller::PyController>()?;
     m.add_class::<controller::PyPlant>()?;
     Ok(())

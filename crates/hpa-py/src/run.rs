@@ -84,7 +84,7 @@ pub fn simulate<'py>(
 }
 
 /// `d` itself, or a pandas DataFrame of it.
-fn frame<'py>(
+pub fn frame<'py>(
     py: Python<'py>,
     d: Bound<'py, PyDict>,
     as_frame: bool,

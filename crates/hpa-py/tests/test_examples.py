@@ -34,6 +34,17 @@ def test_overhead_timing(tmp_path):
     assert "simulate 6 d hc20: CPU" in out and "mpc 6 d recommended: CPU" in out
 
 
+def test_fit_day_curve(tmp_path):
+    out = run_example("fit_day_curve.py", cwd=tmp_path)
+    assert "w3 = " in out and "kappa = " in out and "plan for 5 ug/dL" in out
+
+
+def test_trial_shards(tmp_path):
+    out = run_example("trial_shards.py", 6, 3, cwd=tmp_path)
+    assert "3 shards, 12 rows; equal to the unsharded run: True" in out
+    assert "recommended: median RMSE" in out
+
+
 def test_every_example_is_run_here():
-    tested = {"simulate_plot.py", "own_plant.py", "overhead.py"}
+    tested = {"simulate_plot.py", "own_plant.py", "overhead.py", "fit_day_curve.py", "trial_shards.py"}
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested

@@ -13,9 +13,11 @@ from ._hpa import (  # noqa: F401
     Plant,
     __version__,
     controller_presets,
+    fit,
     mpc,
     presets,
     simulate,
+    trial,
 )
 
 __all__ = [
@@ -23,7 +25,9 @@ __all__ = [
     "Patient",
     "Plant",
     "controller_presets",
+    "fit",
     "mpc",
     "presets",
     "simulate",
+    "trial",
 ]

@@ -101,6 +101,73 @@ def mpc(
     doses: day, clock, t_min, dose_mg, continuous_mg, fallback; summary: summary.json as a dict;
     events: list of events}."""
 
+class FitParameter(TypedDict):
+    estimate: float  # MAP estimate, in the parameter's unit (w3 [1/min], kappa [µg/dL per mg], ka [1/min])
+    se: float  # standard error, same unit
+    rse_percent: float  # relative standard error [%]
+    ci95: list[float]  # 95 % interval [low, high]
+    prior: dict[str, float]  # median, cv of the log-normal prior
+
+class FitResidual(TypedDict):
+    day: int
+    time: str  # HH:MM
+    t_min: float  # min from 00:00 of day 1
+    measured_ug_dl: float
+    predicted_ug_dl: float  # the fitted patient
+    population_ug_dl: float  # the unfitted (prior median) patient
+
+class FitResult(TypedDict):
+    parameters: dict[str, FitParameter]
+    half_life_min: float  # cortisol half-life of the fitted patient [min]
+    correlation: dict[str, dict[str, float]]
+    objective: float
+    rmse_ug_dl: float
+    n_measurements: int
+    converged: bool
+    warnings: list[str]
+    residuals: list[FitResidual]
+    patient: Patient  # the fitted patient
+
+def fit(
+    patient: Patient,
+    measurements: PathLike | Sequence[tuple[int, str, float]],
+    *,
+    unit: Literal["ug_dl", "nmol_l"] | None = None,
+    regimen: str | None = None,
+    doses: PathLike | None = None,
+    days: int | None = None,
+    dose_model: Literal["bolus", "oral"] = "bolus",
+    fit: str | Sequence[str] | None = None,
+    assay_cv: float = 0.1,
+    prior: PathLike | None = None,
+    initial: str | Sequence[float] = "equilibrium",
+    seed: int = 1,
+) -> FitResult:
+    """`hpa fit`: fit.json as a dict plus the fitted `patient`. measurements: a CSV
+    day,time,cortisol_ug_dl|cortisol_nmol_l, or (day, "HH:MM", value) rows with unit=."""
+
+def trial(
+    population: str | PathLike,
+    *,
+    patients: int,
+    seed: int,
+    policies: Sequence[str],
+    shard: tuple[int, int] | None = None,
+    as_frame: bool = False,
+    days: int = 6,
+    reference: float | str | PathLike = 10,
+    dose_model: Literal["bolus", "oral"] = "bolus",
+    max_dose_mg: float | None = None,
+    daily_max_mg: float | None = None,
+    dose_step_mg: float | None = None,
+    dose_times: str | Sequence[str] | None = None,
+    threads: int | None = None,
+) -> dict[str, Any] | Any:
+    """`hpa trial`: patients.csv as {patient (int array), policy (list), <drawn parameters>,
+    rmse_ug_dl [µg/dL], time_in_range, time_below_3, time_above_25 [fractions], min/max_cortisol_ug_dl
+    [µg/dL], mean_daily_mg [mg/day], limit_violations (float arrays, NaN where failed), status
+    (list)}, or a pandas DataFrame with as_frame=True. shard=(k, n): patient block k of n."""
+
 class Controller:
     """The stepping MPC: Controller(patient, reference=10, preset="recommended", **settings)."""
 

@@ -1,0 +1,184 @@
+"""hpa.fit and hpa.trial against the `hpa fit` and `hpa trial` binaries on the same input."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+import hpa
+from conftest import ROOT, read_json, run_cli
+
+DAY_CURVE = ROOT / "docs" / "examples" / "fit-day-curve.csv"
+
+
+def day_curve_rows():
+    """The example day curve as (day, "HH:MM", nmol/L) tuples."""
+    with open(DAY_CURVE) as f:
+        return [(int(r["day"]), r["time"], float(r["cortisol_nmol_l"])) for r in csv.DictReader(f)]
+
+
+def assert_fit_equal(py, cli, tol=1e-12):
+    assert set(cli) <= set(py)
+    for name, e in cli["parameters"].items():
+        got = py["parameters"][name]
+        for k in ("estimate", "se", "rse_percent"):
+            assert math.isclose(got[k], e[k], rel_tol=tol, abs_tol=0), (name, k)
+        assert np.allclose(got["ci95"], e["ci95"], rtol=tol, atol=0)
+    for k in ("half_life_min", "objective", "rmse_ug_dl"):
+        assert math.isclose(py[k], cli[k], rel_tol=tol, abs_tol=0), k
+    for k in ("n_measurements", "converged", "warnings", "correlation"):
+        assert py[k] == pytest.approx(cli[k], rel=tol) if k == "correlation" else py[k] == cli[k], k
+    assert [(r["day"], r["time"]) for r in py["residuals"]] == [(r["day"], r["time"]) for r in cli["residuals"]]
+    for a, b in zip(py["residuals"], cli["residuals"]):
+        for k in ("t_min", "measured_ug_dl", "predicted_ug_dl", "population_ug_dl"):
+            assert math.isclose(a[k], b[k], rel_tol=tol, abs_tol=1e-300), k
+
+
+@pytest.fixture(scope="module")
+def cli_fit(hpa_bin, tmp_path_factory):
+    out = tmp_path_factory.mktemp("fit") / "fitted"
+    p = run_cli(
+        hpa_bin, "fit", "--patient", "primary", "--regimen", "hc20", "--days", 7,
+        "--measurements", DAY_CURVE, "--out", out, check=False,
+    )
+    assert p.returncode in (0, 3), p.stderr
+    return read_json(out / "fit.json"), (out / "patient.toml").read_text()
+
+
+def test_fit_of_a_file_equals_the_cli(cli_fit):
+    cli, _ = cli_fit
+    py = hpa.fit(hpa.Patient("primary"), DAY_CURVE, regimen="hc20", days=7)
+    assert_fit_equal(py, cli)
+
+
+def test_fit_of_rows_equals_the_cli_and_gives_the_fitted_patient(cli_fit):
+    cli, toml_text = cli_fit
+    py = hpa.fit(hpa.Patient("primary"), day_curve_rows(), unit="nmol_l", regimen="hc20", days=7, fit=["w3", "kappa"])
+    assert_fit_equal(py, cli)
+    fitted = py["patient"]
+    assert isinstance(fitted, hpa.Patient) and fitted.preset == "primary"
+    for line in toml_text.splitlines():
+        if line and not line.startswith("#"):
+            name, value = line.split("#")[0].split("=")
+            assert fitted.params[name.strip()] == float(value)
+    # The same values in µg/dL (1 µg/dL = 27.59 nmol/L) read to the same measurements.
+    ug = [(d, t, v / 27.59) for d, t, v in day_curve_rows()]
+    py_ug = hpa.fit(hpa.Patient("primary"), ug, unit="ug_dl", regimen="hc20", days=7)
+    for a, b in zip(py_ug["residuals"], cli["residuals"]):
+        assert math.isclose(a["measured_ug_dl"], b["measured_ug_dl"], rel_tol=1e-12)
+
+
+def test_fit_of_a_changed_patient_equals_the_cli_with_a_params_file(hpa_bin, tmp_path):
+    params = tmp_path / "p.toml"
+    params.write_text("kappa = 2.5\n")
+    out = tmp_path / "f"
+    p = run_cli(
+        hpa_bin, "fit", "--patient", "primary", "--params", params, "--regimen", "hc20", "--days", 7,
+        "--measurements", DAY_CURVE, "--assay-cv", 0.15, "--fit", "w3,kappa", "--out", out, check=False,
+    )
+    assert p.returncode in (0, 3), p.stderr
+    py = hpa.fit(hpa.Patient("primary", kappa=2.5), DAY_CURVE, regimen="hc20", days=7, assay_cv=0.15)
+    assert_fit_equal(py, read_json(out / "fit.json"))
+
+
+@pytest.mark.parametrize(
+    "flags,rows,cli_args",
+    [
+        (dict(assay_cv=3), None, ["--assay-cv", "3"]),
+        (dict(fit="w3,w3"), None, ["--fit", "w3,w3"]),
+        (dict(fit="nope"), None, ["--fit", "nope"]),
+        (dict(days=5), None, ["--days", "5"]),
+        (dict(dose_model="iv"), None, ["--dose-model", "iv"]),
+    ],
+)
+def test_fit_bad_input_is_a_value_error_with_the_cli_message(hpa_bin, tmp_path, flags, rows, cli_args):
+    argv = ["fit", "--patient", "primary", "--regimen", "hc20", "--measurements", DAY_CURVE]
+    if "days" not in flags:
+        argv += ["--days", "7"]
+    p = run_cli(hpa_bin, *argv, *cli_args, "--out", tmp_path / "x", check=False)
+    assert p.returncode != 0 and not (tmp_path / "x").exists()
+    msg = p.stderr.strip().splitlines()[0].removeprefix("hpa: error: ").removeprefix("error: ")
+    kw = dict(regimen="hc20", **({} if "days" in flags else {"days": 7}))
+    with pytest.raises(ValueError) as e:
+        hpa.fit(hpa.Patient("primary"), DAY_CURVE, **kw, **flags)
+    assert str(e.value) == msg
+
+
+def test_fit_bad_rows_and_units():
+    rows = day_curve_rows()
+    with pytest.raises(ValueError, match="unit"):
+        hpa.fit(hpa.Patient("primary"), rows, regimen="hc20", days=7)
+    with pytest.raises(ValueError, match="unit `mmol`"):
+        hpa.fit(hpa.Patient("primary"), rows, unit="mmol", regimen="hc20", days=7)
+    with pytest.raises(ValueError, match="measurements, line 3: cortisol"):
+        hpa.fit(hpa.Patient("primary"), [rows[0], (7, "09:00", -1.0)], unit="nmol_l", regimen="hc20", days=7)
+    with pytest.raises(ValueError, match="measurements, line 2: day 9 lies outside"):
+        hpa.fit(hpa.Patient("primary"), [(9, "08:00", 300.0)] + rows, unit="nmol_l", regimen="hc20", days=7)
+    with pytest.raises(ValueError, match="no dose history"):
+        hpa.fit(hpa.Patient("primary"), DAY_CURVE, days=7)
+    with pytest.raises(ValueError, match="out: not an argument here"):
+        hpa.fit(hpa.Patient("primary"), DAY_CURVE, regimen="hc20", out="x")
+    with pytest.raises(TypeError, match="measurements: expected"):
+        hpa.fit(hpa.Patient("primary"), [1, 2], unit="ug_dl", regimen="hc20")
+
+
+TRIAL = dict(patients=5, seed=3, policies=["hc20", "regimen:07:00=10,12:00=5,17:00=5", "recommended"], days=2)
+
+
+def trial_argv(out, patients, seed, policies, days, **extra):
+    argv = ["trial", "--population", "primary", "--patients", patients, "--seed", seed, "--days", days]
+    for p in policies:
+        argv += ["--policy", p]
+    for k, v in extra.items():
+        argv += [f"--{k.replace('_', '-')}", v]
+    return argv + ["--out", out]
+
+
+def assert_table_equals_csv(py, path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    assert list(py) == list(rows[0])
+    assert len(py["patient"]) == len(rows)
+    for name, col in py.items():
+        cli = [r[name] for r in rows]
+        if name in ("policy", "status"):
+            assert list(col) == cli, name
+        else:
+            want = np.array([float(v) if v else np.nan for v in cli])
+            assert np.array_equal(np.asarray(col, dtype=float), want, equal_nan=True), name
+
+
+def test_trial_equals_the_cli_patients_csv(hpa_bin, tmp_path):
+    run_cli(hpa_bin, *trial_argv(tmp_path / "t", **TRIAL))
+    py = hpa.trial("primary", **TRIAL)
+    assert_table_equals_csv(py, tmp_path / "t" / "patients.csv")
+    assert set(py["status"]) == {"ok"}
+    assert np.all(py["limit_violations"] == 0)
+
+
+def test_trial_shards_concatenated_equal_the_unsharded_run(hpa_bin, tmp_path):
+    whole = hpa.trial("primary", **TRIAL, threads=1)
+    parts = [hpa.trial("primary", **TRIAL, shard=(k, 2)) for k in (1, 2)]
+    for name, col in whole.items():
+        joined = [x for p in parts for x in p[name]]
+        assert np.array_equal(np.asarray(joined), np.asarray(col)), name
+    # And each shard equals the binary's shard.
+    run_cli(hpa_bin, *trial_argv(tmp_path / "s2", **TRIAL, shard="2/2"))
+    assert_table_equals_csv(parts[1], tmp_path / "s2" / "patients.csv")
+
+
+def test_trial_as_frame_and_bad_input(hpa_bin, tmp_path):
+    pd = pytest.importorskip("pandas")
+    f = hpa.trial("primary", patients=2, seed=1, policies=["hc20"], days=1, as_frame=True)
+    assert isinstance(f, pd.DataFrame) and list(f["patient"]) == [1, 2]
+    p = run_cli(hpa_bin, *trial_argv(tmp_path / "x", patients=2, seed=1, policies=["hc20"], days=1, shard="3/2"), check=False)
+    assert p.returncode != 0
+    with pytest.raises(ValueError, match="--shard `3/2`: expected K/N"):
+        hpa.trial("primary", patients=2, seed=1, policies=["hc20"], days=1, shard=(3, 2))
+    with pytest.raises(ValueError, match="--policy `hc30`"):
+        hpa.trial("primary", patients=2, seed=1, policies=["hc30"])
+    with pytest.raises(ValueError, match="--patients 0"):
+        hpa.trial("primary", patients=0, seed=1, policies=["hc20"])
+    with pytest.raises(ValueError, match="out: not an argument here"):
+        hpa.trial("primary", patients=1, seed=1, policies=["hc20"], out="x")
