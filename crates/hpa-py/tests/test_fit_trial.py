@@ -27,8 +27,11 @@ def assert_fit_equal(py, cli, tol=1e-12):
         assert np.allclose(got["ci95"], e["ci95"], rtol=tol, atol=0)
     for k in ("half_life_min", "objective", "rmse_ug_dl"):
         assert math.isclose(py[k], cli[k], rel_tol=tol, abs_tol=0), k
-    for k in ("n_measurements", "converged", "warnings", "correlation"):
-        assert py[k] == pytest.approx(cli[k], rel=tol) if k == "correlation" else py[k] == cli[k], k
+    for k in ("n_measurements", "converged", "warnings"):
+        assert py[k] == cli[k], k
+    assert list(py["correlation"]) == list(cli["correlation"])
+    for name, row in cli["correlation"].items():
+        assert py["correlation"][name] == pytest.approx(row, rel=tol, abs=0), name
     assert [(r["day"], r["time"]) for r in py["residuals"]] == [(r["day"], r["time"]) for r in cli["residuals"]]
     for a, b in zip(py["residuals"], cli["residuals"]):
         for k in ("t_min", "measured_ug_dl", "predicted_ug_dl", "population_ug_dl"):
