@@ -13,7 +13,8 @@ P = hpa.Patient("primary")
 
 def work(window=None):
     t0 = time.perf_counter()
-    hpa.simulate(P, regimen="hc20", days=40, sample_min=60)
+    # Long enough (0.1-0.3 s here) that the stamps of the other thread can be counted.
+    hpa.simulate(P, regimen="hc20", days=160, sample_min=60)
     if window is not None:
         window.extend([t0, time.perf_counter()])
 
