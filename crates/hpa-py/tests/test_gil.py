@@ -13,8 +13,8 @@ P = hpa.Patient("primary")
 
 def work(window=None):
     t0 = time.perf_counter()
-    # Long enough (0.1-0.3 s here) that the stamps of the other thread can be counted.
-    hpa.simulate(P, regimen="hc20", days=160, sample_min=60)
+    # Long enough (0.2-0.6 s here) that the stamps of the other thread can be counted.
+    hpa.simulate(P, regimen="hc20", days=365, sample_min=60)
     if window is not None:
         window.extend([t0, time.perf_counter()])
 
