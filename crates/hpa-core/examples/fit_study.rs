@@ -128,15 +128,7 @@ fn plan_rmse(model: &Patient, truth: &Patient, dm: DoseModel) -> Res<(f64, f64)>
     let mut scenario = Scenario::paper(6);
     scenario.initial_state = Some(pss(model, dm)?.x);
     let r = run_closed_loop(model, &cfg, &scenario, &goal()?)?;
-    let doses: Vec<DoseEvent> = r
-        .decisions
-        .iter()
-        .filter(|d| d.dose_mg > 0.0)
-        .map(|d| DoseEvent {
-            t_min: d.t_min,
-            dose_mg: d.dose_mg,
-        })
-        .collect();
+    let doses = r.dose_events();
     let tr = simulate(
         &Plant::new(truth, dm),
         pss(truth, dm)?,

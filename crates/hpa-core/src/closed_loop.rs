@@ -15,6 +15,7 @@ pub use crate::control::settings::MAX_DAYS;
 use crate::control::settings::{ControllerSettings, Scenario};
 use crate::design::equilibrium::equilibrium_with_input;
 pub use crate::design::feasibility::highest_sustainable_cortisol;
+use crate::dosing::DoseEvent;
 use crate::error::Result;
 use crate::metrics::{Metrics, metrics};
 use crate::patient::Patient;
@@ -62,6 +63,19 @@ impl ClosedLoopResult {
     /// The events as text, for summaries.
     pub fn notes(&self) -> Vec<String> {
         self.events.iter().map(|e| e.to_string()).collect()
+    }
+
+    /// The doses the run gave (zero decisions left out), to replay its schedule on another
+    /// patient with the open-loop simulator.
+    pub fn dose_events(&self) -> Vec<DoseEvent> {
+        self.decisions
+            .iter()
+            .filter(|d| d.dose_mg > 0.0)
+            .map(|d| DoseEvent {
+                t_min: d.t_min,
+                dose_mg: d.dose_mg,
+            })
+            .collect()
     }
 }
 

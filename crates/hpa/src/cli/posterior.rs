@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use hpa_core::closed_loop::ClosedLoopResult;
 use hpa_core::control::reference::Reference;
 use hpa_core::design::equilibrium::equilibrium;
-use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
+use hpa_core::dosing::{DoseModel, Regimen};
 use hpa_core::fit::Posterior;
 use hpa_core::fit::posterior_plan::{PosteriorEvaluation, evaluate_on_draws};
 use hpa_core::model::State;
@@ -46,15 +46,7 @@ pub fn evaluate(
     let patients = posterior
         .draws(patient, POSTERIOR_DRAWS, seed)
         .context("--posterior")?;
-    let doses: Vec<DoseEvent> = r
-        .decisions
-        .iter()
-        .filter(|d| d.dose_mg > 0.0)
-        .map(|d| DoseEvent {
-            t_min: d.t_min,
-            dose_mg: d.dose_mg,
-        })
-        .collect();
+    let doses = r.dose_events();
     let start_of = |p: &Patient| match start {
         Some(x) => Ok(PlantState::new(x)),
         None => Ok(PlantState::new(equilibrium(p)?.state)),
