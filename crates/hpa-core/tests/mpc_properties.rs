@@ -4,7 +4,6 @@
 //! [0, max per dose], only at dosing times, every day's total ≤ the daily maximum, no NaN.
 
 use hpa_core::closed_loop::run_closed_loop;
-use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Quantize, Scenario};
 use hpa_core::dosing::DoseModel;
 use hpa_core::patient::Preset;
@@ -13,26 +12,9 @@ use proptest::prelude::*;
 
 mod common;
 
-use common::scaled_patient;
+use common::{random_reference, scaled_patient};
 
 const SCALED: [&str; 8] = ["k0", "k1", "k2", "w1", "w2", "w3", "c", "c3"];
-
-fn reference() -> impl Strategy<Value = Reference> {
-    prop_oneof![
-        (0.0f64..30.0).prop_map(Reference::Constant),
-        Just(Reference::Sin),
-        prop::collection::vec(0.0f64..25.0, 1..6).prop_map(|c| {
-            let n = c.len();
-            Reference::table(
-                c.into_iter()
-                    .enumerate()
-                    .map(|(i, v)| (i as f64 * 1440.0 / n as f64, v))
-                    .collect(),
-            )
-            .unwrap()
-        }),
-    ]
-}
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 64, failure_persistence: None, ..ProptestConfig::default() })]
@@ -42,7 +24,7 @@ proptest! {
         secondary in any::<bool>(),
         scales in prop::collection::vec(0.5f64..1.5, 8),
         kappa in 0.5f64..1.5,
-        r in reference(),
+        r in random_reference(30.0),
         paper in any::<bool>(),
         quantize in prop_oneof![Just(Quantize::Round), Just(Quantize::Exact), Just(Quantize::None)],
         q in prop_oneof![Just(2.5f64), Just(5.0)],

@@ -15,7 +15,7 @@ use proptest::prelude::*;
 
 mod common;
 
-use common::scaled_patient;
+use common::{random_reference, scaled_patient};
 
 const AI: [Preset; 4] = [
     Preset::Primary,
@@ -23,23 +23,6 @@ const AI: [Preset; 4] = [
     Preset::PrimaryHc,
     Preset::SecondaryHc,
 ];
-
-fn reference() -> impl Strategy<Value = Reference> {
-    prop_oneof![
-        (0.0f64..25.0).prop_map(Reference::Constant),
-        Just(Reference::Sin),
-        prop::collection::vec(0.0f64..25.0, 1..6).prop_map(|c| {
-            let n = c.len();
-            Reference::table(
-                c.into_iter()
-                    .enumerate()
-                    .map(|(i, v)| (i as f64 * 1440.0 / n as f64, v))
-                    .collect(),
-            )
-            .unwrap()
-        }),
-    ]
-}
 
 /// Dosing times: the hours set in `mask` (at least one).
 fn hours(mask: u32) -> Vec<f64> {
@@ -173,7 +156,7 @@ proptest! {
     fn closed_loops_keep_every_limit_stay_finite_and_say_why_they_do_not_dose(
         preset in prop::sample::select(AI.to_vec()),
         scales in prop::option::of(prop::collection::vec(0.5f64..1.5, 8)),
-        r in reference(),
+        r in random_reference(25.0),
         paper in any::<bool>(),
         quantize in prop_oneof![Just(Quantize::Round), Just(Quantize::Exact), Just(Quantize::None)],
         q in prop_oneof![Just(2.5f64), Just(5.0)],

@@ -2,7 +2,9 @@
 
 #![allow(dead_code)] // each test file uses its own subset
 
+use hpa_core::control::reference::Reference;
 use hpa_core::patient::{Patient, Preset};
+use proptest::prelude::*;
 
 /// The preset with its model parameters scaled by `scales` (cycled over the parameters in the
 /// model's order), or only those named in `only`. psi stays 1 (full MR inhibition is what bounds
@@ -24,4 +26,23 @@ pub fn scaled_patient(preset: Preset, scales: &[f64], only: Option<&[&str]>) -> 
         p.set_param(s.name, v).unwrap();
     }
     p
+}
+
+/// A random cortisol reference: a constant from 0 to `max_constant_ug_dl` µg/dL, the paper's
+/// sinusoid, or a daily table of 1–5 evenly spaced levels from 0 to 25 µg/dL.
+pub fn random_reference(max_constant_ug_dl: f64) -> impl Strategy<Value = Reference> {
+    prop_oneof![
+        (0.0f64..max_constant_ug_dl).prop_map(Reference::Constant),
+        Just(Reference::Sin),
+        prop::collection::vec(0.0f64..25.0, 1..6).prop_map(|c| {
+            let n = c.len();
+            Reference::table(
+                c.into_iter()
+                    .enumerate()
+                    .map(|(i, v)| (i as f64 * 1440.0 / n as f64, v))
+                    .collect(),
+            )
+            .unwrap()
+        }),
+    ]
 }
