@@ -49,6 +49,9 @@ pub struct ClosedLoopResult {
     pub clinical: ClinicalMetrics,
     /// With posterior draws (clinical design): the run's doses on the planning draws.
     pub posterior_risk: Option<LowRisk>,
+    /// The clinical design's current regimen: its dosing slots [min after midnight] and the
+    /// dose at each [mg] (where the draws' risk is measured from; `None` for the QP presets).
+    pub current_on_slots: Option<(Vec<f64>, Vec<f64>)>,
     /// Highest daily-mean cortisol sustainable under the limits [µg/dL] (see
     /// [`highest_sustainable_cortisol`]).
     pub highest_sustainable_ug_dl: f64,
@@ -71,6 +74,23 @@ impl ClosedLoopResult {
     /// The events as text, for summaries.
     pub fn notes(&self) -> Vec<String> {
         self.events.iter().map(|e| e.to_string()).collect()
+    }
+
+    /// The run's doses on posterior `draws` not used in planning (the clinical design's check
+    /// of its risk limit on fresh draws): the share with waking cortisol below 3 µg/dL from
+    /// day 2 on, each draw from its own state on the current regimen. `None` for the QP
+    /// presets.
+    pub fn risk_on_draws(&self, draws: &[Patient]) -> Option<Result<LowRisk>> {
+        let (slots, current) = self.current_on_slots.as_ref()?;
+        let t_end = f64::from(self.scenario.days) * crate::model::circadian::DAY_MIN;
+        Some(draws_risk(
+            draws,
+            &self.settings,
+            slots,
+            current,
+            &self.decisions,
+            t_end,
+        ))
     }
 
     /// The doses the run gave (zero decisions left out), to replay its schedule on another
@@ -188,6 +208,10 @@ pub fn run_closed_loop_on_draws(
         .map(|&t| reference.value(t))
         .collect();
     let zone = Zone::new(reference.clone(), waking_window(settings));
+    let current_on_slots = ctl.clinical().map(|c| {
+        let (slots, current) = c.current_regimen();
+        (slots.to_vec(), current.to_vec())
+    });
     let posterior_risk = match (ctl.clinical(), draws) {
         (Some(c), Some(d)) => {
             let (slots, current) = c.current_regimen();
@@ -209,6 +233,7 @@ pub fn run_closed_loop_on_draws(
     Ok(ClosedLoopResult {
         clinical: clinical_metrics(&trajectory, &zone, scenario.days),
         posterior_risk,
+        current_on_slots,
         metrics: metrics(&trajectory, &reference_ug_dl),
         trajectory,
         reference_ug_dl,

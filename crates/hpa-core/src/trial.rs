@@ -173,8 +173,9 @@ pub fn run_patient(
     policy: &Policy,
     setup: &TrialSetup,
 ) -> Result<PatientRun> {
-    let (traj, check_step) = match policy {
-        Policy::Regimen(r) => (open_loop_run(patient, x0, r, setup)?, false),
+    // A controller is checked against its own limits, its doses against its dose step too.
+    let (traj, limits, check_step) = match policy {
+        Policy::Regimen(r) => (open_loop_run(patient, x0, r, setup)?, setup.limits, false),
         Policy::Mpc(settings) => {
             let traj = closed_loop_run(
                 patient,
@@ -184,10 +185,15 @@ pub fn run_patient(
                 x0,
                 setup.sim,
             )?;
-            (traj, true)
+            let own = Limits {
+                max_dose_mg: settings.max_dose_mg,
+                daily_max_mg: settings.daily_max_mg,
+                dose_step_mg: settings.dose_step_mg,
+            };
+            (traj, own, true)
         }
     };
-    Ok(reduce(patient, &traj, setup, check_step))
+    Ok(reduce(patient, &traj, setup, &limits, check_step))
 }
 
 /// A regimen from `x0` as the patient takes it (late doses, if drawn), minute samples.
@@ -224,12 +230,14 @@ fn closed_loop_run(
     Ok(run_closed_loop_with(patient, settings, &scenario, reference, sim)?.trajectory)
 }
 
-/// Metrics, doses, samples and last-day profile of a minute-sampled run (`check_step`: count
-/// doses off the dose step as violations, for the MPC, whose doses are quantized to it).
+/// Metrics, doses, samples and last-day profile of a minute-sampled run, its doses checked
+/// against `limits` (`check_step`: count doses off the dose step as violations, for the MPC,
+/// whose doses are quantized to it).
 fn reduce(
     patient: &Patient,
     traj: &Trajectory,
     setup: &TrialSetup,
+    limits: &Limits,
     check_step: bool,
 ) -> PatientRun {
     let days = setup.days;
@@ -307,7 +315,7 @@ fn reduce(
             min_cortisol_ug_dl: cmin,
             max_cortisol_ug_dl: cmax,
             mean_daily_mg: total / f64::from(days),
-            limit_violations: violations(&doses, days, &setup.limits, check_step),
+            limit_violations: violations(&doses, days, limits, check_step),
             waking_time_below_3: cm.waking_time_below_3,
             time_below_zone: cm.time_below_zone,
             time_above_zone: cm.time_above_zone,

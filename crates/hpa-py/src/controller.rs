@@ -40,7 +40,7 @@ pub struct PyController {
 #[pymethods]
 impl PyController {
     #[new]
-    #[pyo3(signature = (patient, reference, *, preset=None, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None))]
+    #[pyo3(signature = (patient, reference, *, preset=None, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, waking=None, min_doses_per_day=None, largest_first=None, bedtime=None, last_dose_before_bed_h=None, max_daily_change_mg=None, overrides=None, max_low_risk=None))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
         py: Python<'py>,
@@ -59,6 +59,14 @@ impl PyController {
         dose_model: Option<String>,
         w_y: Option<f64>,
         w_u: Option<f64>,
+    waking: Option<String>,
+    min_doses_per_day: Option<usize>,
+    largest_first: Option<bool>,
+    bedtime: Option<String>,
+    last_dose_before_bed_h: Option<f64>,
+    max_daily_change_mg: Option<f64>,
+    overrides: Option<Bound<'py, PyAny>>,
+    max_low_risk: Option<f64>,
     ) -> PyResult<Self> {
         let mut src = Sources::default();
         let kw = ControllerKw {
@@ -75,6 +83,16 @@ impl PyController {
             dose_model,
             w_y,
             w_u,
+            clinical: values::ClinicalKw {
+                waking,
+                min_doses_per_day,
+                largest_first,
+                bedtime,
+                last_dose_before_bed_h,
+                max_daily_change_mg,
+                overrides,
+                max_low_risk,
+            },
         };
         let input = kw.input()?;
         let reference = values::reference(reference, &mut src)?;

@@ -31,7 +31,7 @@ use crate::values::{self, ControllerKw};
 /// `clock`, `t_min`, `dose_mg`, `continuous_mg`, `fallback`), `summary` (summary.json as a dict),
 /// `events` (what the run must report) and, with a posterior, `band` (band.csv's columns).
 #[pyfunction]
-#[pyo3(signature = (patient, reference, *, preset=None, days=DEFAULT_DAYS, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, measure_times=None, noise_sd=None, seed=None, start_regimen=None, posterior=None, as_frame=false))]
+#[pyo3(signature = (patient, reference, *, preset=None, days=DEFAULT_DAYS, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, waking=None, min_doses_per_day=None, largest_first=None, bedtime=None, last_dose_before_bed_h=None, max_daily_change_mg=None, overrides=None, max_low_risk=None, measure_times=None, noise_sd=None, seed=None, start_regimen=None, posterior=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn mpc<'py>(
     py: Python<'py>,
@@ -51,6 +51,14 @@ pub fn mpc<'py>(
     dose_model: Option<String>,
     w_y: Option<f64>,
     w_u: Option<f64>,
+    waking: Option<String>,
+    min_doses_per_day: Option<usize>,
+    largest_first: Option<bool>,
+    bedtime: Option<String>,
+    last_dose_before_bed_h: Option<f64>,
+    max_daily_change_mg: Option<f64>,
+    overrides: Option<Bound<'py, PyAny>>,
+    max_low_risk: Option<f64>,
     measure_times: Option<&Bound<'py, PyAny>>,
     noise_sd: Option<f64>,
     seed: Option<u64>,
@@ -73,6 +81,16 @@ pub fn mpc<'py>(
         dose_model,
         w_y,
         w_u,
+        clinical: values::ClinicalKw {
+            waking,
+            min_doses_per_day,
+            largest_first,
+            bedtime,
+            last_dose_before_bed_h,
+            max_daily_change_mg,
+            overrides,
+            max_low_risk,
+        },
     };
     let mut req = PlanRequest::new(
         patient.get().spec.clone(),
@@ -137,10 +155,10 @@ fn result<'py>(
     out.set_item("events", convert::events(py, &run.events)?)?;
     if let Some(ev) = &r.posterior {
         let band = PyDict::new(py);
-        band.set_item("t_min", ev.t_min.clone().into_pyarray(py))?;
-        band.set_item("cortisol_p05", ev.p05.clone().into_pyarray(py))?;
-        band.set_item("cortisol_p50", ev.p50.clone().into_pyarray(py))?;
-        band.set_item("cortisol_p95", ev.p95.clone().into_pyarray(py))?;
+        band.set_item("t_min", ev.evaluation.t_min.clone().into_pyarray(py))?;
+        band.set_item("cortisol_p05", ev.evaluation.p05.clone().into_pyarray(py))?;
+        band.set_item("cortisol_p50", ev.evaluation.p50.clone().into_pyarray(py))?;
+        band.set_item("cortisol_p95", ev.evaluation.p95.clone().into_pyarray(py))?;
         out.set_item("band", frame(py, band, as_frame)?)?;
     }
     Ok(out)

@@ -9,6 +9,7 @@ use hpa::app::fit::PriorPatch;
 use hpa::app::history::{DayDose, MeasuredValue};
 use hpa::app::parse::{self, Initial};
 use hpa::app::reference::ReferenceSpec;
+use hpa::app::clinical::ClinicalInput;
 use hpa::app::settings::ControllerInput;
 use hpa::app::{Field, history};
 use hpa::io::fit_json::FitRecord;
@@ -347,6 +348,53 @@ pub struct ControllerKw<'py> {
     pub dose_model: Option<String>,
     pub w_y: Option<f64>,
     pub w_u: Option<f64>,
+    pub clinical: ClinicalKw<'py>,
+}
+
+/// The clinical preset's keywords (docs/clinical.md).
+#[derive(Default)]
+pub struct ClinicalKw<'py> {
+    pub waking: Option<String>,
+    pub min_doses_per_day: Option<usize>,
+    pub largest_first: Option<bool>,
+    pub bedtime: Option<String>,
+    pub last_dose_before_bed_h: Option<f64>,
+    pub max_daily_change_mg: Option<f64>,
+    /// `"daily-max,…"` or a list of hard-stop names.
+    pub overrides: Option<Bound<'py, PyAny>>,
+    pub max_low_risk: Option<f64>,
+}
+
+impl ClinicalKw<'_> {
+    /// The clinical settings these keywords give.
+    pub fn input(&self) -> PyResult<ClinicalInput> {
+        let overrides = match self.overrides.as_ref().filter(|v| !v.is_none()) {
+            None => vec![],
+            Some(v) => {
+                let text = match v.cast::<PyString>() {
+                    Ok(s) => s.to_cow()?.into_owned(),
+                    Err(_) => v
+                        .extract::<Vec<String>>()
+                        .map_err(|_| {
+                            type_error(Field::Override, "hard-stop names \"daily-max,…\" or a list of them")
+                        })?
+                        .join(","),
+                };
+                parse::overrides(&text).map_err(app_err)?
+            }
+        };
+        Ok(ClinicalInput {
+            waking: text(self.waking.as_deref(), parse::waking)?,
+            min_doses_per_day: self.min_doses_per_day,
+            largest_first: self.largest_first,
+            bedtime_min: text(self.bedtime.as_deref(), parse::bedtime)?,
+            last_dose_before_bed_h: self.last_dose_before_bed_h,
+            max_daily_change_mg: self.max_daily_change_mg,
+            overrides,
+            max_low_risk: self.max_low_risk,
+            current_regimen: None,
+        })
+    }
 }
 
 impl ControllerKw<'_> {
@@ -366,6 +414,7 @@ impl ControllerKw<'_> {
             dose_model: dose_model(self.dose_model.as_deref())?,
             w_y: self.w_y,
             w_u: self.w_u,
+            clinical: self.clinical.input()?,
         })
     }
 }

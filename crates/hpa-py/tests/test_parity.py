@@ -49,8 +49,12 @@ CONTROLLER = {
     for k in [
         "preset", "ts_min", "horizon", "control_horizon", "quantize", "dose_step_mg", "max_dose_mg",
         "daily_max_mg", "daily_min_mg", "dose_times", "dose_model", "w_y", "w_u",
+        # the clinical preset's hard stops and settings
+        "waking", "min_doses_per_day", "largest_first", "bedtime", "last_dose_before_bed_h",
+        "max_daily_change_mg", "max_low_risk",
     ]
 }
+CONTROLLER["overrides"] = ("--override", "overrides", "overrides")
 PATIENT = {"patient": ("--patient", "patient", "patient"), "params": ("--params", "params", "patient")}
 
 
@@ -273,6 +277,10 @@ def cli_args(opts, tmp):
                 argv += ["--policy", p]
         elif k == "shard":
             argv += ["--shard", f"{v[0]}/{v[1]}"]
+        elif k == "overrides":
+            argv += ["--override", ",".join(v)]
+        elif k == "largest_first":
+            argv += ["--largest-first", "on" if v else "off"]
         elif isinstance(v, list):
             argv += [f"--{k.replace('_', '-')}", ",".join(map(str, v))]
         else:
@@ -337,21 +345,28 @@ CASES = [
     ("plan", dict(patient="primary", reference=10, preset="paper", days=3)),
     ("plan", dict(patient="primary-hc", reference="healthy", days=2)),  # default dose model: oral
     ("plan", dict(patient="secondary", reference="sin", days=2, measure_times=["07:00", "13:00", "19:00"], noise_sd=0.5, seed=7)),
-    ("plan", dict(patient="primary-hc", reference=8, days=2, dose_model="oral", dose_step_mg=2.5, max_dose_mg=10, quantize="round")),
-    ("plan", dict(patient="primary", reference=10, days=2, daily_min_mg=20, daily_max_mg=25, dose_times=["08:00", "20:00"])),
+    ("plan", dict(patient="primary-hc", reference=8, preset="recommended", days=2, dose_model="oral", dose_step_mg=2.5, max_dose_mg=10, quantize="round")),
+    ("plan", dict(patient="primary", reference=10, preset="recommended", days=2, daily_min_mg=20, daily_max_mg=25, dose_times=["08:00", "20:00"])),
     ("plan", dict(patient="secondary-hc", reference=[[0.0, 5.0], [480.0, 15.0], [960.0, 8.0]], days=2)),
     ("plan", dict(patient="primary-hc", reference=10, start_regimen="hc20", days=2)),
-    ("plan", dict(patient="primary", reference=10, days=2, horizon=20, control_horizon=4, w_y=2.0, w_u=0.01, ts_min=30)),
+    ("plan", dict(patient="primary", reference=10, preset="recommended", days=2, horizon=20, control_horizon=4, w_y=2.0, w_u=0.01, ts_min=30)),
     ("plan", dict(patient="primary", reference=15, days=2)),  # not reachable: said in the notes
     ("plan", dict(patient="primary", params="FIT", reference=5, days=3, start_regimen="hc20", posterior="FIT")),
+    # the clinical preset (the default) with every one of its settings
+    ("plan", dict(patient="primary-hc", reference="healthy", days=2, start_regimen="07:30=10,12:00=5,17:00=5",
+                  dose_times=["07:30", "12:00", "17:00"], waking="08:30-21:00", min_doses_per_day=3, largest_first=True,
+                  bedtime="22:30", last_dose_before_bed_h=5, max_daily_change_mg=2.5, overrides=["daily-max"],
+                  daily_max_mg=27.5, max_low_risk=0.2)),
     # next
     ("next", dict(patient="primary", reference=10, doses=TAKEN, measurements=MEASURED, unit="nmol_l", days=2)),
     ("next", dict(patient="primary-hc", reference=10, measurements=MEASURED_UG, unit="ug_dl", now="3,22:00")),
     ("next", dict(patient="secondary", reference="sin", doses=TAKEN, days=3, preset="paper")),
     ("next", dict(patient="primary", params={"kappa": 1.5}, reference=10, now="2,08:00", daily_max_mg=25)),
-    ("next", dict(patient="primary-hc", reference=10, doses=TAKEN, days=2, ts_min=30, horizon=40, control_horizon=4,
+    ("next", dict(patient="primary-hc", reference=10, preset="recommended", doses=TAKEN, days=2, ts_min=30, horizon=40, control_horizon=4,
                   quantize="round", dose_step_mg=2.5, max_dose_mg=10, daily_min_mg=15, dose_times=["07:00", "12:00", "17:00"],
                   dose_model="bolus", w_y=1.0, w_u=0.001)),
+    ("next", dict(patient="primary-hc", reference="healthy", doses=TAKEN, days=2, dose_times=["07:30", "12:00", "17:00"],
+                  bedtime="23:30", overrides=["max-daily-change"], max_daily_change_mg=7.5)),
     # fit
     ("fit", dict(patient="primary", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),
     ("fit", dict(patient="primary-hc", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),  # oral: w3, kappa, ka
@@ -372,6 +387,8 @@ CASES = [
                    days=2)),
     ("trial", dict(population="primary-hc", patients=3, seed=1, policies=["hc25", "regimen:08:00=10,14:00=5,20:00=5"],
                    days=2, sample_clock=["08:00", "20:00"])),
+    ("trial", dict(population="primary-hc", patients=3, seed=4, policies=["hc20", "clinical"], days=2,
+                   reference="healthy")),
     ("trial", dict(population="secondary", patients=3, seed=2, policies=["paper"], days=2, reference="healthy",
                    dose_step_mg=2.5, max_dose_mg=10, daily_max_mg=25, dose_times=["07:00", "12:00", "17:00"],
                    dose_model="bolus")),
@@ -454,6 +471,8 @@ def check_plan(hpa_bin, server, tmp, opts):
     assert (web["settings"]["assay_noise_sd_ug_dl"], web["settings"]["noise_seed"]) == (
         summary["assay_noise"]["sd_ug_dl"], summary["assay_noise"]["seed"])
     assert web["trajectory"]["cortisol"] == rounded(traj["cortisol"])
+    # The clinical measures and the overrides, the same record in every edge.
+    assert (web["clinical"], web["overrides"]) == (summary["clinical"], summary["overrides"])
     if "posterior" in opts:
         band = read_csv(out / "band.csv")
         assert {k: v for k, v in web["posterior"].items() if k != "band"} == summary["posterior"]

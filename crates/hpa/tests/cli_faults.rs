@@ -334,6 +334,8 @@ fn notes_show_numbers_as_a_person_reads_them() {
         "3",
         "--quantize",
         "none",
+        "--preset",
+        "recommended",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let notes = stderr(&o);

@@ -16,6 +16,8 @@ fn mpc_writes_trajectory_doses_and_summary_that_agree() {
         "primary",
         "--reference",
         "sin",
+        "--preset",
+        "recommended",
         "--days",
         "2",
         "--out",
@@ -412,6 +414,10 @@ fn mpc_run(extra: &[&str]) -> (bool, String, Option<serde_json::Value>) {
     args.extend(["--out", out.to_str().unwrap()]);
     if !extra.contains(&"--reference") {
         args.extend(["--reference", "10"]);
+    }
+    // The QP design's limits and notes (the clinical default's: tests/cli_clinical.rs).
+    if !extra.contains(&"--preset") {
+        args.extend(["--preset", "recommended"]);
     }
     args.extend(extra);
     let o = hpa(&args);

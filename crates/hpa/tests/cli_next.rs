@@ -123,6 +123,8 @@ fn a_day_curve_in_nmol_per_litre_plans_like_the_same_curve_in_micrograms() {
             m,
             "--days",
             "2",
+            "--preset",
+            "recommended",
         ];
         if let Some(p) = out {
             args.extend(["--out", p.to_str().unwrap()]);

@@ -103,6 +103,9 @@ fn mpc_run(dir: &Path, name: &str, extra: &[&str]) -> std::path::PathBuf {
         "--out",
         out.to_str().unwrap(),
     ];
+    if !extra.contains(&"--preset") {
+        args.extend(["--preset", "recommended"]);
+    }
     args.extend_from_slice(extra);
     let o = hpa(&args);
     assert!(o.status.success(), "{extra:?}: {}", stderr(&o));

@@ -23,9 +23,23 @@ fn a_100_patient_interval_covers_the_large_trial_difference_about_95_percent_of_
     let (mut covered, mut trials) = (0, 0);
     for m in &result[0].metrics {
         assert_eq!(m.trials, 60, "{}", m.key);
-        if m.key == "mean_daily_mg" {
-            // 20 mg a day under both: the same difference (0) for every patient.
-            assert!(m.degenerate && m.truth == 0.0 && m.coverage() == 1.0);
+        // 20 mg a day in three doses at 08:00/14:00/20:00 under both: the same dose and day
+        // counts (and the same broken bedtime rule) for every patient, a difference of 0.
+        if [
+            "mean_daily_mg",
+            "zero_dose_days",
+            "once_daily_days",
+            "min_doses_per_day",
+            "max_doses_per_day",
+            "hard_stop_violations",
+        ]
+        .contains(&m.key)
+        {
+            assert!(
+                m.degenerate && m.truth == 0.0 && m.coverage() == 1.0,
+                "{}",
+                m.key
+            );
             continue;
         }
         assert!(!m.degenerate, "{}", m.key);

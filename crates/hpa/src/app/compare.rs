@@ -3,8 +3,9 @@
 //! values against that regimen's prediction.
 
 use hpa_core::control::reference::Reference;
+use hpa_core::control::zone::{ClockWindow, Zone};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
-use hpa_core::metrics::{Metrics, metrics};
+use hpa_core::metrics::{ClinicalMetrics, Metrics, clinical_metrics, metrics};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
 use hpa_core::plant::simulate::{Plant, PlantState, Trajectory, simulate};
@@ -56,6 +57,8 @@ pub struct CompareRequest {
     pub reference: ReferenceSpec,
     /// Cortisol measured (compared with each candidate's prediction).
     pub measurements: Vec<MeasuredCortisol>,
+    /// Waking hours of the clinical measures (09:00–20:00).
+    pub waking: ClockWindow,
 }
 
 impl CompareRequest {
@@ -69,6 +72,7 @@ impl CompareRequest {
             start: Start::Untreated,
             reference: ReferenceSpec::default(),
             measurements: vec![],
+            waking: ClockWindow::WAKING,
         }
     }
 }
@@ -81,6 +85,8 @@ pub struct Candidate {
     pub daily_total_mg: f64,
     /// From day 2 (or day 1 of a one-day run), against the goal.
     pub metrics: Metrics,
+    /// The clinical outcome measures against the zone around the goal (from day 2).
+    pub clinical: ClinicalMetrics,
     pub trajectory: Trajectory,
     /// The goal on the trajectory's samples [µg/dL].
     pub reference_ug_dl: Vec<f64>,
@@ -149,6 +155,7 @@ fn candidate(
         regimen: r.regimen.clone(),
         daily_total_mg: r.regimen.daily_total_mg(),
         metrics: metrics(&tr, &reference_ug_dl),
+        clinical: clinical_metrics(&tr, &Zone::new(reference.clone(), req.waking), req.days),
         measured: compare_measurements(&req.measurements, &tr, &r.name),
         trajectory: tr,
         reference_ug_dl,
@@ -167,6 +174,7 @@ impl CompareResult {
                     "name": c.name,
                     "daily_total_mg": c.daily_total_mg,
                     "metrics": metrics_json(&c.metrics),
+                    "clinical": super::plan::clinical_json(&c.clinical),
                     "measurements": c.measured,
                 })
             })

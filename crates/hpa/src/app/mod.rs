@@ -20,6 +20,7 @@
 //! fault is a [`error::Field`] (with the entry of a list), which each edge spells its own way.
 //! Every workflow takes the edge's [`settings::Bounds`] (the web's are tighter).
 
+pub mod clinical;
 pub mod compare;
 pub mod controller;
 pub mod error;

@@ -4,6 +4,7 @@
 
 use hpa_core::closed_loop::MAX_DAYS as MAX_HISTORY_DAYS;
 use hpa_core::control::{ControllerSettings, DoseDecision, Event, Measurement, next_doses};
+use hpa_core::dosing::Regimen;
 use hpa_core::patient::Patient;
 
 use super::error::{Error, Field, Result};
@@ -75,6 +76,33 @@ impl NextResult {
     }
 }
 
+/// The regimen a history shows the patient on (the clinical design's taper start and
+/// fallback): the doses of the last day before the day of the latest dose, or of that day when
+/// the history has only one; `None` without doses (the standard 20 mg/day is then assumed).
+pub fn current_regimen(doses: &[DayDose]) -> Option<Regimen> {
+    let last = doses.iter().map(|d| d.day).max()?;
+    let day = doses
+        .iter()
+        .map(|d| d.day)
+        .filter(|&d| d < last)
+        .max()
+        .unwrap_or(last);
+    let mut items: Vec<(f64, f64)> = doses
+        .iter()
+        .filter(|d| d.day == day && d.dose_mg > 0.0)
+        .map(|d| (d.clock_min, d.dose_mg))
+        .collect();
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    items.dedup_by(|b, a| {
+        let same = a.0 == b.0;
+        if same {
+            a.1 += b.1;
+        }
+        same
+    });
+    (!items.is_empty()).then_some(Regimen { items })
+}
+
 /// Recommend from `req`'s history within `bounds`.
 pub fn next(req: &NextRequest, bounds: &Bounds) -> Result<NextResult> {
     parse::days(req.days, bounds.days(MAX_DAYS))?;
@@ -87,7 +115,11 @@ pub fn next(req: &NextRequest, bounds: &Bounds) -> Result<NextResult> {
     let patient = req.patient.build()?;
     let (reference, goal) = req.reference.build()?;
     let dose_model = req.patient.dose_model(req.controller.dose_model);
-    let settings = req.controller.config(dose_model, bounds)?;
+    let mut input = req.controller.clone();
+    if input.clinical.current_regimen.is_none() {
+        input.clinical.current_regimen = current_regimen(&req.doses);
+    }
+    let settings = input.config(dose_model, bounds)?;
     let doses = dose_events(Field::Doses, &req.doses, MAX_HISTORY)?;
     if let Some(i) = req.measurements.iter().position(|m| m.below_loq) {
         return Err(Error::entry(

@@ -3,6 +3,8 @@
 //! its [`Field`], so the command line, the web API and Python parse the same way and name the
 //! input their own way.
 
+use hpa_core::control::clinical::stops::HardStop;
+use hpa_core::control::zone::ClockWindow;
 use hpa_core::control::{ControllerPreset, Quantize};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseModel, Regimen, check_dose_mg, parse_clock};
@@ -55,7 +57,45 @@ pub fn method(text: &str) -> Result<Method> {
     parsed(Field::Method, text)
 }
 
-/// `recommended` or `paper`.
+/// Waking hours `HH:MM-HH:MM` (the end may be 24:00).
+pub fn waking(text: &str) -> Result<ClockWindow> {
+    ClockWindow::parse(text).map_err(|e| Error::at(Field::Waking, e))
+}
+
+/// A bedtime `HH:MM` [min after midnight].
+pub fn bedtime(text: &str) -> Result<f64> {
+    hpa_core::dosing::parse_clock(text).map_err(|e| Error::at(Field::Bedtime, e))
+}
+
+/// `on` or `off` (also `true`/`false`, `yes`/`no`) of `field`.
+pub fn on_off(field: Field, text: &str) -> Result<bool> {
+    match text.trim().to_ascii_lowercase().as_str() {
+        "on" | "true" | "yes" => Ok(true),
+        "off" | "false" | "no" => Ok(false),
+        other => Err(Error::setting(
+            field,
+            format!("`{other}`; expected on or off"),
+        )),
+    }
+}
+
+/// `--largest-first on|off`.
+pub fn largest_first(text: &str) -> Result<bool> {
+    on_off(Field::LargestFirst, text)
+}
+
+/// Hard stops overridden, `daily-max,min-doses-per-day,…` (each named once or more).
+pub fn overrides(text: &str) -> Result<Vec<HardStop>> {
+    comma_list(text)
+        .iter()
+        .map(|s| {
+            s.parse::<HardStop>()
+                .map_err(|e| Error::at(Field::Override, e))
+        })
+        .collect()
+}
+
+/// `clinical`, `recommended` or `paper`.
 pub fn controller_preset(text: &str) -> Result<ControllerPreset> {
     parsed(Field::Preset, text)
 }

@@ -6,13 +6,14 @@ use hpa_core::dosing::{DoseModel, format_clock};
 use hpa_core::num;
 use serde::Serialize;
 
+use super::clinical::{ClinicalInput, ClinicalView};
 use super::error::{Error, Field, Result};
 
 /// The controller settings a request may override (`None` = the preset's). Clock times are
 /// minutes after midnight.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ControllerInput {
-    /// `recommended` when `None`.
+    /// `clinical` when `None` ([`DEFAULT_PRESET`]).
     pub preset: Option<ControllerPreset>,
     pub ts_min: Option<f64>,
     /// Prediction horizon Np [samples].
@@ -32,7 +33,13 @@ pub struct ControllerInput {
     pub w_y: Option<f64>,
     /// Weight on the squared dose [1/mg²].
     pub w_u: Option<f64>,
+    /// The clinical preset's hard stops and objective settings.
+    pub clinical: ClinicalInput,
 }
+
+/// The controller of a plan, `next` and the page when a request names none: the clinical
+/// design (docs/clinical.md). `paper` and `recommended` reproduce the seed paper.
+pub const DEFAULT_PRESET: ControllerPreset = ControllerPreset::Clinical;
 
 /// How a simulated closed loop measures its patient (`None` = the paper's: every sample, no
 /// noise, seed 1).
@@ -100,10 +107,8 @@ impl ControllerInput {
         default_dose_model: DoseModel,
         bounds: &Bounds,
     ) -> Result<ControllerSettings> {
-        let mut c = self
-            .preset
-            .unwrap_or(ControllerPreset::Recommended)
-            .settings();
+        let mut c = self.preset.unwrap_or(DEFAULT_PRESET).settings();
+        self.clinical.apply(&mut c)?;
         self.apply_timing(&mut c, bounds)?;
         if let Some(q) = self.quantize {
             c.quantize = q;
@@ -235,6 +240,9 @@ pub struct ControllerView {
     pub daily_min_mg: f64,
     pub dose_times: Vec<String>,
     pub dose_model: &'static str,
+    /// The clinical preset's hard stops and settings (absent for the other presets).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub clinical: Option<ClinicalView>,
 }
 
 impl From<&ControllerSettings> for ControllerView {
@@ -250,6 +258,7 @@ impl From<&ControllerSettings> for ControllerView {
             daily_min_mg: c.daily_min_mg,
             dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
             dose_model: c.dose_model.name(),
+            clinical: ClinicalView::of(c),
         }
     }
 }

@@ -289,6 +289,22 @@ fn policies(req: &TrialRequest, limits: &Limits, dm: DoseModel) -> Result<Vec<Na
     Ok(out)
 }
 
+/// The regimen every trial patient is on before day 1 (the clinical policy's taper start and
+/// fallback, and the day before day 1 of the hard-stop count): the standard 20 mg/day.
+fn current_regimen() -> Regimen {
+    Regimen::hc20()
+}
+
+/// A controller policy on the trial's dose model and dosing times, checked.
+fn mpc_policy(req: &TrialRequest, mut c: ControllerSettings, dm: DoseModel) -> Result<Policy> {
+    c.dose_model = dm;
+    if let Some(t) = &req.dose_times_min {
+        c.dose_times_min = t.clone();
+    }
+    c.validate()?;
+    Ok(Policy::Mpc(Box::new(c)))
+}
+
 /// Policy `spec` (entry `i`), the limits applied to the MPC presets.
 fn policy(
     req: &TrialRequest,
@@ -307,19 +323,24 @@ fn policy(
             c.max_dose_mg = limits.max_dose_mg;
             c.daily_max_mg = limits.daily_max_mg;
             c.dose_step_mg = limits.dose_step_mg;
-            c.dose_model = dm;
-            if let Some(t) = &req.dose_times_min {
-                c.dose_times_min = t.clone();
-            }
-            c.validate()?;
-            Ok(Policy::Mpc(Box::new(c)))
+            mpc_policy(req, c, dm)
+        }
+        "clinical" => {
+            let Policy::Mpc(mut c) = Policy::clinical(dm, current_regimen()) else {
+                unreachable!("the clinical policy is a controller")
+            };
+            // The clinical design keeps its guideline limits unless the trial sets its own.
+            c.max_dose_mg = req.max_dose_mg.unwrap_or(c.max_dose_mg);
+            c.daily_max_mg = req.daily_max_mg.unwrap_or(c.daily_max_mg);
+            c.dose_step_mg = req.dose_step_mg.unwrap_or(c.dose_step_mg);
+            mpc_policy(req, *c, dm)
         }
         _ => match spec.strip_prefix("regimen:") {
             Some(r) if !r.trim().is_empty() => Regimen::parse(r)
                 .map(Policy::Regimen)
                 .map_err(|e| entry(format!("`{spec}`: {}", core_detail(e)))),
             _ => Err(entry(format!(
-                "`{spec}`: expected hc20, hc25, regimen:HH:MM=mg,…, paper or recommended"
+                "`{spec}`: expected hc20, hc25, regimen:HH:MM=mg,…, clinical, recommended or paper"
             ))),
         },
     }

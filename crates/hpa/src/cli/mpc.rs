@@ -194,7 +194,7 @@ fn stage_files(
     let summary = serde_json::to_string_pretty(&r.summary(req))? + "\n";
     staged.add(&out.join(OUT_FILES[2]), summary.as_bytes())?;
     if let Some(ev) = &r.posterior {
-        staged.add(&out.join("band.csv"), band_csv(ev).as_bytes())?;
+        staged.add(&out.join("band.csv"), band_csv(&ev.evaluation).as_bytes())?;
     }
     if let Some((path, bytes)) = figure {
         staged.add(path, &bytes)?;
@@ -207,7 +207,12 @@ fn figure(a: &Args, r: &PlanResult, path: &Path) -> Result<Vec<u8>> {
     let mut fig =
         crate::plot::figures::closed_loop_figure(&r.run, &r.patient, &a.controller.reference);
     if let Some(ev) = &r.posterior {
-        crate::plot::figures::add_cortisol_band(&mut fig, &ev.t_min, &ev.p05, &ev.p95);
+        crate::plot::figures::add_cortisol_band(
+            &mut fig,
+            &ev.evaluation.t_min,
+            &ev.evaluation.p05,
+            &ev.evaluation.p95,
+        );
     }
     crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)
 }

@@ -49,7 +49,8 @@ pub struct RunArgs {
     /// Seed of the population: patient i is drawn from (seed, i) alone.
     #[arg(long, required = true, value_name = "S", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
-    /// hc20, hc25, regimen:HH:MM=mg,…, paper or recommended (repeatable, in output order).
+    /// hc20, hc25, regimen:HH:MM=mg,…, clinical (the clinical design from the standard 20
+    /// mg/day, with its guideline limits), recommended or paper (repeatable, in output order).
     #[arg(long = "policy", required = true, value_name = "P")]
     pub policies: Vec<String>,
     /// The policy every other one is compared with, patient by patient (default: the first).

@@ -54,7 +54,7 @@ impl Metric {
 
 /// Every metric the trial reports, in the order of the patients.csv columns. Fractions of time
 /// are over minute samples from day 2 to the end (see `hpa_core::trial`).
-pub const METRICS: [Metric; 7] = [
+pub const METRICS: [Metric; 16] = [
     Metric {
         key: "rmse_ug_dl",
         label: "RMSE against the reference",
@@ -118,6 +118,87 @@ pub const METRICS: [Metric; 7] = [
         better: Better::Neither,
         value: |m| m.mean_daily_mg,
     },
+    Metric {
+        key: "waking_time_below_3",
+        label: "waking time below 3 µg/dL",
+        unit: "%",
+        scale: 100.0,
+        decimals: 1,
+        better: Better::Lower,
+        value: |m| m.waking_time_below_3,
+    },
+    Metric {
+        key: "time_below_zone",
+        label: "time below the zone",
+        unit: "%",
+        scale: 100.0,
+        decimals: 1,
+        better: Better::Lower,
+        value: |m| m.time_below_zone,
+    },
+    Metric {
+        key: "time_above_zone",
+        label: "time above the zone",
+        unit: "%",
+        scale: 100.0,
+        decimals: 1,
+        better: Better::Lower,
+        value: |m| m.time_above_zone,
+    },
+    Metric {
+        key: "min_waking_cortisol_ug_dl",
+        label: "lowest waking cortisol",
+        unit: "µg/dL",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Higher,
+        value: |m| m.min_waking_cortisol_ug_dl,
+    },
+    Metric {
+        key: "zero_dose_days",
+        label: "days without a dose (from day 2)",
+        unit: "days",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Lower,
+        value: |m| f64::from(m.zero_dose_days),
+    },
+    Metric {
+        key: "once_daily_days",
+        label: "days with one dose (from day 2)",
+        unit: "days",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Lower,
+        value: |m| f64::from(m.once_daily_days),
+    },
+    Metric {
+        key: "min_doses_per_day",
+        label: "fewest doses on a day (from day 2)",
+        unit: "doses",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Neither,
+        value: |m| f64::from(m.min_doses_per_day),
+    },
+    Metric {
+        key: "max_doses_per_day",
+        label: "most doses on a day (from day 2)",
+        unit: "doses",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Neither,
+        value: |m| f64::from(m.max_doses_per_day),
+    },
+    Metric {
+        key: "hard_stop_violations",
+        label: "guideline hard stops broken (all days)",
+        unit: "",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Lower,
+        value: |m| f64::from(m.hard_stop_violations),
+    },
 ];
 
 /// Number of reported metrics.
@@ -153,7 +234,7 @@ mod tests {
             limit_violations: 0,
             ..PatientMetrics::default()
         };
-        assert_eq!(values(&run), [1.0, 0.2, 0.3, 0.4, 5.0, 6.0, 7.0]);
+        assert_eq!(values(&run)[..7], [1.0, 0.2, 0.3, 0.4, 5.0, 6.0, 7.0]);
         // Printed to 2 decimals: 0.004 µg/dL prints as 0.00 (a tie), 0.006 as 0.01.
         assert_eq!(METRICS[0].tie_margin(), 0.005);
         // Fractions printed in % to 1 decimal: a tie is below 0.05 percentage points.

@@ -42,6 +42,19 @@ pub struct NextBody {
     pub dose_model: Option<String>,
     pub w_y: Option<f64>,
     pub w_u: Option<f64>,
+    /// Clinical preset: waking hours `"HH:MM-HH:MM"` (09:00-20:00).
+    pub waking: Option<String>,
+    /// Clinical hard stops (docs/clinical.md); beyond the guideline only with `overrides`.
+    pub min_doses_per_day: Option<usize>,
+    pub largest_first: Option<bool>,
+    /// `"HH:MM"` (23:00).
+    pub bedtime: Option<String>,
+    pub last_dose_before_bed_h: Option<f64>,
+    pub max_daily_change_mg: Option<f64>,
+    /// Hard stops loosened explicitly: `["daily-max", …]` or `"daily-max,…"`.
+    pub overrides: Option<ClockList>,
+    /// With `posterior`: the largest share of draws with waking cortisol below 3 µg/dL.
+    pub max_low_risk: Option<f64>,
     /// Doses taken, day 1 the first day of the history.
     #[serde(default)]
     pub doses: Vec<DayDose>,

@@ -34,6 +34,7 @@ struct ControllerInfo {
     dose_step_mg: f64,
     max_dose_mg: f64,
     daily_max_mg: f64,
+    daily_min_mg: f64,
     dose_times: Vec<String>,
     quantize: &'static str,
     horizon: usize,
@@ -142,6 +143,7 @@ pub fn presets() -> PresetsResponse {
         },
         tablets_mg: TABLET_STRENGTHS_MG.iter().rev().copied().collect(),
         controllers: [
+            ControllerSettings::clinical(),
             ControllerSettings::recommended(),
             ControllerSettings::paper(),
         ]
@@ -202,6 +204,7 @@ fn controller_info(c: &ControllerSettings) -> ControllerInfo {
         dose_step_mg: c.dose_step_mg,
         max_dose_mg: c.max_dose_mg,
         daily_max_mg: c.daily_max_mg,
+        daily_min_mg: c.daily_min_mg,
         dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
         quantize: c.quantize.name(),
         horizon: c.horizon,

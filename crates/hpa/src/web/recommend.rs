@@ -53,6 +53,19 @@ pub struct RecommendRequest {
     pub dose_model: Option<String>,
     pub w_y: Option<f64>,
     pub w_u: Option<f64>,
+    /// Clinical preset: waking hours `"HH:MM-HH:MM"` (09:00-20:00).
+    pub waking: Option<String>,
+    /// Clinical hard stops (docs/clinical.md); beyond the guideline only with `overrides`.
+    pub min_doses_per_day: Option<usize>,
+    pub largest_first: Option<bool>,
+    /// `"HH:MM"` (23:00).
+    pub bedtime: Option<String>,
+    pub last_dose_before_bed_h: Option<f64>,
+    pub max_daily_change_mg: Option<f64>,
+    /// Hard stops loosened explicitly: `["daily-max", …]` or `"daily-max,…"`.
+    pub overrides: Option<ClockList>,
+    /// With `posterior`: the largest share of draws with waking cortisol below 3 µg/dL.
+    pub max_low_risk: Option<f64>,
     /// Clock times at which the simulated patient's cortisol is measured (default: every sample).
     pub measure_times: Option<ClockList>,
     /// Assay noise on those measurements [µg/dL SD].
@@ -102,6 +115,16 @@ macro_rules! controller_input {
             dose_model: super::request::dose_model(body.dose_model.as_deref())?,
             w_y: body.w_y,
             w_u: body.w_u,
+            clinical: super::request::clinical_input(super::request::ClinicalFields {
+                waking: body.waking.as_deref(),
+                min_doses_per_day: body.min_doses_per_day,
+                largest_first: body.largest_first,
+                bedtime: body.bedtime.as_deref(),
+                last_dose_before_bed_h: body.last_dose_before_bed_h,
+                max_daily_change_mg: body.max_daily_change_mg,
+                overrides: body.overrides.as_ref(),
+                max_low_risk: body.max_low_risk,
+            })?,
         })
     }};
 }
@@ -140,6 +163,9 @@ pub fn request(body: &RecommendRequest) -> Result<(PlanRequest, Regimen), ApiErr
         seed: body.seed,
     };
     let (current, on_current) = current(body)?;
+    if body.current_regimen.is_some() {
+        req.controller.clinical.current_regimen = Some(current.clone());
+    }
     if on_current {
         req.start = Start::Regimen(current.clone());
     }
@@ -231,6 +257,7 @@ fn comparisons(
         c.start = req.start.clone();
         c.reference = req.reference.clone();
         c.measurements = measured.to_vec();
+        c.waking = hpa_core::closed_loop::waking_window(&plan.run.settings);
         compare(&c, &SETTINGS_BOUNDS).map_err(plan_error)
     };
     let mut out = Vec::new();
@@ -242,6 +269,14 @@ fn comparisons(
                 measured_cmp = labelled(&r, label);
             }
             out.push((name, label, r));
+        }
+        if !out
+            .iter()
+            .any(|(_, _, r)| r.candidates[0].regimen == *current)
+        {
+            let r = one("current", current.clone())?;
+            measured_cmp = measured_cmp.or_else(|| labelled(&r, "the current regimen"));
+            out.push(("current", "The current regimen", r));
         }
     }
     if !measured.is_empty() && measured_cmp.is_none() {

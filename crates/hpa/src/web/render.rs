@@ -83,6 +83,8 @@ pub struct Comparison {
     pub label: &'static str,
     pub daily_total_mg: f64,
     pub metrics: MetricsOut,
+    /// The clinical outcome measures (from day 2).
+    pub clinical: serde_json::Value,
     pub trajectory: Curves,
 }
 
@@ -112,6 +114,10 @@ pub struct RecommendResponse {
     /// The schedule on the posterior draws (with `posterior` in the request).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub posterior: Option<serde_json::Value>,
+    /// The clinical outcome measures of the plan (from day 2).
+    pub clinical: serde_json::Value,
+    /// Hard stops loosened beyond the guideline, explicitly, in words.
+    pub overrides: Vec<String>,
 }
 
 /// What the page asked for besides the plan: the patient's name as sent, the curves' sampling,
@@ -164,7 +170,9 @@ pub fn response(req: &PlanRequest, plan: &PlanResult, extras: Extras) -> Recomme
             .map(|(name, label, c)| comparison(name, label, c, step))
             .collect(),
         measurements: extras.measurements,
-        posterior: plan.posterior.as_ref().map(posterior),
+        posterior: plan.posterior.as_ref().map(|p| posterior(p, cfg)),
+        clinical: crate::app::plan::clinical_json(&res.clinical),
+        overrides: cfg.overrides().iter().map(ToString::to_string).collect(),
     }
 }
 
@@ -180,6 +188,7 @@ fn comparison(
         label,
         daily_total_mg: run.daily_total_mg,
         metrics: run.metrics.into(),
+        clinical: crate::app::plan::clinical_json(&run.clinical),
         trajectory: Curves::from_trajectory(&run.trajectory, step, None),
     }
 }
@@ -219,8 +228,9 @@ fn days_summary(plan: &PlanResult) -> Vec<DaySummary> {
 }
 
 /// The posterior evaluation: draws, RMSE quantiles, risks and the band (to 5 digits).
-fn posterior(ev: &hpa_core::fit::posterior_plan::PosteriorEvaluation) -> serde_json::Value {
-    let mut v = crate::app::posterior::summary(ev);
+fn posterior(p: &crate::app::plan::PosteriorOutcome, c: &ControllerSettings) -> serde_json::Value {
+    let mut v = crate::app::plan::posterior_json(p, c);
+    let ev = &p.evaluation;
     let r = |x: &[f64]| x.iter().map(|y| round_sig(*y, 5)).collect::<Vec<_>>();
     v["band"] = serde_json::json!({
         "t_min": ev.t_min, "p05_ug_dl": r(&ev.p05), "p50_ug_dl": r(&ev.p50), "p95_ug_dl": r(&ev.p95),

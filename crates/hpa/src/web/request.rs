@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::ApiError;
 pub use super::limits::{MAX_LIST_ITEMS, MAX_REGIMEN_ITEMS};
+use crate::app::clinical::ClinicalInput;
 use crate::app::history::{DayDose as AppDayDose, MeasuredValue};
 use crate::app::numbers::{DoseDisplay, round_sig};
 use crate::app::parse::{self, Initial};
@@ -247,6 +248,42 @@ pub fn clocks(field: Field, list: Option<&ClockList>) -> Result<Option<Vec<f64>>
     parse::clock_list(field, &items)
         .map(Some)
         .map_err(app_error)
+}
+
+/// The clinical preset's fields of a body.
+pub struct ClinicalFields<'a> {
+    pub waking: Option<&'a str>,
+    pub min_doses_per_day: Option<usize>,
+    pub largest_first: Option<bool>,
+    pub bedtime: Option<&'a str>,
+    pub last_dose_before_bed_h: Option<f64>,
+    pub max_daily_change_mg: Option<f64>,
+    pub overrides: Option<&'a ClockList>,
+    pub max_low_risk: Option<f64>,
+}
+
+/// The clinical settings of a body, as the application's input.
+pub fn clinical_input(f: ClinicalFields) -> Result<ClinicalInput, ApiError> {
+    let overrides = match f.overrides {
+        None => vec![],
+        Some(ClockList::Text(s)) => parse::overrides(s).map_err(app_error)?,
+        Some(ClockList::List(v)) => parse::overrides(&v.join(",")).map_err(app_error)?,
+    };
+    Ok(ClinicalInput {
+        waking: f.waking.map(parse::waking).transpose().map_err(app_error)?,
+        min_doses_per_day: f.min_doses_per_day,
+        largest_first: f.largest_first,
+        bedtime_min: f
+            .bedtime
+            .map(parse::bedtime)
+            .transpose()
+            .map_err(app_error)?,
+        last_dose_before_bed_h: f.last_dose_before_bed_h,
+        max_daily_change_mg: f.max_daily_change_mg,
+        overrides,
+        max_low_risk: f.max_low_risk,
+        current_regimen: None,
+    })
 }
 
 /// Curves as columns, ready for a chart.

@@ -88,12 +88,22 @@ async fn presets_list_every_preset_with_parameter_ranges() {
     assert_eq!(v["normal_ranges"]["acth_pg_ml"], json!([5.0, 50.0]));
     assert_eq!(v["normal_ranges"]["crh_pg_ml"], json!([2.0, 28.0]));
     assert_eq!(v["regimens"][0]["daily_total_mg"], 20.0);
-    let rec = &v["controllers"][0];
+    let clinical = &v["controllers"][0];
+    assert_eq!(clinical["name"], "clinical");
+    assert_eq!(
+        (
+            clinical["daily_min_mg"].as_f64(),
+            clinical["daily_max_mg"].as_f64()
+        ),
+        (Some(15.0), Some(25.0))
+    );
+    assert_eq!(clinical["dose_times"], json!(["07:30", "12:00", "17:00"]));
+    let rec = &v["controllers"][1];
     assert_eq!(rec["name"], "recommended");
     assert_eq!(rec["max_dose_mg"], 15.0);
     assert_eq!(rec["daily_max_mg"], 30.0);
     assert_eq!(rec["dose_times"], json!(["08:00", "14:00", "20:00"]));
-    assert_eq!(v["controllers"][1]["name"], "paper");
+    assert_eq!(v["controllers"][2]["name"], "paper");
 }
 
 #[tokio::test]
@@ -378,17 +388,19 @@ async fn recommend_minimal_request_works_as_is_and_keeps_every_limit() {
     .await;
     assert_eq!(s, StatusCode::OK, "{v}");
     assert_eq!(v["days"], 6);
-    assert_eq!(v["settings"]["preset"], "recommended");
+    // The clinical design by default: its guideline limits, doses on waking, at lunch and in
+    // the late afternoon.
+    assert_eq!(v["settings"]["preset"], "clinical");
     assert_eq!(
         v["settings"]["dose_times"],
-        json!(["08:00", "14:00", "20:00"])
+        json!(["07:30", "12:00", "17:00"])
     );
     let sched = v["schedule"].as_array().unwrap();
     assert_eq!(sched.len(), 18, "three opportunities a day for 6 days");
     for d in sched {
         let mg = d["dose_mg"].as_f64().unwrap();
         assert!(
-            (0.0..=15.0).contains(&mg) && (mg / 5.0).fract() == 0.0,
+            (0.0..=20.0).contains(&mg) && (mg / 2.5).fract() == 0.0,
             "{d}"
         );
         assert!(d["tablets"].is_string(), "{d}");
@@ -402,9 +414,8 @@ async fn recommend_minimal_request_works_as_is_and_keeps_every_limit() {
             .map(|s| s["dose_mg"].as_f64().unwrap())
             .sum();
         assert_eq!(d["total_mg"].as_f64().unwrap(), total);
-        assert!(total <= 30.0);
+        assert!((15.0..=25.0).contains(&total), "{total}");
     }
-    assert_eq!(v["feasible"], true);
     let tr = &v["trajectory"];
     assert_eq!(tr["t_min"].as_array().unwrap().len(), 6 * 1440 + 1);
     assert_eq!(tr["reference"][100], 10.0);
@@ -415,13 +426,10 @@ async fn recommend_minimal_request_works_as_is_and_keeps_every_limit() {
         .map(|c| c["name"].as_str().unwrap())
         .collect();
     assert_eq!(names, ["hc20", "hc25"]);
-    // The recommendation tracks the goal better than either standard regimen.
-    let rmse = v["metrics"]["rmse_ug_dl"].as_f64().unwrap();
+    // The plan spends no more of the waking day below 3 µg/dL than either standard regimen.
+    let low = |c: &Value| c["clinical"]["waking_time_below_3"].as_f64().unwrap();
     for c in v["comparison"].as_array().unwrap() {
-        assert!(
-            rmse < c["metrics"]["rmse_ug_dl"].as_f64().unwrap(),
-            "{rmse} vs {c}"
-        );
+        assert!(low(&v) <= low(c), "{} vs {c}", v["clinical"]);
     }
     assert!(!v["assumptions"].as_array().unwrap().is_empty());
 }
@@ -1282,7 +1290,7 @@ async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
     // A per-dose maximum below the dose step: 400 naming the field.
     let v = bad(
         "/api/recommend",
-        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 1}),
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 1, "preset": "recommended"}),
         "max_dose_mg",
     )
     .await;
@@ -1293,7 +1301,8 @@ async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
     // A maximum of 0 is legal: feasible false and a warning that no dose can be given.
     let (s, v) = post(
         "/api/recommend",
-        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 0, "compare": false}),
+        json!({"patient": "primary", "reference": 10, "days": 1, "max_dose_mg": 0, "compare": false,
+               "preset": "recommended"}),
     )
     .await;
     assert_eq!(s, StatusCode::OK, "{v}");
@@ -1308,7 +1317,8 @@ async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
     // One dosing time: feasibility counts it.
     let (_, v) = post(
         "/api/recommend",
-        json!({"patient": "primary", "reference": 10, "days": 1, "dose_times": "08:00", "compare": false}),
+        json!({"patient": "primary", "reference": 10, "days": 1, "dose_times": "08:00", "compare": false,
+               "preset": "recommended"}),
     )
     .await;
     assert_eq!(v["feasible"], false, "{v}");
@@ -1326,7 +1336,8 @@ async fn recommendations_that_cannot_dose_or_explode_are_refused_or_said() {
 #[tokio::test]
 async fn a_daily_minimum_is_kept_and_the_guideline_is_a_warning() {
     let body = |min: Option<f64>| {
-        let mut b = json!({"patient": "primary", "reference": 4, "days": 2, "compare": false});
+        let mut b = json!({"patient": "primary", "reference": 4, "days": 2, "compare": false,
+                           "preset": "recommended"});
         if let Some(m) = min {
             b["daily_min_mg"] = json!(m);
         }

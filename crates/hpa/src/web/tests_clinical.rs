@@ -95,7 +95,7 @@ async fn warnings_speak_of_the_usual_dose_and_of_a_cut() {
     // A goal of 2 µg/dL needs little hydrocortisone: below 15 mg/day and far below hc25.
     let (s, v) = post(
         "/api/recommend",
-        json!({"patient": "primary", "reference": 2, "days": 2, "compare": false,
+        json!({"patient": "primary", "reference": 2, "days": 2, "compare": false, "preset": "recommended",
                "current_regimen": "hc25", "start": "current_regimen", "sample_min": 60}),
     )
     .await;

@@ -348,9 +348,10 @@ function markStale() {
 function renderWarnings(r) {
   const box = $("warnings");
   box.replaceChildren();
-  if (!r.warnings.length) return;
+  const all = (r.overrides ?? []).concat(r.warnings);
+  if (!all.length) return;
   const ul = el("ul");
-  for (const w of r.warnings) ul.append(el("li", { text: inUnit(w) }));
+  for (const w of all) ul.append(el("li", { text: inUnit(w) }));
   box.append(el("div", { class: "warning", role: "alert" }, el("strong", { text: "Warnings" }), ul));
 }
 
@@ -386,7 +387,7 @@ function renderSchedule(r) {
 function renderComparison(r) {
   const tbody = $("comparison").querySelector("tbody");
   tbody.replaceChildren();
-  const rows = [{ label: "Recommended (MPC)", daily_total_mg: r.days_summary.map((d) => d.total_mg).reduce((a, b) => a + b, 0) / r.days, metrics: r.metrics }]
+  const rows = [{ label: "Recommended (MPC)", daily_total_mg: r.days_summary.map((d) => d.total_mg).reduce((a, b) => a + b, 0) / r.days, metrics: r.metrics, clinical: r.clinical }]
     .concat(r.comparison);
   const nr = presets.normal_ranges.cortisol_ug_dl;
   $("comparison").querySelector("thead th:nth-child(4)").textContent = `Time in ${inUnit(`${nr[0]}–${nr[1]} µg/dL`)}`;
@@ -397,6 +398,8 @@ function renderComparison(r) {
       el("td", { class: "num", text: fmt(c.daily_total_mg, 1) }),
       el("td", { class: "num", text: fmt(toUnit(m.rmse_ug_dl), unit.digits + 1) }),
       el("td", { class: "num", text: `${fmt(100 * m.time_in_range, 0)} %` }),
+      el("td", { class: "num", text: `${fmt(100 * c.clinical.waking_time_below_3, 1)} %` }),
+      el("td", { class: "num", text: `${fmt(100 * c.clinical.time_above_zone, 0)} %` }),
       el("td", { class: "num", text: `${fmt(toUnit(m.min_cortisol_ug_dl), unit.digits)}–${fmt(toUnit(m.max_cortisol_ug_dl), unit.digits)}` })));
   }
   const box = $("measured");
