@@ -35,24 +35,29 @@ class OneCompartment:
 
 
 rng = np.random.default_rng(1)
+# The default controller (the clinical design) doses at 07:30, 12:00 and 17:00 and measures on
+# its hourly grid: step it at the times it asks for (`next_t_min`).
 ctl = hpa.Controller(hpa.Patient("primary-hc"), 8, dose_model="oral", dose_step_mg=2.5, max_dose_mg=15)
 plant = OneCompartment(cortisol_ug_dl=1.0)
 measured_at = {7 * 60, 13 * 60, 19 * 60}
+end_min = DAYS * 1440
 doses, cortisol = [], []
-for k in range(int(DAYS * 1440 / ctl.ts_min)):
-    t = k * ctl.ts_min
+t = 0.0
+while t < end_min:
     # An assay reports no negative concentration (the controller refuses one).
     y = max(0.0, plant.c + rng.normal(0, 0.3)) if t % 1440 in measured_at else None
     step = ctl.step(t, y)
     if step["decision"] is not None:
         doses.append((step["decision"]["day"], step["decision"]["clock"], step["dose_mg"]))
-    cortisol.append(plant.c)
-    plant.step(step["dose_mg"], t + ctl.ts_min)
+    t_next = min(ctl.next_t_min, end_min)
+    plant.step(step["dose_mg"], t_next)
+    cortisol.append((t_next, plant.c))
+    t = t_next
 
 for day, total in enumerate(ctl.daily_totals_mg, start=1):
     given = " ".join(f"{c}={d:g}" for (dd, c, d) in doses if dd == day)
     print(f"day {day}: {given}  total {total:g} mg")
-last = np.array(cortisol[-24:])
+last = np.array([c for (tt, c) in cortisol if tt > end_min - 1440])
 print(f"last day: mean cortisol {last.mean():.2f} ug/dL, range {last.min():.2f}-{last.max():.2f}")
 assert all(d <= 15 and d % 2.5 == 0 for (_, _, d) in doses)
-assert all(t <= 30 for t in ctl.daily_totals_mg)
+assert all(15 <= t <= 25 for t in ctl.daily_totals_mg)

@@ -105,8 +105,11 @@ pub fn event<'py>(py: Python<'py>, e: &Event) -> PyResult<Bound<'py, PyDict>> {
             days,
             largest_continuous_mg,
             dose_step_mg,
+            quantize,
+            ..
         } => {
             out.set_item("kind", "no_dose_days")?;
+            out.set_item("quantize", quantize.name())?;
             out.set_item("days", days.clone())?;
             out.set_item("largest_continuous_mg", largest_continuous_mg)?;
             out.set_item("dose_step_mg", dose_step_mg)?;

@@ -90,20 +90,14 @@ impl Tables {
                         self.samples
                             .push(r.number, name, s.day, s.clock_min, s.cortisol_ug_dl);
                     }
-                    [
-                        x.rmse_ug_dl,
-                        x.time_in_range,
-                        x.time_below_3,
-                        x.time_above_25,
-                        x.min_cortisol_ug_dl,
-                        x.max_cortisol_ug_dl,
-                        x.mean_daily_mg,
-                        f64::from(x.limit_violations),
-                    ]
+                    // The trial's table of metrics (one definition), then the violations.
+                    let mut v = hpa::trial::metrics::values(x).to_vec();
+                    v.push(f64::from(x.limit_violations));
+                    v
                 }
                 Err(why) => {
                     p.status.push(format!("failed: {why}"));
-                    [f64::NAN; 8]
+                    vec![f64::NAN; METRIC_COLUMNS.len() - 1]
                 }
             };
             for (col, x) in p.metrics.iter_mut().zip(values) {
@@ -193,8 +187,8 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 /// `threads`, `shard=(k, n)` (patients split into n contiguous blocks, block k only).
 ///
 /// Returns every table of `hpa trial`'s folder: `patients` (patients.csv: `patient`, `policy`,
-/// the drawn parameters, `rmse_ug_dl`, `time_in_range`, `time_below_3`, `time_above_25`,
-/// `min_cortisol_ug_dl`, `max_cortisol_ug_dl`, `mean_daily_mg`, `limit_violations`, `status`;
+/// the drawn parameters, the metrics of patients.csv (`rmse_ug_dl`, …, the clinical measures
+/// `waking_time_below_3`, …, `hard_stop_violations`), `limit_violations`, `status`;
 /// the numbers of a failed row NaN), `doses` (doses.csv), `samples` (samples.csv, with
 /// `sample_clock`), `profile_counts` (profile_counts.csv), `summary` (summary.json) and
 /// `manifest` (trial.json) — tables as numpy arrays and lists, or DataFrames with `as_frame=True`.

@@ -10,14 +10,17 @@ def closed_loop_by_hand(patient, reference, days, **settings):
     """The closed loop of `hpa mpc`, composed in Python from Controller and Plant."""
     ctl = hpa.Controller(patient, reference, **settings)
     plant = hpa.Plant(patient, dose_model=settings.get("dose_model"))
-    ts = ctl.ts_min
+    ts, end = ctl.ts_min, days * 1440.0
     decisions = []
-    for k in range(int(days * 1440 / ts)):
-        t = k * ts
-        step = ctl.step(t, plant.cortisol_ug_dl)
+    t = 0.0
+    while t < end:
+        # Measured on the Ts grid; the clinical design's doses may lie between its samples.
+        step = ctl.step(t, plant.cortisol_ug_dl if t % ts == 0 else None)
         if step["decision"] is not None:
             decisions.append(step["decision"])
-        plant.step(step["dose_mg"], t + ts)
+        t_next = min(ctl.next_t_min, end)
+        plant.step(step["dose_mg"], t_next)
+        t = t_next
     return ctl, plant, decisions
 
 
@@ -25,8 +28,9 @@ def closed_loop_by_hand(patient, reference, days, **settings):
     "preset,reference,settings",
     [
         ("primary", 10, dict(preset="paper")),
-        ("secondary", "sin", dict()),
-        ("primary-hc", 8, dict(dose_model="oral", dose_step_mg=2.5)),
+        ("secondary", "sin", dict(preset="recommended")),
+        ("primary-hc", 8, dict(dose_model="oral", dose_step_mg=2.5)),  # the clinical default
+        ("primary-hc", "healthy", dict(dose_times="07:15,12:45,16:30", bedtime="22:00")),
     ],
 )
 def test_stepped_by_hand_equals_mpc(preset, reference, settings):
@@ -45,7 +49,7 @@ def test_stepped_by_hand_equals_mpc(preset, reference, settings):
 
 def test_a_dose_taken_other_than_recommended_is_followed():
     p = hpa.Patient("primary")
-    ctl = hpa.Controller(p, 10)
+    ctl = hpa.Controller(p, 10, preset="recommended")
     plant = hpa.Plant(p)
     taken = []
     for k in range(48):
@@ -87,7 +91,7 @@ def test_decision_estimate_and_events():
 
 
 def test_stepping_out_of_order_or_a_bad_dose_is_an_error():
-    ctl = hpa.Controller(hpa.Patient("secondary"), 10)
+    ctl = hpa.Controller(hpa.Patient("secondary"), 10, preset="recommended")
     with pytest.raises(ValueError, match="next sample is at 0 min"):
         ctl.step(60.0)
     with pytest.raises(ValueError, match="before the first step"):

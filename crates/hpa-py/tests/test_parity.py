@@ -367,6 +367,9 @@ CASES = [
                   dose_model="bolus", w_y=1.0, w_u=0.001)),
     ("next", dict(patient="primary-hc", reference="healthy", doses=TAKEN, days=2, dose_times=["07:30", "12:00", "17:00"],
                   bedtime="23:30", overrides=["max-daily-change"], max_daily_change_mg=7.5)),
+    ("next", dict(patient="secondary-hc", reference="healthy", measurements=MEASURED, unit="nmol_l", days=2,
+                  waking="08:00-20:30", min_doses_per_day=3, largest_first=True, last_dose_before_bed_h=4.5,
+                  max_low_risk=0.05)),
     # fit
     ("fit", dict(patient="primary", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),
     ("fit", dict(patient="primary-hc", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),  # oral: w3, kappa, ka

@@ -62,6 +62,10 @@ pub enum Event {
         largest_continuous_mg: f64,
         /// Dose step [mg].
         dose_step_mg: f64,
+        /// The quantization that gave the zeros (the advice depends on it).
+        quantize: Quantize,
+        /// The clinical design (whose daily minimum plans no such day unless set to 0).
+        clinical: bool,
     },
     /// Days whose total lies outside the guideline's 15–25 mg/day (Bornstein et al. 2016).
     OutsideGuideline {
@@ -160,6 +164,8 @@ impl Event {
             days,
             largest_continuous_mg: largest,
             dose_step_mg: s.dose_step_mg,
+            quantize: s.quantize,
+            clinical: s.clinical.is_some(),
         })
     }
 
@@ -319,11 +325,28 @@ impl fmt::Display for Event {
                 days,
                 largest_continuous_mg,
                 dose_step_mg,
+                quantize,
+                clinical,
             } => {
                 let list: Vec<String> = days.iter().map(u32::to_string).collect();
+                if *clinical {
+                    return write!(
+                        f,
+                        "NO DOSE on day {} although the goal lies above the untreated patient: no dose was taken that day, or the daily minimum allowed none",
+                        list.join(", ")
+                    );
+                }
+                let advice = match quantize {
+                    Quantize::Round => {
+                        "`exact` quantization or a smaller step can dose".to_string()
+                    }
+                    _ => format!(
+                        "the best plan in {dose_step_mg}-mg steps gives none, as the model predicts cortisol at or above the goal without it (a high reading is kept for ever by this design's estimator): check the measurements, or use the clinical preset, whose hard stops never plan a day without hydrocortisone"
+                    ),
+                };
                 write!(
                     f,
-                    "NO DOSE on day {} although the goal lies above the untreated patient: every optimal dose (at most {} mg) was rounded to 0 in {dose_step_mg}-mg steps; `exact` quantization or a smaller step can dose",
+                    "NO DOSE on day {} although the goal lies above the untreated patient: every optimal dose (at most {} mg) was rounded to 0 in {dose_step_mg}-mg steps; {advice}",
                     list.join(", "),
                     num((largest_continuous_mg * 1e3).round() / 1e3)
                 )
@@ -425,5 +448,33 @@ impl fmt::Display for Event {
                 day_clock(*to_t_min)
             ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_no_dose_note_advises_exact_only_where_rounding_gave_the_zeros() {
+        let note = |quantize| {
+            Event::NoDoseDays {
+                days: vec![2, 3],
+                largest_continuous_mg: 1.2374,
+                dose_step_mg: 5.0,
+                quantize,
+                clinical: false,
+            }
+            .to_string()
+        };
+        let round = note(Quantize::Round);
+        assert!(round.starts_with("NO DOSE on day 2, 3") && round.contains("at most 1.237 mg"));
+        assert!(
+            round.contains("`exact` quantization or a smaller step can dose"),
+            "{round}"
+        );
+        let exact = note(Quantize::Exact);
+        assert!(!exact.contains("`exact` quantization"), "{exact}");
+        assert!(exact.contains("clinical preset"), "{exact}");
     }
 }

@@ -168,7 +168,7 @@ impl Field {
             Field::LastDoseBeforeBedH => "last_dose_before_bed_h",
             Field::MaxDailyChangeMg => "max_daily_change_mg",
             Field::MaxLowRisk => "max_low_risk",
-            Field::Override => "override",
+            Field::Override => "overrides",
         }
     }
 }

@@ -104,8 +104,8 @@ pub struct ClinicalArgs {
     /// max-daily-change; comma-separated or repeated.
     #[arg(long = "override", value_name = "STOP,…", value_parser = clap_parser(parse::overrides))]
     pub overrides: Vec<Vec<HardStop>>,
-    /// Clinical, with `--posterior`: the largest share of posterior draws with waking cortisol
-    /// below 3 µg/dL [default: 0.10].
+    /// Clinical, planning with a fit's posterior: the largest share of posterior draws with
+    /// waking cortisol below 3 µg/dL [default: 0.10].
     #[arg(long, value_name = "P", allow_negative_numbers = true)]
     pub max_low_risk: Option<f64>,
 }

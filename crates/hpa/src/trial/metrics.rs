@@ -193,7 +193,7 @@ pub const METRICS: [Metric; 16] = [
     Metric {
         key: "hard_stop_violations",
         label: "guideline hard stops broken (all days)",
-        unit: "",
+        unit: "count",
         scale: 1.0,
         decimals: 2,
         better: Better::Lower,

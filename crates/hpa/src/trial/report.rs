@@ -420,7 +420,7 @@ pub fn report(m: &Manifest, agg: &Aggregate, c: &Comparisons) -> String {
     let _ = writeln!(r, "# In-silico trial\n");
     let _ = writeln!(
         r,
-        "Population `{}` (preset `{}`), {n} patients, seed {}, {} days, reference `{}`, `{}` doses; limits {} mg per dose, {} mg per day, dose step {} mg. Metrics are over day 2 to the end (minute samples); the last-day band is over the patients whose run succeeded.\n",
+        "Population `{}` (preset `{}`), {n} patients, seed {}, {} days, reference `{}`, `{}` doses; limits of the fixed regimens and the QP presets {} mg per dose, {} mg per day, dose step {} mg (the `clinical` policy keeps its guideline limits unless they are set: 20 mg per dose, 15–25 mg per day, 2.5-mg steps). Metrics are over day 2 to the end (minute samples); the last-day band is over the patients whose run succeeded.\n",
         m.population,
         m.base_preset,
         m.seed,
