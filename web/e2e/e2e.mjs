@@ -121,10 +121,10 @@ try {
   const totals = rows.filter((r) => r[1] === "Total");
   check(doses.length === 18, `schedule lists 3 doses a day for 6 days (${doses.length})`);
   check(totals.length === 6, `one daily total per day (${totals.length})`);
-  check(doses[0][0] === "Day 1" && doses[0][1] === "08:00", `first row is day 1 08:00 (${doses[0]})`);
+  check(doses[0][0] === "Day 1" && doses[0][1] === "07:30", `first row is day 1 07:30, the clinical design's waking dose (${doses[0]})`);
   check(doses.every((r) => /^\d+(\.\d+)? mg$/.test(r[2])), "every dose in mg");
   check(doses.every((r) => r[3] === "none" || /^(\d*½?) × (5|10|20) mg/.test(r[3]) || r[2] === "0 mg"), `every dose in tablets (e.g. "${doses[0][3]}")`);
-  check(totals.every((r) => parseFloat(r[2]) <= 30), "no daily total above 30 mg");
+  check(totals.every((r) => parseFloat(r[2]) >= 15 && parseFloat(r[2]) <= 25), "every daily total within the guideline's 15–25 mg");
   const hint = await page.textContent("#schedule-hint");
   check(hint.includes("switching from the current regimen"), "the schedule says it starts from the current regimen");
 
@@ -235,11 +235,11 @@ try {
     const err = document.getElementById((f.getAttribute("aria-describedby") ?? "").split(" ")[0]);
     return { invalid: f.getAttribute("aria-invalid"), text: err?.textContent ?? "", hidden: document.querySelector("#results").hidden, next: f.nextElementSibling === err };
   });
-  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: 08:15/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
+  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: 1 of the dosing times/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
     `a bad dosing time is shown at its field in the page's words (${fieldErr.text})`);
   check(fieldErr.hidden, "the previous results are gone after the failed request");
   expect400 = false;
-  await page.fill("#dose-times", "08:00,14:00,20:00");
+  await page.fill("#dose-times", "07:30,12:00,17:00");
 
   // The unit: nmol/L converts the inputs and the results, and is remembered.
   await page.selectOption("#unit", "nmol_l");

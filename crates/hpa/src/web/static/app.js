@@ -1047,6 +1047,17 @@ function currentDailyMg(spec) {
   return doses.every(Number.isFinite) ? doses.reduce((a, b) => a + b, 0) : null;
 }
 
+// The current regimen as "HH:MM=mg,…" sorted by time (null if it cannot be read).
+function currentRegimenKey(spec) {
+  if (!spec) return null;
+  const named = presets.regimens.find((x) => x.name === spec);
+  const items = named
+    ? named.doses.map((d) => [d.clock, Number(d.dose_mg)])
+    : String(spec).split(",").map((item) => { const [c, v] = item.split("="); return [c?.trim(), Number(v)]; });
+  if (!items.every(([c, v]) => c && Number.isFinite(v))) return null;
+  return items.filter(([, v]) => v > 0).sort().map(([c, v]) => `${c}=${v}`).join(",");
+}
+
 function handoutHtml(r) {
   const name = $("handout-name").value.trim();
   const prescriber = $("handout-prescriber").value.trim();
@@ -1062,7 +1073,9 @@ function handoutHtml(r) {
   let changes;
   const nowMg = currentDailyMg(lastBody?.current_regimen);
   const planMg = usual.reduce((a, x) => a + x.dose_mg, 0);
-  const replaces = r.settings.start === "current_regimen" && nowMg !== null && nowMg > 0 && Math.abs(nowMg - planMg) > 1e-9
+  const planKey = usual.filter((x) => x.dose_mg > 0).map((x) => `${x.clock}=${x.dose_mg}`).sort().join(",");
+  const changed = Math.abs(nowMg - planMg) > 1e-9 || currentRegimenKey(lastBody?.current_regimen) !== planKey;
+  const replaces = r.settings.start === "current_regimen" && nowMg !== null && nowMg > 0 && changed
     ? `<p>This plan replaces your present hydrocortisone (${escapeHtml(mg(nowMg))} a day) from the first day.</p>` : "";
   if (!differing.length) {
     changes = `${replaces}<p>Every day is the same, from the first day on.</p>`;
