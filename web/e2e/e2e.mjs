@@ -40,6 +40,16 @@ const context = await chromium.launchPersistentContext(profile, {
   ],
 });
 let failed = false;
+// HPA_STATIC=crates/hpa/src/web/static serves the page's own files from that folder instead of the
+// binary's embedded copies: an edit of the page is tried without rebuilding the server.
+if (process.env.HPA_STATIC) {
+  const { readFileSync: read } = await import("node:fs");
+  const types = { "/": "text/html; charset=utf-8", "/app.js": "text/javascript; charset=utf-8", "/style.css": "text/css; charset=utf-8" };
+  await context.route((u) => u.origin === new URL(url).origin && u.pathname in types, (route) => {
+    const path = new URL(route.request().url()).pathname;
+    route.fulfill({ status: 200, contentType: types[path], body: read(join(process.env.HPA_STATIC, path === "/" ? "index.html" : path.slice(1))) });
+  });
+}
 try {
   const page = context.pages()[0] ?? (await context.newPage());
   const origin = new URL(url).origin;
@@ -47,15 +57,17 @@ try {
   const errors = [];
   await page.route("**/*", (route) => {
     const u = route.request().url();
-    if (u.startsWith(origin) || u.startsWith("blob:") || u.startsWith("data:")) return route.continue();
+    if (u.startsWith(origin) || u.startsWith("blob:") || u.startsWith("data:")) return route.fallback();
     foreign.push(u);
     return route.abort();
   });
   page.on("pageerror", (e) => errors.push(`page error: ${e.message}`));
   let expect400 = false; // the deliberate bad request at the end makes chromium log its 400
+  let expectNetFailure = false; // the deliberate 502 and the stopped server
   page.on("console", (m) => {
     if (m.type() !== "error") return;
     if (expect400 && m.text().includes("status of 400")) return;
+    if (expectNetFailure && m.text().includes("Failed to load resource")) return;
     errors.push(`console: ${m.text()}`);
   });
 
@@ -107,7 +119,7 @@ try {
   await page.check("#goal-constant");
   await page.fill("#goal-level", "10");
   await page.selectOption("#dose-step", "2.5");
-  await page.fill("#measurements", "1, 09:00, 16.5\n2, 15:00, 7.2");
+  await page.fill("#measurements", "7, 09:00, 16.5\n7, 15:00, 7.2");
   const tReq = Date.now();
   await page.click("#recommend");
   await page.waitForFunction(() => document.querySelectorAll("#schedule tbody tr").length > 0 && !document.querySelector("#recommend").disabled, null, { timeout: 60000 });
@@ -121,7 +133,8 @@ try {
   const totals = rows.filter((r) => r[1] === "Total");
   check(doses.length === 18, `schedule lists 3 doses a day for 6 days (${doses.length})`);
   check(totals.length === 6, `one daily total per day (${totals.length})`);
-  check(doses[0][0] === "Day 1" && doses[0][1] === "08:00", `first row is day 1 08:00 (${doses[0]})`);
+  const firstTime = (await page.inputValue("#dose-times")).split(",")[0];
+  check(doses[0][0] === "Day 1" && doses[0][1] === firstTime, `first row is day 1 at the first dosing time, ${firstTime} (${doses[0]})`);
   check(doses.every((r) => /^\d+(\.\d+)? mg$/.test(r[2])), "every dose in mg");
   check(doses.every((r) => r[3] === "none" || /^(\d*½?) × (5|10|20) mg/.test(r[3]) || r[2] === "0 mg"), `every dose in tablets (e.g. "${doses[0][3]}")`);
   check(totals.every((r) => parseFloat(r[2]) <= 30), "no daily total above 30 mg");
@@ -137,7 +150,17 @@ try {
   }));
   check(charts.length === 3 && charts.every((c) => c.w > 300 && c.h > 100 && c.ink > 1000), `three charts drawn (${JSON.stringify(charts)})`);
   const legend = await page.$$eval("#chart-cortisol .u-legend th", (ths) => ths.map((t) => t.textContent.trim()));
-  check(["Recommended", "Goal", "20 mg/day", "25 mg/day", "Measured", "Dose"].every((s) => legend.some((l) => l.includes(s))), `cortisol chart has goal, standard regimens and measurements (${legend})`);
+  check(["Recommended", "Goal", "20 mg/day, what they take now", "25 mg/day", "Dose"].every((s) => legend.some((l) => l.includes(s))) && !legend.some((l) => l.includes("Measured")),
+    `cortisol chart has goal, the current and the standard regimens, and no measured points on the plan's days (${legend})`);
+  // The schedule, its warnings and overrides in view, and the focus on them, after Recommend.
+  const inView = await page.evaluate(() => {
+    const block = document.querySelector("#plan-block");
+    const rect = (e) => e.getBoundingClientRect();
+    const within = (e) => rect(e).top >= -1 && rect(e).top < innerHeight - 40;
+    const warn = document.querySelector("#warnings .warning");
+    return { focused: document.activeElement === block, block: within(block), warn: warn ? within(warn) : null, title: within(document.querySelector("#results-title")) };
+  });
+  check(inView.focused && inView.block && inView.title && inView.warn !== false, `after Recommend the schedule and its warnings are in view and focused (${JSON.stringify(inView)})`);
   const yMax = await page.evaluate(() => window.hpaCharts.map((c) => c.scales.y.max));
   check(yMax[0] >= 25 && yMax[1] >= 50 && yMax[2] >= 28, `every chart's axis shows the whole normal range (y max ${yMax.map((y) => y.toFixed(0))})`);
   const alt = await page.evaluate(() => ["cortisol", "acth", "crh"].map((k) => document.getElementById(`chart-${k}-text`).textContent));
@@ -165,8 +188,7 @@ try {
   await page.mouse.dblclick(box.x + box.width * 0.5, box.y + box.height / 2);
   check(Math.abs((await span()) - full) < 1e-6, "double-click zooms out");
 
-  const measuredRows = await page.$$eval("#measured tbody tr", (rs) => rs.length);
-  check(measuredRows === 2, "measured cortisol compared with the prediction");
+  check(await page.isHidden("#empty-state"), "the first-visit guide gives way to the results");
   check(await page.isHidden("#fit-result"), "no fit is shown before “Fit” is pressed");
   const warnings = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
   console.log(`   warnings shown: ${warnings.length}`);
@@ -207,8 +229,8 @@ try {
   const timesRows = (handout.match(/<td class="time">/g) ?? []).length;
   check(/Test Patient 0042/.test(handout) && /Dr\. Example/.test(handout) && /Every day/.test(handout) && timesRows >= 1,
     `handout HTML with name, prescriber and a typical day (${timesRows} time rows)`);
-  check(/double/.test(handout) && /100 mg/.test(handout) && /research tool/.test(handout) && /tablet/.test(handout) && /replaces your present hydrocortisone \(20 mg a day\)/.test(handout),
-    "handout has the change from the present 20 mg/day, the sick-day rules, the emergency injection and the disclaimer");
+  check(/double/.test(handout) && /100 mg/.test(handout) && /research tool/.test(handout) && /tablet/.test(handout) && (/replaces your present hydrocortisone \(20 mg a day\)/.test(handout) || /The first day is the change-over from your present tablets/.test(handout)),
+    "handout has the change from the present 20 mg/day (or the change-over day), the sick-day rules, the emergency injection and the disclaimer");
   check(handoutPrint.text.includes("Every day") && handoutPrint.text.includes("Test Patient 0042"), "print view and download say the same");
 
   // Save the patient, change the form, open the file again: the form comes back.
@@ -227,7 +249,7 @@ try {
 
   // A bad input: the error sits at its field in the page's words, and the old results are gone.
   expect400 = true;
-  await page.fill("#dose-times", "08:15");
+  await page.fill("#dose-times", "25:00,14:00");
   await page.click("#recommend");
   await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
   const fieldErr = await page.evaluate(() => {
@@ -235,15 +257,26 @@ try {
     const err = document.getElementById((f.getAttribute("aria-describedby") ?? "").split(" ")[0]);
     return { invalid: f.getAttribute("aria-invalid"), text: err?.textContent ?? "", hidden: document.querySelector("#results").hidden, next: f.nextElementSibling === err };
   });
-  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: 08:15/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
+  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: `?25:00`?; expected HH:MM/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
     `a bad dosing time is shown at its field in the page's words (${fieldErr.text})`);
   check(fieldErr.hidden, "the previous results are gone after the failed request");
   expect400 = false;
   await page.fill("#dose-times", "08:00,14:00,20:00");
 
-  // The unit: nmol/L converts the inputs and the results, and is remembered.
+  // The unit: nmol/L relabels, never rewrites, the typed values; the results follow; remembered.
+  const measuredBefore = await page.inputValue("#measurements");
   await page.selectOption("#unit", "nmol_l");
-  check((await page.inputValue("#goal-level")) === "275.9", `the goal converted to nmol/L (${await page.inputValue("#goal-level")})`);
+  check((await page.inputValue("#goal-level")) === "10" && (await page.inputValue("#measurements")) === measuredBefore,
+    `the typed goal and measured values keep their numbers under nmol/L (${await page.inputValue("#goal-level")})`);
+  const unitNote = await page.textContent("#unit-note");
+  check(/kept as typed and now read as nmol\/L: check them/.test(unitNote), `the unit change says the typed numbers were kept (${unitNote})`);
+  expect400 = true;
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
+  const relabelled = await page.evaluate(() => document.getElementById("goal-level-error")?.textContent ?? "");
+  check(/^Goal: 10 nmol\/L is below the physiological floor of 41 nmol\/L/.test(relabelled) && await page.isHidden("#results"),
+    `a goal of 10 read as nmol/L is refused, not planned (${relabelled})`);
+  expect400 = false;
   await page.reload();
   await page.waitForSelector("body[data-ready='1']");
   check((await page.inputValue("#unit")) === "nmol_l", "the unit is remembered after a reload");
@@ -315,6 +348,9 @@ try {
   const below = fittedPlan.note.match(/falls below 83 nmol\/L in (\d+) % of them/);
   check(below && Number(below[1]) <= 100 && /200 patients the fit allows/.test(fittedPlan.note) && postShown.labels.includes("Fit's 90 % band (upper)") && /the 90 % band/.test(postShown.text),
     `the plan on the fit's uncertainty: band on the cortisol chart, ${below?.[1]} % of the draws below 3 µg/dL`);
+  const fittedHandout = await fetchDownload("#download-handout", "handout-fitted.html");
+  check(/from your own cortisol measurements \(9 blood tests on 20 mg\/day/.test(fittedHandout) && !/not from measurements of you/.test(fittedHandout),
+    "the handout of a plan for the fitted patient says it was made from the patient's measurements");
   if (shot) {
     await page.locator("#fit-result").screenshot({ path: join(dirname(shot), "screenshot-fit.png") });
   }
@@ -325,6 +361,175 @@ try {
   check(await page.isHidden("#fitted-plan-note"), "“Recommend doses” plans for the model as entered again");
   await page.selectOption("#unit", "ug_dl");
 
+
+  // ---------- what the patient takes now, and one meaning of "day" ----------
+  // The measured values are days on the current regimen (day 7 = after a week on it), the same
+  // entries the fit reads; "Simulate what they take now" draws them against that regimen.
+  await page.check("#goal-healthy");
+  await page.selectOption("#unit", "nmol_l");
+  await page.fill("#measurements", dayCurve);
+  await page.fill("#fit-days", "");
+  await page.click("#simulate-now");
+  await page.waitForFunction(() => document.querySelector("#now-status").textContent.startsWith("Simulated"), null, { timeout: 30000 });
+  const nowShown = await page.evaluate(() => ({ labels: window.hpaNowChart?.series.map((s) => s.label) ?? [], rows: document.querySelectorAll("#now-table tbody tr").length,
+    summary: document.querySelector("#now-summary").textContent, text: document.querySelector("#chart-now-text").textContent,
+    points: window.hpaNowChart?.data[2].filter((v) => v !== null).length }));
+  check(nowShown.labels.includes("What they take now") && nowShown.labels.includes("Measured") && nowShown.rows === 9 && nowShown.points === 9 &&
+    /^20 mg\/day \(hc20\) for 7 days/.test(nowShown.summary) && /9 measured values are drawn/.test(nowShown.text),
+    `“Simulate what they take now” draws the 9 measured values (day 7) on the current regimen's curve (${nowShown.summary.slice(0, 60)}…)`);
+  check(/day on this regimen/.test(await page.textContent("#measurements-hint")), "the day numbering is explained where it is typed");
+  const nowWarn = await page.textContent("#now-warnings");
+  check(/differs from the model's prediction/.test(nowWarn) && /“Fit this patient to the measured values”/.test(nowWarn) && !/POST \/api|hpa fit/.test(nowWarn),
+    `the mismatch warning names the page's button, not the API (${nowWarn.slice(0, 400)})`);
+  if (shot) await page.locator("#now").screenshot({ path: join(dirname(shot), "screenshot-now.png") });
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  check(true, "“Recommend doses” with day-7 measured values plans (the box has one meaning of day)");
+
+  // ---------- no path to a wrong plan from a unit mistake ----------
+  expect400 = true;
+  // µg/dL values typed under nmol/L: refused at the box, with the unit to choose.
+  const ugCurve = "7, 07:30, 1.2\n7, 09:00, 17.7\n7, 12:00, 4.7\n7, 17:00, 3.2";
+  await page.fill("#measurements", ugCurve);
+  await page.click("#simulate-now");
+  await page.waitForFunction(() => document.querySelector("#now-status").textContent.startsWith("Not simulated"), null, { timeout: 30000 });
+  const ugErr = await page.evaluate(() => document.getElementById("measurements-error")?.textContent ?? "");
+  check(/^Measured cortisol: .*below 40 nmol\/L/.test(ugErr) && /choose µg\/dL as the cortisol unit/.test(ugErr) && await page.isHidden("#now"),
+    `µg/dL values under nmol/L are refused at the box (${ugErr})`);
+  // Choosing the unit the message names relabels the values: the numbers stay, now µg/dL.
+  await page.selectOption("#unit", "ug_dl");
+  check((await page.inputValue("#measurements")) === ugCurve, "choosing µg/dL keeps the typed numbers (never converted)");
+  await page.click("#simulate-now");
+  await page.waitForFunction(() => document.querySelector("#now-status").textContent.startsWith("Simulated"), null, { timeout: 30000 });
+  check(true, "the same numbers read as µg/dL are simulated");
+
+  // Implausible patient fields: refused at the field, never replaced by the preset.
+  await page.fill("#measurements", "");
+  const fieldRefusal = async (id, value, pattern, what) => {
+    await page.click("#reset-params");
+    await page.fill(`#${id}`, value);
+    await page.click("#recommend");
+    await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
+    const r = await page.evaluate((id) => ({ err: document.getElementById(`${id}-error`)?.textContent ?? "", invalid: document.getElementById(id).getAttribute("aria-invalid"),
+      hidden: document.querySelector("#results").hidden }), id);
+    check(pattern.test(r.err) && r.invalid === "true" && r.hidden, `${what} is refused at its field (${r.err})`);
+  };
+  await fieldRefusal("half-life", "0", /^Cortisol half-life: “0”: enter the cortisol half-life in hours, a positive number/, "a half-life of 0 h");
+  await fieldRefusal("half-life", "30", /^Cortisol half-life: a cortisol half-life of 30 h .* is outside 0\.5–12 h/, "a half-life of 30 h");
+  await fieldRefusal("rise", "-5", /^Rise per 10 mg: “-5”: enter the rise per 10 mg in µg\/dL, a positive number/, "a rise of −5 µg/dL per 10 mg");
+  await fieldRefusal("rise", "549", /^Rise per 10 mg: a rise per 10 mg of 549 µg\/dL .* is outside 2–50 µg\/dL/, "a rise of 549 µg/dL per 10 mg");
+  await page.click("#reset-params");
+  // A current regimen above 40 mg/day needs the physician's confirmation.
+  await page.selectOption("#current-regimen", "custom");
+  await page.fill("#custom-regimen", "08:00=60,14:00=30,20:00=20");
+  check(await page.isVisible("#confirm-high-box") && /110\.0 mg\/day/.test(await page.textContent("#confirm-high-box")), "a regimen of 110 mg/day asks for confirmation");
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
+  const highErr = await page.evaluate(() => document.getElementById("custom-regimen-error")?.textContent ?? "");
+  check(/^What the patient takes now: 110 mg\/day is above 40 mg\/day/.test(highErr), `an unconfirmed 110 mg/day is refused by the server (${highErr})`);
+  await page.selectOption("#current-regimen", "hc20");
+  expect400 = false;
+
+  // A fit outside the published kinetics: the day curve typed as day 1 (not day 7 on the regimen).
+  await page.selectOption("#unit", "nmol_l");
+  await page.fill("#measurements", dayCurve.replace(/^7,/gm, "1,"));
+  await page.fill("#fit-days", "");
+  await page.click("#fit");
+  await page.waitForFunction(() => /^(Fitted|Not fitted)/.test(document.querySelector("#fit-status").textContent), null, { timeout: 90000 });
+  const implausible = await page.evaluate(() => ({ status: document.querySelector("#fit-status").textContent, shown: !document.querySelector("#fit-implausible").hidden,
+    text: document.querySelector("#fit-implausible").textContent, disabled: document.querySelector("#use-fit").disabled, ack: !document.querySelector("#fit-ack-box").hidden,
+    hl: document.querySelector("#fit-params tr[data-param=w3] td")?.textContent }));
+  check(implausible.shown && /^This fit is implausible/.test(implausible.text) && /day numbering/.test(implausible.text) && implausible.disabled && implausible.ack,
+    `a fit with a half-life of ${implausible.hl} is flagged and cannot be used unacknowledged (${implausible.text.slice(0, 120)}…)`);
+  await page.check("#fit-ack");
+  check(!(await page.isDisabled("#use-fit")), "the explicit acknowledgement enables “Use the fitted patient”");
+
+  // A slow fit shows its elapsed time and can be cancelled.
+  await page.route("**/api/fit", async (route) => { await new Promise((r) => setTimeout(r, 2500)); try { await route.continue(); } catch (e) { /* cancelled */ } });
+  await page.fill("#measurements", dayCurve);
+  expectNetFailure = true;
+  await page.click("#fit");
+  await page.waitForTimeout(1300);
+  const slow = await page.textContent("#fit-status");
+  check(/^Fitting the patient to the measured values… 1 s so far \(a fit takes 2–10 s\)\./.test(slow) && await page.isVisible("#fit-cancel"), `a slow fit shows its progress (${slow})`);
+  await page.click("#fit-cancel");
+  await page.waitForFunction(() => document.querySelector("#fit-status").textContent === "Fit cancelled.");
+  check(await page.isHidden("#fit-cancel") && !(await page.isDisabled("#fit")), "the fit is cancelled and can be started again");
+  await page.unroute("**/api/fit");
+  await page.waitForTimeout(1500);
+
+  // A gateway's HTML error page and a stopped server: plain words, no parser or network jargon.
+  expect400 = true;
+  await page.fill("#measurements", "");
+  await page.route("**/api/recommend", (route) => route.fulfill({ status: 502, contentType: "text/html", body: "<html><body><h1>502 Bad Gateway</h1></body></html>" }));
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
+  const s502 = await page.textContent("#status");
+  check(/^Not computed: the server answered with an error page \(HTTP 502/.test(s502) && !/JSON|token|Unexpected/.test(s502), `a 502 page is reported in plain words (${s502})`);
+  check(await page.evaluate(() => document.activeElement?.id) === "recommend", "the focus stays on “Recommend doses” after a failure");
+  await page.unroute("**/api/recommend");
+  await page.route("**/api/recommend", (route) => route.abort("connectionrefused"));
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Not computed"), null, { timeout: 30000 });
+  const sDown = await page.textContent("#status");
+  check(/the hpa server does not answer/.test(sDown) && !/Failed to fetch/.test(sDown), `a stopped server is reported in plain words (${sDown})`);
+  await page.unroute("**/api/recommend");
+  expect400 = false;
+  expectNetFailure = false;
+
+  // ---------- the handout: gated, the warnings, the complete sick-day rules ----------
+  await page.selectOption("#unit", "ug_dl");
+  await page.selectOption("#patient", "primary-hc");
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  await page.fill("#handout-phone", "+41 44 555 01 23");
+  await page.fill("#handout-emergency", "144");
+  await page.fill("#handout-fever2", "37.8");
+  const planWarnings = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
+  const fullHandout = await fetchDownload("#download-handout", "handout-full.html");
+  const items = {
+    "double from the clinic's fever threshold": /Fever of 37\.8 °C or more[^<]*<\/strong> take <strong>double<\/strong>/,
+    "triple for a high fever": /Fever of 39\.0 °C or more, or a severe illness:<\/strong> take <strong>three times<\/strong>/,
+    "vomiting or diarrhoea": /vomiting or have diarrhoea/,
+    "100 mg IM into the thigh": /100 mg, into the muscle of the outer thigh/,
+    "hospital even if better": /go to hospital, <strong>even if you feel better/,
+    "the clinic's emergency number": /call <strong>144<\/strong>/,
+    "when to call": /Call the clinic<\/strong> \(<strong>\+41 44 555 01 23<\/strong>\) if you have been ill for more than 24–48 hours/,
+    "surgery, dental work, exercise": /Operations, dental work under anaesthesia, childbirth, strenuous exercise/,
+    "missed dose": /A missed dose:/,
+    "emergency card and bracelet": /steroid emergency card<\/strong> and wear a <strong>medical-alert bracelet/,
+    "fludrocortisone for primary AI": /Fludrocortisone:/,
+    "sources": /Simpson et al\. 2020.*Endocrine Society guideline \(Bornstein et al\. 2016\)/,
+    "based on the model": /from a model of the body \(“primary-hc”\), not from measurements of you/,
+  };
+  for (const [what, re] of Object.entries(items)) check(re.test(fullHandout), `the handout has ${what}`);
+  check(!/112 or 911/.test(fullHandout), "no hard-coded emergency number");
+  check(planWarnings.length === 0 || planWarnings.every((w) => fullHandout.includes(w.replaceAll("&", "&amp;").replaceAll("<", "&lt;").replaceAll(">", "&gt;").replaceAll('"', "&quot;").replaceAll("'", "&#39;"))),
+    `the handout carries the plan's ${planWarnings.length} warnings`);
+  await page.selectOption("#patient", "secondary-hc");
+  await page.click("#recommend");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  check(!/Fludrocortisone/.test(await fetchDownload("#download-handout", "handout-secondary.html")), "no fludrocortisone line for secondary AI");
+  // Out of date: nothing can be printed or downloaded.
+  await page.fill("#days", "5");
+  const gated = await page.evaluate(() => ({ print: document.querySelector("#print-handout").disabled, dl: document.querySelector("#download-handout").disabled,
+    sheet: document.querySelector("#print").disabled, note: document.querySelector("#handout-status").textContent }));
+  check(gated.print && gated.dl && gated.sheet && /out of date/.test(gated.note), `stale results cannot be printed (${gated.note})`);
+  await page.fill("#days", "6");
+  await page.selectOption("#patient", "primary-hc");
+
+  // Keyboard: one Tab to the skip link, Enter to "Recommend doses", Enter to plan; focus on the plan.
+  await page.reload();
+  await page.waitForSelector("body[data-ready='1']");
+  await page.keyboard.press("Tab");
+  const first = await page.evaluate(() => document.activeElement?.id);
+  await page.keyboard.press("Enter");
+  const second = await page.evaluate(() => document.activeElement?.id);
+  await page.keyboard.press("Enter");
+  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  const after = await page.evaluate(() => document.activeElement?.id);
+  check(first === "skip-link" && second === "recommend" && after === "plan-block", `one Tab and two Enters to a plan, the focus on it (${first} → ${second} → ${after})`);
+
   // A phone: 390 px wide, no horizontal scrolling, the results readable.
   const phone = await context.newPage();
   await phone.setViewportSize({ width: 390, height: 844 });
@@ -333,6 +538,11 @@ try {
   await phone.waitForSelector("body[data-ready='1']");
   await phone.click("#recommend");
   await phone.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  const phoneView = await phone.evaluate(() => {
+    const r = document.querySelector("#plan-block").getBoundingClientRect();
+    return { focused: document.activeElement?.id, top: r.top };
+  });
+  check(phoneView.focused === "plan-block" && phoneView.top >= -1 && phoneView.top < 200, `on a phone the schedule and its warnings are scrolled into view (${JSON.stringify(phoneView)})`);
   const widths = await phone.evaluate(() => ({ doc: document.documentElement.scrollWidth, body: document.body.scrollWidth,
     wide: [...document.querySelectorAll("body *")].filter((e) => e.getBoundingClientRect().right > 391 && !e.closest(".table-wrap") && getComputedStyle(e).position !== "absolute").map((e) => e.id || e.className || e.tagName).slice(0, 5) }));
   check(widths.doc <= 390 && widths.body <= 390 && widths.wide.length === 0, `390 px wide without horizontal scroll (${JSON.stringify(widths)})`);
@@ -345,11 +555,17 @@ try {
   // The README's screenshot: the page as a physician first meets it (its defaults), recommended.
   if (shot) {
     const desk = await context.newPage();
-    await desk.setViewportSize({ width: 1400, height: 1000 });
+    await desk.setViewportSize({ width: 1366, height: 900 });
     await desk.goto(url);
     await desk.waitForSelector("body[data-ready='1']");
     await desk.click("#recommend");
     await desk.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+    const deskView = await desk.evaluate(() => ({ focused: document.activeElement?.id, top: document.querySelector("#plan-block").getBoundingClientRect().top,
+      warn: document.querySelector("#warnings .warning")?.getBoundingClientRect().top ?? null }));
+    check(deskView.focused === "plan-block" && deskView.top >= -1 && deskView.top < 200 && (deskView.warn === null || deskView.warn < 860),
+      `at 1366×900 the schedule and its warnings are in view after Recommend (${JSON.stringify(deskView)})`);
+    await desk.screenshot({ path: join(dirname(shot), "screenshot-plan.png") });
+    await desk.evaluate(() => { document.activeElement?.blur(); window.scrollTo(0, 0); });
     await desk.mouse.move(0, 0);
     await desk.screenshot({ path: shot, fullPage: true });
     await desk.fill("#handout-name", "A. Patient (ID 0042)");

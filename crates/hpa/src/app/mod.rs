@@ -31,6 +31,7 @@ pub mod numbers;
 pub mod parse;
 pub mod patient;
 pub mod plan;
+pub mod plausible;
 pub mod posterior;
 pub mod reference;
 pub mod settings;

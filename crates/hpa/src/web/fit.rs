@@ -21,6 +21,7 @@ use crate::app::fit::{
     DEFAULT_ASSAY_CV, DEFAULT_SEED, FitOutcome, FitRequest, MAX_DAYS, PriorPatch, fit,
 };
 use crate::app::numbers::round_sig;
+use crate::app::plausible::{check_current_daily, fit_implausible};
 
 /// The request body: the patient fields of `/api/simulate`, the history and the measurements.
 #[derive(Debug, Clone, Deserialize)]
@@ -31,6 +32,9 @@ pub struct FitRequestBody {
     pub params: BTreeMap<String, f64>,
     pub dose_model: Option<String>,
     pub regimen: Option<RegimenSpec>,
+    /// The physician confirms a regimen above 40 mg/day.
+    #[serde(default)]
+    pub confirm_high_regimen: bool,
     #[serde(default)]
     pub doses: Vec<DayDose>,
     /// Length of the history; default: up to the last measured day.
@@ -68,6 +72,14 @@ pub fn request(body: &FitRequestBody) -> Result<FitRequest, ApiError> {
         .as_ref()
         .map(|r| regimen(Field::Regimen, "regimen", r))
         .transpose()?;
+    if let Some(r) = &req.regimen {
+        check_current_daily(
+            Field::Regimen,
+            r.daily_total_mg(),
+            body.confirm_high_regimen,
+        )
+        .map_err(app_error)?;
+    }
     req.doses = day_doses(&body.doses)?;
     req.days = body.days;
     req.fit = body.fit.clone();
@@ -111,6 +123,10 @@ fn response(body: &FitRequestBody, r: &FitOutcome) -> Value {
         .into_iter()
         .map(|(n, x, _)| (n, x))
         .collect();
+    v["implausible"] = json!(fit_implausible(
+        params.get("w3").copied(),
+        params.get("kappa").copied()
+    ));
     v["params"] = json!(params);
     v["patient"] = json!(body.patient);
     v["dose_model"] = json!(r.problem.dose_model.name());

@@ -701,3 +701,5 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()>> {
 mod tests;
 #[cfg(test)]
 mod tests_clinical;
+#[cfg(test)]
+mod tests_plausible;

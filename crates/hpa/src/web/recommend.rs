@@ -75,6 +75,9 @@ pub struct RecommendRequest {
     #[serde(default)]
     pub measurements: Vec<Measurement>,
     pub current_regimen: Option<RegimenSpec>,
+    /// The physician confirms a current regimen above 40 mg/day.
+    #[serde(default)]
+    pub confirm_high_regimen: bool,
     pub start: Option<String>,
     pub compare: Option<bool>,
     pub sample_min: Option<u32>,
@@ -136,6 +139,12 @@ fn current(body: &RecommendRequest) -> Result<(Regimen, bool), ApiError> {
         None => Regimen::hc20(),
         Some(spec) => regimen(Field::StartRegimen, "current_regimen", spec)?,
     };
+    crate::app::plausible::check_current_daily(
+        Field::StartRegimen,
+        current.daily_total_mg(),
+        body.confirm_high_regimen,
+    )
+    .map_err(plan_error)?;
     let on_current = match body.start.as_deref() {
         None | Some("untreated") => false,
         Some("current_regimen") => true,

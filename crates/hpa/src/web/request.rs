@@ -28,13 +28,13 @@ pub fn app_error(e: Error) -> ApiError {
     ApiError::from_app(e, &[])
 }
 
-/// A patient: preset name plus parameter overrides by the paper's names.
+/// A patient: preset name plus parameter overrides by the paper's names; a typed half-life
+/// (`w3`) or rise per 10 mg (`kappa`) outside its clinical bounds is refused.
 pub fn patient_spec(preset: &str, params: &BTreeMap<String, f64>) -> Result<PatientSpec, ApiError> {
     let preset = parse_preset(preset).map_err(app_error)?;
-    Ok(PatientSpec::with(
-        preset,
-        params.iter().map(|(k, v)| (k.clone(), *v)).collect(),
-    ))
+    let overrides: Vec<(String, f64)> = params.iter().map(|(k, v)| (k.clone(), *v)).collect();
+    crate::app::plausible::check_key_overrides(&overrides).map_err(app_error)?;
+    Ok(PatientSpec::with(preset, overrides))
 }
 
 /// `dose_model`: `bolus` or `oral`; absent: the preset's.

@@ -586,6 +586,11 @@ async fn fit_answers_fit_json_with_params_and_curves_that_recommend_accepts() {
         assert!(!v[k].is_null(), "{k} missing: {v}");
     }
     assert_eq!(v["days"], 2);
+    assert_eq!(
+        v["implausible"],
+        json!([]),
+        "a 1.6-h half-life is plausible: {v}"
+    );
     let hl = v["half_life_min"].as_f64().unwrap();
     assert!((hl / 96.0 - 1.0).abs() < 0.05, "{hl}");
     assert_eq!(v["params"]["w3"], v["parameters"]["w3"]["estimate"]);

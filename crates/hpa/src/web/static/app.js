@@ -52,6 +52,11 @@ function fromUnit(x) { return x / unit.factor; }
 function cort(ugdl, extra = 0) { return `${fmt(toUnit(ugdl), unit.digits + extra)} ${unit.label}`; }
 function roundTo(x, digits) { return Number(Number(x).toFixed(digits)); }
 
+// A warning of the API in the page's words: the unit, and the page's buttons for the API's calls.
+function pageWarning(w) {
+  return inUnit(w.replace(/ \(POST \/api\/fit, `hpa fit`\)/, " (“Fit this patient to the measured values”)"));
+}
+
 // Rewrite "12.5 µg/dL" and "3–25 µg/dL" in the API's sentences into the page's unit.
 function inUnit(text) {
   if (unit.factor === 1) return text;
@@ -59,21 +64,29 @@ function inUnit(text) {
     `${fmt(Number(a) * unit.factor, 0)}${b ? `–${fmt(Number(b) * unit.factor, 0)}` : ""} nmol/L`);
 }
 
-function setUnit(name, convertInputs) {
+// The values the physician typed in a cortisol unit: the measured values and a constant goal.
+function typedCortisol() {
+  const typed = [];
+  if ($("measurements").value.trim() !== "") typed.push("the measured cortisol");
+  if ($("goal-constant").checked && $("goal-level").value.trim() !== "") typed.push("the constant goal");
+  return typed;
+}
+
+// A change of unit relabels: typed numbers are never rewritten (a nmol/L curve typed under
+// µg/dL must not become 27 times larger); the model's rise per 10 mg is shown in the new unit.
+function setUnit(name, byUser) {
   const next = UNITS[name] ?? UNITS.ug_dl;
-  if (convertInputs && next !== unit) {
-    const conv = (x) => x * next.factor / unit.factor;
-    const goal = $("goal-level");
-    if (goal.value.trim() !== "" && Number.isFinite(Number(goal.value))) goal.value = String(roundTo(conv(Number(goal.value)), next.digits + 1));
-    const rise = $("rise");
-    if (rise.value.trim() !== "" && Number.isFinite(Number(rise.value))) rise.value = String(roundTo(conv(Number(rise.value)), next.digits + 1));
-    $("measurements").value = $("measurements").value.split("\n").map((line) => {
-      const parts = line.split(/[,;\t ]+/).filter(Boolean);
-      if (parts.length !== 3 || !Number.isFinite(Number(parts[2]))) return line;
-      return `${parts[0]}, ${parts[1]}, ${roundTo(conv(Number(parts[2])), next.digits + 1)}`;
-    }).join("\n");
-  }
+  const changed = next !== unit;
   unit = next;
+  if (byUser && changed) {
+    const typed = typedCortisol();
+    $("unit-note").textContent = typed.length
+      ? `Cortisol unit: ${unit.label}. The numbers typed in ${typed.join(" and ")} were kept as typed and now read as ${unit.label}: check them.`
+      : `Cortisol unit: ${unit.label}.`;
+    if (typed.length) { markStale(); if (lastFit) { clearFit(); setStatus("The fit was removed: the cortisol unit changed. Press “Fit” again.", false, "fit-status"); } clearNow(); }
+    const rise = $("rise").value.trim();
+    if (presets && rise !== "" && Number(rise) > 0) $("rise").value = String(roundTo(toUnit(10 * Number(paramInput("kappa").value)), unit.digits + 1));
+  }
   $("unit").value = name;
   try { localStorage.setItem("hpa.unit", name); } catch (e) { /* storage may be off */ }
   for (const s of document.querySelectorAll(".unit-label")) s.textContent = unit.label;
@@ -89,6 +102,7 @@ function setUnit(name, convertInputs) {
   updateKeyHints();
   if (last) renderAll(last);
   if (lastFit) renderFit(lastFit);
+  if (lastNow) renderNow();
 }
 
 // ---------- form ----------
@@ -209,6 +223,16 @@ function goalValue() {
   return sig(fromUnit(v), 6);
 }
 
+// A typed current regimen above 40 mg/day asks for the physician's confirmation.
+function updateHighRegimen() {
+  const custom = $("current-regimen").value === "custom";
+  const total = custom ? currentDailyMg($("custom-regimen").value.trim()) : null;
+  const high = total !== null && total > 40;
+  $("confirm-high-box").hidden = !high;
+  if (high) $("confirm-high-text").textContent = `I confirm that the patient takes ${fmt(total, 1)} mg/day, more than 40 mg/day (replacement rarely exceeds 30 mg/day).`;
+  else $("confirm-high").checked = false;
+}
+
 function currentRegimen() {
   const v = $("current-regimen").value;
   if (v !== "custom") return v;
@@ -236,11 +260,28 @@ function requestBody() {
     if ($(id).value.trim() === "" || !Number.isFinite(body[f])) throw new FieldError(f, "enter a number");
   }
   if (!body.dose_times.length) throw new FieldError("dose_times", "enter at least one time, for example 08:00,14:00,20:00");
-  const params = changedParams();
+  const params = patientParams();
   if (Object.keys(params).length) body.params = params;
-  const measurements = parseMeasurements();
-  if (measurements.length) body.measurements = measurements;
+  if ($("confirm-high").checked && !$("confirm-high-box").hidden) body.confirm_high_regimen = true;
   return body;
+}
+
+// The two key numbers as typed: a number that is not positive is refused at its field, never
+// replaced by the preset's value; the server checks the bounds.
+function checkKeyFields() {
+  const h = $("half-life").value.trim();
+  if (h === "" || !Number.isFinite(Number(h)) || Number(h) <= 0) {
+    throw new FieldError("params.w3", `“${h}”: enter the cortisol half-life in hours, a positive number (hydrocortisone in people: 1.2–2.1 h)`);
+  }
+  const r = $("rise").value.trim();
+  if (r === "" || !Number.isFinite(Number(r)) || Number(r) <= 0) {
+    throw new FieldError("params.kappa", `“${r}”: enter the rise per 10 mg in ${unit.label}, a positive number`);
+  }
+}
+
+function patientParams() {
+  checkKeyFields();
+  return changedParams();
 }
 
 // ---------- errors at their field ----------
@@ -335,12 +376,20 @@ function clearResults() {
   $("results").hidden = true;
   $("stale").hidden = true;
   $("results").classList.remove("stale");
+  $("empty-state").hidden = !$("now").hidden;
 }
 
 function markStale() {
   if (!last) return;
   $("stale").hidden = false;
   $("results").classList.add("stale");
+  setPrintable(false);
+}
+
+// Out-of-date results cannot be printed or downloaded.
+function setPrintable(ok) {
+  for (const id of ["print", "print-handout", "download-handout", "export-schedule", "export-curves"]) $(id).disabled = !ok;
+  $("handout-status").textContent = ok ? "" : "The results are out of date: press “Recommend doses” again before printing.";
 }
 
 // ---------- results ----------
@@ -351,7 +400,7 @@ function renderWarnings(r) {
   const all = (r.overrides ?? []).concat(r.warnings);
   if (!all.length) return;
   const ul = el("ul");
-  for (const w of all) ul.append(el("li", { text: inUnit(w) }));
+  for (const w of [...new Set(all.map(pageWarning))]) ul.append(el("li", { text: w }));
   box.append(el("div", { class: "warning", role: "alert" }, el("strong", { text: "Warnings" }), ul));
 }
 
@@ -387,37 +436,20 @@ function renderSchedule(r) {
 function renderComparison(r) {
   const tbody = $("comparison").querySelector("tbody");
   tbody.replaceChildren();
-  const rows = [{ label: "Recommended (MPC)", daily_total_mg: r.days_summary.map((d) => d.total_mg).reduce((a, b) => a + b, 0) / r.days, metrics: r.metrics, clinical: r.clinical }]
+  const rows = [{ name: "plan", label: "Recommended (MPC)", daily_total_mg: r.days_summary.map((d) => d.total_mg).reduce((a, b) => a + b, 0) / r.days, metrics: r.metrics, clinical: r.clinical }]
     .concat(r.comparison);
   const nr = presets.normal_ranges.cortisol_ug_dl;
   $("comparison").querySelector("thead th:nth-child(4)").textContent = `Time in ${inUnit(`${nr[0]}–${nr[1]} µg/dL`)}`;
   for (const c of rows) {
     const m = c.metrics;
-    tbody.append(el("tr", {},
-      el("td", { text: c.label }),
+    tbody.append(el("tr", { class: c.name !== "plan" && isCurrent(c) ? "current" : "" },
+      el("td", { text: c.name !== "plan" && isCurrent(c) ? `${c.label}: what they take now` : c.label }),
       el("td", { class: "num", text: fmt(c.daily_total_mg, 1) }),
       el("td", { class: "num", text: fmt(toUnit(m.rmse_ug_dl), unit.digits + 1) }),
       el("td", { class: "num", text: `${fmt(100 * m.time_in_range, 0)} %` }),
       el("td", { class: "num", text: `${fmt(100 * c.clinical.waking_time_below_3, 1)} %` }),
       el("td", { class: "num", text: `${fmt(100 * c.clinical.time_above_zone, 0)} %` }),
       el("td", { class: "num", text: `${fmt(toUnit(m.min_cortisol_ug_dl), unit.digits)}–${fmt(toUnit(m.max_cortisol_ug_dl), unit.digits)}` })));
-  }
-  const box = $("measured");
-  box.replaceChildren();
-  if (r.measurements) {
-    const m = r.measurements;
-    const t = el("table", { class: "schedule" },
-      el("thead", {}, el("tr", {}, ...["Day", "Time", "Measured", "Predicted"].map((h) => el("th", { scope: "col", text: h })))));
-    const b = el("tbody");
-    for (const p of m.points) {
-      b.append(el("tr", {}, el("td", { text: `Day ${p.day}` }), el("td", { text: p.clock }),
-        el("td", { class: "num", text: cort(p.measured_ug_dl) }),
-        el("td", { class: "num", text: cort(p.predicted_ug_dl) })));
-    }
-    t.append(b);
-    box.append(el("h2", { text: "Measured cortisol" }),
-      el("p", { text: `Compared with ${m.compared_with}: mean difference (measured − predicted) ` +
-        `${cort(m.mean_difference_ug_dl, 1)}, RMS ${cort(m.rmse_ug_dl, 1)}.` }), el("div", { class: "table-wrap" }, t));
   }
   const ul = $("assumptions");
   ul.replaceChildren();
@@ -426,7 +458,7 @@ function renderComparison(r) {
 
 // ---------- charts ----------
 
-const COLORS = { dose: "#1f5fbf", mpc: "#1f5fbf", goal: "#2a7d34", hc20: "#b8650f", hc25: "#a63d40", measured: "#000" };
+const COLORS = { dose: "#1f5fbf", mpc: "#1f5fbf", goal: "#2a7d34", hc20: "#b8650f", hc25: "#a63d40", current: "#6a3d9a", measured: "#000" };
 
 function dayClock(h) {
   const day = Math.floor(h / 24) + 1;
@@ -469,8 +501,15 @@ function seriesOn(t, curve, key) {
   return out;
 }
 
+// Whether comparison row `c` is the regimen the patient takes now.
+function isCurrent(c) {
+  const spec = lastBody?.current_regimen ?? "hc20";
+  return c.name === "current" || c.name === spec;
+}
+
 function regimenLabel(c) {
-  return c.name === "hc20" ? "20 mg/day" : c.name === "hc25" ? "25 mg/day" : c.label;
+  const base = c.name === "hc20" ? "20 mg/day" : c.name === "hc25" ? "25 mg/day" : `${fmt(c.daily_total_mg, 1)} mg/day`;
+  return isCurrent(c) ? `${base}, what they take now` : base;
 }
 
 function chartWidth(target) {
@@ -505,17 +544,8 @@ function makeChart(target, title, unitLabel, key, range, r, isCortisol) {
   }
   for (const c of r.comparison) {
     data.push(seriesOn(tr.t_min, c.trajectory, key).map(conv));
-    series.push({ label: regimenLabel(c), stroke: COLORS[c.name] ?? "#888", width: 1, value });
-  }
-  if (isCortisol && r.measurements) {
-    const pts = th.map(() => null);
-    for (const p of r.measurements.points) {
-      let best = 0;
-      for (let i = 0; i < tr.t_min.length; i++) if (Math.abs(tr.t_min[i] - p.t_min) < Math.abs(tr.t_min[best] - p.t_min)) best = i;
-      pts[best] = conv(p.measured_ug_dl);
-    }
-    data.push(pts);
-    series.push({ label: "Measured", stroke: COLORS.measured, width: 0, paths: () => null, points: { show: true, size: 8, fill: COLORS.measured }, value });
+    const now = isCurrent(c);
+    series.push({ label: regimenLabel(c), stroke: now ? COLORS.current : COLORS[c.name] ?? "#888", width: now ? 2 : 1, dash: now ? undefined : [2, 3], value });
   }
   const [lo, hi] = [range[0] * scale, range[1] * scale];
   const axes = [
@@ -632,13 +662,14 @@ function renderAll(r) {
   $("results").hidden = false;
   $("print-header").textContent =
     `Patient model: ${r.patient}${planFit ? ", fitted to the measured values" : Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
-    `goal: ${inUnit(r.goal.description)}; hpa ${r.hpa_version}; printed ${new Date().toLocaleString()}`;
+    `takes now: ${regimenWords(lastBody?.current_regimen ?? "hc20")}; goal: ${inUnit(r.goal.description)}; hpa ${r.hpa_version}; printed ${new Date().toLocaleString()}`;
   renderWarnings(r);
   renderFittedNote();
   renderSchedule(r);
   renderComparison(r);
   renderCharts(r);
   renderHandout(r);
+  $("empty-state").hidden = true;
 }
 
 // ---------- fitting the patient to the measured values (POST /api/fit) ----------
@@ -652,32 +683,48 @@ const COLORS_FIT = { fitted: "#1f5fbf", band: "rgba(31, 95, 191, 0.16)", populat
 
 // The fit's request: the form's patient, the current regimen as the history, and the measured
 // values in the unit they were typed in (nmol/L is sent as nmol/L, never converted here).
-function fitBody() {
+// The measured values in the unit they were typed in (nmol/L is sent as nmol/L, never converted
+// here), so the server's unit checks see what the physician typed.
+function typedMeasurements() {
   const key = unit.factor === 1 ? "cortisol_ug_dl" : "cortisol_nmol_l";
-  const measurements = measurementLines().map((m) => ({ day: m.day, clock: m.clock, [key]: m.value }));
-  if (!measurements.length) {
-    throw new FieldError("measurements", `enter the measured day curve to fit, one value per line: “day, HH:MM, value in ${unit.label}”`);
-  }
-  const regimen = currentRegimen();
-  if (regimen === "none") {
-    throw new FieldError("current_regimen", "fitting needs the hydrocortisone the measured values were taken on; choose it here");
-  }
-  const body = { patient: $("patient").value, dose_model: $("dose-model").value, regimen, measurements };
-  const params = changedParams();
+  return measurementLines().map((m) => ({ day: m.day, clock: m.clock, [key]: m.value }));
+}
+
+// The history on the current regimen both "What they take now" and the fit read: the form's
+// patient, the regimen, the measured values (days on the regimen) and its length in days.
+function historyBody() {
+  const measurements = typedMeasurements();
+  const body = { patient: $("patient").value, dose_model: $("dose-model").value, regimen: currentRegimen(), measurements };
+  const params = patientParams();
   if (Object.keys(params).length) body.params = params;
   const d = $("fit-days").value.trim();
   if (d !== "") {
     const n = Number(d);
     if (!Number.isInteger(n) || n < 1) throw new FieldError("fit_days", `“${d}” is not a whole number of days; enter for example 7, or leave it empty`);
     body.days = n;
+  } else {
+    body.days = measurements.length ? Math.max(...measurements.map((m) => m.day)) : 7;
   }
+  return body;
+}
+
+// The fit's request: the history, which needs measured values and hydrocortisone.
+function fitBody() {
+  const body = historyBody();
+  if (!body.measurements.length) {
+    throw new FieldError("measurements", `enter the measured day curve to fit, one value per line: “day, HH:MM, value in ${unit.label}”`);
+  }
+  if (body.regimen === "none") {
+    throw new FieldError("current_regimen", "fitting needs the hydrocortisone the measured values were taken on; choose it here");
+  }
+  if ($("confirm-high").checked && !$("confirm-high-box").hidden) body.confirm_high_regimen = true;
   return body;
 }
 
 // The page's field for a field path of /api/fit.
 function fitField(field) {
   const head = field.split(/[.[]/)[0];
-  if (head === "days") return "fit_days";
+  if (head === "days" || head === "sample_min") return "fit_days";
   if (head === "regimen" || head === "doses") return "current_regimen";
   if (["fit", "assay_cv", "initial", "seed"].includes(head)) return "fit";
   return field;
@@ -691,6 +738,36 @@ function clearFit() {
   $("fit-result").hidden = true;
 }
 
+// POST a JSON body; the answer's JSON, or an error in plain words when the server is down or
+// answers something that is not the API's JSON (a gateway's HTML page).
+async function postJson(path, body, signal) {
+  let resp;
+  try {
+    resp = await fetch(path, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body), signal });
+  } catch (e) {
+    if (e.name === "AbortError") throw e;
+    throw new Error("the hpa server does not answer. Check that it is still running (the window where “hpa serve” was started), then try again");
+  }
+  const text = await resp.text();
+  let r = null;
+  try { r = JSON.parse(text); } catch (e) { r = null; }
+  if (r === null || typeof r !== "object" || (!resp.ok && typeof r.error !== "string")) {
+    throw new Error(`the server answered with an error page (HTTP ${resp.status}${resp.statusText ? ` ${resp.statusText}` : ""}) instead of a result. Try again; if it happens again, restart hpa serve`);
+  }
+  return { ok: resp.ok, r };
+}
+
+// A status line that counts the seconds while a computation runs; returns its stop function.
+function progress(id, text, expected) {
+  const t0 = performance.now();
+  const tick = () => setStatus(`${text} ${Math.floor((performance.now() - t0) / 1000)} s so far${expected ? ` (${expected})` : ""}.`, false, id);
+  tick();
+  const timer = setInterval(tick, 500);
+  return () => { clearInterval(timer); return (performance.now() - t0) / 1000; };
+}
+
+let fitAbort = null;
+
 async function runFit() {
   clearFieldErrors();
   clearFit();
@@ -698,19 +775,18 @@ async function runFit() {
   try {
     body = fitBody();
   } catch (e) {
-    if (e instanceof FieldError) showFieldError(e.field, e.message, FIT_STATUS);
+    if (e instanceof FieldError) showFieldError(e.field.startsWith("params") ? e.field : fitField(e.field), e.message, FIT_STATUS);
     else setStatus(`Not fitted: ${e.message}`, true, "fit-status");
     return;
   }
-  setStatus("Fitting the patient to the measured values…", false, "fit-status");
   $("fit").disabled = true;
-  const t0 = performance.now();
+  $("fit-cancel").hidden = false;
+  fitAbort = new AbortController();
+  const stop = progress("fit-status", "Fitting the patient to the measured values…", "a fit takes 2–10 s");
   try {
-    const resp = await fetch("/api/fit", {
-      method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body),
-    });
-    const r = await resp.json();
-    if (!resp.ok) {
+    const { ok, r } = await postJson("/api/fit", body, fitAbort.signal);
+    const secs = stop();
+    if (!ok) {
       if (r.field) showFieldError(fitField(r.field), r.error, FIT_STATUS);
       else setStatus(`Not fitted: ${inUnit(r.error)}`, true, "fit-status");
       return;
@@ -718,11 +794,14 @@ async function runFit() {
     lastFit = r;
     lastFitBody = body;
     renderFit(r);
-    setStatus(`Fitted to ${r.n_measurements} values in ${((performance.now() - t0) / 1000).toFixed(1)} s.`, false, "fit-status");
+    setStatus(`Fitted to ${r.n_measurements} values in ${secs.toFixed(1)} s.`, false, "fit-status");
   } catch (e) {
-    setStatus(`Not fitted: ${e.message}`, true, "fit-status");
+    stop();
+    setStatus(e.name === "AbortError" ? "Fit cancelled." : `Not fitted: ${e.message}.`, e.name !== "AbortError", "fit-status");
   } finally {
+    fitAbort = null;
     $("fit").disabled = false;
+    $("fit-cancel").hidden = true;
   }
 }
 
@@ -767,8 +846,25 @@ function regimenWords(spec) {
   return named ? `${named.daily_total_mg} mg/day (${spec})` : `“${spec}”`;
 }
 
+// A fit outside the published kinetics: shown with its likely causes, and planning on it needs
+// the physician's explicit acknowledgement.
+function renderImplausible(r) {
+  const box = $("fit-implausible");
+  const reasons = r.implausible ?? [];
+  box.replaceChildren();
+  box.hidden = !reasons.length;
+  $("fit-ack-box").hidden = !reasons.length;
+  $("fit-ack").checked = false;
+  $("use-fit").disabled = reasons.length > 0;
+  if (!reasons.length) return;
+  const ul = el("ul");
+  for (const w of reasons) ul.append(el("li", { text: inUnit(w) }));
+  box.append(el("strong", { text: "This fit is implausible" }), ul);
+}
+
 function renderFit(r) {
   $("fit-result").hidden = false;
+  renderImplausible(r);
   const warn = $("fit-warnings");
   warn.replaceChildren();
   const words = r.warnings.map(plainFitWarning);
@@ -901,6 +997,132 @@ function renderFittedNote() {
     `${regimenWords(planFit.body.regimen)}. It starts from that regimen.${spread} “Recommend doses” plans for the model as entered again.`;
 }
 
+// ---------- what the patient takes now (POST /api/simulate) ----------
+
+let lastNow = null;
+let nowChart = null;
+const NOW_STATUS = { id: "now-status", prefix: "Not simulated" };
+
+function clearNow() {
+  lastNow = null;
+  if (nowChart) nowChart.destroy();
+  nowChart = null;
+  $("now").hidden = true;
+  $("empty-state").hidden = !$("results").hidden;
+}
+
+// The current regimen simulated over the days on it, with the measured values against it.
+async function runNow() {
+  clearFieldErrors();
+  let body;
+  try {
+    body = historyBody();
+  } catch (e) {
+    clearNow();
+    if (e instanceof FieldError) showFieldError(e.field.startsWith("params") ? e.field : fitField(e.field), e.message, NOW_STATUS);
+    else setStatus(`Not simulated: ${e.message}`, true, "now-status");
+    return;
+  }
+  body.sample_min = 5;
+  $("simulate-now").disabled = true;
+  const stop = progress("now-status", "Simulating what the patient takes now…");
+  try {
+    const { ok, r } = await postJson("/api/simulate", body);
+    const secs = stop();
+    if (!ok) {
+      clearNow();
+      if (r.field) showFieldError(fitField(r.field), r.error, NOW_STATUS);
+      else setStatus(`Not simulated: ${inUnit(r.error)}`, true, "now-status");
+      return;
+    }
+    lastNow = { r, body };
+    renderNow();
+    setStatus(`Simulated in ${secs.toFixed(1)} s: shown under “What the patient takes now”.`, false, "now-status");
+    $("now").scrollIntoView({ block: "start" });
+  } catch (e) {
+    stop();
+    clearNow();
+    setStatus(`Not simulated: ${e.message}.`, true, "now-status");
+  } finally {
+    $("simulate-now").disabled = false;
+  }
+}
+
+function renderNow() {
+  if (!lastNow) return;
+  const { r, body } = lastNow;
+  $("now").hidden = false;
+  $("empty-state").hidden = true;
+  const total = r.daily_totals_mg[r.daily_totals_mg.length - 1] ?? 0;
+  $("now-summary").textContent =
+    `${regimenWords(body.regimen)} for ${r.days} day${r.days > 1 ? "s" : ""} from an untreated start (day 1 is the regimen's first day), ` +
+    `${mg(total)} on the last day; patient ${r.patient}, ${r.dose_model} dose model.`;
+  const warn = $("now-warnings");
+  warn.replaceChildren();
+  if (r.warnings.length) {
+    const ul = el("ul");
+    for (const w of r.warnings) ul.append(el("li", { text: pageWarning(w) }));
+    warn.append(el("div", { class: "warning", role: "alert" }, el("strong", { text: "Warnings" }), ul));
+  }
+  renderNowChart(r);
+  renderNowMeasured(r);
+}
+
+function renderNowChart(r) {
+  const tr = r.trajectory;
+  const conv = (v) => (v === null || v === undefined ? null : v * unit.factor);
+  const th = tr.t_min.map((t) => t / 60);
+  const pts = th.map(() => null);
+  for (const p of r.measurements?.points ?? []) pts[nearest(tr.t_min, p.t_min)] = conv(p.measured_ug_dl);
+  const value = (u, v) => (v === null || v === undefined ? "–" : `${v.toFixed(unit.digits + 1)} ${unit.label}`);
+  const nr = presets.normal_ranges.cortisol_ug_dl;
+  const [lo, hi] = [nr[0] * unit.factor, nr[1] * unit.factor];
+  const target = $("chart-now");
+  target.replaceChildren();
+  target.setAttribute("aria-label", "Chart: predicted cortisol on the current regimen with the measured values; described below");
+  if (nowChart) nowChart.destroy();
+  nowChart = new uPlot({
+    title: `Cortisol on what the patient takes now (${unit.label})`,
+    width: chartWidth(target), height: 240,
+    cursor: { drag: { x: true, y: false } },
+    scales: { x: { time: false }, y: { range: (u, min, max) => [0, Math.max(hi * 1.08, (max ?? hi) * 1.05)] } },
+    axes: [
+      { values: (u, vals) => vals.map((v) => (v % 24 === 0 ? `day ${v / 24 + 1}` : clockOf(v * 60))), incrs: [1, 2, 3, 6, 12, 24, 48, 72] },
+      { label: unit.label, size: 56 },
+    ],
+    series: [
+      { label: "time", value: (u, v) => (v === null ? "–" : dayClock(v)) },
+      { label: "What they take now", stroke: COLORS.current, width: 2, value },
+      { label: "Measured", stroke: COLORS.measured, width: 0, paths: () => null, points: { show: true, size: 8, fill: COLORS.measured }, value },
+    ],
+    plugins: [bandPlugin(lo, hi, `normal ${fmt(lo, unit.digits)}–${fmt(hi, unit.digits)} ${unit.label}`)],
+  }, [th, tr.cortisol.map(conv), pts], target);
+  window.hpaNowChart = nowChart; // for the end-to-end test
+  const from = r.days > 1 ? (r.days - 1) * 1440 : 0;
+  const [a, b] = span(tr.t_min, tr.cortisol, from);
+  const m = r.measurements;
+  $("chart-now-text").textContent =
+    `On day ${r.days} of the regimen the model's cortisol ranges from ${cort(a)} to ${cort(b)} (normal range ${inUnit(`${nr[0]}–${nr[1]} µg/dL`)}).` +
+    (m ? ` ${m.points.length} measured values are drawn as points on this curve.` : " No measured values were typed.");
+}
+
+function renderNowMeasured(r) {
+  const box = $("now-measured");
+  box.replaceChildren();
+  const m = r.measurements;
+  if (!m) return;
+  const t = el("table", { class: "schedule", id: "now-table" },
+    el("thead", {}, el("tr", {}, ...["Day on the regimen", "Time", "Measured", "Model"].map((h) => el("th", { scope: "col", text: h })))));
+  const b = el("tbody");
+  for (const p of m.points) {
+    b.append(el("tr", {}, el("td", { text: `Day ${p.day}` }), el("td", { text: p.clock }),
+      el("td", { class: "num", text: cort(p.measured_ug_dl) }), el("td", { class: "num", text: cort(p.predicted_ug_dl) })));
+  }
+  t.append(b);
+  box.append(el("p", { text: `Measured against the model on this regimen: mean difference (measured − model) ` +
+    `${cort(m.mean_difference_ug_dl, 1)}, RMS ${cort(m.rmse_ug_dl, 1)}.` }), el("div", { class: "table-wrap" }, t));
+}
+
 // ---------- exports ----------
 
 function download(name, text, type = "text/csv") {
@@ -937,6 +1159,7 @@ async function recommend(ev) {
 }
 
 // Ask for a plan: for the model as entered, or (`forFit`) for the last fitted patient.
+// Ask for a plan: for the model as entered, or (`forFit`) for the last fitted patient.
 async function runRecommend(forFit) {
   clearFieldErrors();
   let body;
@@ -950,15 +1173,15 @@ async function runRecommend(forFit) {
     else setStatus(`Not computed: ${e.message}`, true);
     return;
   }
-  setStatus(fitCtx ? "Computing the recommendation for the fitted patient…" : "Computing the recommendation…");
+  const button = $(fitCtx ? "use-fit" : "recommend");
+  button.disabled = true;
   $("recommend").disabled = true;
-  const t0 = performance.now();
+  let failed = false;
+  const stop = progress("status", fitCtx ? "Computing the recommendation for the fitted patient…" : "Computing the recommendation…");
   try {
-    const resp = await fetch("/api/recommend", {
-      method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body),
-    });
-    const r = await resp.json();
-    if (!resp.ok) {
+    const { ok, r } = await postJson("/api/recommend", body);
+    const secs = stop();
+    if (!ok) {
       clearResults();
       if (r.field) showFieldError(r.field, r.error);
       else setStatus(`Not computed: ${inUnit(r.error)}`, true);
@@ -969,15 +1192,28 @@ async function runRecommend(forFit) {
     planFit = fitCtx;
     $("stale").hidden = true;
     $("results").classList.remove("stale");
+    setPrintable(true);
     renderAll(r);
     savePatientLocally();
-    setStatus(`Done in ${((performance.now() - t0) / 1000).toFixed(1)} s.`);
+    setStatus(`Done in ${secs.toFixed(1)} s.`);
+    showPlan();
   } catch (e) {
+    stop();
     clearResults();
-    setStatus(`Not computed: ${e.message}`, true);
+    setStatus(`Not computed: ${e.message}.`, true);
+    failed = true;
   } finally {
     $("recommend").disabled = false;
+    $("use-fit").disabled = !!lastFit && (lastFit.implausible ?? []).length > 0 && !$("fit-ack").checked;
+    if (failed) button.focus();
   }
+}
+
+// The schedule with its warnings and overrides in view, and the focus on it.
+function showPlan() {
+  const block = $("plan-block");
+  block.scrollIntoView({ block: "start" });
+  block.focus({ preventScroll: true });
 }
 
 // ---------- the patient's handout ----------
@@ -994,6 +1230,8 @@ body { font: 15px/1.5 system-ui, -apple-system, "Segoe UI", sans-serif; color: #
 .handout .who span { border-bottom: 1px solid #999; display: inline-block; min-width: 8em; }
 .handout .emergency { border: 2px solid #b00020; padding: 6px 12px; border-radius: 4px; }
 .handout .small { font-size: 12.5px; color: #444; }
+.handout ul { padding-left: 20px; }
+.handout li { margin: 3px 0; }
 `;
 
 function escapeHtml(s) {
@@ -1047,6 +1285,47 @@ function currentDailyMg(spec) {
   return doses.every(Number.isFinite) ? doses.reduce((a, b) => a + b, 0) : null;
 }
 
+// The clinic's settings of the handout (remembered on this computer).
+function clinicSettings() {
+  const num = (id, dflt) => { const v = Number($(id).value); return $(id).value.trim() !== "" && Number.isFinite(v) ? v : dflt; };
+  return {
+    phone: $("handout-phone").value.trim(), emergency: $("handout-emergency").value.trim(),
+    fever2: num("handout-fever2", 38), fever3: num("handout-fever3", 39),
+  };
+}
+
+// The warnings and overrides of a plan, each once.
+function planWarnings(r) {
+  return [...new Set((r.overrides ?? []).concat(r.warnings).map(pageWarning))];
+}
+
+// What the plan was based on, in the patient's words.
+function basisLine(r) {
+  if (planFit) {
+    return `This plan was worked out from your own cortisol measurements (${planFit.fit.n_measurements} blood tests on ${escapeHtml(regimenWords(planFit.body.regimen))}), with hpa, a research tool that fits a model of the body to them.`;
+  }
+  return `This plan was worked out with hpa, a research tool, from a model of the body (“${escapeHtml(r.patient)}”), not from measurements of you.`;
+}
+
+function sickDayHtml(r, usual) {
+  const c = clinicSettings();
+  const times = (k) => usual.length ? ` (for example ${usual.map((s) => `${mg(k * s.dose_mg)} instead of ${mg(s.dose_mg)} at ${s.clock}`).join(", ")})` : "";
+  const emergency = c.emergency ? `<strong>${escapeHtml(c.emergency)}</strong>` : "the local emergency number: ________";
+  const phone = c.phone ? `<strong>${escapeHtml(c.phone)}</strong>` : "________";
+  const primary = String(r.patient).startsWith("primary");
+  return `<h2>When you are ill (sick-day rules)</h2>
+<ul>
+<li><strong>Fever of ${escapeHtml(fmt(c.fever2, 1))} °C or more, or ill enough to stay in bed:</strong> take <strong>double</strong> each dose${escapeHtml(times(2))} until you are well again (usually 2–3 days), then go back to your usual doses.</li>
+<li><strong>Fever of ${escapeHtml(fmt(c.fever3, 1))} °C or more, or a severe illness:</strong> take <strong>three times</strong> each dose${escapeHtml(times(3))}, and call the clinic.</li>
+<li><strong>Call the clinic</strong> (${phone}) if you have been ill for more than 24–48 hours, if you are not getting better on the extra doses, or before you change your doses for any other reason.</li>
+<li><strong>Operations, dental work under anaesthesia, childbirth, strenuous exercise:</strong> you need extra hydrocortisone; ask the clinic for your plan beforehand and show your steroid emergency card.</li>
+<li><strong>A missed dose:</strong> take it as soon as you remember, then carry on with the next dose at its usual time. Never stop your hydrocortisone suddenly.</li>
+${primary ? "<li><strong>Fludrocortisone:</strong> if you take fludrocortisone, keep taking it as usual every day; it is not doubled on sick days.</li>\n" : ""}<li>Always carry your <strong>steroid emergency card</strong> and wear a <strong>medical-alert bracelet or necklace</strong>, and keep your emergency injection kit with you.</li>
+</ul>
+<div class="emergency"><p><strong>Emergency:</strong> if you are <strong>vomiting or have diarrhoea</strong>, cannot keep your tablets down, or feel very weak, faint or confused: inject your <strong>emergency hydrocortisone, 100 mg, into the muscle of the outer thigh</strong> at once, call ${emergency}, and go to hospital, <strong>even if you feel better after the injection</strong>. Say that you have adrenal insufficiency and show your card.</p></div>
+<p class="small">Sick-day rules after Simpson et al. 2020 (Clin Med, “Guidance for the prevention and emergency management of adult patients with adrenal insufficiency”) and the Endocrine Society guideline (Bornstein et al. 2016); the fever thresholds are the clinic's.</p>`;
+}
+
 function handoutHtml(r) {
   const name = $("handout-name").value.trim();
   const prescriber = $("handout-prescriber").value.trim();
@@ -1056,9 +1335,6 @@ function handoutHtml(r) {
   const differing = [];
   for (let d = 1; d <= r.days; d++) if (dayKey(r, d) !== dayKey(r, typical)) differing.push(d);
   const usual = dayDoses(r, typical);
-  const doubled = usual.length
-    ? ` (for example ${usual.map((s) => `${mg(2 * s.dose_mg)} instead of ${mg(s.dose_mg)} at ${s.clock}`).join(", ")})`
-    : "";
   let changes;
   const nowMg = currentDailyMg(lastBody?.current_regimen);
   const planMg = usual.reduce((a, x) => a + x.dose_mg, 0);
@@ -1072,22 +1348,23 @@ function handoutHtml(r) {
     if (differing.includes(1) && r.settings.start === "current_regimen") {
       changes = `${replaces}<p>The first day is the change-over from your present tablets.</p>${changes}`;
     }
+    const lastDiffering = Math.max(...differing);
+    if (lastDiffering < r.days) changes += `<p>From day ${lastDiffering + 1} on, take the “every day” doses above.</p>`;
   }
+  const notes = planWarnings(r);
+  const notesHtml = notes.length
+    ? `<h2>Points your doctor checked for this plan</h2><ul class="notes">${notes.map((w) => `<li>${escapeHtml(w)}</li>`).join("")}</ul>` : "";
   return `<div class="handout">
 <h1>Your hydrocortisone plan</h1>
-<div class="who">${field("Name or ID", name)}${field("Prescribed by", prescriber)}${field("Date", date)}</div>
+<div class="who">${field("Name or ID", name)}${field("Prescribed by", prescriber)}${field("Date", date)}${field("Clinic phone", clinicSettings().phone)}</div>
 <h2>Every day</h2>
-<p>Take your hydrocortisone tablets at these times. Tablets can be halved along the score line.</p>
+<p>Take your hydrocortisone tablets at these times, every day. Tablets can be halved along the score line.</p>
 ${doseTable(r, typical)}
 <h2>The first day${r.days > 1 ? " and the days after" : ""}</h2>
 ${changes}
-<h2>When you are ill (sick-day rules)</h2>
-<ul>
-<li><strong>Fever, flu, an infection, or ill enough to stay in bed:</strong> take <strong>double</strong> each dose${escapeHtml(doubled)} until you are well again, and tell your doctor.</li>
-<li>Never stop your hydrocortisone suddenly, and carry your steroid emergency card.</li>
-</ul>
-<div class="emergency"><p><strong>Emergency:</strong> if you are vomiting or cannot keep your tablets down, or you feel very weak, faint or confused, inject your <strong>emergency hydrocortisone (100 mg)</strong> at once and call an ambulance (112 or 911). Say that you have adrenal insufficiency.</p></div>
-<p class="small">This plan was worked out with hpa, a research tool that computes doses from a model of the body, not from measurements of you. It is not medical advice and is valid only when your doctor has checked it. If anything is unclear, ask your doctor.</p>
+${sickDayHtml(r, usual)}
+${notesHtml}
+<p class="small basis">${basisLine(r)} It is not medical advice and is valid only when your doctor has checked it. If anything is unclear, ask your doctor.</p>
 <p class="small">Prescriber's signature: ______________________</p>
 </div>`;
 }
@@ -1097,14 +1374,14 @@ function renderHandout(r) {
 }
 
 function printHandout() {
-  if (!last) return;
+  if (!last || !$("stale").hidden) return;
   renderHandout(last);
   document.body.classList.add("print-handout");
   window.print();
 }
 
 function downloadHandout() {
-  if (!last) return;
+  if (!last || !$("stale").hidden) return;
   const title = `Hydrocortisone plan${$("handout-name").value.trim() ? ` for ${$("handout-name").value.trim()}` : ""}`;
   const doc = `<!doctype html>\n<html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1">` +
     `<title>${escapeHtml(title)}</title><style>${HANDOUT_CSS}</style></head><body>${handoutHtml(last)}</body></html>\n`;
@@ -1254,7 +1531,8 @@ async function init() {
       if (e.target.dataset.param === "w3") $("rise").value = r; else $("half-life").value = h;
     }
   });
-  $("current-regimen").addEventListener("change", () => { $("custom-regimen-box").hidden = $("current-regimen").value !== "custom"; });
+  $("current-regimen").addEventListener("change", () => { $("custom-regimen-box").hidden = $("current-regimen").value !== "custom"; updateHighRegimen(); });
+  $("custom-regimen").addEventListener("input", updateHighRegimen);
   $("days").max = String(presets.limits.max_days);
   $("days").value = String(presets.limits.default_days);
   $("max-dose").max = String(presets.limits.max_dose_mg);
@@ -1274,10 +1552,26 @@ async function init() {
   $("form").addEventListener("change", markStale);
   $("form").addEventListener("submit", recommend);
   $("fit").addEventListener("click", runFit);
+  $("fit-cancel").addEventListener("click", () => fitAbort?.abort());
+  $("fit-ack").addEventListener("change", () => { $("use-fit").disabled = !$("fit-ack").checked; });
+  $("simulate-now").addEventListener("click", runNow);
+  $("skip-link").addEventListener("click", (e) => { e.preventDefault(); $("recommend").scrollIntoView({ block: "center" }); $("recommend").focus(); });
+  for (const input of document.querySelectorAll("[data-clinic]")) {
+    try { const v = localStorage.getItem(`hpa.clinic.${input.dataset.clinic}`); if (v !== null) input.value = v; } catch (e) { /* storage may be off */ }
+    input.addEventListener("input", () => {
+      try { localStorage.setItem(`hpa.clinic.${input.dataset.clinic}`, input.value); } catch (e) { /* storage may be off */ }
+      if (last) renderHandout(last);
+    });
+  }
   $("use-fit").addEventListener("click", () => runRecommend(true));
   // A fit is for the inputs it was made from: changing one of them removes it.
   const fitInputs = new Set(["patient", "dose-model", "current-regimen", "custom-regimen", "measurements", "fit-days"]);
-  const clearFitOn = (e) => { if (lastFit && (fitInputs.has(e.target.id) || e.target.dataset?.param || ["half-life", "rise"].includes(e.target.id))) { clearFit(); setStatus("The fit was removed: its inputs changed. Press “Fit” again.", false, "fit-status"); } };
+  const clearFitOn = (e) => {
+    const input = fitInputs.has(e.target.id) || e.target.dataset?.param || ["half-life", "rise", "confirm-high"].includes(e.target.id);
+    if (!input) return;
+    if (lastFit) { clearFit(); setStatus("The fit was removed: its inputs changed. Press “Fit” again.", false, "fit-status"); }
+    if (lastNow) { clearNow(); setStatus("The simulation was removed: its inputs changed. Press “Simulate what they take now” again.", false, "now-status"); }
+  };
   $("form").addEventListener("input", clearFitOn);
   $("form").addEventListener("change", clearFitOn);
   $("unit").addEventListener("change", () => setUnit($("unit").value, true));

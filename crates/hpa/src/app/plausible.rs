@@ -1,0 +1,199 @@
+//! Clinical plausibility of what a physician types: the patient's two key numbers (cortisol
+//! half-life and rise per 10 mg), the daily total of the regimen the patient takes now, and a
+//! fitted patient against the published kinetics. A value outside the physical bounds is
+//! refused at its field; a fit outside the published range is reported with its likely causes,
+//! so an edge can ask for an explicit acknowledgement before planning on it.
+
+use hpa_core::num;
+
+use super::error::{Error, Field, Result};
+
+/// Cortisol half-life a typed patient may have [h]: from half an hour to twelve hours (the
+/// paper's presets have 6.2 h, hydrocortisone in people 1.2–2.1 h).
+pub const HALF_LIFE_BOUNDS_H: (f64, f64) = (0.5, 12.0);
+/// Rise per 10 mg a typed patient may have [µg/dL] (10 × kappa): the paper's 10, hydrocortisone's
+/// 25 (a 40-L volume); 2 and 50 are volumes of 200 L and 8 L.
+pub const RISE_PER_10_MG_BOUNDS_UG_DL: (f64, f64) = (2.0, 50.0);
+/// Published half-life of hydrocortisone in people [h] (docs/facts.md).
+pub const PUBLISHED_HALF_LIFE_H: (f64, f64) = (1.2, 2.1);
+/// 99 % range of the population's rise per 10 mg [µg/dL]: 25 µg/dL with a log-normal CV of 30 %
+/// (Mah et al. 2004), ± 2.576 σ.
+pub const POPULATION_RISE_99_UG_DL: (f64, f64) = (11.5, 54.5);
+/// A regimen the patient takes now above this daily total [mg/day] needs confirming:
+/// replacement rarely exceeds 30 mg/day.
+pub const CONFIRM_ABOVE_MG_PER_DAY: f64 = 40.0;
+
+fn half_life_h(w3_per_min: f64) -> f64 {
+    std::f64::consts::LN_2 / w3_per_min / 60.0
+}
+
+fn refuse(key: &str, message: String) -> Error {
+    Error::Parameter {
+        key: key.to_string(),
+        message,
+    }
+}
+
+/// The overrides `w3` and `kappa` of a typed patient, each within its bounds.
+pub fn check_key_overrides(overrides: &[(String, f64)]) -> Result<()> {
+    for (key, v) in overrides {
+        match key.as_str() {
+            "w3" => check_w3(*v)?,
+            "kappa" => check_kappa(*v)?,
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+fn check_w3(w3: f64) -> Result<()> {
+    let (lo, hi) = HALF_LIFE_BOUNDS_H;
+    if !(w3.is_finite() && w3 > 0.0) {
+        return Err(refuse(
+            "w3",
+            format!(
+                "w3 = {}: the cortisol half-life must be a positive number of hours, from {lo} to {hi} h",
+                num(w3)
+            ),
+        ));
+    }
+    let h = half_life_h(w3);
+    if !(lo..=hi).contains(&h) {
+        return Err(refuse(
+            "w3",
+            format!(
+                "a cortisol half-life of {} h (w3 = {} /min) is outside {lo}–{hi} h \
+                 (hydrocortisone in people: 1.2–2.1 h)",
+                num((h * 100.0).round() / 100.0),
+                num(w3)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn check_kappa(kappa: f64) -> Result<()> {
+    let (lo, hi) = RISE_PER_10_MG_BOUNDS_UG_DL;
+    let range = format!("{lo}–{hi} µg/dL");
+    if !(kappa.is_finite() && kappa > 0.0) {
+        return Err(refuse(
+            "kappa",
+            format!(
+                "kappa = {}: the rise per 10 mg must be a positive number, from {range}",
+                num(kappa)
+            ),
+        ));
+    }
+    let rise = 10.0 * kappa;
+    if !(lo..=hi).contains(&rise) {
+        return Err(refuse(
+            "kappa",
+            format!(
+                "a rise per 10 mg of {} µg/dL (kappa = {}) is outside {range}: measured peaks \
+                 after a 10 mg tablet are 14–22 µg/dL",
+                num((rise * 10.0).round() / 10.0),
+                num(kappa)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The regimen the patient takes now, `daily_mg` a day: above
+/// [`CONFIRM_ABOVE_MG_PER_DAY`] only when `confirmed`.
+pub fn check_current_daily(field: Field, daily_mg: f64, confirmed: bool) -> Result<()> {
+    if daily_mg > CONFIRM_ABOVE_MG_PER_DAY && !confirmed {
+        return Err(Error::setting(
+            field,
+            format!(
+                "{} mg/day is above {CONFIRM_ABOVE_MG_PER_DAY} mg/day, more than any replacement \
+                 regimen (rarely above 30 mg/day): check the doses, or confirm that the patient \
+                 takes them",
+                num(daily_mg)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Why a fitted patient (`w3` [1/min], `kappa` [µg/dL per mg], when fitted) is implausible:
+/// one sentence per quantity outside the published range, empty when both lie inside.
+pub fn fit_implausible(w3: Option<f64>, kappa: Option<f64>) -> Vec<String> {
+    let causes = "likely causes: the sample times, the day numbering (days count on the regimen \
+                  from its first day), the assay, or the cortisol unit";
+    let mut out = Vec::new();
+    if let Some(w3) = w3 {
+        let h = half_life_h(w3);
+        let (lo, hi) = PUBLISHED_HALF_LIFE_H;
+        if !(lo..=hi).contains(&h) {
+            out.push(format!(
+                "The fitted cortisol half-life, {} h, is outside the published {lo}–{hi} h of \
+                 hydrocortisone; {causes}.",
+                num((h * 100.0).round() / 100.0)
+            ));
+        }
+    }
+    if let Some(kappa) = kappa {
+        let rise = 10.0 * kappa;
+        let (lo, hi) = POPULATION_RISE_99_UG_DL;
+        if !(lo..=hi).contains(&rise) {
+            out.push(format!(
+                "The fitted rise per 10 mg, {} µg/dL, is outside the 99 % range of the population \
+                 ({lo}–{hi} µg/dL); {causes}.",
+                num((rise * 10.0).round() / 10.0)
+            ));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn typed_half_life_and_rise_are_bounded() {
+        let w3 = |h: f64| std::f64::consts::LN_2 / (h * 60.0);
+        assert!(check_key_overrides(&[("w3".into(), w3(1.6)), ("kappa".into(), 2.5)]).is_ok());
+        for (k, v) in [
+            ("w3", 0.0),
+            ("w3", w3(30.0)),
+            ("w3", w3(0.2)),
+            ("kappa", -0.5),
+            ("kappa", 6.1),
+        ] {
+            let e = check_key_overrides(&[(k.into(), v)]).unwrap_err();
+            assert!(
+                matches!(e, Error::Parameter { ref key, .. } if key == k),
+                "{k}={v}: {e}"
+            );
+        }
+        let e = check_key_overrides(&[("w3".into(), w3(30.0))]).unwrap_err();
+        assert!(e.to_string().contains("half-life of 30 h"), "{e}");
+        assert!(check_key_overrides(&[("k0".into(), 1e9)]).is_ok());
+    }
+
+    #[test]
+    fn a_high_current_regimen_needs_confirming() {
+        assert!(check_current_daily(Field::StartRegimen, 40.0, false).is_ok());
+        let e = check_current_daily(Field::StartRegimen, 110.0, false).unwrap_err();
+        assert!(
+            e.to_string().contains("110 mg/day is above 40 mg/day"),
+            "{e}"
+        );
+        assert!(check_current_daily(Field::StartRegimen, 110.0, true).is_ok());
+    }
+
+    #[test]
+    fn a_fit_outside_the_published_range_is_named() {
+        let w3 = |h: f64| std::f64::consts::LN_2 / (h * 60.0);
+        assert!(fit_implausible(Some(w3(1.6)), Some(2.0)).is_empty());
+        let v = fit_implausible(Some(w3(6.66)), Some(55.0));
+        assert_eq!(v.len(), 2);
+        assert!(
+            v[0].contains("6.66 h") && v[0].contains("day numbering"),
+            "{v:?}"
+        );
+        assert!(v[1].contains("550 µg/dL"), "{v:?}");
+    }
+}
