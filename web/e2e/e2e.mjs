@@ -3,9 +3,15 @@
 // Loads the page, checks its safe defaults, an empty goal and a bad field, asks for a
 // recommendation, checks the schedule table, the three charts (drawn, hover values, text
 // alternatives), the exports, the clinician's print and the patient's handout, saving and
-// reopening a patient, the nmol/L unit, keyboard-only use and a 390-px phone, and that the page
-// asked nothing of any other host (no CDN). Exits non-zero on the first failed check. Saves the
-// screenshot given, and screenshot-phone.png and handout.png next to it.
+// reopening a patient, the nmol/L unit (relabelled, never converted), keyboard-only use and a
+// 390-px phone; the safe outcome of each path to a wrong plan (unit mix-ups in either direction,
+// implausible half-life, rise and current regimen, an implausible fit used only when
+// acknowledged), the schedule and its warnings in view after Recommend, "Simulate what they take
+// now" with the measured values on it, the gated handout and its sick-day items, plain words for
+// a 502 and a stopped server, a slow fit's progress and cancel; and that the page asked nothing of
+// any other host (no CDN). Exits non-zero on the first failed check. Saves the screenshot given,
+// and screenshot-phone.png, screenshot-plan.png, screenshot-now.png, screenshot-fit.png and
+// handout.png next to it.
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";

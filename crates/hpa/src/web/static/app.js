@@ -440,6 +440,7 @@ function renderComparison(r) {
     .concat(r.comparison);
   const nr = presets.normal_ranges.cortisol_ug_dl;
   $("comparison").querySelector("thead th:nth-child(4)").textContent = `Time in ${inUnit(`${nr[0]}–${nr[1]} µg/dL`)}`;
+  $("comparison").querySelector("thead th:nth-child(5)").textContent = `Waking time below ${cort(3)}`;
   for (const c of rows) {
     const m = c.metrics;
     tbody.append(el("tr", { class: c.name !== "plan" && isCurrent(c) ? "current" : "" },
@@ -661,7 +662,7 @@ function renderCharts(r) {
 function renderAll(r) {
   $("results").hidden = false;
   $("print-header").textContent =
-    `Patient model: ${r.patient}${planFit ? ", fitted to the measured values" : Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
+    `${$("handout-name").value.trim() ? `Patient: ${$("handout-name").value.trim()}; ` : ""}Patient model: ${r.patient}${planFit ? ", fitted to the measured values" : Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
     `takes now: ${regimenWords(lastBody?.current_regimen ?? "hc20")}; goal: ${inUnit(r.goal.description)}; hpa ${r.hpa_version}; printed ${new Date().toLocaleString()}`;
   renderWarnings(r);
   renderFittedNote();
@@ -834,6 +835,7 @@ function plainFitWarning(w) {
   return inUnit(w
     .replace(/\b(w3|kappa|ka)\b/g, (n) => names[n])
     .replace(/-?\d+(?:\.\d+)?e[-+]?\d+/g, (x) => String(sig(Number(x), 3)))
+    .replace(/ or widen the prior/, "")
     .replace(/^./, (c) => c.toUpperCase()));
 }
 
@@ -843,7 +845,9 @@ function rmsOf(values) {
 
 function regimenWords(spec) {
   const named = presets.regimens.find((x) => x.name === spec);
-  return named ? `${named.daily_total_mg} mg/day (${spec})` : `“${spec}”`;
+  if (named) return `${named.daily_total_mg} mg/day (${spec})`;
+  const total = currentDailyMg(spec);
+  return total === null ? `“${spec}”` : `${Number(total.toFixed(2))} mg/day (${String(spec).replaceAll(",", ", ")})`;
 }
 
 // A fit outside the published kinetics: shown with its likely causes, and planning on it needs
@@ -1068,8 +1072,18 @@ function renderNow() {
   renderNowMeasured(r);
 }
 
+// The days drawn: from the first measured day (or the last day) to the end of the run.
+function nowWindow(r) {
+  const days = (r.measurements?.points ?? []).map((p) => p.day);
+  const first = days.length ? Math.min(...days) : r.days;
+  const from = (first - 1) * 1440;
+  const keep = r.trajectory.t_min.map((t, i) => (t >= from ? i : -1)).filter((i) => i >= 0);
+  const pick = (a) => keep.map((i) => a[i]);
+  return { from, t_min: pick(r.trajectory.t_min), cortisol: pick(r.trajectory.cortisol) };
+}
+
 function renderNowChart(r) {
-  const tr = r.trajectory;
+  const tr = nowWindow(r);
   const conv = (v) => (v === null || v === undefined ? null : v * unit.factor);
   const th = tr.t_min.map((t) => t / 60);
   const pts = th.map(() => null);
@@ -1098,8 +1112,7 @@ function renderNowChart(r) {
     plugins: [bandPlugin(lo, hi, `normal ${fmt(lo, unit.digits)}–${fmt(hi, unit.digits)} ${unit.label}`)],
   }, [th, tr.cortisol.map(conv), pts], target);
   window.hpaNowChart = nowChart; // for the end-to-end test
-  const from = r.days > 1 ? (r.days - 1) * 1440 : 0;
-  const [a, b] = span(tr.t_min, tr.cortisol, from);
+  const [a, b] = span(tr.t_min, tr.cortisol, (r.days - 1) * 1440);
   const m = r.measurements;
   $("chart-now-text").textContent =
     `On day ${r.days} of the regimen the model's cortisol ranges from ${cort(a)} to ${cort(b)} (normal range ${inUnit(`${nr[0]}–${nr[1]} µg/dL`)}).` +
