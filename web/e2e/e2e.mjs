@@ -449,6 +449,10 @@ try {
     `a fit with a half-life of ${implausible.hl} is flagged and cannot be used unacknowledged (${implausible.text.slice(0, 120)}…)`);
   await page.check("#fit-ack");
   check(!(await page.isDisabled("#use-fit")), "the explicit acknowledgement enables “Use the fitted patient”");
+  await page.click("#use-fit");
+  await page.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
+  const ackPlan = await page.textContent("#status");
+  check(/^Done/.test(ackPlan) && await page.isVisible("#fitted-plan-note"), `the acknowledged fit is planned on (the server accepts it with the acknowledgement: ${ackPlan})`);
 
   // A slow fit shows its elapsed time and can be cancelled.
   await page.route("**/api/fit", async (route) => { await new Promise((r) => setTimeout(r, 2500)); try { await route.continue(); } catch (e) { /* cancelled */ } });

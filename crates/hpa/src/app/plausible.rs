@@ -147,6 +147,27 @@ pub fn fit_implausible(w3: Option<f64>, kappa: Option<f64>) -> Vec<String> {
     out
 }
 
+/// A plan on a fitted patient (`fitted`: the fitted parameters by name) outside the published
+/// range only when the physician `acknowledged` it; the error at `field` says why.
+pub fn check_fit_acknowledged(
+    field: Field,
+    fitted: &[(&str, f64)],
+    acknowledged: bool,
+) -> Result<()> {
+    let get = |k: &str| fitted.iter().find(|(n, _)| *n == k).map(|(_, v)| *v);
+    let reasons = fit_implausible(get("w3"), get("kappa"));
+    if reasons.is_empty() || acknowledged {
+        return Ok(());
+    }
+    Err(Error::setting(
+        field,
+        format!(
+            "{} Plan on this fit only when you have checked them and acknowledge it",
+            reasons.join(" ")
+        ),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -195,5 +216,10 @@ mod tests {
             "{v:?}"
         );
         assert!(v[1].contains("550 µg/dL"), "{v:?}");
+        let f = Field::Posterior;
+        assert!(check_fit_acknowledged(f, &[("w3", w3(1.6)), ("kappa", 2.0)], false).is_ok());
+        let e = check_fit_acknowledged(f, &[("w3", w3(6.66))], false).unwrap_err();
+        assert!(e.to_string().contains("acknowledge"), "{e}");
+        assert!(check_fit_acknowledged(f, &[("w3", w3(6.66))], true).is_ok());
     }
 }

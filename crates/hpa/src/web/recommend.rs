@@ -84,6 +84,10 @@ pub struct RecommendRequest {
     /// A fit's answer (`/api/fit` or fit.json: `parameters`, `correlation`): the schedule is also
     /// evaluated on posterior draws around the patient, as `hpa mpc --posterior`.
     pub posterior: Option<serde_json::Value>,
+    /// The physician acknowledges a `posterior` outside the published kinetics (`/api/fit`'s
+    /// `implausible`).
+    #[serde(default)]
+    pub acknowledge_implausible_fit: bool,
 }
 
 /// How this endpoint names the inputs it spells otherwise.
@@ -178,6 +182,7 @@ pub fn request(body: &RecommendRequest) -> Result<(PlanRequest, Regimen), ApiErr
     if on_current {
         req.start = Start::Regimen(current.clone());
     }
+    check_fit(body)?;
     req.posterior = body
         .posterior
         .as_ref()
@@ -185,6 +190,28 @@ pub fn request(body: &RecommendRequest) -> Result<(PlanRequest, Regimen), ApiErr
         .transpose()
         .map_err(|e| ApiError::field("posterior", format!("{e:#}")))?;
     Ok((req, current))
+}
+
+/// A plan on a fitted patient (`posterior` given) whose fitted half-life or rise lies outside the
+/// published range needs `acknowledge_implausible_fit`.
+fn check_fit(body: &RecommendRequest) -> Result<(), ApiError> {
+    let Some(fitted) = body
+        .posterior
+        .as_ref()
+        .and_then(|p| p["parameters"].as_object())
+    else {
+        return Ok(());
+    };
+    let values: Vec<(&str, f64)> = fitted
+        .keys()
+        .filter_map(|k| body.params.get(k).map(|v| (k.as_str(), *v)))
+        .collect();
+    crate::app::plausible::check_fit_acknowledged(
+        Field::Posterior,
+        &values,
+        body.acknowledge_implausible_fit,
+    )
+    .map_err(plan_error)
 }
 
 /// `sample_min`: the curves' sampling, a whole number of minutes from 1 to 60 (default 1).

@@ -115,3 +115,26 @@ async fn a_current_regimen_above_40_mg_a_day_needs_confirming() {
                      "measurements": [{"day": 2, "clock": "09:00", "cortisol_nmol_l": 900}]});
     refused("/api/fit", fit, "regimen", "110 mg/day is above 40 mg/day").await;
 }
+
+#[tokio::test]
+async fn a_plan_on_an_implausible_fit_needs_the_acknowledgement() {
+    let w3 = w3_of_half_life_h(6.66);
+    let posterior = json!({"patient": "primary-hc", "dose_model": "oral",
+        "parameters": {"w3": {"estimate": w3, "rse_percent": 5.0},
+                       "kappa": {"estimate": 2.0, "rse_percent": 5.0}},
+        "correlation": {"w3": {"w3": 1.0, "kappa": 0.0}, "kappa": {"w3": 0.0, "kappa": 1.0}}});
+    let body = |ack: bool| {
+        json!({"patient": "primary-hc", "dose_model": "oral", "params": {"w3": w3, "kappa": 2.0},
+               "reference": "healthy", "days": 1, "compare": false, "posterior": posterior,
+               "acknowledge_implausible_fit": ack})
+    };
+    refused(
+        "/api/recommend",
+        body(false),
+        "posterior",
+        "The fitted cortisol half-life, 6.66 h, is outside the published 1.2–2.1 h",
+    )
+    .await;
+    let (s, v) = post("/api/recommend", body(true)).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+}

@@ -980,7 +980,7 @@ function fittedRequest(body) {
   // What the fit was of travels with it: the server refuses a posterior of another patient.
   b.posterior = { patient: lastFit.patient, dose_model: lastFit.dose_model, params: lastFit.params,
     parameters: lastFit.parameters, correlation: lastFit.correlation };
-  delete b.measurements; // they were taken before the plan (the fit's days), not on its days
+  if ((lastFit.implausible ?? []).length && $("fit-ack").checked) b.acknowledge_implausible_fit = true;
   return b;
 }
 
