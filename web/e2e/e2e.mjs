@@ -10,8 +10,8 @@
 // now" with the measured values on it, the gated handout and its sick-day items, plain words for
 // a 502 and a stopped server, a slow fit's progress and cancel; and that the page asked nothing of
 // any other host (no CDN). Exits non-zero on the first failed check. Saves the screenshot given,
-// and screenshot-phone.png, screenshot-plan.png, screenshot-now.png, screenshot-fit.png and
-// handout.png next to it.
+// and screenshot-phone.png, screenshot-phone-first.png, screenshot-plan.png, screenshot-now.png,
+// screenshot-fit.png and handout.png next to it.
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -546,6 +546,9 @@ try {
   phone.on("pageerror", (e) => errors.push(`phone page error: ${e.message}`));
   await phone.goto(url);
   await phone.waitForSelector("body[data-ready='1']");
+  const guide = await phone.evaluate(() => ({ top: document.querySelector("#empty-state").getBoundingClientRect().top, form: document.querySelector("#form").getBoundingClientRect().top }));
+  check(guide.top < guide.form && guide.top < 844, `on a phone's first visit the guide comes before the form (${JSON.stringify(guide)})`);
+  if (shot) await phone.screenshot({ path: join(dirname(shot), "screenshot-phone-first.png") });
   await phone.click("#recommend");
   await phone.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
   const phoneView = await phone.evaluate(() => {
