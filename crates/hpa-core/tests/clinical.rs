@@ -6,7 +6,6 @@
 //! fresh draws whenever it is said to be met.
 
 use hpa_core::closed_loop::{ClosedLoopResult, run_closed_loop, run_closed_loop_on_draws};
-use hpa_core::control::clinical::engine::DecisionReason;
 use hpa_core::control::clinical::predict::Model;
 use hpa_core::control::clinical::risk::low_risk_on_draws;
 use hpa_core::control::clinical::stops::DayRules;
@@ -394,38 +393,35 @@ fn dosing_at_0730_replays_exactly_through_the_history_path() {
 }
 
 #[test]
-fn a_current_regimen_outside_the_rules_falls_back_to_it_within_the_maxima_and_says_so() {
-    // On 40 mg/day (20/10/10): day 1 cannot come within 5 mg of it under the 25-mg maximum, so
-    // day 1 gives the current regimen's doses as far as the maxima allow — never nothing —
-    // says so, and the next days taper within the rules.
+fn a_current_regimen_outside_the_band_is_brought_into_it_on_day_1() {
+    // The change rule never keeps a day outside 15–25 mg: on 40 mg/day (20/10/10) day 1 falls
+    // to the daily maximum at once; on nothing, or on 7.5 mg/day, day 1 rises to at least the
+    // daily minimum — never a day without hydrocortisone. Every stop is kept from day 1.
     let p = Patient::preset(Preset::PrimaryHc);
-    let mut s = ControllerSettings::clinical();
-    s.clinical.as_mut().unwrap().current_regimen =
-        Some(Regimen::parse("07:30=20,12:00=10,17:00=10").unwrap());
-    let r = run_closed_loop(&p, &s, &Scenario::paper(3), &Reference::healthy()).unwrap();
-    let day1: Vec<f64> = r
-        .decisions
-        .iter()
-        .filter(|d| d.day == 1)
-        .map(|d| d.dose_mg)
-        .collect();
-    assert_eq!(day1, vec![20.0, 5.0, 0.0], "{:?}", r.events);
-    assert!(r.decisions[0].fallback && r.decisions[0].continuous_mg.is_nan());
-    let said: Vec<String> = r.notes();
-    assert!(
-        said.iter().any(
-            |n| n.starts_with("FALLBACK TO THE CURRENT REGIMEN on day 1 07:30")
-                && n.contains("max-daily-change")
-        ),
-        "{said:?}"
-    );
-    assert!(matches!(
-        r.decisions[0].clinical.as_ref().unwrap().reason,
-        DecisionReason::Fallback { .. }
-    ));
-    check_stops(&r, &s, 40.0).unwrap();
-    for t in &r.daily_totals_mg[1..] {
-        assert!((15.0..=25.0).contains(t), "{:?}", r.daily_totals_mg);
+    for (current, total, day1) in [
+        ("07:30=20,12:00=10,17:00=10", 40.0, (25.0, 25.0)),
+        ("none", 0.0, (15.0, 15.0)),
+        ("07:30=5,12:00=2.5", 7.5, (15.0, 15.0)),
+    ] {
+        let mut s = ControllerSettings::clinical();
+        s.clinical.as_mut().unwrap().current_regimen = Some(Regimen::parse(current).unwrap());
+        let r = run_closed_loop(&p, &s, &Scenario::paper(3), &Reference::healthy()).unwrap();
+        let t1 = r.daily_totals_mg[0];
+        assert!(
+            (day1.0..=day1.1).contains(&t1),
+            "{current}: {:?} {:?}",
+            r.daily_totals_mg,
+            r.notes()
+        );
+        assert!(r.decisions.iter().all(|d| !d.fallback), "{:?}", r.notes());
+        check_stops(&r, &s, total).unwrap();
+        for t in &r.daily_totals_mg {
+            assert!(
+                (15.0..=25.0).contains(t),
+                "{current}: {:?}",
+                r.daily_totals_mg
+            );
+        }
     }
 }
 

@@ -40,7 +40,7 @@ pub struct PyController {
 #[pymethods]
 impl PyController {
     #[new]
-    #[pyo3(signature = (patient, reference, *, preset=None, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, waking=None, min_doses_per_day=None, largest_first=None, bedtime=None, last_dose_before_bed_h=None, max_daily_change_mg=None, overrides=None, max_low_risk=None))]
+    #[pyo3(signature = (patient, reference, *, preset=None, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, waking=None, min_doses_per_day=None, largest_first=None, bedtime=None, last_dose_before_bed_h=None, max_daily_change_mg=None, overrides=None))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
         py: Python<'py>,
@@ -66,7 +66,6 @@ impl PyController {
         last_dose_before_bed_h: Option<f64>,
         max_daily_change_mg: Option<f64>,
         overrides: Option<Bound<'py, PyAny>>,
-        max_low_risk: Option<f64>,
     ) -> PyResult<Self> {
         let mut src = Sources::default();
         let kw = ControllerKw {
@@ -91,7 +90,7 @@ impl PyController {
                 last_dose_before_bed_h,
                 max_daily_change_mg,
                 overrides,
-                max_low_risk,
+                max_low_risk: None,
             },
         };
         let input = kw.input()?;

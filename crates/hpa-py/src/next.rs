@@ -25,7 +25,7 @@ use crate::values::{self, ControllerKw};
 /// Returns `doses` (`day`, `clock`, `t_min`, `dose_mg` as shown, to the dose step's precision),
 /// `now_t_min` (the controller's sample now went to) and `events`.
 #[pyfunction]
-#[pyo3(signature = (patient, reference, *, doses=None, measurements=None, unit=None, now=None, days=DEFAULT_DAYS, preset=None, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, waking=None, min_doses_per_day=None, largest_first=None, bedtime=None, last_dose_before_bed_h=None, max_daily_change_mg=None, overrides=None, max_low_risk=None, as_frame=false))]
+#[pyo3(signature = (patient, reference, *, doses=None, measurements=None, unit=None, now=None, days=DEFAULT_DAYS, preset=None, ts_min=None, horizon=None, control_horizon=None, quantize=None, dose_step_mg=None, max_dose_mg=None, daily_max_mg=None, daily_min_mg=None, dose_times=None, dose_model=None, w_y=None, w_u=None, waking=None, min_doses_per_day=None, largest_first=None, bedtime=None, last_dose_before_bed_h=None, max_daily_change_mg=None, overrides=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn next<'py>(
     py: Python<'py>,
@@ -56,7 +56,6 @@ pub fn next<'py>(
     last_dose_before_bed_h: Option<f64>,
     max_daily_change_mg: Option<f64>,
     overrides: Option<Bound<'py, PyAny>>,
-    max_low_risk: Option<f64>,
     as_frame: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut src = Sources::default();
@@ -82,7 +81,7 @@ pub fn next<'py>(
             last_dose_before_bed_h,
             max_daily_change_mg,
             overrides,
-            max_low_risk,
+            max_low_risk: None,
         },
     };
     let mut req = NextRequest::new(

@@ -28,6 +28,8 @@ DAY_CURVE = ROOT / "docs" / "examples" / "fit-day-curve.csv"
         (lambda p: hpa.mpc(p, 10, daily_max_mg=30), "daily_max_mg=30 mg is above the guideline's 25 mg/day"),
         (lambda p: hpa.mpc(p, 10, preset="paper", waking="08:00-20:00"), "waking=a setting of the clinical preset"),
         (lambda p: hpa.mpc(p, 10, overrides=["bedtime"]), "overrides=`bedtime`; expected one of daily-min"),
+        (lambda p: hpa.mpc(p, 10, horizon=20), "horizon=a setting of the QP presets"),
+        (lambda p: hpa.mpc(p, 10, max_low_risk=0.2), "max_low_risk=a limit on a fit's posterior draws"),
         (lambda p: hpa.mpc(p, 500), "reference=500 µg/dL; expected a cortisol level from 0 to 100"),
         (lambda p: hpa.mpc(p, 1.0), "reference=a goal with a daily mean of 1 µg/dL is below the physiological floor"),
         (lambda p: hpa.mpc(p, "high"), "reference=`high`: expected a level in µg/dL"),

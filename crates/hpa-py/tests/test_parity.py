@@ -51,7 +51,7 @@ CONTROLLER = {
         "daily_max_mg", "daily_min_mg", "dose_times", "dose_model", "w_y", "w_u",
         # the clinical preset's hard stops and settings
         "waking", "min_doses_per_day", "largest_first", "bedtime", "last_dose_before_bed_h",
-        "max_daily_change_mg", "max_low_risk",
+        "max_daily_change_mg",
     ]
 }
 CONTROLLER["overrides"] = ("--override", "overrides", "overrides")
@@ -78,6 +78,7 @@ WORKFLOWS = {
             **PATIENT, **CONTROLLER,
             **same("reference", "days", "measure_times", "noise_sd", "seed", "posterior"),
             "start_regimen": ("--start-regimen", "current_regimen", "start_regimen"),
+            "max_low_risk": ("--max-low-risk", "max_low_risk", "max_low_risk"),
         },
         own={
             "cli": {"--out": "the folder written", "--plot": "the figure file written"},
@@ -351,12 +352,13 @@ CASES = [
     ("plan", dict(patient="primary-hc", reference=10, start_regimen="hc20", days=2)),
     ("plan", dict(patient="primary", reference=10, preset="recommended", days=2, horizon=20, control_horizon=4, w_y=2.0, w_u=0.01, ts_min=30)),
     ("plan", dict(patient="primary", reference=15, days=2)),  # not reachable: said in the notes
-    ("plan", dict(patient="primary", params="FIT", reference=5, days=3, start_regimen="hc20", posterior="FIT")),
+    ("plan", dict(patient="primary", params="FIT", reference=5, days=3, start_regimen="hc20", posterior="FIT",
+                  max_low_risk=0.2)),
     # the clinical preset (the default) with every one of its settings
     ("plan", dict(patient="primary-hc", reference="healthy", days=2, start_regimen="07:30=10,12:00=5,17:00=5",
                   dose_times=["07:30", "12:00", "17:00"], waking="08:30-21:00", min_doses_per_day=3, largest_first=True,
                   bedtime="22:30", last_dose_before_bed_h=5, max_daily_change_mg=2.5, overrides=["daily-max"],
-                  daily_max_mg=27.5, max_low_risk=0.2)),
+                  daily_max_mg=27.5)),
     # next
     ("next", dict(patient="primary", reference=10, doses=TAKEN, measurements=MEASURED, unit="nmol_l", days=2)),
     ("next", dict(patient="primary-hc", reference=10, measurements=MEASURED_UG, unit="ug_dl", now="3,22:00")),
@@ -368,8 +370,7 @@ CASES = [
     ("next", dict(patient="primary-hc", reference="healthy", doses=TAKEN, days=2, dose_times=["07:30", "12:00", "17:00"],
                   bedtime="23:30", overrides=["max-daily-change"], max_daily_change_mg=7.5)),
     ("next", dict(patient="secondary-hc", reference="healthy", measurements=MEASURED, unit="nmol_l", days=2,
-                  waking="08:00-20:30", min_doses_per_day=3, largest_first=True, last_dose_before_bed_h=4.5,
-                  max_low_risk=0.05)),
+                  waking="08:00-20:30", min_doses_per_day=3, largest_first=True, last_dose_before_bed_h=4.5)),
     # fit
     ("fit", dict(patient="primary", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),
     ("fit", dict(patient="primary-hc", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),  # oral: w3, kappa, ka

@@ -146,11 +146,29 @@ fn clinical_settings_are_refused_for_the_qp_presets_and_checked_for_clinical() {
         (vec!["--override", "bedtime-ish"], "--override"),
         (vec!["--min-doses-per-day", "1"], "--min-doses-per-day"),
         (vec!["--max-daily-change-mg", "10"], "--max-daily-change-mg"),
+        (vec!["--horizon", "20"], "--horizon"),
+        (vec!["--w-u", "0.01"], "--w-u"),
+        (vec!["--max-low-risk", "0.2"], "--max-low-risk"),
     ] {
         let (o, out) = mpc(dir.path(), &extra);
         assert!(!o.status.success(), "{extra:?}");
         assert!(stderr(&o).contains(flag), "{extra:?}: {}", stderr(&o));
         assert!(!out.exists());
+    }
+}
+
+#[test]
+fn a_patient_on_nothing_or_too_little_gets_the_guideline_dose_from_day_1() {
+    for current in ["none", "07:30=5,12:00=2.5"] {
+        let dir = tempfile::tempdir().unwrap();
+        let (o, out) = mpc(dir.path(), &["--start-regimen", current, "--days", "3"]);
+        assert!(o.status.success(), "{current}: {}", stderr(&o));
+        let s = json(&out.join("summary.json"));
+        for t in s["daily_totals_mg"].as_array().unwrap() {
+            let t = t.as_f64().unwrap();
+            assert!((15.0..=25.0).contains(&t), "{current}: {s}");
+        }
+        assert_eq!(s["clinical"]["zero_dose_days"], 0);
     }
 }
 

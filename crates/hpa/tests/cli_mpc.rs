@@ -212,7 +212,17 @@ fn bad_mpc_input_names_the_flag_exits_non_zero_and_writes_nothing() {
             vec!["--reference", "10", "--noise-sd", "-1"],
             "--noise-sd -1",
         ),
-        (vec!["--reference", "10", "--w-u", "-1"], "--w-u -1"),
+        (
+            vec![
+                "--reference",
+                "10",
+                "--preset",
+                "recommended",
+                "--w-u",
+                "-1",
+            ],
+            "--w-u -1",
+        ),
         (
             vec!["--reference", "10", "--max-dose-mg", "-5"],
             "--max-dose-mg -5",

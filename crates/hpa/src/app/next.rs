@@ -41,7 +41,7 @@ pub struct NextRequest {
 }
 
 impl NextRequest {
-    /// An empty history for `patient` and `reference`, the recommended controller, one day.
+    /// An empty history for `patient` and `reference`, the clinical controller, one day.
     pub fn new(patient: PatientSpec, reference: ReferenceSpec) -> Self {
         NextRequest {
             patient,

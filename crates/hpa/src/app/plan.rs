@@ -43,7 +43,7 @@ pub struct PlanRequest {
 }
 
 impl PlanRequest {
-    /// The defaults for `patient` and `reference`: the recommended controller, 6 days from the
+    /// The defaults for `patient` and `reference`: the clinical controller, 6 days from the
     /// untreated equilibrium, measured every sample without noise.
     pub fn new(patient: PatientSpec, reference: ReferenceSpec) -> Self {
         PlanRequest {
@@ -93,6 +93,11 @@ pub fn plan(req: &PlanRequest, bounds: &Bounds) -> Result<PlanResult> {
     if let Some(rec) = &req.posterior {
         check_against(rec, &patient, dose_model, &rec.source)
             .map_err(|e| Error::setting(Field::Posterior, format!("{e:#}")))?;
+    } else if req.controller.clinical.max_low_risk.is_some() {
+        return Err(Error::setting(
+            Field::MaxLowRisk,
+            "a limit on a fit's posterior draws; give the fit (posterior) or leave it out",
+        ));
     }
     let planning = match (&req.posterior, &cfg.clinical) {
         (Some(rec), Some(_)) => Some(

@@ -109,6 +109,7 @@ impl ControllerInput {
     ) -> Result<ControllerSettings> {
         let mut c = self.preset.unwrap_or(DEFAULT_PRESET).settings();
         self.clinical.apply(&mut c)?;
+        self.refuse_qp_settings(&c)?;
         self.apply_timing(&mut c, bounds)?;
         if let Some(q) = self.quantize {
             c.quantize = q;
@@ -138,6 +139,29 @@ impl ControllerInput {
         }
         c.validate()?;
         Ok(c)
+    }
+
+    /// The QP designs' horizons and weights, refused for the clinical design (which plans whole
+    /// days of whole dose steps and would ignore them).
+    fn refuse_qp_settings(&self, c: &ControllerSettings) -> Result<()> {
+        if c.clinical.is_none() {
+            return Ok(());
+        }
+        let given = [
+            (self.horizon.is_some(), Field::Horizon),
+            (self.control_horizon.is_some(), Field::ControlHorizon),
+            (self.w_y.is_some(), Field::WY),
+            (self.w_u.is_some(), Field::WU),
+        ];
+        match given.into_iter().find_map(|(g, f)| g.then_some(f)) {
+            Some(f) => Err(Error::setting(
+                f,
+                "a setting of the QP presets (recommended, paper); the clinical design plans \
+                 whole days of whole dose steps and has no horizon or weights (choose preset \
+                 recommended, or leave it out)",
+            )),
+            None => Ok(()),
+        }
     }
 
     /// Ts and the horizons.

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use hpa_core::control::clinical::stops::HardStop;
 use hpa_core::control::{ControllerPreset, ControllerSettings};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::population::Population;
@@ -332,6 +333,12 @@ fn policy(
             // The clinical design keeps its guideline limits unless the trial sets its own.
             c.max_dose_mg = req.max_dose_mg.unwrap_or(c.max_dose_mg);
             c.daily_max_mg = req.daily_max_mg.unwrap_or(c.daily_max_mg);
+            // A trial's daily maximum above the guideline is the researcher's explicit override.
+            if let Some(cs) = c.clinical.as_mut()
+                && c.daily_max_mg > hpa_core::dosing::GUIDELINE_DAILY_MG[1]
+            {
+                cs.overrides.push(HardStop::DailyMax);
+            }
             c.dose_step_mg = req.dose_step_mg.unwrap_or(c.dose_step_mg);
             mpc_policy(req, *c, dm)
         }

@@ -104,10 +104,6 @@ pub struct ClinicalArgs {
     /// max-daily-change; comma-separated or repeated.
     #[arg(long = "override", value_name = "STOP,…", value_parser = clap_parser(parse::overrides))]
     pub overrides: Vec<Vec<HardStop>>,
-    /// Clinical, planning with a fit's posterior: the largest share of posterior draws with
-    /// waking cortisol below 3 µg/dL [default: 0.10].
-    #[arg(long, value_name = "P", allow_negative_numbers = true)]
-    pub max_low_risk: Option<f64>,
 }
 
 impl ClinicalArgs {
@@ -121,7 +117,7 @@ impl ClinicalArgs {
             last_dose_before_bed_h: self.last_dose_before_bed_h,
             max_daily_change_mg: self.max_daily_change_mg,
             overrides: self.overrides.concat(),
-            max_low_risk: self.max_low_risk,
+            max_low_risk: None,
             current_regimen: None,
         }
     }

@@ -41,10 +41,15 @@ pub struct Args {
     /// hc20, hc25 or HH:MM=mg,…) instead of the untreated equilibrium, so day 1 is no loading day.
     #[arg(long, value_name = "SPEC", value_parser = clap_parser(start_regimen))]
     pub start_regimen: Option<Start>,
-    /// fit.json of `hpa fit`: evaluate the recommended schedule on 200 posterior draws of the
-    /// fitted parameters (seeded by --seed); writes band.csv and summary.json's `posterior`.
+    /// fit.json of `hpa fit`: the clinical design plans over 100 posterior draws of the fitted
+    /// parameters (its risk limit), and the schedule is evaluated on 200 fresh ones (seeded by
+    /// --seed); writes band.csv and summary.json's `posterior`.
     #[arg(long, value_name = "DIR/fit.json")]
     pub posterior: Option<PathBuf>,
+    /// Clinical, with a fit's posterior: the largest share of posterior draws with waking
+    /// cortisol below 3 µg/dL [default: 0.10].
+    #[arg(long, value_name = "P", allow_negative_numbers = true)]
+    pub max_low_risk: Option<f64>,
     /// Output folder (created; trajectory.csv, doses.csv, summary.json). Absent or `-`: print
     /// doses.csv to stdout and write no files.
     #[arg(long, value_name = "DIR")]
@@ -72,6 +77,7 @@ impl Args {
     pub fn request(&self) -> Result<PlanRequest> {
         let mut req = PlanRequest::new(self.patient.spec()?, self.controller.reference()?);
         req.controller = self.controller.input()?;
+        req.controller.clinical.max_low_risk = self.max_low_risk;
         req.scenario = ScenarioInput {
             measure_times_min: clocks(Field::MeasureTimes, &self.measure_times)?,
             noise_sd_ug_dl: self.noise_sd,

@@ -53,8 +53,6 @@ pub struct NextBody {
     pub max_daily_change_mg: Option<f64>,
     /// Hard stops loosened explicitly: `["daily-max", …]` or `"daily-max,…"`.
     pub overrides: Option<ClockList>,
-    /// With `posterior`: the largest share of draws with waking cortisol below 3 µg/dL.
-    pub max_low_risk: Option<f64>,
     /// Doses taken, day 1 the first day of the history.
     #[serde(default)]
     pub doses: Vec<DayDose>,

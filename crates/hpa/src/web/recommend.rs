@@ -130,7 +130,7 @@ macro_rules! controller_input {
                 last_dose_before_bed_h: body.last_dose_before_bed_h,
                 max_daily_change_mg: body.max_daily_change_mg,
                 overrides: body.overrides.as_ref(),
-                max_low_risk: body.max_low_risk,
+                max_low_risk: None,
             })?,
         })
     }};
@@ -170,6 +170,7 @@ pub fn request(body: &RecommendRequest) -> Result<(PlanRequest, Regimen), ApiErr
     );
     req.days = body.days.unwrap_or(DEFAULT_DAYS);
     req.controller = controller_input!(body)?;
+    req.controller.clinical.max_low_risk = body.max_low_risk;
     req.scenario = ScenarioInput {
         measure_times_min: clocks(Field::MeasureTimes, body.measure_times.as_ref())?,
         noise_sd_ug_dl: body.noise_sd,

@@ -168,10 +168,23 @@ impl DayRules {
         if given.iter().any(|d| d.0 > self.latest_dose_min + TOL) {
             out.push(HardStop::LastDoseBeforeBed);
         }
-        if previous_total_mg.is_some_and(|p| (total - p).abs() > self.max_daily_change_mg + TOL) {
+        if previous_total_mg.is_some_and(|p| !self.change_allows(p, total)) {
             out.push(HardStop::MaxDailyChange);
         }
         out
+    }
+
+    /// Whether a day of `total_mg` may follow a day of `previous_mg` under the change rule: by
+    /// at most the largest change, except that the rule never keeps a day outside the daily
+    /// band — from below it a day may rise to the daily minimum at once (a patient on nothing,
+    /// or on too little, gets the guideline's dose on day 1), from above it fall to the daily
+    /// maximum.
+    pub fn change_allows(&self, previous_mg: f64, total_mg: f64) -> bool {
+        const TOL: f64 = 1e-9;
+        let c = self.max_daily_change_mg;
+        let up = (previous_mg + c).max(self.daily_min_mg);
+        let down = (previous_mg - c).min(self.daily_max_mg);
+        total_mg <= up + TOL && total_mg >= down - TOL
     }
 
     /// Whether a dose may be given at clock time `clock_min` at all.
@@ -188,6 +201,22 @@ impl DayRules {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_change_rule_never_keeps_a_day_outside_the_band() {
+        let r = DayRules::guideline();
+        // Within the band: at most 5 mg a day either way.
+        assert!(r.change_allows(20.0, 25.0) && r.change_allows(20.0, 15.0));
+        assert!(!r.change_allows(20.0, 25.5) && !r.change_allows(20.0, 14.5));
+        // From nothing or too little: straight to the daily minimum, not beyond the change.
+        assert!(r.change_allows(0.0, 15.0) && !r.change_allows(0.0, 17.5));
+        assert!(r.change_allows(7.5, 15.0) && !r.change_allows(7.5, 17.5));
+        assert!(r.change_allows(12.5, 17.5) && !r.change_allows(12.5, 20.0));
+        // From too much: down to the daily maximum at once.
+        assert!(r.change_allows(40.0, 25.0) && !r.change_allows(40.0, 22.5));
+        let day = [(450.0, 10.0), (720.0, 5.0)];
+        assert!(r.broken(&day, Some(0.0)).is_empty());
+    }
 
     #[test]
     fn each_rule_is_found_broken_on_its_own() {
