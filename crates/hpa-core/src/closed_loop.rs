@@ -154,10 +154,25 @@ pub fn run_closed_loop_on_draws(
     sim: SimOptions,
     draws: Option<&[Patient]>,
 ) -> Result<ClosedLoopResult> {
+    run_closed_loop_designed(patient, patient, settings, scenario, reference, sim, draws)
+}
+
+/// [`run_closed_loop_on_draws`] with the controller designed on `design` (what it knows of the
+/// patient: a fit, the population's typical patient) while the plant is `patient`; the
+/// scenario's default start is `patient`'s untreated equilibrium.
+pub fn run_closed_loop_designed(
+    patient: &Patient,
+    design: &Patient,
+    settings: &ControllerSettings,
+    scenario: &Scenario,
+    reference: &Reference,
+    sim: SimOptions,
+    draws: Option<&[Patient]>,
+) -> Result<ClosedLoopResult> {
     settings.validate()?;
     scenario.validate(settings.ts_min)?;
     let (mut ctl, feas) =
-        Controller::with_draws(patient, settings.clone(), reference.clone(), draws)?;
+        Controller::with_draws(design, settings.clone(), reference.clone(), draws)?;
     let ts = settings.ts_min;
     let n_steps = scenario.days as usize * settings.samples_per_day();
     let t_end = n_steps as f64 * ts;

@@ -20,6 +20,7 @@ pub mod cancel;
 pub mod clinic;
 pub mod closed_loop;
 pub mod control;
+pub mod day_curve;
 pub mod design;
 pub mod dosing;
 pub mod error;

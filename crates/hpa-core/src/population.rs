@@ -255,6 +255,20 @@ impl Population {
         self.varied.iter().map(|v| v.name).collect()
     }
 
+    /// The population's typical patient: the base preset with the population's kinetics, its
+    /// medians, and every drawn parameter at its median (no clinic components: what a
+    /// controller designed for "the population" assumes).
+    pub fn typical(&self) -> Result<Patient> {
+        let mut patient = Patient::preset(self.base).with_kinetics(self.kinetics.clone())?;
+        for (k, v) in &self.medians {
+            patient.set_param(k, *v)?;
+        }
+        for v in &self.varied {
+            patient.set_param(v.name, v.median)?;
+        }
+        Ok(patient)
+    }
+
     /// Patient `index` of `seed`: the patient and its drawn values (in [`Self::drawn_names`]
     /// order). Depends on (seed, index) alone.
     pub fn draw(&self, seed: u64, index: u64) -> Result<(Patient, Vec<f64>)> {

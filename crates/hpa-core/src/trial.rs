@@ -5,7 +5,7 @@
 //!
 //! The closed loop is reached through [`closed_loop_run`] only.
 
-use crate::closed_loop::run_closed_loop_with;
+use crate::closed_loop::run_closed_loop_designed;
 use crate::control::clinical::stops::DayRules;
 use crate::control::reference::Reference;
 use crate::control::zone::{ClockWindow, Zone};
@@ -166,25 +166,62 @@ pub fn untreated_state(patient: &Patient) -> Result<State> {
     Ok(equilibrium_with_input(patient, 0.0)?.state)
 }
 
-/// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]).
+/// What the controller measures during a trial run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrialMeasure {
+    /// Nothing: the controller follows its plan on its model alone.
+    None,
+    /// Noise-free cortisol at every sample of its grid (hourly for the presets).
+    Hourly,
+}
+
+impl TrialMeasure {
+    /// `none`, `hourly`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrialMeasure::None => "none",
+            TrialMeasure::Hourly => "hourly",
+        }
+    }
+}
+
+/// What a controller policy knows of its patient: the patient it is designed on and what it
+/// measures. Fixed regimens know nothing and need nothing.
+#[derive(Debug, Clone, Copy)]
+pub struct Knowledge<'a> {
+    /// The patient the controller is designed on (the truth, a fit, the typical patient).
+    pub design: &'a Patient,
+    pub measure: TrialMeasure,
+}
+
+/// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]), a
+/// controller designed on the patient itself and measuring it hourly (an oracle).
 pub fn run_patient(
     patient: &Patient,
     x0: State,
     policy: &Policy,
     setup: &TrialSetup,
 ) -> Result<PatientRun> {
+    let oracle = Knowledge {
+        design: patient,
+        measure: TrialMeasure::Hourly,
+    };
+    run_patient_knowing(patient, x0, policy, setup, oracle)
+}
+
+/// [`run_patient`] with a controller that knows what `knows` says of the patient.
+pub fn run_patient_knowing(
+    patient: &Patient,
+    x0: State,
+    policy: &Policy,
+    setup: &TrialSetup,
+    knows: Knowledge,
+) -> Result<PatientRun> {
     // A controller is checked against its own limits, its doses against its dose step too.
     let (traj, limits, check_step) = match policy {
         Policy::Regimen(r) => (open_loop_run(patient, x0, r, setup)?, setup.limits, false),
         Policy::Mpc(settings) => {
-            let traj = closed_loop_run(
-                patient,
-                settings,
-                &setup.reference,
-                setup.days,
-                x0,
-                setup.sim,
-            )?;
+            let traj = closed_loop_run(patient, settings, setup, x0, knows)?;
             let own = Limits {
                 max_dose_mg: settings.max_dose_mg,
                 daily_max_mg: settings.daily_max_mg,
@@ -213,21 +250,33 @@ fn open_loop_run(
     simulate(&plant, PlantState::new(x0), &taken, t_end, 1.0)
 }
 
-/// The closed loop (the MPC against the simulated patient) from `x0`, minute samples: the one
-/// call into [`crate::closed_loop`].
+/// The closed loop (the MPC, designed on `knows.design`, against the simulated patient) from
+/// `x0`, minute samples: the one call into [`crate::closed_loop`].
 fn closed_loop_run(
     patient: &Patient,
     settings: &ControllerSettings,
-    reference: &Reference,
-    days: u32,
+    setup: &TrialSetup,
     x0: State,
-    sim: SimOptions,
+    knows: Knowledge,
 ) -> Result<Trajectory> {
     let scenario = Scenario {
         initial_state: Some(x0),
-        ..Scenario::paper(days)
+        measurement_times_min: match knows.measure {
+            TrialMeasure::None => Some(vec![]),
+            TrialMeasure::Hourly => None,
+        },
+        ..Scenario::paper(setup.days)
     };
-    Ok(run_closed_loop_with(patient, settings, &scenario, reference, sim)?.trajectory)
+    Ok(run_closed_loop_designed(
+        patient,
+        knows.design,
+        settings,
+        &scenario,
+        &setup.reference,
+        setup.sim,
+        None,
+    )?
+    .trajectory)
 }
 
 /// Metrics, doses, samples and last-day profile of a minute-sampled run, its doses checked

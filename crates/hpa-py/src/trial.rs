@@ -4,11 +4,14 @@
 
 use hpa::app::Field;
 use hpa::app::trial::{
-    DEFAULT_DAYS, PopulationInput, ProfileCount, TrialRequest, run_in_memory, shard as shard_of,
+    DEFAULT_DAYS, DEFAULT_START_REGIMEN, PopulationInput, ProfileCount, TrialRequest,
+    parse_information, parse_measure, run_in_memory, shard as shard_of,
 };
+use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L};
 use hpa::io::population::read_population_file;
 use hpa::trial::files::{METRIC_COLUMNS, PatientResult};
 use hpa::trial::manifest::Manifest;
+use hpa::trial::metrics::values as metric_values;
 use hpa_core::dosing::format_clock;
 use hpa_core::population::Population;
 use numpy::IntoPyArray;
@@ -27,6 +30,9 @@ struct Patients {
     patient: Vec<u64>,
     policy: Vec<String>,
     drawn_values: Vec<Vec<f64>>,
+    /// `fit_NAME` columns (the `fitted` information).
+    fitted: Vec<String>,
+    fitted_values: Vec<Vec<f64>>,
     metrics: Vec<Vec<f64>>,
     status: Vec<String>,
 }
@@ -67,6 +73,8 @@ impl Tables {
             self.patients = Patients {
                 drawn: m.drawn.iter().map(|d| d.name.clone()).collect(),
                 drawn_values: vec![vec![]; m.drawn.len()],
+                fitted: m.fit_parameters.iter().map(|n| format!("fit_{n}")).collect(),
+                fitted_values: vec![vec![]; m.fit_parameters.len()],
                 metrics: vec![vec![]; METRIC_COLUMNS.len() - 1],
                 ..Patients::default()
             };
@@ -78,9 +86,12 @@ impl Tables {
             for (i, col) in p.drawn_values.iter_mut().enumerate() {
                 col.push(r.drawn.as_ref().map_or(f64::NAN, |v| v[i]));
             }
-            let values = match run {
+            for (i, col) in p.fitted_values.iter_mut().enumerate() {
+                col.push(r.fitted.as_ref().map_or(f64::NAN, |v| v[i]));
+            }
+            let mut values = vec![f64::NAN; METRIC_COLUMNS.len() - 1];
+            match run {
                 Ok(run) => {
-                    let x = &run.metrics;
                     p.status.push("ok".into());
                     for d in &run.doses {
                         self.doses
@@ -90,22 +101,12 @@ impl Tables {
                         self.samples
                             .push(r.number, name, s.day, s.clock_min, s.cortisol_ug_dl);
                     }
-                    [
-                        x.rmse_ug_dl,
-                        x.time_in_range,
-                        x.time_below_3,
-                        x.time_above_25,
-                        x.min_cortisol_ug_dl,
-                        x.max_cortisol_ug_dl,
-                        x.mean_daily_mg,
-                        f64::from(x.limit_violations),
-                    ]
+                    let x = metric_values(&run.metrics);
+                    values[..x.len()].copy_from_slice(&x);
+                    values[x.len()] = f64::from(run.metrics.limit_violations);
                 }
-                Err(why) => {
-                    p.status.push(format!("failed: {why}"));
-                    [f64::NAN; 8]
-                }
-            };
+                Err(why) => p.status.push(format!("failed: {why}")),
+            }
             for (col, x) in p.metrics.iter_mut().zip(values) {
                 col.push(x);
             }
@@ -118,6 +119,9 @@ fn patients_table<'py>(py: Python<'py>, p: Patients) -> PyResult<Bound<'py, PyDi
     d.set_item("patient", p.patient.into_pyarray(py))?;
     d.set_item("policy", p.policy)?;
     for (name, col) in p.drawn.iter().zip(p.drawn_values) {
+        d.set_item(name, col.into_pyarray(py))?;
+    }
+    for (name, col) in p.fitted.iter().zip(p.fitted_values) {
         d.set_item(name, col.into_pyarray(py))?;
     }
     for (name, col) in METRIC_COLUMNS.iter().zip(p.metrics) {
@@ -190,16 +194,21 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 /// hc20, hc25, "regimen:HH:MM=mg,…", paper, recommended); `days` (6), `reference` (µg/dL,
 /// "sin", "healthy" or a CSV), `dose_model` (default the population's preset's), `max_dose_mg`,
 /// `daily_max_mg`, `dose_step_mg`, `dose_times`, `sample_clock` (clock times of samples.csv),
-/// `threads`, `shard=(k, n)` (patients split into n contiguous blocks, block k only).
+/// `threads`, `shard=(k, n)` (patients split into n contiguous blocks, block k only);
+/// `information` (what the controller policies know of each patient: "oracle", "population"
+/// or "fitted", the default), `measure` ("none" or "hourly"; default hourly under oracle, none
+/// otherwise), and the day curve of `fitted`: `start_regimen` ("hc20"), `day_curve` (clock
+/// times, default 08:00,09:00,10:00,12:00,14:00,16:00,20:00), `assay_cv` (0.10) and
+/// `assay_loq_nmol_l` (14; values below it are censored).
 ///
 /// Returns every table of `hpa trial`'s folder: `patients` (patients.csv: `patient`, `policy`,
-/// the drawn parameters, `rmse_ug_dl`, `time_in_range`, `time_below_3`, `time_above_25`,
+/// the drawn parameters, the fitted ones `fit_NAME` (`fitted`), `rmse_ug_dl`, `time_in_range`, `time_below_3`, `time_above_25`,
 /// `min_cortisol_ug_dl`, `max_cortisol_ug_dl`, `mean_daily_mg`, `limit_violations`, `status`;
 /// the numbers of a failed row NaN), `doses` (doses.csv), `samples` (samples.csv, with
 /// `sample_clock`), `profile_counts` (profile_counts.csv), `summary` (summary.json) and
 /// `manifest` (trial.json) — tables as numpy arrays and lists, or DataFrames with `as_frame=True`.
 #[pyfunction]
-#[pyo3(signature = (population, *, patients, seed, policies, baseline=None, days=DEFAULT_DAYS, reference=None, dose_model=None, max_dose_mg=None, daily_max_mg=None, dose_step_mg=None, dose_times=None, sample_clock=None, threads=None, shard=None, as_frame=false))]
+#[pyo3(signature = (population, *, patients, seed, policies, baseline=None, days=DEFAULT_DAYS, reference=None, dose_model=None, max_dose_mg=None, daily_max_mg=None, dose_step_mg=None, dose_times=None, sample_clock=None, threads=None, shard=None, information="fitted", measure=None, start_regimen=DEFAULT_START_REGIMEN, day_curve=None, assay_cv=DEFAULT_ASSAY_CV, assay_loq_nmol_l=DEFAULT_LOQ_NMOL_L, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn trial<'py>(
     py: Python<'py>,
@@ -218,6 +227,12 @@ pub fn trial<'py>(
     sample_clock: Option<&Bound<'py, PyAny>>,
     threads: Option<usize>,
     shard: Option<(u64, u64)>,
+    information: &str,
+    measure: Option<&str>,
+    start_regimen: &str,
+    day_curve: Option<&Bound<'py, PyAny>>,
+    assay_cv: f64,
+    assay_loq_nmol_l: f64,
     as_frame: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut src = Sources::default();
@@ -237,6 +252,12 @@ pub fn trial<'py>(
         req.shard = shard_of(k, n).map_err(app_err)?;
     }
     req.threads = threads;
+    req.information = parse_information(information).map_err(app_err)?;
+    req.measure = values::text(measure, parse_measure)?;
+    req.start_regimen = start_regimen.to_string();
+    req.day_curve_min = values::sorted_clocks(Field::DayCurve, day_curve)?;
+    req.assay_cv = assay_cv;
+    req.assay_loq_nmol_l = assay_loq_nmol_l;
     let mut t = Tables::default();
     let record = py
         .detach(|| run_in_memory(&req, |m, chunk| chunk.iter().for_each(|r| t.add(m, r))))

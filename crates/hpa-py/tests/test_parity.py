@@ -131,7 +131,8 @@ WORKFLOWS = {
         options={
             **same("population", "patients", "seed", "days", "reference", "dose_model", "max_dose_mg",
                    "daily_max_mg", "dose_step_mg", "dose_times", "sample_clock", "threads", "shard",
-                   "baseline"),
+                   "baseline", "information", "measure", "start_regimen", "day_curve", "assay_cv",
+                   "assay_loq_nmol_l"),
             "policies": ("--policy", None, "policies"),
         },
         own={
@@ -392,6 +393,11 @@ CASES = [
     ("trial", dict(population="secondary", patients=3, seed=2, policies=["paper"], days=2, reference="healthy",
                    dose_step_mg=2.5, max_dose_mg=10, daily_max_mg=25, dose_times=["07:00", "12:00", "17:00"],
                    dose_model="bolus")),
+    ("trial", dict(population="primary-hc", patients=3, seed=5, policies=["hc20", "recommended"], days=2,
+                   information="fitted", measure="hourly", start_regimen="hc25",
+                   day_curve=["08:00", "10:00", "14:00", "20:00"], assay_cv=0.15, assay_loq_nmol_l=20)),
+    ("trial", dict(population="primary", patients=2, seed=6, policies=["paper"], days=2, information="population")),
+    ("trial", dict(population="primary", patients=2, seed=6, policies=["paper"], days=2, information="oracle")),
 ]
 
 

@@ -51,7 +51,7 @@ enum Command {
     /// Reproduce every experiment and figure of the seed paper: CSV, SVG, PNG and report.md.
     Reproduce(cli::reproduce::Args),
     /// Run an in-silico trial: a virtual cohort under dosing policies (and `trial merge`).
-    Trial(cli::trial::Args),
+    Trial(Box<cli::trial::Args>),
     /// Serve the physician's web assistant on a local port (loopback by default).
     Serve(web::Args),
 }
@@ -84,7 +84,7 @@ fn run(command: Command) -> anyhow::Result<()> {
             }
         }),
         Command::Reproduce(a) => cli::reproduce::run(a),
-        Command::Trial(a) => cli::trial::run(a),
+        Command::Trial(a) => cli::trial::run(*a),
         Command::Serve(a) => web::run(a),
     }
 }

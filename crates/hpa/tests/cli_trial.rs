@@ -77,10 +77,12 @@ fn files_are_identical_for_one_and_two_threads_and_for_merged_shards() {
     }
     let patients = std::fs::read_to_string(one.join("patients.csv")).unwrap();
     let mut lines = patients.lines();
-    // primary-hc is simulated with its default, oral dose model: ka and F are drawn too.
+    // primary-hc is simulated with its default, oral dose model: ka and F are drawn too; the
+    // controller is designed on a fit of w3, kappa and ka to each patient's day curve (the
+    // default information), written beside the truth.
     assert_eq!(
         lines.next().unwrap(),
-        "patient,policy,k0,k1,k2,w3,kappa,ka,F,rmse_ug_dl,time_in_range,time_below_3,time_above_25,min_cortisol_ug_dl,max_cortisol_ug_dl,mean_daily_mg,waking_time_below_3,time_below_zone,time_above_zone,min_waking_cortisol_ug_dl,zero_dose_days,once_daily_days,min_doses_per_day,max_doses_per_day,hard_stop_violations,limit_violations,status"
+        "patient,policy,k0,k1,k2,w3,kappa,ka,F,fit_w3,fit_kappa,fit_ka,rmse_ug_dl,time_in_range,time_below_3,time_above_25,min_cortisol_ug_dl,max_cortisol_ug_dl,mean_daily_mg,waking_time_below_3,time_below_zone,time_above_zone,min_waking_cortisol_ug_dl,zero_dose_days,once_daily_days,min_doses_per_day,max_doses_per_day,hard_stop_violations,limit_violations,status"
     );
     let order: Vec<(String, String)> = lines
         .map(|l| {

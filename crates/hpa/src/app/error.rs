@@ -73,6 +73,14 @@ pub enum Field {
     MaxLowRisk,
     /// An explicit override of a guideline hard stop.
     Override,
+    /// What a trial's controllers know of each patient.
+    Information,
+    /// What a trial's controllers measure during the run.
+    Measure,
+    /// The clinic's day-curve sample times.
+    DayCurve,
+    /// The assay's lower limit of quantification [nmol/L].
+    AssayLoqNmolL,
 }
 
 impl From<Setting> for Field {
@@ -169,6 +177,10 @@ impl Field {
             Field::MaxDailyChangeMg => "max_daily_change_mg",
             Field::MaxLowRisk => "max_low_risk",
             Field::Override => "override",
+            Field::Information => "information",
+            Field::Measure => "measure",
+            Field::DayCurve => "day_curve",
+            Field::AssayLoqNmolL => "assay_loq_nmol_l",
         }
     }
 }

@@ -5,9 +5,11 @@
 use std::path::Path;
 
 use hpa_core::control::{ControllerPreset, ControllerSettings};
+use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L, DayCurvePlan};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
+use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 use hpa_core::population::Population;
-use hpa_core::trial::{Limits, Policy};
+use hpa_core::trial::{Limits, Policy, TrialMeasure};
 use serde_json::Value;
 
 use super::error::{Error, Field, Result, core_detail};
@@ -17,7 +19,7 @@ use super::reference::ReferenceSpec;
 use crate::trial::aggregate::{Aggregate, BIN_UG_DL, profile_clocks};
 use crate::trial::files::PatientResult;
 use crate::trial::manifest::Manifest;
-use crate::trial::{NamedPolicy, Shard, TrialSpec, report, runner};
+use crate::trial::{Information, NamedPolicy, Shard, TrialSpec, report, runner};
 
 /// Longest run per patient [days].
 pub const MAX_DAYS: u32 = hpa_core::closed_loop::MAX_DAYS;
@@ -64,6 +66,19 @@ pub struct TrialRequest {
     pub dose_times_min: Option<Vec<f64>>,
     /// Clock times at which cortisol is sampled every day [min after midnight].
     pub sample_clock_min: Option<Vec<f64>>,
+    /// What the controller policies know of each patient.
+    pub information: InformationKind,
+    /// What they measure during the run; `None`: hourly under `oracle`, nothing otherwise.
+    pub measure: Option<TrialMeasure>,
+    /// The regimen of the week before the day curve (`fitted`): hc20, hc25 or regimen:HH:MM=mg,…
+    pub start_regimen: String,
+    /// The day curve's sample times (`fitted`) [min after midnight]; `None`: the clinic's
+    /// 7-point curve.
+    pub day_curve_min: Option<Vec<f64>>,
+    /// Proportional error of the day curve's assay (0.10 = 10 %).
+    pub assay_cv: f64,
+    /// The assay's lower limit of quantification [nmol/L]; values below it are censored.
+    pub assay_loq_nmol_l: f64,
     pub shard: Shard,
     /// Worker threads; `None`: the machine's cores.
     pub threads: Option<usize>,
@@ -92,10 +107,115 @@ impl TrialRequest {
             dose_step_mg: None,
             dose_times_min: None,
             sample_clock_min: None,
+            information: InformationKind::Fitted,
+            measure: None,
+            start_regimen: DEFAULT_START_REGIMEN.to_string(),
+            day_curve_min: None,
+            assay_cv: DEFAULT_ASSAY_CV,
+            assay_loq_nmol_l: DEFAULT_LOQ_NMOL_L,
             shard: Shard { index: 1, count: 1 },
             threads: None,
         }
     }
+}
+
+/// The regimen of the week before the day curve when a request names none.
+pub const DEFAULT_START_REGIMEN: &str = "hc20";
+
+/// What the controller policies of a trial know of each patient.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InformationKind {
+    /// The patient's true parameters, and (by default) noise-free hourly cortisol.
+    Oracle,
+    /// The population's typical patient.
+    Population,
+    /// The patient fitted to a day curve after a week on the start regimen.
+    Fitted,
+}
+
+/// `oracle`, `population` or `fitted`.
+pub fn parse_information(text: &str) -> Result<InformationKind> {
+    match text.trim() {
+        "oracle" => Ok(InformationKind::Oracle),
+        "population" => Ok(InformationKind::Population),
+        "fitted" => Ok(InformationKind::Fitted),
+        _ => Err(Error::setting(
+            Field::Information,
+            format!("`{text}`: expected oracle, population or fitted"),
+        )),
+    }
+}
+
+/// `none` or `hourly`.
+pub fn parse_measure(text: &str) -> Result<TrialMeasure> {
+    match text.trim() {
+        "none" => Ok(TrialMeasure::None),
+        "hourly" => Ok(TrialMeasure::Hourly),
+        _ => Err(Error::setting(
+            Field::Measure,
+            format!("`{text}`: expected none or hourly"),
+        )),
+    }
+}
+
+/// The information of `req`, its day curve checked (`fitted`), and what the controllers measure.
+fn information(req: &TrialRequest) -> Result<(Information, TrialMeasure)> {
+    let measure = req.measure.unwrap_or(match req.information {
+        InformationKind::Oracle => TrialMeasure::Hourly,
+        _ => TrialMeasure::None,
+    });
+    let info = match req.information {
+        InformationKind::Oracle => Information::Oracle,
+        InformationKind::Population => Information::Population,
+        InformationKind::Fitted => Information::Fitted {
+            plan: day_curve_plan(req)?,
+            start_regimen: req.start_regimen.trim().to_string(),
+        },
+    };
+    Ok((info, measure))
+}
+
+/// The clinic's day curve of a `fitted` trial.
+fn day_curve_plan(req: &TrialRequest) -> Result<DayCurvePlan> {
+    let regimen = match req.start_regimen.trim() {
+        "hc20" => Regimen::hc20(),
+        "hc25" => Regimen::hc25(),
+        t => match t.strip_prefix("regimen:") {
+            Some(r) if !r.trim().is_empty() => Regimen::parse(r).map_err(|e| {
+                Error::setting(Field::StartRegimen, format!("`{t}`: {}", core_detail(e)))
+            })?,
+            _ => {
+                return Err(Error::setting(
+                    Field::StartRegimen,
+                    format!("`{t}`: expected hc20, hc25 or regimen:HH:MM=mg,…"),
+                ));
+            }
+        },
+    };
+    hpa_core::fit::check_assay_cv(req.assay_cv).map_err(|e| Error::at(Field::AssayCv, e))?;
+    let loq = req.assay_loq_nmol_l;
+    if !(loq.is_finite() && loq >= 0.0) {
+        return Err(Error::setting(
+            Field::AssayLoqNmolL,
+            format!("{loq}: expected a limit in nmol/L >= 0"),
+        ));
+    }
+    let defaults = DayCurvePlan::clinic_default();
+    let plan = DayCurvePlan {
+        regimen,
+        clock_min: req.day_curve_min.clone().unwrap_or(defaults.clock_min),
+        assay_cv: req.assay_cv,
+        loq_ug_dl: loq / NMOL_L_PER_UG_DL,
+        days: defaults.days,
+    };
+    if plan.clock_min.is_empty() {
+        return Err(Error::setting(
+            Field::DayCurve,
+            "no sample time: expected clock times HH:MM,…",
+        ));
+    }
+    plan.validate().map_err(|e| Error::at(Field::DayCurve, e))?;
+    Ok(plan)
 }
 
 /// Shard `index` of `count` (1 ≤ index ≤ count).
@@ -162,6 +282,7 @@ pub fn spec(req: &TrialRequest) -> Result<TrialSpec> {
             "0: expected at least 1 thread",
         ));
     }
+    let (information, measure) = information(req)?;
     let baseline = match &req.baseline {
         None => 0,
         Some(b) => policies.iter().position(|p| p.name == *b).ok_or_else(|| {
@@ -198,6 +319,8 @@ pub fn spec(req: &TrialRequest) -> Result<TrialSpec> {
         limits,
         dose_times: req.dose_times_min.as_ref().map(|t| clock_text(t)),
         sample_clock_min: req.sample_clock_min.clone(),
+        information,
+        measure,
         shard: req.shard,
     })
 }

@@ -59,6 +59,10 @@ pub fn flag(f: Field) -> &'static str {
         Field::MaxDailyChangeMg => "--max-daily-change-mg",
         Field::MaxLowRisk => "--max-low-risk",
         Field::Override => "--override",
+        Field::Information => "--information",
+        Field::Measure => "--measure",
+        Field::DayCurve => "--day-curve",
+        Field::AssayLoqNmolL => "--assay-loq-nmol-l",
     }
 }
 

@@ -85,6 +85,31 @@ pub struct RunArgs {
     /// Clock times at which cortisol is sampled every day (writes samples.csv).
     #[arg(long, value_name = "HH:MM,…")]
     pub sample_clock: Option<String>,
+    /// What the controller policies know of each patient: oracle (its true parameters),
+    /// population (the typical patient) or fitted (a fit of a day curve, as `hpa fit`).
+    #[arg(
+        long,
+        default_value = "fitted",
+        value_name = "oracle|population|fitted"
+    )]
+    pub information: String,
+    /// What the controller policies measure during the run: none (the plan is followed) or
+    /// hourly (noise-free cortisol at every sample); default hourly under oracle, else none.
+    #[arg(long, value_name = "none|hourly")]
+    pub measure: Option<String>,
+    /// The regimen of the week before the day curve (fitted): hc20, hc25 or regimen:HH:MM=mg,….
+    #[arg(long, default_value = workflow::DEFAULT_START_REGIMEN, value_name = "R")]
+    pub start_regimen: String,
+    /// Day-curve sample times on day 7, each before a dose at that time (fitted); default
+    /// 08:00,09:00,10:00,12:00,14:00,16:00,20:00.
+    #[arg(long, value_name = "HH:MM,…")]
+    pub day_curve: Option<String>,
+    /// Proportional error of the day curve's assay (fitted).
+    #[arg(long, default_value_t = hpa_core::day_curve::DEFAULT_ASSAY_CV, value_name = "CV", allow_negative_numbers = true)]
+    pub assay_cv: f64,
+    /// The assay's lower limit of quantification [nmol/L] (fitted): values below it are censored.
+    #[arg(long, default_value_t = hpa_core::day_curve::DEFAULT_LOQ_NMOL_L, value_name = "L", allow_negative_numbers = true)]
+    pub assay_loq_nmol_l: f64,
     /// Worker threads (default: the machine's cores).
     #[arg(long, value_name = "T", value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub threads: Option<usize>,
@@ -141,6 +166,7 @@ impl RunArgs {
         req.dose_step_mg = self.dose_step_mg;
         req.dose_times_min = sorted_clocks(Field::DoseTimes, &self.dose_times)?;
         req.sample_clock_min = sorted_clocks(Field::SampleClock, &self.sample_clock)?;
+        self.information_into(&mut req)?;
         if let Some(s) = &self.shard {
             req.shard = workflow::parse_shard(s).map_err(err)?;
         }
@@ -148,6 +174,24 @@ impl RunArgs {
         req.baseline = self.baseline.clone();
         req.command_line = crate::trial::manifest::trial_command_line(std::env::args_os());
         Ok(req)
+    }
+}
+
+impl RunArgs {
+    /// The information flags into `req`.
+    fn information_into(&self, req: &mut TrialRequest) -> Result<()> {
+        req.information = workflow::parse_information(&self.information).map_err(cli_error)?;
+        req.measure = self
+            .measure
+            .as_deref()
+            .map(workflow::parse_measure)
+            .transpose()
+            .map_err(cli_error)?;
+        req.start_regimen = self.start_regimen.clone();
+        req.day_curve_min = sorted_clocks(Field::DayCurve, &self.day_curve)?;
+        req.assay_cv = self.assay_cv;
+        req.assay_loq_nmol_l = self.assay_loq_nmol_l;
+        Ok(())
     }
 }
 

@@ -130,12 +130,16 @@ pub struct PatientResult {
     pub drawn: Result<Vec<f64>, String>,
     /// One run per policy, or why it failed.
     pub runs: Vec<Result<PatientRun, String>>,
+    /// The fitted values of the free parameters (in [`Manifest::fit_parameters`] order), when
+    /// the controllers were designed on a fit that succeeded.
+    pub fitted: Option<Vec<f64>>,
 }
 
 /// patients.csv header for a manifest.
 pub fn patients_header(m: &Manifest) -> Vec<String> {
     let mut h = vec!["patient".to_string(), "policy".to_string()];
     h.extend(m.drawn.iter().map(|d| d.name.clone()));
+    h.extend(m.fit_parameters.iter().map(|n| format!("fit_{n}")));
     h.extend(METRIC_COLUMNS.iter().map(|s| s.to_string()));
     h
 }
@@ -150,6 +154,7 @@ pub struct TrialFiles {
     samples: Option<CsvFile>,
     policies: Vec<String>,
     n_drawn: usize,
+    n_fitted: usize,
 }
 
 impl TrialFiles {
@@ -171,6 +176,7 @@ impl TrialFiles {
             samples,
             policies: m.policies.clone(),
             n_drawn: m.drawn.len(),
+            n_fitted: m.fit_parameters.len(),
         })
     }
 
@@ -182,6 +188,10 @@ impl TrialFiles {
             match &r.drawn {
                 Ok(v) => row.extend(v.iter().map(|x| num(*x))),
                 Err(_) => row.extend((0..self.n_drawn).map(|_| String::new())),
+            }
+            match &r.fitted {
+                Some(v) => row.extend(v.iter().map(|x| num(*x))),
+                None => row.extend((0..self.n_fitted).map(|_| String::new())),
             }
             match run {
                 Ok(run) => {

@@ -9,8 +9,10 @@ use hpa_core::dosing::format_clock;
 use hpa_core::trial::{TRIAL_ATOL, TRIAL_RTOL};
 use serde::{Deserialize, Serialize};
 
-use super::{MAX_PATIENTS, TrialSpec};
+use super::{Information, MAX_PATIENTS, TrialSpec};
 use crate::io::trace::HPA_VERSION;
+use hpa_core::day_curve::DayCurvePlan;
+use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 
 /// Arguments that change how a run goes but not its files (the shard is recorded on its own):
 /// left out of the recorded command line, so that every shard, the unsharded run and the merge
@@ -49,6 +51,31 @@ pub struct DrawnParameter {
     pub max: Option<f64>,
 }
 
+/// The clinic's day curve of the `fitted` information.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DayCurveRecord {
+    /// The regimen the patient is on for `days` days before and during the curve.
+    pub start_regimen: String,
+    pub days: u32,
+    /// Sample clock times, each before a dose at that time.
+    pub clock: Vec<String>,
+    pub assay_cv: f64,
+    pub assay_loq_nmol_l: f64,
+}
+
+impl DayCurveRecord {
+    fn of(plan: &DayCurvePlan, start_regimen: &str) -> Self {
+        DayCurveRecord {
+            start_regimen: start_regimen.to_string(),
+            days: plan.days,
+            clock: plan.clock_min.iter().map(|t| format_clock(*t)).collect(),
+            assay_cv: plan.assay_cv,
+            assay_loq_nmol_l: plan.loq_ug_dl * NMOL_L_PER_UG_DL,
+        }
+    }
+}
+
 /// The settings of a trial run (one shard or all patients).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -78,6 +105,14 @@ pub struct Manifest {
     pub dose_step_mg: f64,
     pub dose_times: Option<String>,
     pub sample_clock: Option<Vec<String>>,
+    /// What the controller policies know of each patient: `oracle`, `population` or `fitted`.
+    pub information: String,
+    /// What they measure during the run: `none` or `hourly`.
+    pub measure: String,
+    /// The clinic's day curve behind `fitted` (`None` otherwise).
+    pub day_curve: Option<DayCurveRecord>,
+    /// The fitted parameters, written as `fit_NAME` columns of patients.csv (`fitted` only).
+    pub fit_parameters: Vec<String>,
     pub rtol: f64,
     pub atol: f64,
     /// `K/N`.
@@ -130,6 +165,16 @@ impl Manifest {
                 .sample_clock_min
                 .as_ref()
                 .map(|v| v.iter().map(|t| format_clock(*t)).collect()),
+            information: spec.information.name().to_string(),
+            measure: spec.measure.name().to_string(),
+            day_curve: match &spec.information {
+                Information::Fitted {
+                    plan,
+                    start_regimen,
+                } => Some(DayCurveRecord::of(plan, start_regimen)),
+                _ => None,
+            },
+            fit_parameters: super::runner::fit_parameters(spec),
             rtol: TRIAL_RTOL,
             atol: TRIAL_ATOL,
             shard: format!("{}/{}", spec.shard.index, spec.shard.count),

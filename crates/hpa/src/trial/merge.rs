@@ -207,7 +207,10 @@ fn aggregate_rows(s: &ShardDir, m: &Manifest, agg: &mut Aggregate) -> Result<()>
         .iter()
         .map(|d| col(&d.name))
         .collect::<Result<Vec<usize>>>()?;
-    debug_assert_eq!(headers.len(), 2 + drawn_cols.len() + METRIC_COLUMNS.len());
+    debug_assert_eq!(
+        headers.len(),
+        2 + drawn_cols.len() + m.fit_parameters.len() + METRIC_COLUMNS.len()
+    );
     let (first, end) = (s.manifest.first_patient, s.manifest.end_patient);
     let per_patient = m.policies.len() as u64;
     let expected_rows = (end - first) * per_patient;

@@ -19,15 +19,42 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use hpa_core::control::reference::Reference;
+use hpa_core::day_curve::DayCurvePlan;
 use hpa_core::dosing::DoseModel;
 use hpa_core::population::Population;
-use hpa_core::trial::{Limits, Policy};
+use hpa_core::trial::{Limits, Policy, TrialMeasure};
 
 /// A policy and the name it was given on the command line.
 #[derive(Debug, Clone)]
 pub struct NamedPolicy {
     pub name: String,
     pub policy: Policy,
+}
+
+/// What the controller policies know of each patient (fixed regimens need nothing).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Information {
+    /// The patient's true parameters (an upper bound no clinic reaches).
+    Oracle,
+    /// The population's typical patient (its median parameters).
+    Population,
+    /// The patient fitted to a day curve drawn after a week on a start regimen (`start_regimen`
+    /// as given: `hc20`, `hc25` or `regimen:…`).
+    Fitted {
+        plan: DayCurvePlan,
+        start_regimen: String,
+    },
+}
+
+impl Information {
+    /// `oracle`, `population`, `fitted`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Information::Oracle => "oracle",
+            Information::Population => "population",
+            Information::Fitted { .. } => "fitted",
+        }
+    }
 }
 
 /// Shard `index` of `count` (1-based).
@@ -72,6 +99,9 @@ pub struct TrialSpec {
     pub limits: Limits,
     pub dose_times: Option<String>,
     pub sample_clock_min: Option<Vec<f64>>,
+    /// What the controller policies know of each patient, and what they measure in the run.
+    pub information: Information,
+    pub measure: TrialMeasure,
     pub shard: Shard,
 }
 

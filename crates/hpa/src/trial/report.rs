@@ -61,6 +61,7 @@ pub fn summary(
         "reference": m.reference,
         "reference_sha256": m.reference_sha256,
         "dose_model": m.dose_model,
+        "information": information_json(m),
         "limits": {
             "max_dose_mg": m.max_dose_mg,
             "daily_max_mg": m.daily_max_mg,
@@ -74,6 +75,46 @@ pub fn summary(
         "subgroups": subgroups,
         "files": Value::Object(files),
     })
+}
+
+/// What the controller policies knew: the information, what they measured, the day curve.
+fn information_json(m: &Manifest) -> Value {
+    json!({
+        "information": m.information,
+        "measure": m.measure,
+        "day_curve": m.day_curve,
+        "fit_parameters": m.fit_parameters,
+    })
+}
+
+/// What the controller policies knew, as a sentence of report.md.
+pub fn information_text(m: &Manifest) -> String {
+    let measured = match m.measure.as_str() {
+        "hourly" => "and measured noise-free cortisol every hour of the run",
+        _ => "and measured nothing during the run (each followed its plan)",
+    };
+    let knew = match (m.information.as_str(), &m.day_curve) {
+        ("oracle", _) => "**oracle**: designed on each virtual patient's true parameters, which \
+                          no clinic knows (an upper bound, not a clinic's result),"
+            .to_string(),
+        ("population", _) => "**population**: designed on the population's typical patient \
+                              (its median parameters),"
+            .to_string(),
+        (_, Some(d)) => format!(
+            "**fitted**: designed on each patient fitted (`{}`, as `hpa fit`) to a day curve \
+             drawn on day {} of `{}` at {} with a {} % assay error and censored below {} nmol/L,",
+            m.fit_parameters.join(", "),
+            d.days,
+            d.start_regimen,
+            d.clock.join(", "),
+            d.assay_cv * 100.0,
+            d.assay_loq_nmol_l
+        ),
+        (other, None) => format!("`{other}`,"),
+    };
+    format!(
+        "What the controller policies knew: {knew} {measured}. Fixed regimens need no knowledge."
+    )
 }
 
 /// The colour of a policy: the reproduce colours for the named ones, a palette otherwise.
@@ -431,6 +472,7 @@ pub fn report(m: &Manifest, agg: &Aggregate, c: &Comparisons) -> String {
         m.daily_max_mg,
         m.dose_step_mg
     );
+    let _ = writeln!(r, "{}\n", information_text(m));
     let _ = writeln!(r, "Made by hpa {} with\n", m.hpa_version);
     let _ = writeln!(r, "```\n{}\n```\n", shell_words(&m.command_line));
     for (what, sha) in [

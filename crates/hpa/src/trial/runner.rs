@@ -6,8 +6,13 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use hpa_core::population::Population;
-use hpa_core::trial::{PatientRun, TrialSetup, run_patient, trial_sim_options, untreated_state};
+use hpa_core::day_curve::fit_day_curve;
+use hpa_core::fit::prior::default_free_for;
+use hpa_core::patient::Patient;
+use hpa_core::trial::{
+    Knowledge, PatientRun, Policy, TrialSetup, run_patient_knowing, trial_sim_options,
+    untreated_state,
+};
 use rayon::prelude::*;
 
 use super::aggregate::{Aggregate, RowMetrics, profile_clocks};
@@ -15,7 +20,7 @@ use super::files::{FileDigest, PatientResult, TrialFiles, write_profile_counts};
 use super::manifest::Manifest;
 use super::metrics::values;
 use super::progress::Progress;
-use super::{NamedPolicy, TrialSpec};
+use super::{Information, TrialSpec};
 
 /// Patients per chunk: the unit of parallel work between two ordered writes.
 pub const CHUNK: u64 = 256;
@@ -34,15 +39,87 @@ pub fn setup(spec: &TrialSpec) -> TrialSetup {
     }
 }
 
-/// One patient under every policy; failures (and panics) become messages.
-pub fn run_one(
-    pop: &Population,
-    seed: u64,
+/// The names of the parameters fitted to each patient's day curve (`fitted` only): the fit's
+/// default free parameters for the population's kinetics and the trial's dose model.
+pub fn fit_parameters(spec: &TrialSpec) -> Vec<String> {
+    match spec.information {
+        Information::Fitted { .. } => default_free_for(&spec.population.kinetics, spec.dose_model)
+            .into_iter()
+            .map(String::from)
+            .collect(),
+        _ => vec![],
+    }
+}
+
+/// What the controllers of one trial share: the population's typical patient (the design of
+/// `population`, the prior of `fitted`).
+pub struct Arms {
+    typical: Option<Patient>,
+    any_controller: bool,
+}
+
+impl Arms {
+    pub fn of(spec: &TrialSpec) -> Result<Self> {
+        let typical = match spec.information {
+            Information::Oracle => None,
+            _ => Some(
+                spec.population
+                    .typical()
+                    .context("the population's typical patient")?,
+            ),
+        };
+        let any_controller = spec
+            .policies
+            .iter()
+            .any(|p| matches!(p.policy, Policy::Mpc(_)));
+        Ok(Arms {
+            typical,
+            any_controller,
+        })
+    }
+}
+
+/// The patient the controllers of `patient` (number `number`) are designed on, and the fitted
+/// values when it is a fit; a failed fit is the message of every controller run.
+fn design_of(
+    spec: &TrialSpec,
+    arms: &Arms,
+    patient: &Patient,
     number: u64,
-    policies: &[NamedPolicy],
-    setup: &TrialSetup,
-) -> PatientResult {
-    let (patient, drawn) = match pop.draw(seed, number) {
+) -> (Result<Option<Patient>, String>, Option<Vec<f64>>) {
+    let (typical, plan) = match (&spec.information, &arms.typical) {
+        _ if !arms.any_controller => return (Ok(None), None),
+        (Information::Oracle, _) | (_, None) => return (Ok(None), None),
+        (Information::Population, Some(t)) => return (Ok(Some(t.clone())), None),
+        (Information::Fitted { plan, .. }, Some(t)) => (t, plan),
+    };
+    let fit = catch_unwind(AssertUnwindSafe(|| {
+        fit_day_curve(
+            patient,
+            typical,
+            spec.dose_model,
+            plan,
+            (spec.seed, number),
+            trial_sim_options(),
+        )
+    }));
+    match fit {
+        Ok(Ok(f)) => {
+            let values = f.estimates.iter().map(|e| e.estimate).collect();
+            (Ok(Some(f.patient)), Some(values))
+        }
+        Ok(Err(e)) => (Err(format!("fit: {e}")), None),
+        Err(panic) => (
+            Err(format!("fit: internal error: {}", panic_text(&panic))),
+            None,
+        ),
+    }
+}
+
+/// One patient under every policy; failures (and panics) become messages.
+pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -> PatientResult {
+    let policies = &spec.policies;
+    let (patient, drawn) = match spec.population.draw(spec.seed, number) {
         Ok((p, d)) => (p, d),
         Err(e) => {
             let why = e.to_string();
@@ -50,6 +127,7 @@ pub fn run_one(
                 number,
                 drawn: Err(why.clone()),
                 runs: policies.iter().map(|_| Err(why.clone())).collect(),
+                fitted: None,
             };
         }
     };
@@ -57,17 +135,30 @@ pub fn run_one(
         number,
         drawn: Ok(drawn.clone()),
         runs: policies.iter().map(|_| Err(why.clone())).collect(),
+        fitted: None,
     };
     let x0 = match catch_unwind(AssertUnwindSafe(|| untreated_state(&patient))) {
         Ok(Ok(x0)) => x0,
         Ok(Err(e)) => return fail_all(e.to_string()),
         Err(panic) => return fail_all(format!("internal error: {}", panic_text(&panic))),
     };
+    let (design, fitted) = design_of(spec, arms, &patient, number);
     let runs = policies
         .iter()
         .map(|p| {
+            let knows = match (&p.policy, &design) {
+                (Policy::Mpc(_), Err(why)) => return Err(why.clone()),
+                (_, Ok(Some(d))) => Knowledge {
+                    design: d,
+                    measure: spec.measure,
+                },
+                _ => Knowledge {
+                    design: &patient,
+                    measure: spec.measure,
+                },
+            };
             let run = catch_unwind(AssertUnwindSafe(|| {
-                run_patient(&patient, x0, &p.policy, setup)
+                run_patient_knowing(&patient, x0, &p.policy, setup, knows)
             }));
             match run {
                 Ok(Ok(run)) => Ok(run),
@@ -80,6 +171,7 @@ pub fn run_one(
         number,
         drawn: Ok(drawn),
         runs,
+        fitted,
     }
 }
 
@@ -122,6 +214,7 @@ pub fn for_each_chunk(
     }
     let pool = builder.build().context("cannot start the worker threads")?;
     let setup = setup(spec);
+    let arms = Arms::of(spec)?;
     // A panicking model is recorded in patients.csv; keep the default hook from printing it.
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
@@ -132,7 +225,7 @@ pub fn for_each_chunk(
             let chunk: Vec<PatientResult> = pool.install(|| {
                 (start..stop)
                     .into_par_iter()
-                    .map(|i| run_one(&spec.population, spec.seed, i, &spec.policies, &setup))
+                    .map(|i| run_one(spec, &arms, i, &setup))
                     .collect()
             });
             each(&chunk)?;
