@@ -7,11 +7,11 @@ use hpa::app::trial::{
     DEFAULT_DAYS, DEFAULT_START_REGIMEN, PopulationInput, ProfileCount, TrialRequest,
     parse_information, parse_measure, run_in_memory, shard as shard_of,
 };
-use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L};
 use hpa::io::population::read_population_file;
 use hpa::trial::files::{METRIC_COLUMNS, PatientResult};
 use hpa::trial::manifest::Manifest;
 use hpa::trial::metrics::values as metric_values;
+use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L};
 use hpa_core::dosing::format_clock;
 use hpa_core::population::Population;
 use numpy::IntoPyArray;
@@ -73,7 +73,11 @@ impl Tables {
             self.patients = Patients {
                 drawn: m.drawn.iter().map(|d| d.name.clone()).collect(),
                 drawn_values: vec![vec![]; m.drawn.len()],
-                fitted: m.fit_parameters.iter().map(|n| format!("fit_{n}")).collect(),
+                fitted: m
+                    .fit_parameters
+                    .iter()
+                    .map(|n| format!("fit_{n}"))
+                    .collect(),
                 fitted_values: vec![vec![]; m.fit_parameters.len()],
                 metrics: vec![vec![]; METRIC_COLUMNS.len() - 1],
                 ..Patients::default()

@@ -300,7 +300,11 @@ fn merge_refuses_shards_of_other_information() {
 fn bad_information_flags_are_named_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("t");
-    let cases: [(&[&str], &str); 8] = [
+    let cases: [(&[&str], &str); 9] = [
+        (
+            &["--day-curve", "08:00,12:00"],
+            "--day-curve 2 sample times for 2 fitted parameters; at least 3",
+        ),
         (&["--information", "psychic"], "--information `psychic`"),
         (&["--measure", "weekly"], "--measure `weekly`"),
         (&["--start-regimen", "hc30"], "--start-regimen `hc30`"),
@@ -333,4 +337,46 @@ fn bad_information_flags_are_named_and_write_nothing() {
         assert!(!out.exists(), "{bad:?} wrote {}", out.display());
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
+}
+
+#[test]
+fn a_fit_that_fails_is_the_status_of_the_controller_rows_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    // Every value of every day curve below the limit: no fit is possible.
+    run(
+        &[
+            "--population",
+            "primary",
+            "--patients",
+            "3",
+            "--seed",
+            "1",
+            "--policy",
+            "hc20",
+            "--policy",
+            "paper",
+            "--days",
+            "2",
+            "--assay-loq-nmol-l",
+            "100000",
+        ],
+        &out,
+    );
+    let rows = patients(&out);
+    assert_eq!(rows.len(), 6);
+    for r in &rows {
+        assert!(r["fit_w3"].is_empty() && r["fit_kappa"].is_empty(), "{r:?}");
+        match r["policy"].as_str() {
+            "hc20" => assert_eq!(r["status"], "ok"),
+            _ => {
+                assert!(r["status"].starts_with("failed: fit:"), "{r:?}");
+                assert!(r["status"].contains("limit of quantification"), "{r:?}");
+                assert!(r["rmse_ug_dl"].is_empty());
+            }
+        }
+    }
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["policies"]["paper"]["failures"], 3);
+    assert_eq!(s["policies"]["hc20"]["failures"], 0);
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 use hpa_core::control::{ControllerPreset, ControllerSettings};
 use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L, DayCurvePlan};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
+use hpa_core::fit::prior::default_free_for;
 use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 use hpa_core::population::Population;
 use hpa_core::trial::{Limits, Policy, TrialMeasure};
@@ -158,8 +159,9 @@ pub fn parse_measure(text: &str) -> Result<TrialMeasure> {
     }
 }
 
-/// The information of `req`, its day curve checked (`fitted`), and what the controllers measure.
-fn information(req: &TrialRequest) -> Result<(Information, TrialMeasure)> {
+/// The information of `req`, its day curve checked (`fitted`, `free` parameters to fit), and
+/// what the controllers measure.
+fn information(req: &TrialRequest, free: usize) -> Result<(Information, TrialMeasure)> {
     let measure = req.measure.unwrap_or(match req.information {
         InformationKind::Oracle => TrialMeasure::Hourly,
         _ => TrialMeasure::None,
@@ -168,15 +170,15 @@ fn information(req: &TrialRequest) -> Result<(Information, TrialMeasure)> {
         InformationKind::Oracle => Information::Oracle,
         InformationKind::Population => Information::Population,
         InformationKind::Fitted => Information::Fitted {
-            plan: day_curve_plan(req)?,
+            plan: day_curve_plan(req, free)?,
             start_regimen: req.start_regimen.trim().to_string(),
         },
     };
     Ok((info, measure))
 }
 
-/// The clinic's day curve of a `fitted` trial.
-fn day_curve_plan(req: &TrialRequest) -> Result<DayCurvePlan> {
+/// The clinic's day curve of a `fitted` trial, with at least `free` + 1 samples.
+fn day_curve_plan(req: &TrialRequest, free: usize) -> Result<DayCurvePlan> {
     let regimen = match req.start_regimen.trim() {
         "hc20" => Regimen::hc20(),
         "hc25" => Regimen::hc25(),
@@ -208,10 +210,14 @@ fn day_curve_plan(req: &TrialRequest) -> Result<DayCurvePlan> {
         loq_ug_dl: loq / NMOL_L_PER_UG_DL,
         days: defaults.days,
     };
-    if plan.clock_min.is_empty() {
+    if plan.clock_min.len() < free + 1 {
         return Err(Error::setting(
             Field::DayCurve,
-            "no sample time: expected clock times HH:MM,…",
+            format!(
+                "{} sample times for {free} fitted parameters; at least {} are needed",
+                plan.clock_min.len(),
+                free + 1
+            ),
         ));
     }
     plan.validate().map_err(|e| Error::at(Field::DayCurve, e))?;
@@ -282,23 +288,9 @@ pub fn spec(req: &TrialRequest) -> Result<TrialSpec> {
             "0: expected at least 1 thread",
         ));
     }
-    let (information, measure) = information(req)?;
-    let baseline = match &req.baseline {
-        None => 0,
-        Some(b) => policies.iter().position(|p| p.name == *b).ok_or_else(|| {
-            Error::setting(
-                Field::Baseline,
-                format!(
-                    "`{b}` is not one of the policies ({})",
-                    policies
-                        .iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
-            )
-        })?,
-    };
+    let free = default_free_for(&population.kinetics, dose_model).len();
+    let (information, measure) = information(req, free)?;
+    let baseline = baseline(req, &policies)?;
     let reference_sha256 = match &req.reference {
         ReferenceSpec::Table { sha256, .. } => sha256.clone(),
         _ => None,
@@ -323,6 +315,27 @@ pub fn spec(req: &TrialRequest) -> Result<TrialSpec> {
         measure,
         shard: req.shard,
     })
+}
+
+/// The index of the request's baseline among `policies` (default: the first).
+fn baseline(req: &TrialRequest, policies: &[NamedPolicy]) -> Result<usize> {
+    let index = match &req.baseline {
+        None => 0,
+        Some(b) => policies.iter().position(|p| p.name == *b).ok_or_else(|| {
+            Error::setting(
+                Field::Baseline,
+                format!(
+                    "`{b}` is not one of the policies ({})",
+                    policies
+                        .iter()
+                        .map(|p| p.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )
+        })?,
+    };
+    Ok(index)
 }
 
 fn clock_text(times: &[f64]) -> String {
