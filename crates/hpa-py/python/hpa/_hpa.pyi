@@ -233,13 +233,23 @@ def trial(
     sample_clock: Clocks | None = None,
     threads: int | None = None,
     shard: tuple[int, int] | None = None,
+    information: Literal["oracle", "population", "fitted"] = "fitted",
+    measure: Literal["none", "hourly"] | None = None,
+    start_regimen: str = "hc20",
+    day_curve: Clocks | None = None,
+    assay_cv: float = 0.1,
+    assay_loq_nmol_l: float = 14.0,
     as_frame: bool = False,
 ) -> dict[str, Any]:
     """`hpa trial`'s every table: patients (patients.csv: patient, policy, <drawn parameters>,
-    rmse_ug_dl, time_in_range, time_below_3, time_above_25, min/max_cortisol_ug_dl,
+    fit_<fitted parameters> (information="fitted"), rmse_ug_dl, time_in_range, time_below_3, time_above_25, min/max_cortisol_ug_dl,
     mean_daily_mg, limit_violations, status; NaN where failed), doses (doses.csv), samples
     (samples.csv, with sample_clock; else None), profile_counts (profile_counts.csv), summary
-    (summary.json) and manifest (trial.json). shard=(k, n): patient block k of n."""
+    (summary.json) and manifest (trial.json). shard=(k, n): patient block k of n.
+    information: what the controller policies know of each patient (the true parameters, the
+    population's typical patient, or a fit of a day curve drawn after a week on start_regimen
+    at day_curve with assay_cv and censored below assay_loq_nmol_l); measure: what they read
+    during the run (default hourly under oracle, none otherwise)."""
 
 class Controller:
     """The stepping MPC: Controller(patient, reference, preset="recommended", **settings)."""
