@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Benchmark of `hpa trial`: N patients of primary-hc × {hc20, recommended}, 6 days, all cores;
-# wall time, CPU time and peak memory (GNU time). Default N: 1000 and 10000.
+# the MPC arm as the oracle (the benchmark of the simulation and the controller, without the
+# day-curve fits of the default `--information fitted`); wall time, CPU time and peak memory
+# (GNU time). Default N: 1000 and 10000.
 #
 #   bash scripts/bench-trial.sh [N …]
 set -euo pipefail
@@ -15,6 +17,7 @@ printf '%8s %10s %10s %12s %14s\n' patients wall_s cpu_s peak_rss_MB patients_pe
 for n in "${sizes[@]}"; do
   /usr/bin/time -v -o "$work/time-$n" target/release/hpa trial --population primary-hc \
     --patients "$n" --seed 1 --policy hc20 --policy recommended --days 6 \
+    --information oracle \
     --out "$work/run-$n" 2>"$work/log-$n"
   wall=$(awk -F': ' '/Elapsed \(wall clock\)/ {print $2}' "$work/time-$n" |
     awk -F: '{ if (NF == 3) print $1*3600 + $2*60 + $3; else print $1*60 + $2 }')
