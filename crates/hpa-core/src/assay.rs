@@ -10,6 +10,7 @@
 //! the model.
 
 use crate::error::{HpaError, Result};
+use crate::kinetics::NMOL_L_PER_UG_DL;
 use crate::patient::Patient;
 
 /// Salivary over serum free cortisol (Vining et al. 1983: directly proportional; 1).
@@ -67,6 +68,26 @@ impl MeasurementKind {
     }
 }
 
+impl MeasurementKind {
+    /// The total cortisol [µg/dL] at which a sample of this kind from `patient` reads
+    /// `value_ug_dl` (the inverse of [`Self::of`]); an error for free or salivary cortisol of a
+    /// patient with linear kinetics.
+    pub fn total_of(self, patient: &Patient, value_ug_dl: f64) -> Result<f64> {
+        if self == MeasurementKind::SerumTotal {
+            return Ok(value_ug_dl);
+        }
+        let Some(b) = patient.kinetics.binding_params() else {
+            // The error of a free or salivary sample of a linear patient.
+            return self.of(patient, value_ug_dl);
+        };
+        let free = match self {
+            MeasurementKind::Saliva => value_ug_dl / SALIVA_PER_FREE,
+            _ => value_ug_dl,
+        };
+        Ok(b.total_nmol_l(free * NMOL_L_PER_UG_DL) / NMOL_L_PER_UG_DL)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -75,7 +96,9 @@ mod tests {
 
     #[test]
     fn kinds_read_total_free_and_saliva_and_linear_patients_have_no_free_cortisol() {
-        let linear = Patient::preset(Preset::PrimaryHc);
+        let linear = Patient::preset(Preset::PrimaryHc)
+            .with_kinetics(Kinetics::Linear)
+            .unwrap();
         let bound = linear.clone().with_kinetics(Kinetics::binding()).unwrap();
         assert_eq!(MeasurementKind::SerumTotal.of(&linear, 12.0).unwrap(), 12.0);
         let e = MeasurementKind::Saliva
@@ -86,6 +109,16 @@ mod tests {
         let free = MeasurementKind::SerumFree.of(&bound, 12.0).unwrap();
         assert_eq!(free, bound.free_cortisol_ug_dl(12.0).unwrap());
         assert_eq!(MeasurementKind::Saliva.of(&bound, 12.0).unwrap(), free);
+        // The inverse: the total whose free (or salivary) cortisol is `free`, and linear
+        // patients refused.
+        for kind in [MeasurementKind::SerumFree, MeasurementKind::Saliva] {
+            assert!((kind.total_of(&bound, free).unwrap() - 12.0).abs() < 1e-9);
+            assert!(kind.total_of(&linear, free).is_err());
+        }
+        assert_eq!(
+            MeasurementKind::SerumTotal.total_of(&linear, 7.0).unwrap(),
+            7.0
+        );
         // 12 µg/dL = 331 nmol/L total: about 7 % free.
         assert!(free > 0.05 * 12.0 && free < 0.09 * 12.0, "{free}");
     }

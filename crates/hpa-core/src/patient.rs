@@ -124,10 +124,14 @@ impl Preset {
         v.join(", ")
     }
 
-    /// The kinetics a patient of this preset starts with: linear for every preset (the seed's
-    /// and the paper's reproduction always).
+    /// The kinetics a patient of this preset starts with: binding (at the population's
+    /// constants) for the presets with hydrocortisone's published kinetics (`primary-hc`,
+    /// `secondary-hc`), linear for the seed's and the paper's presets (the reproduction's).
     pub fn default_kinetics(self) -> Kinetics {
-        Kinetics::Linear
+        match self {
+            Preset::PrimaryHc | Preset::SecondaryHc => Kinetics::binding(),
+            Preset::Normal | Preset::Primary | Preset::Secondary => Kinetics::Linear,
+        }
     }
 }
 
@@ -390,7 +394,11 @@ mod tests {
             (Preset::PrimaryHc, Preset::Primary),
             (Preset::SecondaryHc, Preset::Secondary),
         ] {
-            let (a, b) = (Patient::preset(hc), Patient::preset(seed));
+            // Binding by default; the seed's presets stay linear.
+            assert_eq!(Patient::preset(hc).kinetics, Kinetics::binding());
+            assert_eq!(Patient::preset(seed).kinetics, Kinetics::Linear);
+            let a = Patient::preset(hc).with_kinetics(Kinetics::Linear).unwrap();
+            let b = Patient::preset(seed);
             assert_eq!(hc.name().parse::<Preset>().unwrap(), hc);
             for (sa, sb) in a.specs().iter().zip(b.specs()) {
                 let expected = match sa.name {
@@ -412,7 +420,9 @@ mod tests {
 
     #[test]
     fn binding_kinetics_replace_w3_and_kappa_by_their_own_parameters() {
-        let linear = Patient::preset(Preset::PrimaryHc);
+        let linear = Patient::preset(Preset::PrimaryHc)
+            .with_kinetics(Kinetics::Linear)
+            .unwrap();
         let mut p = linear.clone().with_kinetics(Kinetics::binding()).unwrap();
         let names: Vec<&str> = p.specs().iter().map(|s| s.name).collect();
         for n in [

@@ -352,11 +352,15 @@ mod tests {
 
     #[test]
     fn a_patient_depends_on_seed_and_index_alone() {
-        let pop = Population::builtin("primary-hc", DoseModel::Oral).unwrap();
+        let pop =
+            Population::builtin_with("primary-hc", DoseModel::Oral, Kinetics::Linear).unwrap();
         assert_eq!(
             pop.drawn_names(),
             ["k0", "k1", "k2", "w3", "kappa", "ka", "F"]
         );
+        // The -hc populations bind cortisol by default.
+        let bound = Population::builtin("primary-hc", DoseModel::Oral).unwrap();
+        assert_eq!(bound.kinetics, Kinetics::binding());
         let a = pop.draw(11, 57).unwrap().1;
         let _ = pop.draw(11, 3).unwrap();
         assert_eq!(pop.draw(11, 57).unwrap().1, a);

@@ -390,7 +390,10 @@ mod tests {
 
     #[test]
     fn regimen_run_matches_the_shared_metrics_and_samples_before_doses() {
-        let p = Patient::preset(Preset::PrimaryHc);
+        // Linear kinetics: a 12 mg bolus raises cortisol by 12 × kappa = 30 µg/dL at once.
+        let p = Patient::preset(Preset::PrimaryHc)
+            .with_kinetics(crate::kinetics::Kinetics::Linear)
+            .unwrap();
         let s = setup(3);
         let x0 = untreated_state(&p).unwrap();
         let run = run_patient(&p, x0, &Policy::Regimen(Regimen::hc20()), &s).unwrap();

@@ -595,7 +595,9 @@ fn kinetic_truth(pop: &Population, i: u64) -> Patient {
 fn the_fit_learns_a_binding_patient_from_serum_or_saliva_and_predicts_better_than_linear() {
     let pop = Population::builtin_with("primary-hc", DoseModel::Oral, Kinetics::binding()).unwrap();
     let population = hc_binding(Preset::PrimaryHc);
-    let linear = Patient::preset(Preset::PrimaryHc);
+    let linear = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let bound = default_free_for(&population.kinetics, DoseModel::Oral);
     let mut g = GaussianNoise::new(31, 1.0);
     let (mut serum_err, mut saliva_err) = (vec![], vec![]);

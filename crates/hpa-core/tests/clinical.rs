@@ -137,7 +137,11 @@ proptest! {
         seed in any::<u64>(),
     ) {
         let mut p = scaled_patient(preset, &scales, Some(&["k0", "k1", "k2", "w1", "w2", "w3"]));
-        p.set_param("kappa", p.dose.kappa * kappa).unwrap();
+        // The dose's reach: kappa under linear kinetics, the free-cortisol clearance under
+        // binding (the -hc presets).
+        let reach = if p.kinetics.binding_params().is_some() { "cl_free" } else { "kappa" };
+        let v = p.specs().iter().find(|s| s.name == reach).unwrap().value;
+        p.set_param(reach, v * kappa).unwrap();
         let mut s = ControllerSettings::clinical();
         s.daily_min_mg = daily_min;
         s.daily_max_mg = daily_max.max(daily_min);
@@ -545,11 +549,12 @@ fn with_an_explicit_daily_minimum_of_zero_a_day_may_go_without() {
 
 #[test]
 fn the_risk_limit_holds_on_fresh_draws_whenever_it_is_said_met() {
-    // The physician's case with a posterior of w3 and kappa: planned over 100 draws, the run's
-    // doses checked on 400 fresh ones. When the limit is said met, the fresh share is within
-    // it; a posterior too wide for any plan is said, and the lowest-risk plan is given.
+    // The physician's case (binding kinetics) with a posterior of the free-cortisol clearance
+    // and volume, what the binding fit learns: planned over 100 draws, the run's doses checked
+    // on 400 fresh ones. When the limit is said met, the fresh share is within it; a posterior
+    // too wide for any plan is said, and the lowest-risk plan is given.
     let p = Patient::preset(Preset::PrimaryHc);
-    let w3 = std::f64::consts::LN_2 / 120.0;
+    let (cl, v) = (200.0, 550.0);
     let corr = DMatrix::from_row_slice(2, 2, &[1.0, -0.5, -0.5, 1.0]);
     let mut s = ControllerSettings::clinical();
     s.clinical.as_mut().unwrap().current_regimen =
@@ -564,9 +569,13 @@ fn the_risk_limit_holds_on_fresh_draws_whenever_it_is_said_met() {
         .on_regimen(&slots, &[10.0, 5.0, 5.0], 2)
     };
     for (sd, expect_met) in [([0.12, 0.10], true), ([0.9, 0.9], false)] {
-        let post =
-            Posterior::from_summary(vec!["w3".into(), "kappa".into()], &[w3, 2.5], &sd, &corr)
-                .unwrap();
+        let post = Posterior::from_summary(
+            vec!["cl_free".into(), "v_free".into()],
+            &[cl, v],
+            &sd,
+            &corr,
+        )
+        .unwrap();
         let planning = post.draws(&p, 100, 1).unwrap();
         let fresh = post.draws(&p, 400, 2).unwrap();
         let r = run_closed_loop_on_draws(

@@ -1,5 +1,7 @@
 //! Equilibria against an independent computation: each 3-state model reduces to one scalar
 //! equation in cortisol, whose roots are bracketed on a fine grid and refined by bisection.
+//! Under binding kinetics (the `-hc` presets) the cortisol balance is the body's: the secretion
+//! k2·x2 counted in V = 1000/kappa dL equals the clearance of free cortisol, cl_free·F(x3).
 
 use hpa_core::design::equilibrium::{eigenvalues, equilibrium};
 use hpa_core::model::SeedModel;
@@ -53,8 +55,22 @@ fn cortisol_roots(preset: Preset) -> Vec<f64> {
             )
         }
         _ => {
-            let (k0, k1, k2, w1, w2, w3) =
-                (sp["k0"], sp["k1"], sp["k2"], sp["w1"], sp["w2"], sp["w3"]);
+            let (k0, k1, k2, w1, w2) = (sp["k0"], sp["k1"], sp["k2"], sp["w1"], sp["w2"]);
+            // ACTH at which the cortisol equation balances at x3.
+            let acth: Box<dyn Fn(f64) -> f64> = match sp.get("w3") {
+                Some(&w3) => Box::new(move |x3| w3 * x3 / k2),
+                None => {
+                    let (cbg, kd) = (sp["cbg"] / 27.59, sp["kd_cbg"] / 27.59);
+                    let (a, cl_dl_min) = (1.0 + sp["n_alb"], sp["cl_free"] * 10.0 / 60.0);
+                    let v_dl = 1000.0 / p.dose.kappa;
+                    Box::new(move |x3| {
+                        // Free cortisol: the positive root of a·F² + (a·kd + cbg − x3)·F − x3·kd.
+                        let b = a * kd + cbg - x3;
+                        let free = 2.0 * x3 * kd / (b + (b * b + 4.0 * a * x3 * kd).sqrt());
+                        cl_dl_min * free / (v_dl * k2)
+                    })
+                }
+            };
             let (rho, psi, alpha, gamma, cc, c3) = (
                 sp["rho"],
                 sp["psi"],
@@ -65,7 +81,7 @@ fn cortisol_roots(preset: Preset) -> Vec<f64> {
             );
             roots(
                 |x3| {
-                    let x2 = w3 * x3 / k2;
+                    let x2 = acth(x3);
                     let x1 = w2 * x2
                         / (k1 * (1.0 - rho * x3.powf(alpha) / (x3.powf(alpha) + cc.powf(alpha))));
                     k0 * (1.0 - psi * x3.powf(gamma) / (x3.powf(gamma) + c3.powf(gamma))) * x3 + c

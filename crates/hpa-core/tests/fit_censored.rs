@@ -6,6 +6,7 @@
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseModel, Regimen};
 use hpa_core::fit::{FIT_OPTIONS, FitResult, FitSettings, Observation, Prior, Problem, Start, fit};
+use hpa_core::kinetics::Kinetics;
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::noise::GaussianNoise;
 use hpa_core::plant::simulate::{Method, Plant, PlantState, SimOptions, simulate};
@@ -48,7 +49,9 @@ fn truth_curve(p: &Patient) -> Vec<f64> {
 
 /// The fit of `obs` for the primary-hc preset with w3 and kappa free under priors of cv `cv`.
 fn fit_of(obs: Vec<Observation>, cv: f64) -> FitResult {
-    let pop = Patient::preset(Preset::PrimaryHc);
+    let pop = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let priors = ["w3", "kappa"]
         .iter()
         .map(|n| Prior {
@@ -88,7 +91,9 @@ fn observations(truth: &[f64], loq: f64, g: &mut GaussianNoise, censor: bool) ->
 }
 
 fn patient(w3: f64, kappa: f64) -> Patient {
-    let mut p = Patient::preset(Preset::PrimaryHc);
+    let mut p = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     p.set_param("w3", w3).unwrap();
     p.set_param("kappa", kappa).unwrap();
     p
@@ -151,7 +156,9 @@ fn sigma() -> f64 {
 fn intervals_keep_their_coverage_on_curves_with_censored_troughs() {
     let prior_cv = 0.3;
     let omega = (1.0f64 + prior_cv * prior_cv).ln().sqrt();
-    let pop = Patient::preset(Preset::PrimaryHc);
+    let pop = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let medians: Vec<f64> = ["w3", "kappa"]
         .iter()
         .map(|n| Prior::default_for(&pop, n).unwrap().median)

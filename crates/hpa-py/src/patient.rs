@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use hpa::app::patient::{PatientSpec, equilibrium_json, parse_preset};
+use hpa::app::patient::{PatientSpec, equilibrium_json, parse_kinetics, parse_preset};
 use hpa::io::trace::traced_overrides;
 use hpa_core::patient::Patient;
 use pyo3::exceptions::PyTypeError;
@@ -12,10 +12,11 @@ use pyo3::types::{PyDict, PyTuple};
 use crate::convert;
 use crate::error::{app_err, file_err};
 
-/// A patient model: a preset (`hpa.presets()`) with parameter overrides.
+/// A patient model: a preset (`hpa.presets()`) with its kinetics and parameter overrides.
 ///
 /// `Patient("primary", params="my.toml", k2=2e-5)` applies the TOML file first, then the keyword
-/// overrides. Keys are the papers' names (model, circadian and dose-model parameters, see
+/// overrides. `kinetics` is "linear" or "binding" (cortisol bound to CBG and albumin; the
+/// default of the -hc presets), `cbg_nmol_l` the binding patient's CBG [nmol/L] (800). Keys are the papers' names (model, circadian and dose-model parameters, see
 /// `parameter_table()`); each value is checked against its physical domain. A Patient is
 /// immutable; `with_params(...)` makes a changed copy.
 #[pyclass(module = "hpa", name = "Patient", frozen)]
@@ -52,13 +53,17 @@ fn overrides(d: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, f64)>> {
 #[pymethods]
 impl PyPatient {
     #[new]
-    #[pyo3(signature = (preset, params=None, **overrides))]
+    #[pyo3(signature = (preset, params=None, kinetics=None, cbg_nmol_l=None, **overrides))]
     fn new(
         preset: &str,
         params: Option<PathBuf>,
+        kinetics: Option<&str>,
+        cbg_nmol_l: Option<f64>,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let mut spec = PatientSpec::new(parse_preset(preset).map_err(app_err)?);
+        spec.kinetics = kinetics.map(parse_kinetics).transpose().map_err(app_err)?;
+        spec.cbg_nmol_l = cbg_nmol_l;
         if let Some(path) = &params {
             let (trace, o) = traced_overrides(path).map_err(file_err)?;
             spec.overrides = o;
@@ -72,6 +77,12 @@ impl PyPatient {
     #[getter]
     fn preset(&self) -> &'static str {
         self.inner.preset.name()
+    }
+
+    /// Its cortisol kinetics: "linear" or "binding".
+    #[getter]
+    fn kinetics(&self) -> &'static str {
+        self.inner.kinetics.name()
     }
 
     /// Every parameter value by name: model, then circadian, then dose model.

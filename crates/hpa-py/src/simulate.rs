@@ -3,6 +3,7 @@
 use hpa::app::settings::Bounds;
 use hpa::app::simulate::{DEFAULT_DAYS, DEFAULT_SAMPLE_MIN, SimulateRequest, simulate as run};
 use hpa::app::{Field, parse};
+use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -20,8 +21,9 @@ use crate::values;
 /// `method` ("dopri5", "dop853", "kvaerno745").
 ///
 /// Returns the CSV's columns as numpy arrays: `t_min` [min], `crh`, `acth` [pg/mL], `cortisol`
-/// [µg/dL], `circadian` (C(t)), `dose_mg` (dose taken at that sample) — or a pandas DataFrame
-/// of them with `as_frame=True`.
+/// [µg/dL], `circadian` (C(t)), `dose_mg` (dose taken at that sample), and for a patient with
+/// binding kinetics `cortisol_free` [µg/dL] — or a pandas DataFrame of them with
+/// `as_frame=True`.
 #[pyfunction]
 #[pyo3(signature = (patient, *, regimen=None, doses=None, days=DEFAULT_DAYS, dose_model=None, initial=None, sample_min=DEFAULT_SAMPLE_MIN, method=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
@@ -55,6 +57,9 @@ pub fn simulate<'py>(
         .map_err(|e| src.error(e))?;
     let tr = &r.trajectory;
     let d = convert::trajectory(py, tr, "circadian", tr.circadian.clone())?;
+    if let Some(free) = &r.cortisol_free_ug_dl {
+        d.set_item("cortisol_free", free.clone().into_pyarray(py))?;
+    }
     frame(py, d, as_frame)
 }
 

@@ -111,7 +111,8 @@ pub fn measurements(
         if unit.is_some() {
             return Err(PyValueError::new_err(
                 "unit=: not taken with a measurements file; its header names the unit \
-                 (cortisol_ug_dl or cortisol_nmol_l)",
+                 (cortisol_ug_dl, cortisol_nmol_l, cortisol_free_nmol_l or \
+                 cortisol_saliva_nmol_l)",
             ));
         }
         let m = hpa::io::measurements::read_measurements_file(&p, days).map_err(file_err)?;
@@ -121,9 +122,12 @@ pub fn measurements(
     let unit = match unit {
         Some("ug_dl") => CortisolUnit::UgDl,
         Some("nmol_l") => CortisolUnit::NmolL,
+        Some("free_nmol_l") => CortisolUnit::FreeNmolL,
+        Some("saliva_nmol_l") => CortisolUnit::SalivaNmolL,
         Some(u) => {
             return Err(PyValueError::new_err(format!(
-                "unit=`{u}`: expected \"ug_dl\" or \"nmol_l\""
+                "unit=`{u}`: expected \"ug_dl\", \"nmol_l\" (serum total), \"free_nmol_l\" \
+                 (serum free) or \"saliva_nmol_l\""
             )));
         }
         None => {

@@ -182,13 +182,13 @@ fn next_replays_a_history_dosed_at_0730_and_keeps_dosing_after_one_high_reading(
     let (h, rows) = csv_rows(&String::from_utf8_lossy(&o.stdout));
     assert_eq!(h.join(","), "day,clock,dose_mg");
     assert_eq!(rows.len(), 90, "three doses a day for 30 days");
-    let mut daily = std::collections::BTreeMap::<String, f64>::new();
+    let mut daily = std::collections::BTreeMap::<u32, f64>::new();
     for r in &rows {
         assert!(
             ["07:30", "12:00", "17:00"].contains(&r[1].as_str()),
             "{r:?}"
         );
-        *daily.entry(r[0].clone()).or_default() += r[2].parse::<f64>().unwrap();
+        *daily.entry(r[0].parse().unwrap()).or_default() += r[2].parse::<f64>().unwrap();
     }
     // Never a day without hydrocortisone; within the guideline; the taper from 20 mg/day is at
     // most 5 mg a day.

@@ -31,10 +31,13 @@ fn curve(header: &str, values: &[&str]) -> String {
 
 fn fit(dir: &Path, measurements: &str, out: &str, extra: &[&str]) -> std::process::Output {
     let out = dir.join(out);
+    // Linear kinetics: the faults below are the fit's of w3 and kappa.
     let mut args = vec![
         "fit",
         "--patient",
         "primary-hc",
+        "--kinetics",
+        "linear",
         "--regimen",
         "hc20",
         "--days",

@@ -100,10 +100,12 @@ fn fit_writes_its_four_files_and_the_patient_is_accepted_everywhere() {
     assert_eq!(
         keys,
         [
+            "cbg_nmol_l",
             "converged",
             "correlation",
             "dose_model",
             "half_life_min",
+            "kinetics",
             "n_below_loq",
             "n_measurements",
             "objective",
@@ -129,6 +131,10 @@ fn fit_writes_its_four_files_and_the_patient_is_accepted_everywhere() {
     assert_eq!(
         (v["patient"].as_str(), v["dose_model"].as_str()),
         (Some("primary"), Some("bolus"))
+    );
+    assert_eq!(
+        (v["kinetics"].as_str(), v["cbg_nmol_l"].is_null()),
+        (Some("linear"), true)
     );
     assert_eq!(v["params"]["w3"].as_f64(), Some(est));
     let ci = w3["ci95"].as_array().unwrap();
@@ -199,6 +205,124 @@ fn fit_writes_its_four_files_and_the_patient_is_accepted_everywhere() {
     let v2 = json(&out2.join("fit.json"));
     let est2 = v2["parameters"]["w3"]["estimate"].as_f64().unwrap();
     assert!((est2 / est - 1.0).abs() < 0.02, "{est2} vs {est}");
+}
+
+/// Free cortisol [µg/dL] at total `total` [µg/dL] of the population's binding (CBG `cbg`
+/// nmol/L, Kd 55 nmol/L, albumin-bound/free 3; docs/facts.md), solved here independently:
+/// the positive root of 4·F² + (4·Kd + CBG − C)·F − C·Kd = 0.
+fn free_of(total: f64, cbg: f64) -> f64 {
+    let (c, k, b) = (total * 27.59, 55.0, cbg);
+    let p = 4.0 * k + b - c;
+    (-p + (p * p + 16.0 * c * k).sqrt()) / 8.0 / 27.59
+}
+
+#[test]
+fn a_salivary_day_curve_fits_the_binding_patient_and_its_posterior_plans_only_that_patient() {
+    // The truth: primary-hc with binding kinetics, CBG 600 nmol/L (measured), its free
+    // cortisol cleared 30 % faster than the population's; a tight Dop853 solve on a 2.5-minute
+    // grid, saliva = free (Vining 1983), 8 % noise.
+    let mut truth = Patient::preset(Preset::PrimaryHc);
+    truth.set_param("cbg", 600.0).unwrap();
+    truth.set_param("cl_free", 260.0).unwrap();
+    let mut plant = Plant::new(&truth, DoseModel::Oral);
+    plant.options = SimOptions {
+        method: Method::Dop853,
+        rtol: 1e-13,
+        atol: 1e-15,
+    };
+    let x0 = PlantState::new(equilibrium(&truth).unwrap().state);
+    let tr = simulate(&plant, x0, &Regimen::hc20().events(2), 2880.0, 2.5).unwrap();
+    let mut g = GaussianNoise::new(9, 0.08);
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("day,time,cortisol_saliva_nmol_l\n");
+    for c in CLOCKS {
+        let (h, m) = c.split_once(':').unwrap();
+        let t = 1440.0 + h.parse::<f64>().unwrap() * 60.0 + m.parse::<f64>().unwrap();
+        let row = tr.t_min.iter().position(|x| *x == t).unwrap();
+        let saliva = free_of(tr.x[row][2], 600.0) * 27.59 * g.sample().exp();
+        text.push_str(&format!("2,{c},{saliva}\n"));
+    }
+    let m = dir.path().join("saliva.csv");
+    std::fs::write(&m, text).unwrap();
+    let out = dir.path().join("fit");
+    let args = |extra: &[&str]| {
+        let mut a = vec![
+            "fit",
+            "--patient",
+            "primary-hc",
+            "--regimen",
+            "hc20",
+            "--days",
+            "2",
+            "--measurements",
+            m.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let run = |a: Vec<String>| hpa(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    // A linear patient has no free cortisol: refused, nothing written.
+    let o = run(args(&["--kinetics", "linear"]));
+    assert!(
+        !o.status.success() && stderr(&o).contains("binding"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+    let o = run(args(&["--cbg-nmol-l", "600"]));
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", stderr(&o));
+    let v = json(&out.join("fit.json"));
+    assert_eq!(
+        (v["kinetics"].as_str(), v["cbg_nmol_l"].as_f64()),
+        (Some("binding"), Some(600.0))
+    );
+    let cl = v["parameters"]["cl_free"]["estimate"].as_f64().unwrap();
+    assert!((cl / 260.0 - 1.0).abs() < 0.15, "cl_free {cl} vs 260");
+    assert!(v["residuals"][0]["measured_ug_dl"].as_f64().unwrap() < 1.0);
+    // The posterior plans the patient it describes, and only that one.
+    let (f, p) = (out.join("fit.json"), out.join("patient.toml"));
+    let mpc = |params: bool, extra: &[&str]| {
+        let plan = dir.path().join(format!("mpc{params}{}", extra.len()));
+        let mut a = vec![
+            "mpc",
+            "--patient",
+            "primary-hc",
+            "--posterior",
+            f.to_str().unwrap(),
+            "--reference",
+            "healthy",
+            "--days",
+            "2",
+            "--out",
+            plan.to_str().unwrap(),
+        ];
+        if params {
+            a.extend_from_slice(&["--params", p.to_str().unwrap()]);
+        }
+        a.extend_from_slice(extra);
+        (hpa(&a), plan)
+    };
+    // (A plan whose posterior risk limit is not met is written and exits with status 3.)
+    let (o, plan) = mpc(true, &[]);
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", stderr(&o));
+    assert!(plan.join("summary.json").is_file());
+    // Another CBG or other kinetics: refused, naming what to plan with; nothing written.
+    for (params, extra, needle) in [
+        (false, &[][..], "--cbg-nmol-l 600"),
+        (false, &["--cbg-nmol-l", "800"][..], "--cbg-nmol-l 600"),
+        (true, &["--cbg-nmol-l", "800"][..], "cbg"),
+        (false, &["--kinetics", "linear"][..], "--kinetics binding"),
+    ] {
+        let (o, plan) = mpc(params, extra);
+        assert!(
+            !o.status.success() && stderr(&o).contains(needle),
+            "{extra:?}: {}",
+            stderr(&o)
+        );
+        assert!(!plan.exists());
+    }
 }
 
 #[test]

@@ -243,7 +243,8 @@ fn stiff_fit() -> String {
         .map(|i| format!("{:02}:{:02}=0.5", i / 2, 30 * (i % 2)))
         .collect();
     serde_json::json!({
-        "patient": "primary-hc", "params": {"w1": 600}, "regimen": regimen.join(","), "days": 14,
+        "patient": "primary-hc", "kinetics": "linear", "params": {"w1": 600},
+        "regimen": regimen.join(","), "days": 14,
         "measurements": [{"day": 14, "clock": "08:00", "cortisol_ug_dl": 5},
                          {"day": 14, "clock": "12:00", "cortisol_ug_dl": 6},
                          {"day": 14, "clock": "18:00", "cortisol_ug_dl": 4},

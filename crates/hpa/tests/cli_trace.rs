@@ -87,10 +87,10 @@ fn mpc_without_a_params_file_says_so() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(v["params_file"].is_null(), "{v}");
     assert_eq!(v["assay_noise"]["sd_ug_dl"], 0.0);
-    assert!(
-        (v["parameters"]["kappa"].as_f64().unwrap() - 2.5).abs() < 1e-12,
-        "{v}"
-    );
+    // The -hc presets bind cortisol: the free-cortisol clearance is a parameter, kappa is not.
+    assert_eq!(v["kinetics"], "binding");
+    assert_eq!(v["parameters"]["cl_free"].as_f64(), Some(200.0), "{v}");
+    assert!(v["parameters"]["kappa"].is_null(), "{v}");
 }
 
 #[test]

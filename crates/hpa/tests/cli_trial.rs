@@ -77,10 +77,11 @@ fn files_are_identical_for_one_and_two_threads_and_for_merged_shards() {
     }
     let patients = std::fs::read_to_string(one.join("patients.csv")).unwrap();
     let mut lines = patients.lines();
-    // primary-hc is simulated with its default, oral dose model: ka and F are drawn too.
+    // primary-hc is simulated with its default, oral dose model and binding kinetics: ka and F
+    // are drawn, and CBG, the free-cortisol volume and clearance in place of w3 and kappa.
     assert_eq!(
         lines.next().unwrap(),
-        "patient,policy,k0,k1,k2,w3,kappa,ka,F,rmse_ug_dl,time_in_range,time_below_3,time_above_25,min_cortisol_ug_dl,max_cortisol_ug_dl,mean_daily_mg,waking_time_below_3,time_below_zone,time_above_zone,min_waking_cortisol_ug_dl,zero_dose_days,once_daily_days,min_doses_per_day,max_doses_per_day,hard_stop_violations,limit_violations,status"
+        "patient,policy,k0,k1,k2,ka,F,cbg,v_free,cl_free,rmse_ug_dl,time_in_range,time_below_3,time_above_25,min_cortisol_ug_dl,max_cortisol_ug_dl,mean_daily_mg,waking_time_below_3,time_below_zone,time_above_zone,min_waking_cortisol_ug_dl,zero_dose_days,once_daily_days,min_doses_per_day,max_doses_per_day,hard_stop_violations,limit_violations,status"
     );
     let order: Vec<(String, String)> = lines
         .map(|l| {

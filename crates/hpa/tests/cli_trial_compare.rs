@@ -41,6 +41,9 @@ fn run(out: &Path, extra: &[&str]) {
         "hc25",
         "--days",
         "2",
+        // Linear kinetics: the subgroups are the tertiles of the half-life ln 2 / w3.
+        "--kinetics",
+        "linear",
         "--out",
         out.to_str().unwrap(),
     ];

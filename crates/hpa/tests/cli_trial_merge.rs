@@ -76,7 +76,11 @@ fn files() -> Files {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().to_path_buf();
     let pop = root.join("pop.toml");
-    std::fs::write(&pop, "base = \"primary-hc\"\n[cv]\nw3 = 0.4\nkappa = 0.3\n").unwrap();
+    std::fs::write(
+        &pop,
+        "base = \"primary-hc\"\nkinetics = \"linear\"\n[cv]\nw3 = 0.4\nkappa = 0.3\n",
+    )
+    .unwrap();
     let reference = root.join("ref.csv");
     std::fs::write(&reference, "t_min,cortisol\n0,5\n480,15\n1200,8\n").unwrap();
     Files {
@@ -202,7 +206,7 @@ fn merge_refuses_shards_of_other_inputs_commands_versions_or_contents() {
     std::fs::write(&f.reference, "t_min,cortisol\n0,5\n480,15\n1200,8\n").unwrap();
     std::fs::write(
         &f.pop,
-        "base = \"primary-hc\"\n[cv]\nw3 = 0.4\nkappa = 0.31\n",
+        "base = \"primary-hc\"\nkinetics = \"linear\"\n[cv]\nw3 = 0.4\nkappa = 0.31\n",
     )
     .unwrap();
     let b_pop = f.root.join("s-2-pop");
@@ -210,7 +214,7 @@ fn merge_refuses_shards_of_other_inputs_commands_versions_or_contents() {
     refused(&[&a, &b_pop], "population_sha256");
     std::fs::write(
         &f.pop,
-        "base = \"primary-hc\"\n[cv]\nw3 = 0.4\nkappa = 0.3\n",
+        "base = \"primary-hc\"\nkinetics = \"linear\"\n[cv]\nw3 = 0.4\nkappa = 0.3\n",
     )
     .unwrap();
 

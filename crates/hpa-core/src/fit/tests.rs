@@ -7,6 +7,7 @@ use nalgebra::DMatrix;
 
 use super::*;
 use crate::dosing::{DoseEvent, DoseModel, Regimen};
+use crate::kinetics::Kinetics;
 use crate::model::CORTISOL;
 use crate::patient::Preset;
 use crate::plant::noise::GaussianNoise;
@@ -373,7 +374,9 @@ fn too_few_measurements_and_bad_values_are_input_errors() {
 /// A `problem` of `preset` with the free parameters `names` (default priors) and its day
 /// curve on day 2 of hc20.
 fn hc_problem(names: &[&str], dm: DoseModel, obs: Vec<Observation>) -> Problem {
-    let pop = Patient::preset(Preset::PrimaryHc);
+    let pop = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let mut pr = problem(&pop, dm, &Regimen::hc20(), 2, obs);
     pr.priors = names
         .iter()
@@ -417,7 +420,9 @@ fn a_flat_curve_warns_that_w3_and_kappa_are_not_identifiable() {
 fn the_interval_of_a_bounded_parameter_stays_inside_its_domain() {
     // kappa and F enter only as their product: the data cannot split them, and F's interval
     // on the log scale would pass F's upper end 1.5.
-    let truth = Patient::preset(Preset::PrimaryHc);
+    let truth = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let obs = day_curve(&truth, DoseModel::Oral, &Regimen::hc20(), 2, 0.1, 21);
     let pr = hc_problem(&["w3", "kappa", "F"], DoseModel::Oral, obs);
     let f = fit(&pr, &FitSettings::default()).unwrap();
@@ -443,7 +448,9 @@ fn the_interval_of_a_bounded_parameter_stays_inside_its_domain() {
 
 #[test]
 fn errors_name_the_parameter_or_setting_at_fault() {
-    let truth = Patient::preset(Preset::PrimaryHc);
+    let truth = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let obs = day_curve(&truth, DoseModel::Bolus, &Regimen::hc20(), 2, 0.1, 22);
     // psi = 1 sits at the top of its domain [0, 1]: a prior centred there cannot be fitted.
     let e = fit(
@@ -481,7 +488,9 @@ fn errors_name_the_parameter_or_setting_at_fault() {
 
 #[test]
 fn a_cancelled_fit_stops_with_cancelled() {
-    let truth = Patient::preset(Preset::PrimaryHc);
+    let truth = Patient::preset(Preset::PrimaryHc)
+        .with_kinetics(Kinetics::Linear)
+        .unwrap();
     let obs = day_curve(&truth, DoseModel::Bolus, &Regimen::hc20(), 2, 0.1, 23);
     let pr = hc_problem(&["w3", "kappa"], DoseModel::Bolus, obs);
     let token = crate::Cancel::new();

@@ -9,14 +9,17 @@ use proptest::prelude::*;
 /// The preset with its model parameters scaled by `scales` (cycled over the parameters in the
 /// model's order), or only those named in `only`. psi stays 1 (full MR inhibition is what bounds
 /// the seed model: with psi < 1 CRH production grows linearly with cortisol and the model can
-/// lose its equilibrium); rho stays a fraction.
+/// lose its equilibrium); rho stays a fraction. Under binding kinetics (the `-hc` presets) the
+/// model's w3 is not a parameter of the patient and is left alone.
 pub fn scaled_patient(preset: Preset, scales: &[f64], only: Option<&[&str]>) -> Patient {
     let mut p = Patient::preset(preset);
+    let replaced = p.kinetics.replaced(p.model.as_ref());
     let specs: Vec<_> = p
         .model
         .specs()
         .into_iter()
         .filter(|s| s.name != "psi" && only.is_none_or(|o| o.contains(&s.name)))
+        .filter(|s| !replaced.contains(&s.name))
         .collect();
     for (s, f) in specs.iter().zip(scales.iter().cycle()) {
         let v = match s.name {

@@ -55,7 +55,8 @@ pub struct CompareRequest {
     pub start: Start,
     /// The goal the metrics are computed against.
     pub reference: ReferenceSpec,
-    /// Cortisol measured (compared with each candidate's prediction).
+    /// Cortisol measured (compared with each candidate's prediction of total cortisol; free
+    /// and salivary values as the total at which they read, [`super::history::as_total`]).
     pub measurements: Vec<MeasuredCortisol>,
     /// Waking hours of the clinical measures (09:00–20:00).
     pub waking: ClockWindow,
@@ -119,10 +120,11 @@ pub fn compare(req: &CompareRequest, bounds: &Bounds) -> Result<CompareResult> {
         .start
         .plant_state(&patient, dose_model)
         .map_err(|e| req.patient.blame(e))?;
+    let measured = super::history::as_total(&req.measurements, &patient)?;
     let candidates = req
         .regimens
         .iter()
-        .map(|r| candidate(req, &patient, dose_model, start, &reference, r))
+        .map(|r| candidate(req, &patient, dose_model, start, &reference, r, &measured))
         .collect::<Result<Vec<_>>>()?;
     Ok(CompareResult {
         patient,
@@ -140,6 +142,7 @@ fn candidate(
     start: PlantState,
     reference: &Reference,
     r: &NamedRegimen,
+    measured: &[MeasuredCortisol],
 ) -> Result<Candidate> {
     let tr = simulate(
         &Plant::new(patient, dose_model),
@@ -156,7 +159,7 @@ fn candidate(
         daily_total_mg: r.regimen.daily_total_mg(),
         metrics: metrics(&tr, &reference_ug_dl),
         clinical: clinical_metrics(&tr, &Zone::new(reference.clone(), req.waking), req.days),
-        measured: compare_measurements(&req.measurements, &tr, &r.name),
+        measured: compare_measurements(measured, &tr, &r.name),
         trajectory: tr,
         reference_ug_dl,
     })

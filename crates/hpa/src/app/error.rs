@@ -12,6 +12,10 @@ pub enum Field {
     Patient,
     /// Parameter overrides of the patient.
     Params,
+    /// The patient's cortisol kinetics (linear or binding).
+    Kinetics,
+    /// The patient's CBG [nmol/L] (binding kinetics).
+    CbgNmolL,
     Days,
     DoseModel,
     /// A daily regimen (simulate, fit).
@@ -123,6 +127,8 @@ impl Field {
         match self {
             Field::Patient => "patient",
             Field::Params => "params",
+            Field::Kinetics => "kinetics",
+            Field::CbgNmolL => "cbg_nmol_l",
             Field::Days => "days",
             Field::DoseModel => "dose_model",
             Field::Regimen => "regimen",

@@ -4,8 +4,9 @@
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
 use hpa_core::fit::{
     FIT_OPTIONS, FitResult, FitSettings, Prior, Problem, Start, fit as map_fit, prediction_band,
-    prior::{default_free, domain_of},
+    prior::{default_free_for, domain_of},
 };
+use hpa_core::kinetics::Kinetics;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
 use serde_json::Value;
@@ -13,7 +14,7 @@ use serde_json::Value;
 use super::error::{Error, Field, Result, core_detail};
 use super::history::{DayDose, by_time, check_measured_days, regimen_and_one_off};
 use super::parse::{self, Initial};
-use super::patient::PatientSpec;
+use super::patient::{KineticsKind, PatientSpec};
 use super::settings::Bounds;
 use crate::io::fit_json;
 use crate::io::measurements::MeasuredCortisol;
@@ -174,10 +175,12 @@ fn history(req: &FitRequest, days: u32) -> Result<Vec<DoseEvent>> {
     regimen_and_one_off(regimen, Field::Doses, &req.doses, days)
 }
 
-/// The free parameters' names.
-fn free_names(req: &FitRequest, dose_model: DoseModel) -> Result<Vec<String>> {
+/// The free parameters' names: the request's, or the defaults for the patient's kinetics and
+/// the dose model (w3, kappa under linear kinetics; cl_free, v_free under binding; and ka,
+/// oral).
+fn free_names(req: &FitRequest, kinetics: &Kinetics, dose_model: DoseModel) -> Result<Vec<String>> {
     match &req.fit {
-        None => Ok(default_free(dose_model)
+        None => Ok(default_free_for(kinetics, dose_model)
             .iter()
             .map(|s| s.to_string())
             .collect()),
@@ -199,7 +202,11 @@ fn free_names(req: &FitRequest, dose_model: DoseModel) -> Result<Vec<String>> {
 /// The priors: the defaults for the patient, changed by the request's patches.
 fn priors(req: &FitRequest, patient: &Patient) -> Result<Vec<Prior>> {
     let mut priors: Vec<Prior> = Vec::new();
-    for name in free_names(req, req.patient.dose_model(req.dose_model))? {
+    for name in free_names(
+        req,
+        &patient.kinetics,
+        req.patient.dose_model(req.dose_model),
+    )? {
         if priors.iter().any(|p| p.name == name) {
             return Err(Error::setting(
                 Field::Fit,
@@ -296,6 +303,12 @@ impl FitOutcome {
         fit_json::fitted_params(&self.result.patient, &self.free_names())
     }
 
+    /// The measurements as the fitted patient's total cortisol at which each reads its value
+    /// (free and salivary values through the binding), for a figure of total cortisol.
+    pub fn measured_as_total(&self) -> Result<Vec<MeasuredCortisol>> {
+        super::history::as_total(&self.measured, &self.result.patient)
+    }
+
     /// The fitted patient as a preset with overrides (a plan's patient).
     pub fn fitted_spec(&self) -> PatientSpec {
         let overrides = self
@@ -303,7 +316,9 @@ impl FitOutcome {
             .into_iter()
             .map(|(n, v, _)| (n.to_string(), v))
             .collect();
-        PatientSpec::with(self.result.patient.preset, overrides)
+        let mut spec = PatientSpec::with(self.result.patient.preset, overrides);
+        spec.kinetics = Some(KineticsKind::of(&self.result.patient.kinetics));
+        spec
     }
 
     /// `fit.json`: what was fitted (preset, dose model, parameters), estimates with SEs,

@@ -3,8 +3,10 @@
 //! day outside the run or a cortisol value implausible for its unit is refused the same way
 //! whether it came from a CSV file, a JSON list or Python rows; the error names the entry.
 
+use hpa_core::assay::MeasurementKind;
 use hpa_core::dosing::{DoseEvent, check_dose_mg};
 use hpa_core::model::circadian::DAY_MIN;
+use hpa_core::patient::Patient;
 
 use super::error::{Error, Field, Result, core_detail};
 use crate::io::measurements::{CortisolUnit, MeasuredCortisol, check_series_unit, cortisol_value};
@@ -134,6 +136,7 @@ pub fn measurements(values: &[MeasuredValue], days: u32) -> Result<Vec<MeasuredC
             t_min: f64::from(m.day - 1) * DAY_MIN + m.clock_min,
             cortisol_ug_dl: ug_dl,
             below_loq: m.below_loq,
+            kind: unit.kind(),
         });
     }
     let written: Vec<f64> = values
@@ -150,6 +153,28 @@ pub fn measurements(values: &[MeasuredValue], days: u32) -> Result<Vec<MeasuredC
 fn unlocated(e: &anyhow::Error) -> String {
     let m = e.to_string();
     m.strip_prefix(": ").unwrap_or(&m).to_string()
+}
+
+/// `measured` as the serum total cortisol of `patient` at which each sample reads its value
+/// (free or salivary cortisol through the patient's binding, [`MeasurementKind::total_of`]), for
+/// the uses that follow total cortisol (the controller's state, a regimen's prediction); a free
+/// or salivary value of a patient with linear kinetics is an error naming the entry.
+pub fn as_total(measured: &[MeasuredCortisol], patient: &Patient) -> Result<Vec<MeasuredCortisol>> {
+    measured
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let total = m
+                .kind
+                .total_of(patient, m.cortisol_ug_dl)
+                .map_err(|e| Error::entry(Field::Measurements, i, None, core_detail(e)))?;
+            Ok(MeasuredCortisol {
+                cortisol_ug_dl: total,
+                kind: MeasurementKind::SerumTotal,
+                ..m.clone()
+            })
+        })
+        .collect()
 }
 
 /// Check that every measurement lies within the `days` of a history (they may come from a file

@@ -8,7 +8,7 @@ use hpa_core::dosing::Regimen;
 use hpa_core::patient::Patient;
 
 use super::error::{Error, Field, Result};
-use super::history::{DayDose, dose_events};
+use super::history::{DayDose, as_total, dose_events};
 use super::numbers::DoseDisplay;
 use super::parse;
 use super::patient::PatientSpec;
@@ -130,8 +130,7 @@ pub fn next(req: &NextRequest, bounds: &Bounds) -> Result<NextResult> {
              out, or give the value the lab measured",
         ));
     }
-    let measured: Vec<Measurement> = req
-        .measurements
+    let measured: Vec<Measurement> = as_total(&req.measurements, &patient)?
         .iter()
         .map(|m| Measurement {
             t_min: m.t_min,

@@ -1,21 +1,79 @@
-//! A patient from a preset and parameter overrides by the paper's names, and the dose model a
-//! preset is simulated with unless a request says otherwise.
+//! A patient from a preset, its cortisol kinetics (linear or binding, with the patient's CBG)
+//! and parameter overrides by the paper's names, and the dose model a preset is simulated with
+//! unless a request says otherwise.
 
 use hpa_core::dosing::DoseModel;
+use hpa_core::kinetics::Kinetics;
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::{HpaError, Setting, num};
 
 use super::error::{Error, Field, Result};
 use crate::io::trace::ParamsFile;
 
-/// A preset and its overrides, in the order given, and the parameter file they came from (its
-/// path and SHA-256, recorded in a plan's summary).
+/// A preset, its kinetics and CBG, its overrides, in the order given, and the parameter file
+/// they came from (its path and SHA-256, recorded in a plan's summary).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PatientSpec {
     pub preset: Preset,
+    /// `None`: the preset's ([`Preset::default_kinetics`]: binding for the `-hc` presets).
+    pub kinetics: Option<KineticsKind>,
+    /// The patient's CBG binding capacity [nmol/L] (binding kinetics only); `None`: the
+    /// population's.
+    pub cbg_nmol_l: Option<f64>,
     pub overrides: Vec<(String, f64)>,
     pub params_file: Option<ParamsFile>,
 }
+
+/// The kinetics a request names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KineticsKind {
+    /// The seed's linear cortisol equation.
+    Linear,
+    /// Cortisol bound to CBG and albumin, free cortisol cleared (the population's constants).
+    Binding,
+}
+
+impl KineticsKind {
+    /// The name used on the command line, in the API and in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            KineticsKind::Linear => "linear",
+            KineticsKind::Binding => "binding",
+        }
+    }
+
+    /// The kind of `kinetics`.
+    pub fn of(kinetics: &Kinetics) -> Self {
+        match kinetics {
+            Kinetics::Linear => KineticsKind::Linear,
+            Kinetics::Binding(_) => KineticsKind::Binding,
+        }
+    }
+
+    /// These kinetics at the population's constants.
+    pub fn kinetics(self) -> Kinetics {
+        match self {
+            KineticsKind::Linear => Kinetics::Linear,
+            KineticsKind::Binding => Kinetics::binding(),
+        }
+    }
+}
+
+/// Parse a kinetics name (`linear`, `binding`).
+pub fn parse_kinetics(name: &str) -> Result<KineticsKind> {
+    match name.trim() {
+        "linear" => Ok(KineticsKind::Linear),
+        "binding" => Ok(KineticsKind::Binding),
+        other => Err(Error::setting(
+            Field::Kinetics,
+            format!("`{other}` is not a kinetics; expected linear or binding"),
+        )),
+    }
+}
+
+/// Largest CBG binding capacity accepted [nmol/L]: four times the population's 800 (oral
+/// oestrogen and pregnancy raise CBG about two- to threefold).
+pub const MAX_CBG_NMOL_L: f64 = 4000.0;
 
 /// Parse a preset name (`normal`, `primary`, `secondary`, `primary-hc`, `secondary-hc`).
 pub fn parse_preset(name: &str) -> Result<Preset> {
@@ -40,6 +98,8 @@ impl PatientSpec {
     pub fn new(preset: Preset) -> Self {
         PatientSpec {
             preset,
+            kinetics: None,
+            cbg_nmol_l: None,
             overrides: Vec::new(),
             params_file: None,
         }
@@ -53,13 +113,62 @@ impl PatientSpec {
         }
     }
 
-    /// The patient, every override checked against its domain.
+    /// The kinetics of the patient: as requested, or the preset's.
+    pub fn kinetics_kind(&self) -> KineticsKind {
+        self.kinetics
+            .unwrap_or_else(|| KineticsKind::of(&self.preset.default_kinetics()))
+    }
+
+    /// The patient: the preset under its kinetics, with its CBG, then every override checked
+    /// against its domain.
     pub fn build(&self) -> Result<Patient> {
         let mut p = Patient::preset(self.preset);
+        if let Some(k) = self.kinetics {
+            p = p
+                .with_kinetics(k.kinetics())
+                .map_err(|e| Error::at(Field::Kinetics, e))?;
+        }
+        if let Some(cbg) = self.cbg_nmol_l {
+            if self.overrides.iter().any(|(k, _)| k == "cbg") {
+                return Err(Error::setting(
+                    Field::CbgNmolL,
+                    format!(
+                        "{}: CBG is also given as `cbg` among the parameters; give it once",
+                        num(cbg)
+                    ),
+                ));
+            }
+            self.set_cbg(&mut p, cbg)?;
+        }
         for (k, v) in &self.overrides {
             p.set_param(k, *v).map_err(Error::from)?;
         }
         Ok(p)
+    }
+
+    /// Set the patient's CBG: a binding patient's, within 0–[`MAX_CBG_NMOL_L`] nmol/L.
+    fn set_cbg(&self, p: &mut Patient, cbg: f64) -> Result<()> {
+        if p.kinetics.binding_params().is_none() {
+            return Err(Error::setting(
+                Field::CbgNmolL,
+                format!(
+                    "{}: CBG is a parameter of binding kinetics; this patient's kinetics are \
+                     linear (give the kinetics as binding, or leave CBG out)",
+                    num(cbg)
+                ),
+            ));
+        }
+        if !(cbg.is_finite() && (0.0..=MAX_CBG_NMOL_L).contains(&cbg)) {
+            return Err(Error::setting(
+                Field::CbgNmolL,
+                format!(
+                    "{}: expected a CBG binding capacity from 0 to {MAX_CBG_NMOL_L} nmol/L \
+                     (population 800)",
+                    num(cbg)
+                ),
+            ));
+        }
+        p.set_param("cbg", cbg).map_err(Error::from)
     }
 
     /// `dose_model`, or the preset's default.
@@ -81,7 +190,9 @@ impl PatientSpec {
     /// The override furthest (by ratio) from its preset value, as `` `Nc` = 1e300 (preset
     /// 0.5217) ``: the likely cause when the numerics fail on this patient.
     pub fn furthest_override(&self) -> Option<String> {
-        let preset = Patient::preset(self.preset).specs();
+        let preset = Patient::preset(self.preset)
+            .with_kinetics(self.kinetics_kind().kinetics())
+            .map_or_else(|_| Patient::preset(self.preset).specs(), |p| p.specs());
         let distance = |v: f64, p: f64| -> f64 {
             if v > 0.0 && p > 0.0 {
                 (v / p).ln().abs()

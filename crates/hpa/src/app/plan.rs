@@ -208,6 +208,7 @@ impl PlanResult {
             "preset": r.settings.preset.name(),
             "patient": self.patient.preset.name(),
             "parameters": parameters(&self.patient),
+            "kinetics": self.patient.kinetics.name(),
             "params_file": req.patient.params_file,
             "dose_model": r.settings.dose_model.name(),
             "assay_noise": {"sd_ug_dl": sc.assay_noise_sd_ug_dl, "seed": sc.noise_seed},

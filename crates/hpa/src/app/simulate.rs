@@ -62,6 +62,8 @@ pub struct SimulateResult {
     /// Every dose given, in time order.
     pub doses: Vec<DoseEvent>,
     pub trajectory: Trajectory,
+    /// Free cortisol at each sample [µg/dL], if the patient's kinetics bind cortisol.
+    pub cortisol_free_ug_dl: Option<Vec<f64>>,
 }
 
 /// Run `req` within `bounds` (the web's shorter runs and coarser sampling).
@@ -83,12 +85,21 @@ pub fn simulate(req: &SimulateRequest, bounds: &Bounds) -> Result<SimulateResult
     let trajectory =
         integrate(&plant, x0, &doses, t_end, req.sample_min).map_err(|e| req.patient.explain(e))?;
     Ok(SimulateResult {
+        cortisol_free_ug_dl: free_cortisol_ug_dl(&patient, &trajectory),
         patient,
         dose_model,
         days: req.days,
         doses,
         trajectory,
     })
+}
+
+/// Free cortisol [µg/dL] at each sample of `tr`, if `patient`'s kinetics bind cortisol.
+pub fn free_cortisol_ug_dl(patient: &Patient, tr: &Trajectory) -> Option<Vec<f64>> {
+    patient.kinetics.binding_params()?;
+    tr.x.iter()
+        .map(|x| patient.free_cortisol_ug_dl(x[2]))
+        .collect()
 }
 
 fn check_sample_min(sample_min: f64, t_end: f64, bounds: &Bounds) -> Result<()> {

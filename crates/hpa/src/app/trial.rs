@@ -12,7 +12,7 @@ use serde_json::Value;
 
 use super::error::{Error, Field, Result, core_detail};
 use super::parse;
-use super::patient::default_dose_model;
+use super::patient::{KineticsKind, default_dose_model};
 use super::reference::ReferenceSpec;
 use crate::trial::aggregate::{Aggregate, BIN_UG_DL, profile_clocks};
 use crate::trial::files::PatientResult;
@@ -56,6 +56,9 @@ pub struct TrialRequest {
     pub reference: ReferenceSpec,
     /// `None`: the population's base preset's ([`default_dose_model`]).
     pub dose_model: Option<DoseModel>,
+    /// The kinetics of a built-in population's patients; `None`: its base preset's (binding for
+    /// the `-hc` populations). A population file says its own (`kinetics = "linear"`).
+    pub kinetics: Option<KineticsKind>,
     /// Limits of the MPC policies, checked for every policy [mg]; `None`: the presets'.
     pub max_dose_mg: Option<f64>,
     pub daily_max_mg: Option<f64>,
@@ -87,6 +90,7 @@ impl TrialRequest {
             days: DEFAULT_DAYS,
             reference: ReferenceSpec::default(),
             dose_model: None,
+            kinetics: None,
             max_dose_mg: None,
             daily_max_mg: None,
             dose_step_mg: None,
@@ -216,9 +220,18 @@ fn population(req: &TrialRequest) -> Result<(Population, Option<String>, DoseMod
         PopulationInput::Builtin(name) => {
             let base = builtin_base(name)?;
             let dm = req.dose_model.unwrap_or(default_dose_model(base));
-            let p = Population::builtin(name, dm).map_err(|e| Error::at(Field::Population, e))?;
+            let kinetics = req
+                .kinetics
+                .map_or_else(|| base.default_kinetics(), KineticsKind::kinetics);
+            let p = Population::builtin_with(name, dm, kinetics)
+                .map_err(|e| Error::at(Field::Population, e))?;
             Ok((p, None, dm))
         }
+        PopulationInput::Given { .. } if req.kinetics.is_some() => Err(Error::setting(
+            Field::Kinetics,
+            "a population file says its own kinetics (its `kinetics` key, default its base \
+             preset's); give the kinetics only with a built-in population",
+        )),
         PopulationInput::Given { population, sha256 } => {
             let dm = req
                 .dose_model

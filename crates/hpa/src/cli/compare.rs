@@ -44,7 +44,8 @@ pub struct Args {
         allow_negative_numbers = true
     )]
     pub reference: String,
-    /// Cortisol measured: CSV `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l`,
+    /// Cortisol measured: CSV `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l`
+    /// (`cortisol_free_nmol_l`, `cortisol_saliva_nmol_l`: as the total at which they read),
     /// compared with each candidate's prediction.
     #[arg(long, value_name = "FILE.csv")]
     pub measurements: Option<PathBuf>,

@@ -51,7 +51,9 @@ pub struct Args {
     /// CSV of one-off doses `day,time,dose_mg` (added to the regimen's).
     #[arg(long, value_name = "FILE.csv")]
     pub doses: Option<PathBuf>,
-    /// CSV of measured cortisol `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l`.
+    /// CSV of measured cortisol `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l` (serum
+    /// total), `day,time,cortisol_free_nmol_l` (serum free) or `day,time,cortisol_saliva_nmol_l`
+    /// (saliva); free and salivary cortisol need binding kinetics.
     #[arg(long, value_name = "FILE.csv")]
     pub measurements: PathBuf,
     /// How a dose enters the model: bolus or oral; default: oral for the -hc presets, bolus for
@@ -222,7 +224,8 @@ fn figure(r: &FitOutcome) -> Result<crate::plot::stack::StackFigure> {
         .context("the fit's curves were not computed")?;
     let problem = &r.problem;
     let measured: Vec<(f64, f64)> = r
-        .measured
+        .measured_as_total()
+        .map_err(super::flags::cli_error)?
         .iter()
         .map(|m| (m.t_min, m.cortisol_ug_dl))
         .collect();

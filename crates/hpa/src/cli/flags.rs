@@ -14,6 +14,8 @@ pub fn flag(f: Field) -> &'static str {
     match f {
         Field::Patient => "--patient",
         Field::Params => "--params",
+        Field::Kinetics => "--kinetics",
+        Field::CbgNmolL => "--cbg-nmol-l",
         Field::Days => "--days",
         Field::DoseModel => "--dose-model",
         Field::Regimen | Field::Regimens => "--regimen",

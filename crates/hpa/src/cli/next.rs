@@ -27,7 +27,8 @@ pub struct Args {
     /// day 1 is the first day of the history.
     #[arg(long, value_name = "FILE.csv")]
     pub doses: Option<PathBuf>,
-    /// Cortisol measured: CSV `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l`.
+    /// Cortisol measured: CSV `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l` (serum
+    /// total), `cortisol_free_nmol_l` or `cortisol_saliva_nmol_l` (need binding kinetics).
     #[arg(long, value_name = "FILE.csv")]
     pub measurements: Option<PathBuf>,
     /// Now, as DAY,HH:MM (default: the last measurement or dose).

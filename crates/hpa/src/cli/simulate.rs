@@ -1,5 +1,6 @@
 //! `hpa simulate`: a patient under a regimen, written as CSV
-//! `t_min,crh,acth,cortisol,circadian,dose_mg`.
+//! `t_min,crh,acth,cortisol,circadian,dose_mg`, with `cortisol_free` (µg/dL) after the total
+//! `cortisol` when the patient's kinetics bind cortisol.
 
 use std::path::{Path, PathBuf};
 
@@ -16,7 +17,7 @@ use crate::app::settings::Bounds;
 use crate::app::simulate::{DEFAULT_DAYS, SimulateRequest, SimulateResult, simulate};
 use crate::io::doses::read_doses_file;
 use crate::io::output::{Plan, Staged};
-use crate::io::table::trajectory_csv;
+use crate::io::table::trajectory_csv_with_free;
 use crate::plot::figures::{RunView, doses_of, run_figure};
 use crate::plot::style::Case;
 use crate::plot::{Format, render};
@@ -106,7 +107,8 @@ pub fn run(a: Args) -> Result<()> {
         None => None,
     };
     let tr = &r.trajectory;
-    let csv = trajectory_csv(tr, "circadian", &tr.circadian, None);
+    let free = r.cortisol_free_ug_dl.as_deref();
+    let csv = trajectory_csv_with_free(tr, free, "circadian", &tr.circadian, None);
     let mut staged = Staged::new();
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
     if let Some((path, bytes)) = figure {

@@ -9,6 +9,7 @@ use hpa_core::dosing::DoseModel;
 
 use super::controller_args::reference_arg;
 use super::flags::{Sources, clap_parser, cli_error, whole};
+use crate::app::patient::{KineticsKind, parse_kinetics};
 use crate::app::trial::{self as workflow, DEFAULT_DAYS, PopulationInput, TrialRequest};
 use crate::app::{Field, parse};
 use crate::io::population::read_population_file;
@@ -70,6 +71,10 @@ pub struct RunArgs {
     /// bolus or oral; default: oral for the -hc populations, bolus for the paper's.
     #[arg(long, value_name = "bolus|oral", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: Option<DoseModel>,
+    /// Cortisol kinetics of a built-in population's patients: linear, or binding (CBG and
+    /// albumin); default: binding for the -hc populations, linear for the paper's.
+    #[arg(long, value_name = "linear|binding", value_parser = clap_parser(parse_kinetics))]
+    pub kinetics: Option<KineticsKind>,
     /// Largest single dose [mg] (MPC limit; checked for every policy).
     #[arg(long, value_name = "X", allow_negative_numbers = true)]
     pub max_dose_mg: Option<f64>,
@@ -136,6 +141,7 @@ impl RunArgs {
         req.days = self.days;
         req.reference = reference_arg(&self.reference)?;
         req.dose_model = self.dose_model;
+        req.kinetics = self.kinetics;
         req.max_dose_mg = self.max_dose_mg;
         req.daily_max_mg = self.daily_max_mg;
         req.dose_step_mg = self.dose_step_mg;

@@ -1,12 +1,14 @@
 //! Reading the posterior back from a `fit.json` written by `hpa fit` (or the answer of
 //! `/api/fit`): per parameter the `estimate`, `rse_percent` (= 100 × sd of ln θ) and the
 //! search bounds of its `prior`, the `correlation` object, and what the fit was of: `patient`
-//! (the preset), `dose_model` and `params` (every parameter of the fitted patient that differs
-//! from its preset).
+//! (the preset), `dose_model`, `kinetics` (`linear` or `binding`; a file without it was fitted
+//! with linear kinetics, the only ones before binding), `cbg_nmol_l` (the binding patient's CBG,
+//! `null` under linear kinetics) and `params` (every parameter of the fitted patient that
+//! differs from its preset).
 //!
 //! A posterior is only used for the patient it describes: [`check_against`] refuses a fit.json
-//! of another preset, another dose model, or whose estimates or parameters differ from the
-//! planned patient's, naming what differs. The file itself must be well formed: no duplicate
+//! of another preset, another dose model, other kinetics or CBG, or whose estimates or
+//! parameters differ from the planned patient's, naming what differs. The file itself must be well formed: no duplicate
 //! keys (a JSON reader would silently keep one of them), a symmetric correlation matrix with a
 //! unit diagonal that is positive definite, standard errors and estimates that a fit can give.
 
@@ -43,6 +45,10 @@ pub struct FitRecord {
     /// The preset fitted (`primary-hc`).
     pub patient: String,
     pub dose_model: DoseModel,
+    /// `linear` or `binding`.
+    pub kinetics: String,
+    /// The binding patient's CBG [nmol/L].
+    pub cbg_nmol_l: Option<f64>,
     /// Every parameter of the fitted patient that differs from its preset (and every fitted
     /// one), when the file records them.
     pub params: Option<BTreeMap<String, f64>>,
@@ -175,6 +181,15 @@ pub fn parse_fit(text: &str, source: &str) -> Result<FitRecord> {
     let dose_model: DoseModel = text_of("dose_model")?
         .parse()
         .map_err(|e| anyhow::anyhow!("{source}: dose_model: {e}"))?;
+    let kinetics = match v.get("kinetics") {
+        None | Some(Value::Null) => "linear".to_string(),
+        Some(Value::String(k)) if k == "linear" || k == "binding" => k.clone(),
+        Some(k) => bail!("{source}: kinetics = {k}; expected \"linear\" or \"binding\""),
+    };
+    let cbg_nmol_l = match v.get("cbg_nmol_l") {
+        None | Some(Value::Null) => None,
+        Some(x) => Some(number(x, "cbg_nmol_l")?),
+    };
     let recorded = match v.get("params") {
         None | Some(Value::Null) => None,
         Some(Value::Object(m)) => Some(
@@ -198,6 +213,8 @@ pub fn parse_fit(text: &str, source: &str) -> Result<FitRecord> {
         estimates,
         patient,
         dose_model,
+        kinetics,
+        cbg_nmol_l,
         params: recorded,
         source: source.to_string(),
     })
@@ -278,6 +295,7 @@ pub fn check_against(
             record.dose_model.name()
         );
     }
+    check_kinetics(record, patient, source)?;
     let value_of = |name: &str| {
         patient
             .specs()
@@ -308,6 +326,33 @@ pub fn check_against(
                 num(planned_value)
             );
         }
+    }
+    Ok(())
+}
+
+/// Refuse `record` unless it was fitted with `patient`'s kinetics and CBG.
+fn check_kinetics(record: &FitRecord, patient: &Patient, source: &str) -> Result<()> {
+    let planned = patient.kinetics.name();
+    if record.kinetics != planned {
+        bail!(
+            "{source} was fitted with {} kinetics, but the plan's patient has {planned} \
+             kinetics: plan with --kinetics {} (the fitted parameters mean something else under \
+             the other kinetics)",
+            record.kinetics,
+            record.kinetics
+        );
+    }
+    let cbg = patient.kinetics.binding_params().map(|b| b.cbg);
+    if let (Some(fitted), Some(planned)) = (record.cbg_nmol_l, cbg)
+        && !same(fitted, planned)
+    {
+        bail!(
+            "{source} was fitted at CBG {} nmol/L, but the plan's patient has CBG {} nmol/L: \
+             plan with --cbg-nmol-l {} (or the patient.toml of the same fit)",
+            num(fitted),
+            num(planned),
+            num(fitted)
+        );
     }
     Ok(())
 }
@@ -423,6 +468,8 @@ pub fn fit_json(r: &FitResult, measured: &[MeasuredCortisol]) -> Value {
     json!({
         "patient": r.patient.preset.name(),
         "dose_model": r.dose_model.name(),
+        "kinetics": r.patient.kinetics.name(),
+        "cbg_nmol_l": r.patient.kinetics.binding_params().map(|b| b.cbg),
         "params": fitted,
         "parameters": params,
         "half_life_min": half_life_min(&r.patient).map(d),

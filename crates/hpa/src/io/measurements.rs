@@ -1,6 +1,9 @@
 //! Measured cortisol files: CSV with header `day,time,cortisol_ug_dl` or
-//! `day,time,cortisol_nmol_l` (`clock` is accepted for `time`); day counted from 1, time HH:MM.
-//! The unit comes from the header (1 µg/dL = 27.59 nmol/L); values are returned in µg/dL.
+//! `day,time,cortisol_nmol_l` (serum total cortisol), `day,time,cortisol_free_nmol_l` (serum
+//! free cortisol) or `day,time,cortisol_saliva_nmol_l` (salivary cortisol, read as free
+//! cortisol, [`hpa_core::assay`]); `clock` is accepted for `time`; day counted from 1, time
+//! HH:MM. The unit and what was measured come from the header (1 µg/dL = 27.59 nmol/L); values
+//! are returned in µg/dL. Free and salivary cortisol need a patient with binding kinetics.
 //!
 //! A value below the assay's limit of quantification (LOQ) is written as the lab reports it,
 //! `<14` (the limit, in the column's unit), or with an optional fourth column `loq` (the row's
@@ -10,11 +13,13 @@
 //! A value implausible for its unit is an error that suggests the other unit: above
 //! [`MAX_UG_DL`] in a µg/dL column, a µg/dL series whose median exceeds
 //! [`MAX_PLAUSIBLE_MEDIAN_UG_DL`] (both: a day curve in nmol/L), or a nmol/L column whose values
-//! all stay below [`MIN_PLAUSIBLE_MAX_NMOL_L`] (a day curve in µg/dL).
+//! all stay below [`MIN_PLAUSIBLE_MAX_NMOL_L`] (a day curve in µg/dL); a free or salivary value
+//! above [`MAX_FREE_NMOL_L`] is an error that suggests total cortisol.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use hpa_core::assay::MeasurementKind;
 use hpa_core::dosing::{format_clock, parse_clock};
 use hpa_core::model::circadian::DAY_MIN;
 
@@ -30,19 +35,54 @@ pub const MIN_PLAUSIBLE_MAX_NMOL_L: f64 = 40.0;
 /// (peak 3.4 µg/dL = 94 nmol/L) has nmol/L values below [`MAX_UG_DL`].
 pub const MAX_PLAUSIBLE_MEDIAN_UG_DL: f64 = 30.0;
 
-/// The unit of a cortisol column.
+/// Largest plausible free or salivary cortisol [nmol/L]: the free cortisol of the median
+/// binding patient at [`MAX_UG_DL`] total (about 509 nmol/L free at 2759 nmol/L total).
+pub const MAX_FREE_NMOL_L: f64 = 500.0;
+
+/// What a cortisol column measured and in which unit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CortisolUnit {
+    /// Serum total cortisol [µg/dL].
     UgDl,
+    /// Serum total cortisol [nmol/L].
     NmolL,
+    /// Serum free cortisol [nmol/L].
+    FreeNmolL,
+    /// Salivary cortisol [nmol/L].
+    SalivaNmolL,
 }
 
 impl CortisolUnit {
-    /// The column name: `cortisol_ug_dl` or `cortisol_nmol_l`.
+    /// Every column, in the order messages list them.
+    pub const ALL: [CortisolUnit; 4] = [
+        CortisolUnit::UgDl,
+        CortisolUnit::NmolL,
+        CortisolUnit::FreeNmolL,
+        CortisolUnit::SalivaNmolL,
+    ];
+
+    /// The column name: `cortisol_ug_dl`, `cortisol_nmol_l`, `cortisol_free_nmol_l` or
+    /// `cortisol_saliva_nmol_l`.
     pub fn column(self) -> &'static str {
         match self {
             CortisolUnit::UgDl => "cortisol_ug_dl",
             CortisolUnit::NmolL => "cortisol_nmol_l",
+            CortisolUnit::FreeNmolL => "cortisol_free_nmol_l",
+            CortisolUnit::SalivaNmolL => "cortisol_saliva_nmol_l",
+        }
+    }
+
+    /// The column named `name`, if it is one.
+    pub fn from_column(name: &str) -> Option<Self> {
+        CortisolUnit::ALL.into_iter().find(|u| u.column() == name)
+    }
+
+    /// What the column measured.
+    pub fn kind(self) -> MeasurementKind {
+        match self {
+            CortisolUnit::UgDl | CortisolUnit::NmolL => MeasurementKind::SerumTotal,
+            CortisolUnit::FreeNmolL => MeasurementKind::SerumFree,
+            CortisolUnit::SalivaNmolL => MeasurementKind::Saliva,
         }
     }
 
@@ -50,7 +90,7 @@ impl CortisolUnit {
     pub fn to_ug_dl(self, v: f64) -> f64 {
         match self {
             CortisolUnit::UgDl => v,
-            CortisolUnit::NmolL => v / NMOL_L_PER_UG_DL,
+            _ => v / NMOL_L_PER_UG_DL,
         }
     }
 }
@@ -64,10 +104,12 @@ pub struct MeasuredCortisol {
     pub clock_min: f64,
     /// Minutes from 00:00 of day 1.
     pub t_min: f64,
-    /// Serum cortisol [µg/dL]; with `below_loq` the limit of quantification.
+    /// Cortisol of the `kind` measured [µg/dL]; with `below_loq` the limit of quantification.
     pub cortisol_ug_dl: f64,
     /// Reported below the limit of quantification `cortisol_ug_dl` (censored).
     pub below_loq: bool,
+    /// Serum total, serum free or salivary cortisol.
+    pub kind: MeasurementKind,
 }
 
 impl MeasuredCortisol {
@@ -81,7 +123,7 @@ impl MeasuredCortisol {
         hpa_core::fit::Observation {
             t_min: self.t_min,
             cortisol_ug_dl: self.cortisol_ug_dl,
-            kind: hpa_core::assay::MeasurementKind::SerumTotal,
+            kind: self.kind,
             below_loq: self.below_loq,
         }
     }
@@ -100,6 +142,14 @@ pub fn cortisol_value(at: &str, unit: CortisolUnit, value: f64) -> Result<f64> {
         bail!(
             "{at}: cortisol {} µg/dL is implausible (above {MAX_UG_DL}); values like this \
              are nmol/L: write them under the header cortisol_nmol_l",
+            hpa_core::num(value)
+        );
+    }
+    if unit.kind().needs_binding() && value > MAX_FREE_NMOL_L {
+        bail!(
+            "{at}: {} cortisol {} nmol/L is implausible (above {MAX_FREE_NMOL_L}); values like \
+             this are total serum cortisol: write them under the header cortisol_nmol_l",
+            unit.kind().name(),
             hpa_core::num(value)
         );
     }
@@ -153,11 +203,7 @@ fn header_unit(headers: &csv::StringRecord) -> Option<(CortisolUnit, bool)> {
     if h[0] != "day" || !(h[1] == "time" || h[1] == "clock") {
         return None;
     }
-    match h[2] {
-        "cortisol_ug_dl" => Some((CortisolUnit::UgDl, loq)),
-        "cortisol_nmol_l" => Some((CortisolUnit::NmolL, loq)),
-        _ => None,
-    }
+    CortisolUnit::from_column(h[2]).map(|u| (u, loq))
 }
 
 /// A value cell as written: a number, or `<L` (below the limit L), or empty (below the row's
@@ -209,8 +255,9 @@ pub fn parse_measurements_csv(
     let (unit, has_loq) = header_unit(&headers).with_context(|| {
         format!(
             "{source}, line 1: header is `{}`; expected `day,time,cortisol_ug_dl` or \
-             `day,time,cortisol_nmol_l` (`clock` may replace `time`), optionally with a fourth \
-             column `loq`",
+             `day,time,cortisol_nmol_l` (serum total), `day,time,cortisol_free_nmol_l` (serum \
+             free) or `day,time,cortisol_saliva_nmol_l` (saliva); `clock` may replace `time`, \
+             optionally with a fourth column `loq`",
             headers.iter().collect::<Vec<_>>().join(",")
         )
     })?;
@@ -243,6 +290,7 @@ pub fn parse_measurements_csv(
             t_min: f64::from(day - 1) * DAY_MIN + clock_min,
             cortisol_ug_dl,
             below_loq,
+            kind: unit.kind(),
         });
     }
     if out.is_empty() {
@@ -289,6 +337,33 @@ mod tests {
         let b = parse_measurements_csv("day,clock,cortisol_nmol_l\n1,09:30,551.8\n", "m.csv", 1)
             .unwrap();
         assert!((b[0].cortisol_ug_dl - 20.0).abs() < 1e-12);
+        assert_eq!(b[0].kind, MeasurementKind::SerumTotal);
+    }
+
+    #[test]
+    fn free_and_saliva_columns_read_their_kind_in_micrograms() {
+        for (column, kind) in [
+            ("cortisol_free_nmol_l", MeasurementKind::SerumFree),
+            ("cortisol_saliva_nmol_l", MeasurementKind::Saliva),
+        ] {
+            let text = format!("day,time,{column}\n1,08:00,27.59\n1,22:00,<1\n");
+            let m = parse_measurements_csv(&text, "s.csv", 1).unwrap();
+            assert!((m[0].cortisol_ug_dl - 1.0).abs() < 1e-12);
+            assert!(m[1].below_loq && (m[1].cortisol_ug_dl - 1.0 / 27.59).abs() < 1e-15);
+            assert!(
+                m.iter()
+                    .all(|x| x.kind == kind && x.observation().kind == kind)
+            );
+            // A total serum value under a free column is refused, naming the total column.
+            let e =
+                parse_measurements_csv(&format!("day,time,{column}\n1,08:00,600\n"), "s.csv", 1)
+                    .unwrap_err()
+                    .to_string();
+            assert!(
+                e.contains("s.csv, line 2") && e.contains("cortisol_nmol_l"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //!
 //! ```toml
 //! base = "primary"   # a preset
+//! kinetics = "linear" # optional: linear or binding; default: the preset's (binding for -hc)
 //! [median]           # optional; default: the preset's values
 //! w3 = 0.00538
 //! [cv]               # log-normal CV per parameter; parameters not listed stay fixed
@@ -20,12 +21,15 @@ use anyhow::{Context, Result, bail};
 use hpa_core::patient::Preset;
 use hpa_core::population::{Population, PopulationSpec};
 
+use crate::app::patient::parse_kinetics;
+
 /// Parse the text of a population file (named `source` in messages).
 pub fn parse_population_toml(text: &str, source: &str) -> Result<Population> {
     let table: toml::Table = text
         .parse()
         .with_context(|| format!("{source}: not a valid TOML file"))?;
     let mut base = None;
+    let mut kinetics = None;
     let mut spec = PopulationSpec::default();
     for (key, value) in &table {
         match (key.as_str(), value) {
@@ -39,6 +43,13 @@ pub fn parse_population_toml(text: &str, source: &str) -> Result<Population> {
                 "{source}: `base` must be a preset name in quotes, found {}",
                 other.type_str()
             ),
+            ("kinetics", toml::Value::String(s)) => {
+                kinetics = Some(
+                    parse_kinetics(s)
+                        .map_err(|e| anyhow::anyhow!("{source}: kinetics: {e}"))?
+                        .kinetics(),
+                )
+            }
             ("median" | "cv" | "min" | "max", toml::Value::Table(t)) => {
                 let list = numbers(t, key, source)?;
                 match key.as_str() {
@@ -55,12 +66,16 @@ pub fn parse_population_toml(text: &str, source: &str) -> Result<Population> {
                 )
             }
             _ => {
-                bail!("{source}: unknown key `{key}`; expected base, [median], [cv], [min], [max]")
+                bail!(
+                    "{source}: unknown key `{key}`; expected base, kinetics, [median], [cv], \
+                     [min], [max]"
+                )
             }
         }
     }
     let base = base.with_context(|| format!("{source}: missing `base = \"PRESET\"`"))?;
-    Population::from_spec(source, base, &spec).with_context(|| source.to_string())
+    let kinetics = kinetics.unwrap_or_else(|| base.default_kinetics());
+    Population::from_spec_with(source, base, kinetics, &spec).with_context(|| source.to_string())
 }
 
 fn numbers(t: &toml::Table, table: &str, source: &str) -> Result<Vec<(String, f64)>> {
@@ -106,6 +121,17 @@ mod tests {
         assert_eq!(p.varied[0].median, 0.00538);
         assert_eq!(p.varied[0].max, Some(0.02));
         assert_eq!(p.varied[1].median, 1.0);
+        // The -hc presets bind cortisol unless the file says linear.
+        let hc = "base = \"primary-hc\"\n[cv]\nw3 = 0.4\n";
+        let e = format!("{:#}", parse_population_toml(hc, "f").unwrap_err());
+        assert!(e.contains("w3"), "{e}");
+        let p = parse_population_toml(&format!("kinetics = \"linear\"\n{hc}"), "f").unwrap();
+        assert_eq!(p.kinetics.name(), "linear");
+        let p = parse_population_toml("base = \"primary-hc\"\n[cv]\ncl_free = 0.4\n", "f").unwrap();
+        assert_eq!(
+            (p.kinetics.name(), p.drawn_names()),
+            ("binding", vec!["cl_free"])
+        );
     }
 
     #[test]
@@ -117,5 +143,6 @@ mod tests {
         assert!(e("base = \"primary\"\n[cv]\nw3 = \"a\"\n").contains("must be a number"));
         assert!(e("[cv]\nw3 = 0.1\n").contains("missing `base"));
         assert!(e("base = \"tertiary\"\n").contains("tertiary"));
+        assert!(e("base = \"primary\"\nkinetics = \"bound\"\n").contains("kinetics"));
     }
 }

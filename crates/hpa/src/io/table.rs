@@ -1,5 +1,6 @@
 //! CSV tables in and out: reading a file whose header must match exactly, and writing a
-//! trajectory as `t_min,crh,acth,cortisol,<column>,dose_mg`.
+//! trajectory as `t_min,crh,acth,cortisol,<column>,dose_mg` (with `cortisol_free` after
+//! `cortisol` for a patient whose kinetics bind cortisol).
 
 use anyhow::{Context, Result, bail};
 use hpa_core::closed_loop::DoseDecision;
@@ -68,16 +69,32 @@ pub fn trajectory_csv(
     column: &[f64],
     doses: Option<DoseDisplay>,
 ) -> String {
-    let mut s = String::with_capacity(tr.t_min.len() * 80);
-    s.push_str(&format!("t_min,crh,acth,cortisol,{name},dose_mg\n"));
+    trajectory_csv_with_free(tr, None, name, column, doses)
+}
+
+/// [`trajectory_csv`] with, when `free` is given, free cortisol [µg/dL] in a column
+/// `cortisol_free` right after the total `cortisol`.
+pub fn trajectory_csv_with_free(
+    tr: &Trajectory,
+    free: Option<&[f64]>,
+    name: &str,
+    column: &[f64],
+    doses: Option<DoseDisplay>,
+) -> String {
+    let mut s = String::with_capacity(tr.t_min.len() * 96);
+    let free_header = if free.is_some() { "cortisol_free," } else { "" };
+    s.push_str(&format!(
+        "t_min,crh,acth,cortisol,{free_header}{name},dose_mg\n"
+    ));
     for i in 0..tr.t_min.len() {
         let x = tr.x[i];
         let dose = match doses {
             Some(d) => d.text(tr.dose_mg[i]),
             None => num(tr.dose_mg[i]),
         };
+        let free = free.map_or(String::new(), |f| format!("{},", num(f[i])));
         s.push_str(&format!(
-            "{},{},{},{},{},{dose}\n",
+            "{},{},{},{},{free}{},{dose}\n",
             num(tr.t_min[i]),
             num(x[0]),
             num(x[1]),
@@ -138,5 +155,18 @@ mod tests {
         for l in &lines[1..] {
             assert!(l.split(',').all(|v| v.parse::<f64>().is_ok()), "{l}");
         }
+        let with_free =
+            trajectory_csv_with_free(&tr, Some(&[0.25, 1e-9]), "circadian", &tr.circadian, None);
+        let lines: Vec<&str> = with_free.lines().collect();
+        assert_eq!(
+            lines[0],
+            "t_min,crh,acth,cortisol,cortisol_free,circadian,dose_mg"
+        );
+        assert_eq!(lines[1], "0,1e300,2.5e-20,7.5,0.25,0.005,0");
+        assert!(
+            lines[2].starts_with("60,0.1,12.25,0,1e-9,0.5,"),
+            "{}",
+            lines[2]
+        );
     }
 }

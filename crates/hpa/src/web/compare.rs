@@ -25,6 +25,10 @@ pub struct CompareBody {
     pub patient: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// `linear` or `binding`; absent: the preset's.
+    pub kinetics: Option<String>,
+    /// The patient's CBG [nmol/L] (binding kinetics); absent: the population's.
+    pub cbg_nmol_l: Option<f64>,
     /// The candidates: `"hc20"`, `"08:00=10,13:00=5"` or lists of `{clock, dose_mg}`.
     pub regimens: Vec<RegimenSpec>,
     pub days: Option<u32>,
@@ -63,7 +67,15 @@ pub fn request(body: &CompareBody) -> Result<CompareRequest, ApiError> {
         .enumerate()
         .map(|(i, r)| candidate(i, r))
         .collect::<Result<Vec<_>, _>>()?;
-    let mut req = CompareRequest::new(patient_spec(&body.patient, &body.params)?, regimens);
+    let mut req = CompareRequest::new(
+        patient_spec(
+            &body.patient,
+            &body.params,
+            body.kinetics.as_deref(),
+            body.cbg_nmol_l,
+        )?,
+        regimens,
+    );
     req.days = body.days.unwrap_or(DEFAULT_DAYS);
     req.dose_model = dose_model(body.dose_model.as_deref())?;
     if let Some(s) = &body.start_regimen {

@@ -29,6 +29,10 @@ pub struct FitRequestBody {
     pub patient: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// `linear` or `binding`; absent: the preset's.
+    pub kinetics: Option<String>,
+    /// The patient's CBG [nmol/L] (binding kinetics); absent: the population's.
+    pub cbg_nmol_l: Option<f64>,
     pub dose_model: Option<String>,
     pub regimen: Option<RegimenSpec>,
     #[serde(default)]
@@ -61,7 +65,15 @@ pub struct PriorJson {
 /// The application's request of a body.
 pub fn request(body: &FitRequestBody) -> Result<FitRequest, ApiError> {
     let measured = measurements(&body.measurements, MAX_DAYS)?;
-    let mut req = FitRequest::new(patient_spec(&body.patient, &body.params)?, measured);
+    let mut req = FitRequest::new(
+        patient_spec(
+            &body.patient,
+            &body.params,
+            body.kinetics.as_deref(),
+            body.cbg_nmol_l,
+        )?,
+        measured,
+    );
     req.dose_model = dose_model(body.dose_model.as_deref())?;
     req.regimen = body
         .regimen

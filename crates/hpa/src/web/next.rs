@@ -28,6 +28,10 @@ pub struct NextBody {
     pub patient: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// `linear` or `binding`; absent: the preset's.
+    pub kinetics: Option<String>,
+    /// The patient's CBG [nmol/L] (binding kinetics); absent: the population's.
+    pub cbg_nmol_l: Option<f64>,
     pub reference: ReferenceJson,
     pub preset: Option<String>,
     pub dose_step_mg: Option<f64>,
@@ -85,7 +89,12 @@ pub struct NextResponse {
 /// The application's request of a body.
 pub fn request(body: &NextBody) -> Result<NextRequest, ApiError> {
     let mut req = NextRequest::new(
-        patient_spec(&body.patient, &body.params)?,
+        patient_spec(
+            &body.patient,
+            &body.params,
+            body.kinetics.as_deref(),
+            body.cbg_nmol_l,
+        )?,
         reference(&body.reference)?,
     );
     req.controller = controller_input!(body)?;

@@ -38,6 +38,10 @@ pub struct RecommendRequest {
     pub patient: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// `linear` or `binding`; absent: the preset's.
+    pub kinetics: Option<String>,
+    /// The patient's CBG [nmol/L] (binding kinetics); absent: the population's.
+    pub cbg_nmol_l: Option<f64>,
     pub reference: ReferenceJson,
     pub preset: Option<String>,
     pub days: Option<u32>,
@@ -152,7 +156,12 @@ fn current(body: &RecommendRequest) -> Result<(Regimen, bool), ApiError> {
 /// The application's plan request of a body, and the current regimen.
 pub fn request(body: &RecommendRequest) -> Result<(PlanRequest, Regimen), ApiError> {
     let mut req = PlanRequest::new(
-        patient_spec(&body.patient, &body.params)?,
+        patient_spec(
+            &body.patient,
+            &body.params,
+            body.kinetics.as_deref(),
+            body.cbg_nmol_l,
+        )?,
         reference(&body.reference)?,
     );
     req.days = body.days.unwrap_or(DEFAULT_DAYS);

@@ -16,7 +16,7 @@ use crate::app::clinical::ClinicalInput;
 use crate::app::history::{DayDose as AppDayDose, MeasuredValue};
 use crate::app::numbers::{DoseDisplay, round_sig};
 use crate::app::parse::{self, Initial};
-use crate::app::patient::{PatientSpec, parse_preset};
+use crate::app::patient::{PatientSpec, parse_kinetics, parse_preset};
 use crate::app::reference::ReferenceSpec;
 use crate::app::{Error, Field};
 use crate::io::measurements::CortisolUnit;
@@ -28,13 +28,25 @@ pub fn app_error(e: Error) -> ApiError {
     ApiError::from_app(e, &[])
 }
 
-/// A patient: preset name plus parameter overrides by the paper's names.
-pub fn patient_spec(preset: &str, params: &BTreeMap<String, f64>) -> Result<PatientSpec, ApiError> {
+/// A patient: preset name, kinetics (`linear`, `binding`; absent: the preset's), CBG [nmol/L]
+/// and parameter overrides by the paper's names.
+pub fn patient_spec(
+    preset: &str,
+    params: &BTreeMap<String, f64>,
+    kinetics: Option<&str>,
+    cbg_nmol_l: Option<f64>,
+) -> Result<PatientSpec, ApiError> {
     let preset = parse_preset(preset).map_err(app_error)?;
-    Ok(PatientSpec::with(
+    let mut spec = PatientSpec::with(
         preset,
         params.iter().map(|(k, v)| (k.clone(), *v)).collect(),
-    ))
+    );
+    spec.kinetics = kinetics
+        .map(parse_kinetics)
+        .transpose()
+        .map_err(app_error)?;
+    spec.cbg_nmol_l = cbg_nmol_l;
+    Ok(spec)
 }
 
 /// `dose_model`: `bolus` or `oral`; absent: the preset's.
@@ -130,8 +142,8 @@ pub fn day_doses(doses: &[DayDose]) -> Result<Vec<AppDayDose>, ApiError> {
         .map_err(app_error)
 }
 
-/// A measured serum cortisol on a given day (from 1) at a clock time, in µg/dL or nmol/L
-/// (exactly one of the two).
+/// A measured cortisol on a given day (from 1) at a clock time: serum total in µg/dL or nmol/L,
+/// serum free or salivary in nmol/L (exactly one of the four).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Measurement {
@@ -139,6 +151,8 @@ pub struct Measurement {
     pub clock: String,
     pub cortisol_ug_dl: Option<f64>,
     pub cortisol_nmol_l: Option<f64>,
+    pub cortisol_free_nmol_l: Option<f64>,
+    pub cortisol_saliva_nmol_l: Option<f64>,
     /// The lab reported the value below its limit of quantification; the value given is the
     /// limit (a censored value: the fit uses it as such, `next` refuses it).
     #[serde(default)]
@@ -151,15 +165,21 @@ pub fn measured_values(ms: &[Measurement]) -> Result<Vec<MeasuredValue>, ApiErro
     ms.iter()
         .enumerate()
         .map(|(i, m)| {
-            let (value, unit) = match (m.cortisol_ug_dl, m.cortisol_nmol_l) {
-                (Some(v), None) => (v, CortisolUnit::UgDl),
-                (None, Some(v)) => (v, CortisolUnit::NmolL),
-                _ => {
-                    return Err(ApiError::field(
-                        format!("measurements[{i}]"),
-                        "give exactly one of cortisol_ug_dl and cortisol_nmol_l",
-                    ));
-                }
+            let given: Vec<(f64, CortisolUnit)> = [
+                (m.cortisol_ug_dl, CortisolUnit::UgDl),
+                (m.cortisol_nmol_l, CortisolUnit::NmolL),
+                (m.cortisol_free_nmol_l, CortisolUnit::FreeNmolL),
+                (m.cortisol_saliva_nmol_l, CortisolUnit::SalivaNmolL),
+            ]
+            .into_iter()
+            .filter_map(|(v, u)| v.map(|v| (v, u)))
+            .collect();
+            let [(value, unit)] = given[..] else {
+                return Err(ApiError::field(
+                    format!("measurements[{i}]"),
+                    "give exactly one of cortisol_ug_dl, cortisol_nmol_l, cortisol_free_nmol_l \
+                     and cortisol_saliva_nmol_l",
+                ));
             };
             let clock_min =
                 parse::entry_clock(Field::Measurements, i, &m.clock).map_err(app_error)?;
@@ -293,6 +313,9 @@ pub struct Curves {
     pub crh: Vec<f64>,
     pub acth: Vec<f64>,
     pub cortisol: Vec<f64>,
+    /// Free cortisol [µg/dL], for a patient with binding kinetics.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cortisol_free: Option<Vec<f64>>,
     pub dose_mg: Vec<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<Vec<f64>>,
@@ -324,6 +347,19 @@ impl Curves {
             }
         }
         c
+    }
+
+    /// The same curves with free cortisol `free` (one value per sample of the trajectory they
+    /// were taken from, every `step`-th kept as the others are).
+    pub fn with_free(mut self, free: Option<&[f64]>, step: usize) -> Self {
+        self.cortisol_free = free.map(|f| {
+            let (step, n) = (step.max(1), f.len());
+            (0..n)
+                .filter(|i| i % step == 0 || i + 1 == n)
+                .map(|i| round_sig(f[i], 5))
+                .collect()
+        });
+        self
     }
 }
 

@@ -13,6 +13,7 @@ use super::request::{
 };
 use crate::app::Field;
 use crate::app::compare::{MeasurementComparison, compare_measurements};
+use crate::app::history::as_total;
 use crate::app::numbers::round_sig;
 use crate::app::simulate::{
     DEFAULT_DAYS, DEFAULT_SAMPLE_MIN, SimulateRequest as Request, SimulateResult, daily_totals_mg,
@@ -26,6 +27,10 @@ pub struct SimulateRequest {
     pub patient: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// `linear` or `binding`; absent: the preset's.
+    pub kinetics: Option<String>,
+    /// The patient's CBG [nmol/L] (binding kinetics); absent: the population's.
+    pub cbg_nmol_l: Option<f64>,
     pub regimen: Option<RegimenSpec>,
     #[serde(default)]
     pub doses: Vec<DayDose>,
@@ -58,7 +63,12 @@ pub struct SimulateResponse {
 
 /// The application's request of a body.
 pub fn request(body: &SimulateRequest) -> Result<Request, ApiError> {
-    let mut req = Request::new(patient_spec(&body.patient, &body.params)?);
+    let mut req = Request::new(patient_spec(
+        &body.patient,
+        &body.params,
+        body.kinetics.as_deref(),
+        body.cbg_nmol_l,
+    )?);
     if let Some(r) = &body.regimen {
         req.regimen = regimen(Field::Regimen, "regimen", r)?;
     }
@@ -78,6 +88,7 @@ pub fn simulate(body: &SimulateRequest) -> Result<SimulateResponse, ApiError> {
     let req = request(body)?;
     let measured = measurements(&body.measurements, req.days)?;
     let r = run(&req, &SETTINGS_BOUNDS).map_err(app_error)?;
+    let measured = as_total(&measured, &r.patient).map_err(app_error)?;
     let comparison = compare_measurements(&measured, &r.trajectory, "the simulated regimen");
     Ok(response(body, &r, comparison))
 }
@@ -103,7 +114,8 @@ fn response(
             .iter()
             .map(|e| ScheduleItem::new(e.t_min, e.dose_mg))
             .collect(),
-        trajectory: Curves::from_trajectory(&r.trajectory, 1, None),
+        trajectory: Curves::from_trajectory(&r.trajectory, 1, None)
+            .with_free(r.cortisol_free_ug_dl.as_deref(), 1),
         warnings: comparison
             .iter()
             .filter_map(super::warnings::mismatch)

@@ -205,6 +205,16 @@ mod tests {
         }
     }
 
+    /// [`model`] with linear kinetics (the seed's eq. 3, linear in the dose).
+    fn linear_model(preset: Preset, dm: DoseModel) -> Model {
+        let mut m = model(preset, dm);
+        m.patient = m
+            .patient
+            .with_kinetics(crate::kinetics::Kinetics::Linear)
+            .unwrap();
+        m
+    }
+
     #[test]
     fn the_prediction_is_the_plant_simulator_from_any_start() {
         // Against the plant's own simulator from t = 0 (a different code path), read at the
@@ -272,13 +282,13 @@ mod tests {
         // the integrator's 1e-10). Primary AI's feedback reaches cortisol only through
         // k2·ACTH, so there the prediction is off by at most 0.05 µg/dL — what the simulation of
         // the best candidates corrects.
-        let mut free = model(Preset::PrimaryHc, DoseModel::Oral);
+        let mut free = linear_model(Preset::PrimaryHc, DoseModel::Oral);
         for k in ["k0", "rho"] {
             free.patient.set_param(k, 0.0).unwrap();
         }
         let (worst, _) = superposition_error(&free);
         assert!(worst < 1e-6, "{worst}");
-        let m = model(Preset::PrimaryHc, DoseModel::Oral);
+        let m = linear_model(Preset::PrimaryHc, DoseModel::Oral);
         let (worst, u) = superposition_error(&m);
         assert!(worst < 0.05 && worst > 1e-3, "{worst}");
         // The oral response starts at 0 and peaks about an hour after the dose.
