@@ -59,14 +59,14 @@ impl PyController {
         dose_model: Option<String>,
         w_y: Option<f64>,
         w_u: Option<f64>,
-    waking: Option<String>,
-    min_doses_per_day: Option<usize>,
-    largest_first: Option<bool>,
-    bedtime: Option<String>,
-    last_dose_before_bed_h: Option<f64>,
-    max_daily_change_mg: Option<f64>,
-    overrides: Option<Bound<'py, PyAny>>,
-    max_low_risk: Option<f64>,
+        waking: Option<String>,
+        min_doses_per_day: Option<usize>,
+        largest_first: Option<bool>,
+        bedtime: Option<String>,
+        last_dose_before_bed_h: Option<f64>,
+        max_daily_change_mg: Option<f64>,
+        overrides: Option<Bound<'py, PyAny>>,
+        max_low_risk: Option<f64>,
     ) -> PyResult<Self> {
         let mut src = Sources::default();
         let kw = ControllerKw {

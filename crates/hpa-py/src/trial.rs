@@ -199,7 +199,7 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 /// `sample_clock`), `profile_counts` (profile_counts.csv), `summary` (summary.json) and
 /// `manifest` (trial.json) — tables as numpy arrays and lists, or DataFrames with `as_frame=True`.
 #[pyfunction]
-#[pyo3(signature = (population, *, patients, seed, policies, baseline=None, days=DEFAULT_DAYS, reference=None, dose_model=None, max_dose_mg=None, daily_max_mg=None, dose_step_mg=None, dose_times=None, sample_clock=None, threads=None, shard=None, as_frame=false))]
+#[pyo3(signature = (population, *, patients, seed, policies, baseline=None, days=DEFAULT_DAYS, reference=None, dose_model=None, kinetics=None, max_dose_mg=None, daily_max_mg=None, dose_step_mg=None, dose_times=None, sample_clock=None, threads=None, shard=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn trial<'py>(
     py: Python<'py>,
@@ -211,6 +211,7 @@ pub fn trial<'py>(
     days: u32,
     reference: Option<&Bound<'py, PyAny>>,
     dose_model: Option<&str>,
+    kinetics: Option<&str>,
     max_dose_mg: Option<f64>,
     daily_max_mg: Option<f64>,
     dose_step_mg: Option<f64>,
@@ -228,6 +229,10 @@ pub fn trial<'py>(
         req.reference = values::reference(r, &mut src)?;
     }
     req.dose_model = values::dose_model(dose_model)?;
+    req.kinetics = kinetics
+        .map(hpa::app::patient::parse_kinetics)
+        .transpose()
+        .map_err(app_err)?;
     req.max_dose_mg = max_dose_mg;
     req.daily_max_mg = daily_max_mg;
     req.dose_step_mg = dose_step_mg;

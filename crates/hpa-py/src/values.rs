@@ -5,11 +5,11 @@
 
 use std::path::PathBuf;
 
+use hpa::app::clinical::ClinicalInput;
 use hpa::app::fit::PriorPatch;
 use hpa::app::history::{DayDose, MeasuredValue};
 use hpa::app::parse::{self, Initial};
 use hpa::app::reference::ReferenceSpec;
-use hpa::app::clinical::ClinicalInput;
 use hpa::app::settings::ControllerInput;
 use hpa::app::{Field, history};
 use hpa::io::fit_json::FitRecord;
@@ -380,7 +380,10 @@ impl ClinicalKw<'_> {
                     Err(_) => v
                         .extract::<Vec<String>>()
                         .map_err(|_| {
-                            type_error(Field::Override, "hard-stop names \"daily-max,…\" or a list of them")
+                            type_error(
+                                Field::Override,
+                                "hard-stop names \"daily-max,…\" or a list of them",
+                            )
                         })?
                         .join(","),
                 };

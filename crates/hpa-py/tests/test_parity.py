@@ -39,6 +39,9 @@ FIT_CURVE = rows_of(DAY_CURVE, "cortisol_nmol_l")
 TAKEN = rows_of(DOSES_TAKEN, "dose_mg")
 MEASURED = rows_of(MEASURED_DAY_CURVE, "cortisol_nmol_l")
 MEASURED_UG = [(d, t, round(v / 27.59, 3)) for d, t, v in MEASURED]
+# A salivary day curve (nmol/L) of the same shape: about 6 % of the serum total.
+SALIVA = [(d, t, round(0.06 * v, 2)) for d, t, v in FIT_CURVE]
+FREE = [(d, t, round(0.06 * v, 2)) for d, t, v in MEASURED]
 
 # ---------------------------------------------------------------- the options of each workflow
 # canonical option: (flag of the command, JSON field of the endpoint, Python keyword); None where an
@@ -55,7 +58,12 @@ CONTROLLER = {
     ]
 }
 CONTROLLER["overrides"] = ("--override", "overrides", "overrides")
-PATIENT = {"patient": ("--patient", "patient", "patient"), "params": ("--params", "params", "patient")}
+PATIENT = {
+    "patient": ("--patient", "patient", "patient"),
+    "params": ("--params", "params", "patient"),
+    "kinetics": ("--kinetics", "kinetics", "patient"),
+    "cbg_nmol_l": ("--cbg-nmol-l", "cbg_nmol_l", "patient"),
+}
 
 
 def same(*names):
@@ -129,7 +137,7 @@ WORKFLOWS = {
     "trial": dict(
         cli="trial", http=None, py=hpa.trial,
         options={
-            **same("population", "patients", "seed", "days", "reference", "dose_model", "max_dose_mg",
+            **same("population", "patients", "seed", "days", "reference", "dose_model", "kinetics", "max_dose_mg",
                    "daily_max_mg", "dose_step_mg", "dose_times", "sample_clock", "threads", "shard",
                    "baseline"),
             "policies": ("--policy", None, "policies"),
@@ -314,7 +322,8 @@ def py_call(workflow, opts):
     f = WORKFLOWS[workflow]["py"]
     if workflow == "trial":
         return f(opts.pop("population"), **opts)
-    patient = hpa.Patient(opts.pop("patient"), **opts.pop("params", {}))
+    patient = hpa.Patient(opts.pop("patient"), kinetics=opts.pop("kinetics", None),
+                          cbg_nmol_l=opts.pop("cbg_nmol_l", None), **opts.pop("params", {}))
     if workflow in ("plan", "next"):
         return f(patient, opts.pop("reference"), **opts)
     if workflow == "fit":
@@ -341,6 +350,9 @@ CASES = [
     ("simulate", dict(patient="secondary", regimen="hc25", dose_model="oral", days=1, method="kvaerno745", sample_min=15)),
     ("simulate", dict(patient="primary-hc", doses=[(1, "06:30", 7.5), (1, "19:00", 2.5)], days=1, initial="equilibrium")),
     ("simulate", dict(patient="primary", regimen="hc20", days=14, sample_min=60)),
+    # binding kinetics (the -hc presets' default) with a measured CBG; linear on request
+    ("simulate", dict(patient="primary-hc", kinetics="binding", cbg_nmol_l=600, regimen="hc20", days=2, sample_min=5)),
+    ("simulate", dict(patient="secondary-hc", kinetics="linear", regimen="hc20", days=2, sample_min=10)),
     # plan
     ("plan", dict(patient="primary", reference=10, preset="paper", days=3)),
     ("plan", dict(patient="primary-hc", reference="healthy", days=2)),  # default dose model: oral
@@ -351,6 +363,7 @@ CASES = [
     ("plan", dict(patient="primary-hc", reference=10, start_regimen="hc20", days=2)),
     ("plan", dict(patient="primary", reference=10, preset="recommended", days=2, horizon=20, control_horizon=4, w_y=2.0, w_u=0.01, ts_min=30)),
     ("plan", dict(patient="primary", reference=15, days=2)),  # not reachable: said in the notes
+    ("plan", dict(patient="primary-hc", kinetics="binding", cbg_nmol_l=700, reference=10, days=2)),
     ("plan", dict(patient="primary", params="FIT", reference=5, days=3, start_regimen="hc20", posterior="FIT")),
     # the clinical preset (the default) with every one of its settings
     ("plan", dict(patient="primary-hc", reference="healthy", days=2, start_regimen="07:30=10,12:00=5,17:00=5",
@@ -360,6 +373,8 @@ CASES = [
     # next
     ("next", dict(patient="primary", reference=10, doses=TAKEN, measurements=MEASURED, unit="nmol_l", days=2)),
     ("next", dict(patient="primary-hc", reference=10, measurements=MEASURED_UG, unit="ug_dl", now="3,22:00")),
+    ("next", dict(patient="primary-hc", kinetics="binding", cbg_nmol_l=900, reference=10, measurements=FREE, unit="free_nmol_l",
+                  now="3,22:00")),
     ("next", dict(patient="secondary", reference="sin", doses=TAKEN, days=3, preset="paper")),
     ("next", dict(patient="primary", params={"kappa": 1.5}, reference=10, now="2,08:00", daily_max_mg=25)),
     ("next", dict(patient="primary-hc", reference=10, preset="recommended", doses=TAKEN, days=2, ts_min=30, horizon=40, control_horizon=4,
@@ -369,7 +384,9 @@ CASES = [
                   bedtime="23:30", overrides=["max-daily-change"], max_daily_change_mg=7.5)),
     # fit
     ("fit", dict(patient="primary", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),
-    ("fit", dict(patient="primary-hc", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),  # oral: w3, kappa, ka
+    ("fit", dict(patient="primary-hc", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),  # binding, oral: cl_free, v_free, ka
+    ("fit", dict(patient="primary-hc", regimen="hc20", days=7, measurements=SALIVA, unit="saliva_nmol_l", cbg_nmol_l=700)),
+    ("fit", dict(patient="primary-hc", kinetics="linear", regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l")),  # w3, kappa, ka
     ("fit", dict(patient="primary", params={"kappa": 2.5}, regimen="hc20", days=7, measurements=FIT_CURVE, unit="nmol_l",
                  fit=["w3", "kappa"], assay_cv=0.15, prior={"w3": {"cv": 1.0}})),
     ("fit", dict(patient="secondary", regimen="08:00=10,13:00=5,18:00=5", doses=[(3, "22:00", 2.5)], days=3,
@@ -382,11 +399,15 @@ CASES = [
     ("compare", dict(patient="secondary-hc", regimens=["hc20", "08:00=15,16:00=5"], measurements=MEASURED, unit="nmol_l",
                      dose_model="bolus", days=3)),
     ("compare", dict(patient="normal", regimens=["none", "hc20"], reference="sin", days=2)),
+    ("compare", dict(patient="primary-hc", kinetics="binding", cbg_nmol_l=650, regimens=["hc20", "hc25"],
+                     measurements=FREE, unit="free_nmol_l", days=3)),
+    ("compare", dict(patient="secondary-hc", kinetics="linear", regimens=["hc20"], days=2)),
     # trial (the command and Python)
     ("trial", dict(population="primary", patients=4, seed=3, policies=["hc20", "recommended"], baseline="recommended",
                    days=2)),
     ("trial", dict(population="primary-hc", patients=3, seed=1, policies=["hc25", "regimen:08:00=10,14:00=5,20:00=5"],
                    days=2, sample_clock=["08:00", "20:00"])),
+    ("trial", dict(population="primary-hc", kinetics="linear", patients=3, seed=2, policies=["hc20"], days=2)),
     ("trial", dict(population="primary-hc", patients=3, seed=4, policies=["hc20", "clinical"], days=2,
                    reference="healthy")),
     ("trial", dict(population="secondary", patients=3, seed=2, policies=["paper"], days=2, reference="healthy",
@@ -426,12 +447,16 @@ def test_every_edge_gives_the_same_result(hpa_bin, server, tmp_path, fit_posteri
 def check_simulate(hpa_bin, server, tmp, opts):
     cli = read_csv(run_cli(hpa_bin, ["simulate", "--patient", opts["patient"], *cli_args(opts, tmp)]).stdout)
     py = py_call("simulate", opts)
-    for c in ["t_min", "crh", "acth", "cortisol", "circadian", "dose_mg"]:
+    binding = hpa.Patient(opts["patient"], kinetics=opts.get("kinetics")).kinetics == "binding"
+    free = ["cortisol_free"] if binding else []
+    assert ("cortisol_free" in cli) == binding and ("cortisol_free" in py) == binding
+    for c in ["t_min", "crh", "acth", "cortisol", *free, "circadian", "dose_mg"]:
         assert np.array_equal(py[c], cli[c]), c
     web = server.ok("/api/simulate", http_body("simulate", opts))
     tr = web["trajectory"]
     assert tr["t_min"] == list(cli["t_min"])
-    for c in ["crh", "acth", "cortisol"]:
+    assert ("cortisol_free" in tr) == binding
+    for c in ["crh", "acth", "cortisol", *free]:
         assert tr[c] == rounded(cli[c]), c
     assert tr["dose_mg"] == rounded(cli["dose_mg"], 6)
     expected = opts.get("dose_model") or hpa.Patient(opts["patient"]).default_dose_model
@@ -494,7 +519,7 @@ def check_next(hpa_bin, server, tmp, opts):
     assert web["notes"] == notes and web["now"]["t_min"] == py["now_t_min"]
 
 
-FIT_KEYS = ["parameters", "half_life_min", "correlation", "objective", "rmse_ug_dl", "n_measurements",
+FIT_KEYS = ["kinetics", "cbg_nmol_l", "parameters", "half_life_min", "correlation", "objective", "rmse_ug_dl", "n_measurements",
             "converged", "warnings", "residuals"]
 
 

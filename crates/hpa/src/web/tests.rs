@@ -1355,3 +1355,86 @@ async fn a_daily_minimum_is_kept_and_the_guideline_is_a_warning() {
     }
     bad("/api/recommend", body(Some(40.0)), "daily_min_mg").await;
 }
+
+#[tokio::test]
+async fn kinetics_cbg_and_free_measurements_are_fields_of_the_api() {
+    // The -hc presets bind cortisol: free cortisol comes back with the curves, the binding
+    // parameters (not w3, kappa) with the parameter table.
+    let body = json!({"patient": "primary-hc", "regimen": "hc20", "days": 1, "sample_min": 30,
+                      "cbg_nmol_l": 600});
+    let (s, v) = post("/api/simulate", body).await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let tr = &v["trajectory"];
+    let (total, free) = (
+        tr["cortisol"].as_array().unwrap(),
+        tr["cortisol_free"].as_array().unwrap(),
+    );
+    assert_eq!(total.len(), free.len());
+    for (c, f) in total.iter().zip(free) {
+        // C = F·(1 + 3) + 600·F/(55 + F) in nmol/L (docs/facts.md, "Binding"), to 5 digits.
+        let (c, f) = (c.as_f64().unwrap() * 27.59, f.as_f64().unwrap() * 27.59);
+        let back = 4.0 * f + 600.0 * f / (55.0 + f);
+        assert!((back / c - 1.0).abs() < 1e-4, "{c} vs {back}");
+    }
+    let params: Vec<&str> = v["parameters"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|p| p["name"].as_str()).collect())
+        .unwrap_or_else(|| {
+            v["parameters"]
+                .as_object()
+                .unwrap()
+                .keys()
+                .map(String::as_str)
+                .collect()
+        });
+    assert!(
+        params.contains(&"cbg") && !params.contains(&"w3"),
+        "{params:?}"
+    );
+    let (_, lin) = post(
+        "/api/simulate",
+        json!({"patient": "primary-hc", "kinetics": "linear", "days": 1, "sample_min": 30}),
+    )
+    .await;
+    assert!(lin["trajectory"].get("cortisol_free").is_none(), "{lin}");
+    // Bad values name their field.
+    bad(
+        "/api/simulate",
+        json!({"patient": "primary-hc", "kinetics": "bound"}),
+        "kinetics",
+    )
+    .await;
+    bad(
+        "/api/simulate",
+        json!({"patient": "primary", "cbg_nmol_l": 500}),
+        "cbg_nmol_l",
+    )
+    .await;
+    bad(
+        "/api/simulate",
+        json!({"patient": "primary-hc", "cbg_nmol_l": -1}),
+        "cbg_nmol_l",
+    )
+    .await;
+    // A salivary value is compared as the total at which it reads; a linear patient has none.
+    let saliva = json!([{"day": 1, "clock": "09:00", "cortisol_saliva_nmol_l": 20.0}]);
+    let (s, v) = post(
+        "/api/simulate",
+        json!({"patient": "primary-hc", "regimen": "hc20", "days": 1, "measurements": saliva}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let measured = v["measurements"]["points"][0]["measured_ug_dl"]
+        .as_f64()
+        .unwrap()
+        * 27.59;
+    let back = 4.0 * 20.0 + 800.0 * 20.0 / (55.0 + 20.0);
+    assert!((measured / back - 1.0).abs() < 1e-9, "{measured} vs {back}");
+    let e = bad(
+        "/api/simulate",
+        json!({"patient": "primary", "days": 1, "measurements": saliva}),
+        "measurements[0]",
+    )
+    .await;
+    assert!(e["error"].as_str().unwrap().contains("binding"), "{e}");
+}

@@ -109,7 +109,10 @@ function halfLifeH(w3) { return Math.LN2 / w3 / 60; }
 function sig(x, n = 6) { return Number(Number(x).toPrecision(n)); }
 
 // The physician's two numbers from the model's w3 [1/min] and kappa [µg/dL per mg].
+// Under binding kinetics (the -hc presets) the patient has no w3 and kappa: both fields are off.
 function syncKeyFromParams() {
+  $("half-life").disabled = !paramInput("w3");
+  $("rise").disabled = !paramInput("kappa");
   const w3 = Number(paramInput("w3")?.value);
   const kappa = Number(paramInput("kappa")?.value);
   $("half-life").value = Number.isFinite(w3) && w3 > 0 ? String(roundTo(halfLifeH(w3), 2)) : "";
@@ -127,6 +130,14 @@ function updateKeyHints() {
   $("half-life-hint").textContent = w3
     ? `This model: ${fmt(halfLifeH(w3), 1)} h. Hydrocortisone in people: 1.2–2.1 h.`
     : "Hydrocortisone in people: 1.2–2.1 h.";
+  if (!kappa) {
+    const clFree = val("cl_free"), vFree = val("v_free");
+    $("half-life-hint").textContent = clFree && vFree
+      ? `Binding kinetics: free cortisol's half-life ${fmt(Math.LN2 * vFree / clFree, 1)} h (cl_free, v_free under All parameters). Hydrocortisone in people: 1.2–2.1 h.`
+      : "Hydrocortisone in people: 1.2–2.1 h.";
+    $("rise-hint").textContent = "Binding kinetics: cortisol bound to CBG and albumin, so a larger dose raises total cortisol less than in proportion. Measured peaks after a 10 mg tablet: typically 400–600 nmol/L (14–22 µg/dL).";
+    return;
+  }
   $("rise-hint").textContent =
     `This model: ${fmt(10 * kappa, 1)} µg/dL = ${fmt(10 * kappa * NMOL_PER_UG_DL, 0)} nmol/L, the rise ` +
     `10 mg would give if it reached the blood at once (10 × kappa); absorbed from the gut, the peak ` +
@@ -135,6 +146,7 @@ function updateKeyHints() {
 
 function presetLabel(p) {
   const w3 = p.parameters.find((q) => q.name === "w3")?.value;
+  if (p.name.endsWith("-hc") && w3 === undefined) return `${p.description.replace(" (seed Table 2) with", ", with")}: cortisol bound to CBG and albumin`;
   if (p.name.endsWith("-hc")) return `${p.description.replace(" (seed Table 2) with", ", with")}: cortisol half-life ${fmt(halfLifeH(w3), 1)} h`;
   if (p.name === "normal") return `${p.description}: the paper's healthy model, no adrenal insufficiency`;
   return `${p.description}: the paper's kinetics (cortisol half-life ${fmt(halfLifeH(w3), 1)} h, not hydrocortisone's)`;
@@ -1241,11 +1253,11 @@ async function init() {
   $("reset-params").addEventListener("click", () => { fillParams(); markStale(); });
   $("half-life").addEventListener("input", () => {
     const h = Number($("half-life").value);
-    if ($("half-life").value.trim() !== "" && Number.isFinite(h) && h > 0) paramInput("w3").value = String(sig(Math.LN2 / (h * 60)));
+    if (paramInput("w3") && $("half-life").value.trim() !== "" && Number.isFinite(h) && h > 0) paramInput("w3").value = String(sig(Math.LN2 / (h * 60)));
   });
   $("rise").addEventListener("input", () => {
     const x = Number($("rise").value);
-    if ($("rise").value.trim() !== "" && Number.isFinite(x) && x > 0) paramInput("kappa").value = String(sig(fromUnit(x) / 10));
+    if (paramInput("kappa") && $("rise").value.trim() !== "" && Number.isFinite(x) && x > 0) paramInput("kappa").value = String(sig(fromUnit(x) / 10));
   });
   $("other-params").addEventListener("input", (e) => {
     if (["w3", "kappa"].includes(e.target.dataset.param)) {
