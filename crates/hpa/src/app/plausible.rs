@@ -116,9 +116,45 @@ pub fn check_current_daily(field: Field, daily_mg: f64, confirmed: bool) -> Resu
     Ok(())
 }
 
-/// Why a fitted patient (`w3` [1/min], `kappa` [µg/dL per mg], when fitted) is implausible:
-/// one sentence per quantity outside the published range, empty when both lie inside.
-pub fn fit_implausible(w3: Option<f64>, kappa: Option<f64>) -> Vec<String> {
+/// 99 % range of a binding patient's free-cortisol parameter `name` (`cl_free` [L/h], `v_free`
+/// [L]) in the `primary-hc` population: its median × exp(± 2.576 σ), the CVs calibrated on Mah
+/// et al. 2004 (docs/facts.md).
+fn population_99(name: &str) -> Option<(f64, f64)> {
+    let p =
+        hpa_core::population::Population::builtin("primary-hc", hpa_core::dosing::DoseModel::Oral)
+            .ok()?;
+    let v = p.varied.iter().find(|v| v.name == name)?;
+    let z = 2.576 * v.sigma();
+    Some((v.median * (-z).exp(), v.median * z.exp()))
+}
+
+/// Why a fitted patient (its fitted parameters by name) is implausible: one sentence per
+/// quantity outside its published or population range, empty when all lie inside.
+pub fn fit_implausible(fitted: &[(&str, f64)]) -> Vec<String> {
+    let get = |k: &str| fitted.iter().find(|(n, _)| *n == k).map(|(_, v)| *v);
+    let mut out = fit_implausible_linear(get("w3"), get("kappa"));
+    for (name, what, unit) in [
+        ("cl_free", "free-cortisol clearance", "L/h"),
+        ("v_free", "free-cortisol volume", "L"),
+    ] {
+        if let (Some(v), Some((lo, hi))) = (get(name), population_99(name))
+            && !(lo..=hi).contains(&v)
+        {
+            out.push(format!(
+                "The fitted {what}, {} {unit}, is outside the 99 % range of the population \
+                 ({}–{} {unit}); likely causes: the sample times, the day numbering (days count \
+                 on the regimen from its first day), the assay, or the cortisol unit.",
+                num((v * 10.0).round() / 10.0),
+                num(lo.round()),
+                num(hi.round())
+            ));
+        }
+    }
+    out
+}
+
+/// [`fit_implausible`] for the linear kinetics' `w3` [1/min] and `kappa` [µg/dL per mg].
+fn fit_implausible_linear(w3: Option<f64>, kappa: Option<f64>) -> Vec<String> {
     let causes = "likely causes: the sample times, the day numbering (days count on the regimen \
                   from its first day), the assay, or the cortisol unit";
     let mut out = Vec::new();
@@ -154,8 +190,7 @@ pub fn check_fit_acknowledged(
     fitted: &[(&str, f64)],
     acknowledged: bool,
 ) -> Result<()> {
-    let get = |k: &str| fitted.iter().find(|(n, _)| *n == k).map(|(_, v)| *v);
-    let reasons = fit_implausible(get("w3"), get("kappa"));
+    let reasons = fit_implausible(fitted);
     if reasons.is_empty() || acknowledged {
         return Ok(());
     }
@@ -208,8 +243,8 @@ mod tests {
     #[test]
     fn a_fit_outside_the_published_range_is_named() {
         let w3 = |h: f64| std::f64::consts::LN_2 / (h * 60.0);
-        assert!(fit_implausible(Some(w3(1.6)), Some(2.0)).is_empty());
-        let v = fit_implausible(Some(w3(6.66)), Some(55.0));
+        assert!(fit_implausible(&[("w3", w3(1.6)), ("kappa", 2.0)]).is_empty());
+        let v = fit_implausible(&[("w3", w3(6.66)), ("kappa", 55.0)]);
         assert_eq!(v.len(), 2);
         assert!(
             v[0].contains("6.66 h") && v[0].contains("day numbering"),
@@ -221,5 +256,25 @@ mod tests {
         let e = check_fit_acknowledged(f, &[("w3", w3(6.66))], false).unwrap_err();
         assert!(e.to_string().contains("acknowledge"), "{e}");
         assert!(check_fit_acknowledged(f, &[("w3", w3(6.66))], true).is_ok());
+    }
+
+    #[test]
+    fn a_binding_fit_outside_the_population_is_named() {
+        let (cl_lo, cl_hi) = population_99("cl_free").unwrap();
+        let (v_lo, v_hi) = population_99("v_free").unwrap();
+        assert!(cl_lo < cl_hi && v_lo < v_hi);
+        let typical = [
+            ("cl_free", (cl_lo * cl_hi).sqrt()),
+            ("v_free", (v_lo * v_hi).sqrt()),
+        ];
+        assert!(fit_implausible(&typical).is_empty());
+        let v = fit_implausible(&[("cl_free", 1.5 * cl_hi), ("v_free", (v_lo * v_hi).sqrt())]);
+        assert_eq!(v.len(), 1, "{v:?}");
+        assert!(v[0].contains("free-cortisol clearance"), "{v:?}");
+        let v = fit_implausible(&[("v_free", 0.5 * v_lo)]);
+        assert!(
+            v.len() == 1 && v[0].contains("free-cortisol volume"),
+            "{v:?}"
+        );
     }
 }

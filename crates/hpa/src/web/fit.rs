@@ -135,10 +135,8 @@ fn response(body: &FitRequestBody, r: &FitOutcome) -> Value {
         .into_iter()
         .map(|(n, x, _)| (n, x))
         .collect();
-    v["implausible"] = json!(fit_implausible(
-        params.get("w3").copied(),
-        params.get("kappa").copied()
-    ));
+    let fitted: Vec<(&str, f64)> = params.iter().map(|(k, x)| (*k, *x)).collect();
+    v["implausible"] = json!(fit_implausible(&fitted));
     v["params"] = json!(params);
     v["patient"] = json!(body.patient);
     v["dose_model"] = json!(r.problem.dose_model.name());
