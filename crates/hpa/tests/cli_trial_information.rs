@@ -12,6 +12,7 @@ use hpa_core::closed_loop::run_closed_loop_with;
 use hpa_core::control::reference::Reference;
 use hpa_core::control::{ControllerSettings, Scenario};
 use hpa_core::dosing::DoseModel;
+use hpa_core::kinetics::Kinetics;
 use hpa_core::population::Population;
 use hpa_core::trial::{trial_sim_options, untreated_state};
 
@@ -54,6 +55,54 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 #[test]
+fn the_fitted_free_cortisol_clearance_of_binding_patients_is_within_15_percent_in_the_median() {
+    // The -hc populations' default: binding kinetics, oral doses; the fit learns cl_free, v_free
+    // and ka from each patient's day curve.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    run(
+        &[
+            "--population",
+            "primary-hc",
+            "--patients",
+            "30",
+            "--seed",
+            "5",
+            "--policy",
+            "hc20",
+            "--policy",
+            "clinical",
+            "--days",
+            "2",
+        ],
+        &out,
+    );
+    let rows = patients(&out);
+    let typical = Population::builtin("primary-hc", DoseModel::Oral)
+        .unwrap()
+        .typical()
+        .unwrap()
+        .specs()
+        .iter()
+        .find(|s| s.name == "cl_free")
+        .unwrap()
+        .value;
+    let (mut errors, mut typical_errors) = (Vec::new(), Vec::new());
+    for r in rows.iter().filter(|r| r["policy"] == "clinical") {
+        assert_eq!(r["status"], "ok", "{r:?}");
+        let truth: f64 = r["cl_free"].parse().unwrap();
+        let fit: f64 = r["fit_cl_free"].parse().unwrap();
+        assert_ne!(fit, truth);
+        errors.push(((fit - truth) / truth).abs());
+        typical_errors.push(((typical - truth) / truth).abs());
+    }
+    assert_eq!(errors.len(), 30);
+    let (fitted, typical) = (median(errors), median(typical_errors));
+    assert!(fitted < 0.15, "median |fit − truth| / truth = {fitted}");
+    assert!(fitted < 0.6 * typical, "{fitted} vs typical {typical}");
+}
+
+#[test]
 fn the_fitted_clearance_is_within_15_percent_of_the_truth_in_the_median() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("t");
@@ -61,6 +110,8 @@ fn the_fitted_clearance_is_within_15_percent_of_the_truth_in_the_median() {
         &[
             "--population",
             "primary-hc",
+            "--kinetics",
+            "linear",
             "--dose-model",
             "bolus",
             "--patients",
@@ -80,7 +131,7 @@ fn the_fitted_clearance_is_within_15_percent_of_the_truth_in_the_median() {
     assert_eq!(rows.len(), 80);
     let mut errors = Vec::new();
     let mut typical_errors = Vec::new();
-    let w3_median = Population::builtin("primary-hc", DoseModel::Bolus)
+    let w3_median = Population::builtin_with("primary-hc", DoseModel::Bolus, Kinetics::Linear)
         .unwrap()
         .typical()
         .unwrap()

@@ -70,7 +70,7 @@ async fn a_typed_half_life_or_rise_outside_its_bounds_is_refused_at_its_field() 
     }
     let (s, v) = post(
         "/api/simulate",
-        json!({"patient": "primary-hc", "regimen": "hc20", "days": 1,
+        json!({"patient": "primary-hc", "kinetics": "linear", "regimen": "hc20", "days": 1,
                "params": {"w3": w3_of_half_life_h(1.6), "kappa": 2.0}}),
     )
     .await;
@@ -124,7 +124,7 @@ async fn a_plan_on_an_implausible_fit_needs_the_acknowledgement() {
                        "kappa": {"estimate": 2.0, "rse_percent": 5.0}},
         "correlation": {"w3": {"w3": 1.0, "kappa": 0.0}, "kappa": {"w3": 0.0, "kappa": 1.0}}});
     let body = |ack: bool| {
-        json!({"patient": "primary-hc", "dose_model": "oral", "params": {"w3": w3, "kappa": 2.0},
+        json!({"patient": "primary-hc", "kinetics": "linear", "dose_model": "oral", "params": {"w3": w3, "kappa": 2.0},
                "reference": "healthy", "days": 1, "compare": false, "posterior": posterior,
                "acknowledge_implausible_fit": ack})
     };
