@@ -491,7 +491,9 @@ try {
   await page.selectOption("#unit", "ug_dl");
   await page.selectOption("#patient", "primary-hc");
   await page.click("#recommend");
-  await page.waitForFunction(() => document.querySelector("#status").textContent.startsWith("Done"), null, { timeout: 60000 });
+  await page.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
+  const handoutStatus = await page.textContent("#status");
+  check(handoutStatus.startsWith("Done"), `the plan for the handout is made (${handoutStatus})`);
   await page.fill("#handout-phone", "+41 44 555 01 23");
   await page.fill("#handout-emergency", "144");
   await page.fill("#handout-fever2", "37.8");

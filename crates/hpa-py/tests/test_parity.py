@@ -95,6 +95,8 @@ WORKFLOWS = {
                 "measurements": "compared with the current regimen on the page (compare elsewhere)",
                 "compare": "the page's comparison with 20 and 25 mg/day (the compare workflow)",
                 "sample_min": "the curves' sampling sent to the page",
+                "acknowledge_implausible_fit": "the page's tick box for a fit outside the published range (typed patients only)",
+                "confirm_high_regimen": "the page's tick box for a current regimen above 40 mg/day (typed patients only)",
             },
             "py": {"as_frame": "pandas DataFrames instead of arrays"},
         },
@@ -117,7 +119,7 @@ WORKFLOWS = {
         },
         own={
             "cli": {"--out": "the folder written"},
-            "http": {},
+            "http": {"confirm_high_regimen": "the page's tick box for a regimen above 40 mg/day (typed patients only)"},
             "py": {"unit": "the unit of measurement rows (a file's header, a JSON field name elsewhere)",
                    "curves": "the figure's curves and band on request (the command and the page always draw them)"},
         },

@@ -279,14 +279,15 @@ function requestBody() {
 }
 
 // The two key numbers as typed: a number that is not positive is refused at its field, never
-// replaced by the preset's value; the server checks the bounds.
+// replaced by the preset's value; the server checks the bounds. A binding patient has neither
+// (both fields are off).
 function checkKeyFields() {
   const h = $("half-life").value.trim();
-  if (h === "" || !Number.isFinite(Number(h)) || Number(h) <= 0) {
+  if (!$("half-life").disabled && (h === "" || !Number.isFinite(Number(h)) || Number(h) <= 0)) {
     throw new FieldError("params.w3", `“${h}”: enter the cortisol half-life in hours, a positive number (hydrocortisone in people: 1.2–2.1 h)`);
   }
   const r = $("rise").value.trim();
-  if (r === "" || !Number.isFinite(Number(r)) || Number(r) <= 0) {
+  if (!$("rise").disabled && (r === "" || !Number.isFinite(Number(r)) || Number(r) <= 0)) {
     throw new FieldError("params.kappa", `“${r}”: enter the rise per 10 mg in ${unit.label}, a positive number`);
   }
 }
