@@ -398,14 +398,14 @@ fn dosing_at_0730_replays_exactly_through_the_history_path() {
 
 #[test]
 fn a_current_regimen_outside_the_band_is_brought_into_it_on_day_1() {
-    // The change rule never keeps a day outside 15–25 mg: on 40 mg/day (20/10/10) day 1 falls
-    // to the daily maximum at once; on nothing, or on 7.5 mg/day, day 1 rises to at least the
-    // daily minimum — never a day without hydrocortisone. Every stop is kept from day 1.
+    // The change rule never keeps a day outside 15–25 mg: it is measured from the day before
+    // brought into the band, so on 40 mg/day (20/10/10) day 1 gives 20–25 mg, on nothing or on
+    // 7.5 mg/day 15–20 mg — never a day without hydrocortisone. Every stop is kept from day 1.
     let p = Patient::preset(Preset::PrimaryHc);
     for (current, total, day1) in [
-        ("07:30=20,12:00=10,17:00=10", 40.0, (25.0, 25.0)),
-        ("none", 0.0, (15.0, 15.0)),
-        ("07:30=5,12:00=2.5", 7.5, (15.0, 15.0)),
+        ("07:30=20,12:00=10,17:00=10", 40.0, (20.0, 25.0)),
+        ("none", 0.0, (15.0, 20.0)),
+        ("07:30=5,12:00=2.5", 7.5, (15.0, 20.0)),
     ] {
         let mut s = ControllerSettings::clinical();
         s.clinical.as_mut().unwrap().current_regimen = Some(Regimen::parse(current).unwrap());

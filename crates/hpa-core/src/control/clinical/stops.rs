@@ -175,16 +175,13 @@ impl DayRules {
     }
 
     /// Whether a day of `total_mg` may follow a day of `previous_mg` under the change rule: by
-    /// at most the largest change, except that the rule never keeps a day outside the daily
-    /// band — from below it a day may rise to the daily minimum at once (a patient on nothing,
-    /// or on too little, gets the guideline's dose on day 1), from above it fall to the daily
-    /// maximum.
+    /// at most the largest change from the day before brought into the daily band, so the rule
+    /// never keeps a day outside it — a patient on nothing, or on too little, gets the band's
+    /// dose on day 1 (15–20 mg under the guideline), one on 40 mg/day 20–25 mg.
     pub fn change_allows(&self, previous_mg: f64, total_mg: f64) -> bool {
         const TOL: f64 = 1e-9;
-        let c = self.max_daily_change_mg;
-        let up = (previous_mg + c).max(self.daily_min_mg);
-        let down = (previous_mg - c).min(self.daily_max_mg);
-        total_mg <= up + TOL && total_mg >= down - TOL
+        let from = previous_mg.max(self.daily_min_mg).min(self.daily_max_mg);
+        (total_mg - from).abs() <= self.max_daily_change_mg + TOL
     }
 
     /// Whether a dose may be given at clock time `clock_min` at all.
@@ -208,12 +205,20 @@ mod tests {
         // Within the band: at most 5 mg a day either way.
         assert!(r.change_allows(20.0, 25.0) && r.change_allows(20.0, 15.0));
         assert!(!r.change_allows(20.0, 25.5) && !r.change_allows(20.0, 14.5));
-        // From nothing or too little: straight to the daily minimum, not beyond the change.
-        assert!(r.change_allows(0.0, 15.0) && !r.change_allows(0.0, 17.5));
-        assert!(r.change_allows(7.5, 15.0) && !r.change_allows(7.5, 17.5));
-        assert!(r.change_allows(12.5, 17.5) && !r.change_allows(12.5, 20.0));
-        // From too much: down to the daily maximum at once.
-        assert!(r.change_allows(40.0, 25.0) && !r.change_allows(40.0, 22.5));
+        // From nothing or too little: measured from the band's 15 mg, so 15–20 mg on day 1.
+        assert!(r.change_allows(0.0, 15.0) && r.change_allows(0.0, 20.0));
+        assert!(!r.change_allows(0.0, 22.5) && r.change_allows(7.5, 17.5));
+        assert!(r.change_allows(12.5, 20.0) && !r.change_allows(12.5, 22.5));
+        // From too much: measured from the band's 25 mg, so 20–25 mg.
+        assert!(r.change_allows(40.0, 25.0) && r.change_allows(40.0, 20.0));
+        assert!(!r.change_allows(40.0, 17.5));
+        // A daily minimum off the dose step is still reachable from nothing (17.5 after 0 with
+        // a minimum of 16.98).
+        let odd = DayRules {
+            daily_min_mg: 16.98,
+            ..DayRules::guideline()
+        };
+        assert!(odd.change_allows(0.0, 17.5));
         let day = [(450.0, 10.0), (720.0, 5.0)];
         assert!(r.broken(&day, Some(0.0)).is_empty());
     }
@@ -236,12 +241,12 @@ mod tests {
                 HardStop::LastDoseBeforeBed,
             ),
             (
-                &[(450.0, 10.0), (720.0, 10.0)],
+                &[(450.0, 12.5), (720.0, 10.0)],
                 Some(12.5),
                 HardStop::MaxDailyChange,
             ),
             (
-                &[(450.0, 10.0), (720.0, 10.0)],
+                &[(450.0, 10.0), (720.0, 7.5)],
                 Some(27.5),
                 HardStop::MaxDailyChange,
             ),
