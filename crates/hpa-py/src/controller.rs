@@ -22,10 +22,9 @@ fn core_err(e: hpa_core::HpaError) -> PyErr {
 
 /// The MPC stepped sample by sample, for a plant of your own.
 ///
-/// `Controller(patient, reference, preset="recommended", **settings)` designs the controller;
-/// `reference` and the settings are `mpc`'s (`ts_min`, `horizon`, `control_horizon`,
-/// `quantize`, `dose_step_mg`, `max_dose_mg`, `daily_max_mg`, `daily_min_mg`, `dose_times`,
-/// `dose_model` (default the preset's), `w_y`, `w_u`). Then call `step(t_min, measured_ug_dl)`
+/// `Controller(patient, reference, preset="clinical", **settings)` designs the controller;
+/// `reference` and the settings are `mpc`'s (the clinical hard stops, or the QP presets'
+/// `ts_min`, `horizon`, `control_horizon`, `quantize`, `w_y`, `w_u`), without the posterior. Then call `step(t_min, measured_ug_dl)`
 /// at t = 0, Ts, 2·Ts, … with the cortisol measured there [µg/dL] (before any dose at t_min),
 /// or `None` when nothing was measured. The recommended dose is assumed taken unless
 /// `record_dose(dose_mg)` says otherwise before the next step.

@@ -18,10 +18,13 @@ use crate::values::{self, ControllerKw};
 /// Recommend doses by MPC in closed loop with the simulated patient (`hpa mpc`).
 ///
 /// `reference`: a level [µg/dL], "sin", "healthy", a CSV file `t_min,cortisol` or (t_min,
-/// cortisol) points. The controller: `preset` ("recommended" or "paper"), `ts_min`, `horizon`,
-/// `control_horizon`, `quantize`, `dose_step_mg`, `max_dose_mg`, `daily_max_mg`,
-/// `daily_min_mg`, `dose_times` ("08:00,14:00" or a list), `dose_model` (default the preset's),
-/// `w_y`, `w_u`. The run: `days` (6), `measure_times`, `noise_sd` [µg/dL], `seed` (noise and
+/// cortisol) points. The controller: `preset` ("clinical", the default, "recommended" or
+/// "paper"), `dose_step_mg`, `max_dose_mg`, `daily_max_mg`, `daily_min_mg`, `dose_times`
+/// ("08:00,14:00" or a list), `dose_model` (default the preset's); the clinical design's hard
+/// stops `waking` ("09:00-20:00"), `min_doses_per_day`, `largest_first`, `bedtime`,
+/// `last_dose_before_bed_h`, `max_daily_change_mg`, `overrides` (stops set beyond the guideline)
+/// and, with a posterior, `max_low_risk`; the QP presets' `ts_min`, `horizon`,
+/// `control_horizon`, `quantize`, `w_y`, `w_u`. The run: `days` (6), `measure_times`, `noise_sd` [µg/dL], `seed` (noise and
 /// posterior draws), `start_regimen` (start from that regimen's periodic steady state),
 /// `posterior` (the result of `hpa.fit` or a fit.json path: the schedule is evaluated on 200
 /// posterior draws).

@@ -15,6 +15,8 @@ Rows = Sequence[tuple[int, str, float]]  # (day from 1, "HH:MM", value)
 Reference = Union[float, str, PathLike, Sequence[tuple[float, float]]]  # level, "sin", "healthy", CSV, (t_min, µg/dL)
 Clocks = Union[str, Sequence[str]]  # "08:00,14:00" or ["08:00", "14:00"]
 DoseModel = Literal["bolus", "oral"]  # None: the preset's (oral for the -hc presets)
+Kinetics = Literal["linear", "binding"]  # None: the preset's (binding for the -hc presets)
+Preset = Literal["clinical", "recommended", "paper"]  # None: clinical
 
 class Decision(TypedDict):
     day: int  # calendar day, from 1
@@ -59,12 +61,19 @@ def presets() -> list[str]:
     """Patient presets: normal, primary, secondary, primary-hc, secondary-hc."""
 
 def controller_presets() -> list[str]:
-    """Controller presets: recommended, paper."""
+    """Controller presets: recommended, paper, clinical (the default)."""
 
 class Patient:
     """A preset with overrides: Patient(preset, params=TOML path, **{name: value})."""
 
-    def __init__(self, preset: str, params: PathLike | None = None, **overrides: float) -> None: ...
+    def __init__(
+        self,
+        preset: str,
+        params: PathLike | None = None,
+        kinetics: Kinetics | None = None,
+        cbg_nmol_l: float | None = None,
+        **overrides: float,
+    ) -> None: ...
     @property
     def preset(self) -> str: ...
     @property
@@ -99,7 +108,7 @@ def mpc(
     patient: Patient,
     reference: Reference,
     *,
-    preset: Literal["recommended", "paper"] | None = None,
+    preset: Preset | None = None,
     days: int = 6,
     ts_min: float | None = None,
     horizon: int | None = None,
@@ -113,6 +122,14 @@ def mpc(
     dose_model: DoseModel | None = None,
     w_y: float | None = None,
     w_u: float | None = None,
+    waking: str | None = None,
+    min_doses_per_day: int | None = None,
+    largest_first: bool | None = None,
+    bedtime: str | None = None,
+    last_dose_before_bed_h: float | None = None,
+    max_daily_change_mg: float | None = None,
+    overrides: str | Sequence[str] | None = None,
+    max_low_risk: float | None = None,
     measure_times: Clocks | None = None,
     noise_sd: float | None = None,
     seed: int | None = None,
@@ -133,7 +150,7 @@ def next(
     unit: Literal["ug_dl", "nmol_l"] | None = None,
     now: str | None = None,
     days: int = 1,
-    preset: Literal["recommended", "paper"] | None = None,
+    preset: Preset | None = None,
     ts_min: float | None = None,
     horizon: int | None = None,
     control_horizon: int | None = None,
@@ -146,6 +163,13 @@ def next(
     dose_model: DoseModel | None = None,
     w_y: float | None = None,
     w_u: float | None = None,
+    waking: str | None = None,
+    min_doses_per_day: int | None = None,
+    largest_first: bool | None = None,
+    bedtime: str | None = None,
+    last_dose_before_bed_h: float | None = None,
+    max_daily_change_mg: float | None = None,
+    overrides: str | Sequence[str] | None = None,
     as_frame: bool = False,
 ) -> dict[str, Any]:
     """`hpa next`: {doses: day, clock, t_min, dose_mg (as shown); now_t_min; events}."""
@@ -226,6 +250,7 @@ def trial(
     days: int = 6,
     reference: Reference | None = None,
     dose_model: DoseModel | None = None,
+    kinetics: Kinetics | None = None,
     max_dose_mg: float | None = None,
     daily_max_mg: float | None = None,
     dose_step_mg: float | None = None,
@@ -252,14 +277,14 @@ def trial(
     during the run (default hourly under oracle, none otherwise)."""
 
 class Controller:
-    """The stepping MPC: Controller(patient, reference, preset="recommended", **settings)."""
+    """The stepping controller: Controller(patient, reference, preset="clinical", **settings)."""
 
     def __init__(
         self,
         patient: Patient,
         reference: Reference,
         *,
-        preset: Literal["recommended", "paper"] | None = None,
+        preset: Preset | None = None,
         ts_min: float | None = None,
         horizon: int | None = None,
         control_horizon: int | None = None,
@@ -271,7 +296,14 @@ class Controller:
         dose_times: Clocks | None = None,
         dose_model: DoseModel | None = None,
         w_y: float | None = None,
-        w_u: float | None = None,
+            w_u: float | None = None,
+        waking: str | None = None,
+        min_doses_per_day: int | None = None,
+        largest_first: bool | None = None,
+        bedtime: str | None = None,
+        last_dose_before_bed_h: float | None = None,
+        max_daily_change_mg: float | None = None,
+        overrides: str | Sequence[str] | None = None,
     ) -> None: ...
     def step(self, t_min: float, measured_ug_dl: float | None = None) -> Step: ...
     def record_dose(self, dose_mg: float) -> None: ...
