@@ -89,6 +89,32 @@ fn summary(dir: &Path) -> Value {
     serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
 }
 
+/// The patients in each tertile of `values`, cut at R's type-7 percentiles 1/3 and 2/3.
+fn tertile_members(values: &[f64]) -> [Vec<usize>; 3] {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let h = p * (sorted.len() - 1) as f64;
+        let lo = h.floor() as usize;
+        sorted[lo] + (h - h.floor()) * (sorted[(lo + 1).min(sorted.len() - 1)] - sorted[lo])
+    };
+    let (a, b) = (q(1.0 / 3.0), q(2.0 / 3.0));
+    let group = |v: f64| {
+        if v <= a {
+            0
+        } else if v <= b {
+            1
+        } else {
+            2
+        }
+    };
+    let mut out: [Vec<usize>; 3] = Default::default();
+    for (i, v) in values.iter().enumerate() {
+        out[group(*v)].push(i);
+    }
+    out
+}
+
 fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
 }
@@ -163,30 +189,15 @@ fn every_metric_is_compared_with_the_baseline_patient_by_patient() {
     let tir = &comparisons[REGIMEN]["metrics"]["time_in_range"];
     assert_eq!(tir["win"], tir["higher"]);
 
-    // Tertiles of the half-life ln 2 / w3, recomputed here (R type-7 percentiles).
+    // Tertiles of the half-life ln 2 / w3, recomputed here.
     let half_life: Vec<f64> = w3
         .iter()
         .map(|w| std::f64::consts::LN_2 / w / 60.0)
         .collect();
-    let mut sorted = half_life.clone();
-    sorted.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        let h = p * (sorted.len() - 1) as f64;
-        let lo = h.floor() as usize;
-        sorted[lo] + (h - h.floor()) * (sorted[(lo + 1).min(sorted.len() - 1)] - sorted[lo])
-    };
-    let (a, b) = (q(1.0 / 3.0), q(2.0 / 3.0));
     let sub = &s["subgroups"][0];
     assert_eq!(sub["parameter"], "w3");
     let tertiles = sub["tertiles"].as_array().unwrap();
-    for (k, g) in tertiles.iter().enumerate() {
-        let members: Vec<usize> = (0..half_life.len())
-            .filter(|&i| match k {
-                0 => half_life[i] <= a,
-                1 => half_life[i] > a && half_life[i] <= b,
-                _ => half_life[i] > b,
-            })
-            .collect();
+    for (k, (g, members)) in tertiles.iter().zip(tertile_members(&half_life)).enumerate() {
         assert_eq!(g["patients"], members.len(), "tertile {k}");
         let d: Vec<f64> = members
             .iter()
@@ -260,4 +271,67 @@ fn baseline_chooses_the_reference_policy_and_an_unknown_one_is_refused() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--baseline `hc25`"), "{}", stderr(&o));
     assert!(!bad.exists());
+}
+
+/// Under binding kinetics the subgroups are the tertiles of the drawn free-cortisol clearance
+/// and CBG capacity (there is no w3), each recomputed here from patients.csv.
+#[test]
+fn binding_kinetics_group_patients_by_clearance_and_cbg() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    let o = hpa(&[
+        "trial",
+        "--population",
+        "primary-hc",
+        "--patients",
+        "24",
+        "--seed",
+        "3",
+        "--policy",
+        "hc20",
+        "--policy",
+        "hc25",
+        "--days",
+        "1",
+        "--kinetics",
+        "binding",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut rdr = csv::Reader::from_path(out.join("patients.csv")).unwrap();
+    let h = rdr.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let (policy, cl, cbg) = (col("policy"), col("cl_free"), col("cbg"));
+    let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
+    let drawn = |c: usize| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| &r[policy] == "hc20")
+            .map(|r| r[c].parse().unwrap())
+            .collect()
+    };
+    let s = summary(&out);
+    let subgroups = s["subgroups"].as_array().unwrap();
+    let names: Vec<&str> = subgroups
+        .iter()
+        .map(|g| g["parameter"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["cl_free", "cbg"]);
+    for (g, values) in subgroups.iter().zip([drawn(cl), drawn(cbg)]) {
+        let counts: Vec<u64> = g["tertiles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["patients"].as_u64().unwrap())
+            .collect();
+        let expected: Vec<u64> = tertile_members(&values)
+            .iter()
+            .map(|m| m.len() as u64)
+            .collect();
+        assert_eq!(counts, expected, "{}", g["parameter"]);
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("## Subgroups: tertiles of the free-cortisol clearance cl_free"));
+    assert!(report.contains("## Subgroups: tertiles of the CBG binding capacity"));
+    assert!(report.contains("| metric | low: "), "a capacity's tertiles are low to high");
 }

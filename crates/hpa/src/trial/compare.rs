@@ -24,18 +24,40 @@ pub struct Subgroup {
     pub label: &'static str,
     pub unit: &'static str,
     pub decimals: usize,
+    /// The report's names of its lowest, middle and highest tertile.
+    pub tertile_names: [&'static str; 3],
     /// The quantity from the parameter's value.
     pub quantity: fn(f64) -> f64,
 }
 
-/// The subgroup quantities; a population that does not draw the parameter has no such table.
-pub const SUBGROUPS: [Subgroup; 1] = [Subgroup {
-    parameter: "w3",
-    label: "cortisol half-life ln 2 / w3",
-    unit: "h",
-    decimals: 2,
-    quantity: |w3_per_min| std::f64::consts::LN_2 / w3_per_min / 60.0,
-}];
+/// The subgroup quantities; a population that does not draw the parameter has no such table
+/// (linear kinetics draw w3, binding kinetics cl_free and cbg).
+pub const SUBGROUPS: [Subgroup; 3] = [
+    Subgroup {
+        parameter: "w3",
+        label: "cortisol half-life ln 2 / w3",
+        unit: "h",
+        decimals: 2,
+        tertile_names: ["short", "middle", "long"],
+        quantity: |w3_per_min| std::f64::consts::LN_2 / w3_per_min / 60.0,
+    },
+    Subgroup {
+        parameter: "cl_free",
+        label: "free-cortisol clearance cl_free",
+        unit: "L/h",
+        decimals: 0,
+        tertile_names: ["low", "middle", "high"],
+        quantity: |cl_free_l_h| cl_free_l_h,
+    },
+    Subgroup {
+        parameter: "cbg",
+        label: "CBG binding capacity",
+        unit: "nmol/L",
+        decimals: 0,
+        tertile_names: ["low", "middle", "high"],
+        quantity: |cbg_nmol_l| cbg_nmol_l,
+    },
+];
 
 /// One policy against the baseline over a set of patients.
 #[derive(Debug, Clone, PartialEq)]

@@ -416,7 +416,8 @@ fn subgroup_tables(r: &mut String, names: &[String], baseline: &str, c: &Compari
     for t in &c.subgroups {
         let s = &SUBGROUPS[t.subgroup];
         let _ = writeln!(r, "\n## Subgroups: tertiles of the {}\n", s.label);
-        let heads: Vec<String> = ["short", "middle", "long"]
+        let heads: Vec<String> = s
+            .tertile_names
             .iter()
             .zip(&t.tertiles)
             .map(|(which, g)| match g.range {
