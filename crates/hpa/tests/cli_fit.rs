@@ -629,3 +629,70 @@ fn bad_flags_and_prior_files_are_errors_that_write_nothing() {
     }
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
 }
+
+/// The command line and the page agree on `primary-hc`: `hpa fit` without `--dose-model` fits
+/// the dose model the page sends for the preset (its `default_dose_model`, tablets absorbed from
+/// the gut), on the page's example day curve; and `hpa mpc` and `hpa compare` take the page's
+/// default goal, `--reference healthy`.
+#[test]
+fn the_command_line_and_the_page_agree_on_primary_hc() {
+    let page_model = hpa::app::patient::default_dose_model(Preset::PrimaryHc);
+    assert_eq!(page_model, DoseModel::Oral);
+    let dir = tempfile::tempdir().unwrap();
+    let curve = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples/fit-day-curve.csv");
+    let out = dir.path().join("fit");
+    let o = hpa(&[
+        "fit",
+        "--patient",
+        "primary-hc",
+        "--regimen",
+        "hc20",
+        "--days",
+        "7",
+        "--measurements",
+        curve.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", stderr(&o));
+    let v = json(&out.join("fit.json"));
+    assert_eq!(v["dose_model"].as_str(), Some(page_model.name()));
+    // The oral model's absorption rate is fitted, as on the page.
+    assert!(!v["parameters"]["ka"].is_null(), "{}", v["parameters"]);
+    let plan = dir.path().join("plan");
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary-hc",
+        "--reference",
+        "healthy",
+        "--days",
+        "2",
+        "--out",
+        plan.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = json(&plan.join("summary.json"));
+    assert_eq!(s["reference"], "healthy", "{}", s["reference"]);
+    assert_eq!(s["dose_model"].as_str(), Some(page_model.name()));
+    let cmp = dir.path().join("compare.json");
+    let o = hpa(&[
+        "compare",
+        "--patient",
+        "primary-hc",
+        "--reference",
+        "healthy",
+        "--regimen",
+        "07:30=10,12:00=5,17:00=5",
+        "--regimen",
+        "hc20",
+        "--out",
+        cmp.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c = json(&cmp);
+    assert_eq!(c["reference"], "healthy");
+    assert_eq!(c["goal"]["kind"], "healthy");
+    assert_eq!(c["candidates"].as_array().unwrap().len(), 2);
+    assert_eq!(c["zone"]["t_min"].as_array().unwrap().len(), 288);
+}

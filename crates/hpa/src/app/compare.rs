@@ -102,7 +102,12 @@ pub struct CompareResult {
     pub goal: Goal,
     pub start: PlantState,
     pub candidates: Vec<Candidate>,
+    /// The zone the clinical measures are read against (the goal's, with its waking hours).
+    pub zone: Zone,
 }
+
+/// Spacing of the zone's daily table in the record [min].
+pub const ZONE_STEP_MIN: f64 = 5.0;
 
 /// Run every candidate of `req` within `bounds`.
 pub fn compare(req: &CompareRequest, bounds: &Bounds) -> Result<CompareResult> {
@@ -132,6 +137,7 @@ pub fn compare(req: &CompareRequest, bounds: &Bounds) -> Result<CompareResult> {
         goal,
         start,
         candidates,
+        zone: Zone::new(reference, req.waking),
     })
 }
 
@@ -192,6 +198,22 @@ impl CompareResult {
             "reference": req.reference.label(),
             "goal": self.goal,
             "candidates": candidates,
+            "zone": self.zone_json(),
+        })
+    }
+
+    /// The zone over one day every [`ZONE_STEP_MIN`]: `t_min` (minute of the day), the goal and
+    /// the lower and upper band [µg/dL] (the lower band is 0 outside the waking hours).
+    pub fn zone_json(&self) -> serde_json::Value {
+        let n = (DAY_MIN / ZONE_STEP_MIN) as usize;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * ZONE_STEP_MIN).collect();
+        let bounds: Vec<(f64, f64)> = t.iter().map(|&x| self.zone.bounds(x)).collect();
+        serde_json::json!({
+            "t_min": t,
+            "goal_ug_dl": t.iter().map(|&x| round_sig(self.zone.reference.value(x), 5)).collect::<Vec<_>>(),
+            "lower_ug_dl": bounds.iter().map(|b| round_sig(b.0, 5)).collect::<Vec<_>>(),
+            "upper_ug_dl": bounds.iter().map(|b| round_sig(b.1, 5)).collect::<Vec<_>>(),
+            "waking": self.zone.waking.label(),
         })
     }
 }

@@ -45,10 +45,8 @@ pub struct CompareBody {
 
 fn candidate(i: usize, spec: &RegimenSpec) -> Result<NamedRegimen, ApiError> {
     let name = format!("regimens[{i}]");
-    let regimen = regimen(Field::Regimens, &name, spec).map_err(|e| ApiError {
-        field: e.field.map(|f| f.replacen("regimens", &name, 1)),
-        ..e
-    })?;
+    // The error already names the candidate (`regimens[i]`, `regimens[i][j].clock`).
+    let regimen = regimen(Field::Regimens, &name, spec)?;
     let label = match spec {
         RegimenSpec::Text(t) => t.trim().to_string(),
         RegimenSpec::Items(_) => name,

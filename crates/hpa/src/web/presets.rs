@@ -3,7 +3,8 @@
 //! the same tables the library validates with.
 
 use hpa_core::Domain;
-use hpa_core::dosing::{Regimen, format_clock};
+use hpa_core::control::clinical::stops::GUIDELINE_MIN_DOSES_PER_DAY;
+use hpa_core::dosing::{GUIDELINE_DAILY_MG, Regimen, format_clock};
 use hpa_core::metrics::{NORMAL_ACTH_PG_ML, NORMAL_CORTISOL_UG_DL, NORMAL_CRH_PG_ML};
 use hpa_core::patient::{Patient, Preset};
 use serde::Serialize;
@@ -24,7 +25,17 @@ pub struct PresetsResponse {
     normal_ranges: NormalRanges,
     tablets_mg: Vec<f64>,
     controllers: Vec<ControllerInfo>,
+    /// The guideline's hard stops: a limit beyond them needs an explicit override.
+    guideline: Guideline,
     limits: Limits,
+}
+
+/// The guideline's daily range and fewest doses per day (Endocrine Society, docs/clinical.md).
+#[derive(Serialize)]
+struct Guideline {
+    daily_min_mg: f64,
+    daily_max_mg: f64,
+    min_doses_per_day: usize,
 }
 
 /// The MPC presets' settings: the defaults of `/api/recommend`.
@@ -35,6 +46,8 @@ struct ControllerInfo {
     max_dose_mg: f64,
     daily_max_mg: f64,
     daily_min_mg: f64,
+    /// The fewest doses per day (the clinical preset's hard stop; absent for the others).
+    min_doses_per_day: Option<usize>,
     dose_times: Vec<String>,
     quantize: &'static str,
     horizon: usize,
@@ -150,6 +163,11 @@ pub fn presets() -> PresetsResponse {
         .iter()
         .map(controller_info)
         .collect(),
+        guideline: Guideline {
+            daily_min_mg: GUIDELINE_DAILY_MG[0],
+            daily_max_mg: GUIDELINE_DAILY_MG[1],
+            min_doses_per_day: GUIDELINE_MIN_DOSES_PER_DAY,
+        },
         limits: limits_info(),
     }
 }
@@ -205,6 +223,7 @@ fn controller_info(c: &ControllerSettings) -> ControllerInfo {
         max_dose_mg: c.max_dose_mg,
         daily_max_mg: c.daily_max_mg,
         daily_min_mg: c.daily_min_mg,
+        min_doses_per_day: c.clinical.as_ref().map(|k| k.min_doses_per_day),
         dose_times: c.dose_times_min.iter().map(|t| format_clock(*t)).collect(),
         quantize: c.quantize.name(),
         horizon: c.horizon,

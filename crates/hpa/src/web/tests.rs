@@ -98,7 +98,13 @@ async fn presets_list_every_preset_with_parameter_ranges() {
         (Some(15.0), Some(25.0))
     );
     assert_eq!(clinical["dose_times"], json!(["07:30", "12:00", "17:00"]));
+    assert_eq!(clinical["min_doses_per_day"], 2);
+    assert_eq!(
+        v["guideline"],
+        json!({"daily_min_mg": 15.0, "daily_max_mg": 25.0, "min_doses_per_day": 2})
+    );
     let rec = &v["controllers"][1];
+    assert!(rec["min_doses_per_day"].is_null(), "{rec}");
     assert_eq!(rec["name"], "recommended");
     assert_eq!(rec["max_dose_mg"], 15.0);
     assert_eq!(rec["daily_max_mg"], 30.0);
@@ -1442,4 +1448,64 @@ async fn kinetics_cbg_and_free_measurements_are_fields_of_the_api() {
     )
     .await;
     assert!(e["error"].as_str().unwrap().contains("binding"), "{e}");
+}
+
+/// The page's side-by-side comparison: typed regimens at any minute from the current regimen's
+/// steady state, each with the clinical measures, and the zone the measures are read against.
+#[tokio::test]
+async fn compare_answers_each_candidates_clinical_measures_and_the_zone() {
+    let (s, v) = post(
+        "/api/compare",
+        json!({"patient": "primary-hc", "reference": "healthy", "days": 3,
+               "start_regimen": "hc20", "sample_min": 5,
+               "regimens": ["07:30=10,12:00=5,17:00=5", "08:00=5,16:00=5", "hc20"]}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let c = v["candidates"].as_array().unwrap();
+    assert_eq!(c.len(), 3);
+    assert_eq!(c[0]["name"], "07:30=10,12:00=5,17:00=5");
+    assert_eq!(c[0]["daily_total_mg"], 20.0);
+    assert_eq!(c[1]["daily_total_mg"], 10.0);
+    assert_eq!(c[1]["clinical"]["doses_per_day"].as_array().unwrap()[0], 2);
+    assert_eq!(c[0]["clinical"]["doses_per_day"].as_array().unwrap()[0], 3);
+    // Half the hydrocortisone leaves the patient lower while awake.
+    let low = |i: usize| {
+        c[i]["clinical"]["min_waking_cortisol_ug_dl"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(low(1) < low(0), "{} vs {}", low(1), low(0));
+    let below = |i: usize| c[i]["clinical"]["time_below_zone"].as_f64().unwrap();
+    assert!(below(1) > below(0), "{} vs {}", below(1), below(0));
+    assert_eq!(
+        c[0]["trajectory"]["t_min"].as_array().unwrap().len(),
+        3 * 288 + 1
+    );
+    let z = &v["zone"];
+    assert_eq!(z["t_min"].as_array().unwrap().len(), 288);
+    assert_eq!(z["waking"], "09:00-20:00");
+    // At 10:00 (index 120) the band is Debono's 11.7–20.6 around 15.5, scaled to the goal;
+    // at 02:00 (index 24) no lower band holds.
+    let (g, lo, hi) = (
+        z["goal_ug_dl"][120].as_f64().unwrap(),
+        z["lower_ug_dl"][120].as_f64().unwrap(),
+        z["upper_ug_dl"][120].as_f64().unwrap(),
+    );
+    assert!((lo / g - 11.7 / 15.5).abs() < 1e-3 && (hi / g - 20.6 / 15.5).abs() < 1e-3);
+    assert_eq!(z["lower_ug_dl"][24], 0.0);
+    // A bad candidate is named by its place in the list.
+    bad(
+        "/api/compare",
+        json!({"patient": "primary-hc", "regimens": ["hc20", "07:30=abc"]}),
+        "regimens[1]",
+    )
+    .await;
+    bad(
+        "/api/compare",
+        json!({"patient": "primary-hc",
+               "regimens": ["hc20", [{"clock": "07:30", "dose_mg": 10}, {"clock": "7h", "dose_mg": 5}]]}),
+        "regimens[1][1].clock",
+    )
+    .await;
 }
