@@ -8,10 +8,13 @@
 // implausible half-life, rise and current regimen, an implausible fit used only when
 // acknowledged), the schedule and its warnings in view after Recommend, "Simulate what they take
 // now" with the measured values on it, the gated handout and its sick-day items, plain words for
-// a 502 and a stopped server, a slow fit's progress and cancel; and that the page asked nothing of
+// a 502 and a stopped server, a slow fit's progress and cancel; the clinical hard stops beside the
+// limits (no plan below the daily minimum shown or printed, the override ticked on purpose), the
+// clinician's sheet, the patient identifier saved and reopened, candidate regimens side by side,
+// the first plan for the patient's own regimen in two actions; and that the page asked nothing of
 // any other host (no CDN). Exits non-zero on the first failed check. Saves the screenshot given,
 // and screenshot-phone.png, screenshot-phone-first.png, screenshot-plan.png, screenshot-now.png,
-// screenshot-fit.png and handout.png next to it.
+// screenshot-fit.png, screenshot-compare.png, clinician-sheet.png and handout.png next to it.
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -240,18 +243,21 @@ try {
   check(handoutPrint.text.includes("Every day") && handoutPrint.text.includes("Test Patient 0042"), "print view and download say the same");
 
   // Save the patient, change the form, open the file again: the form comes back.
+  await page.fill("#patient-id", "ID 7731");
   const saved = JSON.parse(await fetchDownload("#save-patient", "patient.json"));
   check(saved.format === "hpa-patient" && saved.patient === "primary" && saved.goal.level_ug_dl === 10 && saved.measurements.length === 2 &&
-    saved.limits.dose_step_mg === 2.5 && saved.current_regimen === "hc20" && !("name" in saved),
+    saved.limits.dose_step_mg === 2.5 && saved.current_regimen === "hc20" && !("name" in saved) && saved.patient_id === "ID 7731" &&
+    saved.limits.daily_min_mg === 15 && saved.limits.min_doses_per_day === 2,
     `patient saved as JSON (${Object.keys(saved).join(",")})`);
   await page.selectOption("#patient", "secondary");
   await page.fill("#goal-level", "7");
   await page.fill("#measurements", "");
+  await page.fill("#patient-id", "someone else");
   check(await page.isVisible("#stale"), "changing an input marks the results out of date");
   await page.setInputFiles("#load-patient", join(profile, "patient.json"));
   await page.waitForFunction(() => document.querySelector("#file-status").textContent.startsWith("Opened"));
-  const restored = await page.evaluate(() => [document.querySelector("#patient").value, document.querySelector("#goal-level").value, document.querySelector("#measurements").value.split("\n").length, document.querySelector("#dose-step").value]);
-  check(restored.join() === "primary,10,2,2.5", `opening the file restores the patient (${restored})`);
+  const restored = await page.evaluate(() => [document.querySelector("#patient").value, document.querySelector("#goal-level").value, document.querySelector("#measurements").value.split("\n").length, document.querySelector("#dose-step").value, document.querySelector("#patient-id").value]);
+  check(restored.join() === "primary,10,2,2.5,ID 7731", `opening the file restores the patient and its identifier (${restored})`);
 
   // A bad input: the error sits at its field in the page's words, and the old results are gone.
   expect400 = true;
@@ -263,7 +269,7 @@ try {
     const err = document.getElementById((f.getAttribute("aria-describedby") ?? "").split(" ")[0]);
     return { invalid: f.getAttribute("aria-invalid"), text: err?.textContent ?? "", hidden: document.querySelector("#results").hidden, next: f.nextElementSibling === err };
   });
-  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: `?25:00`?; expected HH:MM/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
+  check(fieldErr.invalid === "true" && fieldErr.next && /^Dosing times: [`“]?25:00[`”]?; expected HH:MM/.test(fieldErr.text) && !/dose_times|ts_min/.test(fieldErr.text),
     `a bad dosing time is shown at its field in the page's words (${fieldErr.text})`);
   check(fieldErr.hidden, "the previous results are gone after the failed request");
   expect400 = false;
@@ -529,6 +535,149 @@ try {
   check(gated.print && gated.dl && gated.sheet && /out of date/.test(gated.note), `stale results cannot be printed (${gated.note})`);
   await page.fill("#days", "6");
   await page.selectOption("#patient", "primary-hc");
+
+  // ---------- the clinical hard stops, the clinician's sheet, candidates side by side ----------
+  await page.reload();
+  await page.waitForSelector("body[data-ready='1']");
+  await page.evaluate(() => { window.print = () => {}; });
+  const stops = await page.evaluate(() => ({ min: document.querySelector("#daily-min").value, max: document.querySelector("#daily-max").value,
+    doses: document.querySelector("#min-doses").value, box: document.querySelector("#beyond-box").hidden }));
+  check(stops.min === "15" && stops.max === "25" && stops.doses === "2" && stops.box, `the hard stops beside the daily maximum: ${stops.min}–${stops.max} mg a day, at least ${stops.doses} doses, no override asked`);
+  await page.fill("#patient-id", "MRN 0042-17");
+  await page.fill("#measurements", "7, 09:00, 14.2\n7, 16:00, 6.1");
+  // Totals of the shown schedule [mg].
+  const shownTotals = () => page.$$eval("#schedule tbody tr.total td:nth-child(3)", (ts) => ts.map((t) => parseFloat(t.textContent)));
+  // Daily totals printed on the clinician's sheet and the every-day total of the handout [mg].
+  const sheetOf = async () => {
+    await page.click("#print");
+    await page.emulateMedia({ media: "print" });
+    const v = await page.evaluate(() => ({
+      shown: getComputedStyle(document.querySelector("#sheet")).display !== "none",
+      main: getComputedStyle(document.querySelector("main")).display,
+      handout: getComputedStyle(document.querySelector("#handout")).display,
+      text: document.querySelector("#sheet").innerText,
+      totals: [...document.querySelectorAll("#sheet .sheet-plan tbody tr td:nth-child(3)")].map((t) => parseFloat(t.textContent)),
+    }));
+    await page.emulateMedia({ media: "screen" });
+    await page.evaluate(() => document.body.classList.remove("print-sheet"));
+    return v;
+  };
+  const handoutTotals = async (name) => [...(await fetchDownload("#download-handout", name)).matchAll(/<td>All day<\/td><td><\/td><td><strong>([\d.]+) mg/g)].map((m) => Number(m[1]));
+  const planWith = async () => {
+    await page.click("#recommend");
+    await page.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
+    return page.textContent("#status");
+  };
+  // A daily minimum of 20 mg is kept on every day shown and printed.
+  await page.fill("#daily-min", "20");
+  check((await planWith()).startsWith("Done"), "a plan with a daily minimum of 20 mg");
+  const t20 = await shownTotals();
+  const sheet20 = await sheetOf();
+  const hand20 = await handoutTotals("handout-min20.html");
+  check(t20.length === 6 && t20.every((t) => t >= 20 - 1e-9), `no day of the shown plan below the daily minimum of 20 mg (${t20})`);
+  check(sheet20.totals.length === 6 && sheet20.totals.every((t) => t >= 20 - 1e-9) && hand20.length >= 1 && hand20.every((t) => t >= 20 - 1e-9),
+    `no day below 20 mg on the clinician's sheet (${sheet20.totals}) or the handout (${hand20})`);
+  check(sheet20.shown && sheet20.main === "none" && sheet20.handout === "none", "“Print clinician's sheet” prints the sheet alone");
+  const sheetItems = {
+    "the patient identifier": /Patient ID: MRN 0042-17/,
+    "the current regimen": /Current regimen\n+20 mg\/day \(hc20\)/,
+    "the measured values with their unit": /7\s+09:00\s+14\.2 µg\/dL/,
+    "no fit": /Not fitted: the plan is for the model as entered/,
+    "the limits": /20–25 mg per day; at least 2 doses a day/,
+    "the hpa version": /hpa version: \d+\.\d+\.\d+/,
+    "the date": new RegExp(`Date: ${new Date().toISOString().slice(0, 10)}`),
+    "the warnings acknowledged": /Warnings acknowledged/,
+  };
+  for (const [what, re] of Object.entries(sheetItems)) check(re.test(sheet20.text), `the clinician's sheet has ${what}`);
+  // Below the guideline: refused at the field until the physician ticks the override.
+  expect400 = true;
+  await page.fill("#daily-min", "10");
+  const beyondText = await page.textContent("#beyond-text");
+  check(await page.isVisible("#beyond-box") && /a minimum of 10 mg a day, below the guideline's 15 mg/.test(beyondText), `a minimum below the guideline asks for the override (${beyondText})`);
+  check((await planWith()).startsWith("Not computed"), "without the tick no plan is made");
+  const minErr = await page.evaluate(() => ({ invalid: document.querySelector("#daily-min").getAttribute("aria-invalid"), msg: document.querySelector("#daily-min-error")?.textContent ?? "",
+    results: document.querySelector("#results").hidden }));
+  check(minErr.invalid === "true" && /^Min per day: 10 mg is below the guideline's 15 mg\/day.*tick/.test(minErr.msg) && !/`/.test(minErr.msg) && minErr.results,
+    `refused at the field in the page's words, no plan shown (${minErr.msg})`);
+  expect400 = false;
+  await page.check("#beyond");
+  check((await planWith()).startsWith("Done"), "with the tick the plan is made");
+  const t10 = await shownTotals();
+  const overrideWarn = await page.$$eval("#warnings li", (ls) => ls.map((l) => l.textContent));
+  const sheet10 = await sheetOf();
+  check(t10.every((t) => t >= 10 - 1e-9) && sheet10.totals.every((t) => t >= 10 - 1e-9), `the lowered minimum of 10 mg is still kept (${t10})`);
+  check(overrideWarn.some((w) => /the minimum per day is 10 mg/.test(w)) && /Beyond the guideline, set on purpose by the physician: the minimum per day is 10 mg \(guideline 15 mg\)/.test(sheet10.text) && !/daily-min|OVERRIDE/.test(sheet10.text + overrideWarn.join(" ")),
+    `the override is shown with the warnings and on the sheet (${overrideWarn.find((w) => /10/.test(w))})`);
+  await page.fill("#min-doses", "1");
+  check(/1 dose a day at the fewest, fewer than the guideline's 2/.test(await page.textContent("#beyond-text")) && !(await page.isChecked("#beyond")),
+    "fewer doses than the guideline asks again: new words need a new tick");
+  await page.fill("#min-doses", "2");
+  await page.fill("#daily-min", "15");
+  check(await page.isHidden("#beyond-box"), "back within the guideline: no override asked");
+
+  // Candidates side by side: the plan, what they take now and two typed regimens.
+  check((await planWith()).startsWith("Done"), "a plan to compare");
+  const planEvery = (await handoutTotals("handout-compare.html"))[0];
+  await page.fill("#candidate-1", "07:30=10,12:00=5,17:00=5");
+  await page.fill("#candidate-2", "08:00=5,16:00=5");
+  const tCmp = Date.now();
+  await page.click("#compare");
+  await page.waitForFunction(() => /compared|Not compared/.test(document.querySelector("#compare-status").textContent), null, { timeout: 60000 });
+  console.log(`   comparison shown after ${Date.now() - tCmp} ms`);
+  const cmp = await page.$$eval("#candidates tbody tr", (rs) => rs.map((r) => Array.from(r.cells, (c) => c.textContent.trim())));
+  check(cmp.length === 4 && /^Recommended plan, every day/.test(cmp[0][0]) && /^What they take now: 20 mg\/day/.test(cmp[1][0]) && /^Candidate 1/.test(cmp[2][0]) && /^Candidate 2/.test(cmp[3][0]),
+    `four candidates: the plan, what they take now, two typed (${cmp.map((r) => r[0]).join(" | ")})`);
+  check(Number(cmp[0][1]) === Number(planEvery) && cmp[1][1] === "20.0" && cmp[2][1] === "20.0" && cmp[3][1] === "10.0" && cmp[2][2] === "3" && cmp[3][2] === "2",
+    `daily doses and doses per day (${cmp.map((r) => `${r[1]} mg/${r[2]}`).join(", ")}; the plan every day ${planEvery} mg)`);
+  check(/below the minimum of 15 mg a day/.test(cmp[3][7]) && cmp[2][7] === "", `a candidate below the daily minimum is marked (${cmp[3][7]})`);
+  check(Number(cmp[3][6]) < Number(cmp[2][6]) && parseFloat(cmp[3][4]) > parseFloat(cmp[2][4]) && cmp.every((r) => /%$/.test(r[3]) && /%$/.test(r[5])),
+    `10 mg/day leaves the patient lower while awake (lowest ${cmp[3][6]} vs ${cmp[2][6]} µg/dL; below the zone ${cmp[3][4]} vs ${cmp[2][4]})`);
+  const cchart = await page.evaluate(() => { const c = window.hpaCompareChart; return { series: c.series.map((s) => s.label), x0: c.data[0][0], x1: c.data[0][c.data[0].length - 1],
+    band: c.data[1].some((v, i) => v > c.data[2][i]) } });
+  check(cchart.series.length === 8 && cchart.x0 === 0 && cchart.x1 === 24 && cchart.band && cchart.series.includes("Recommended plan") && cchart.series.some((s) => /healthy zone/.test(s)),
+    `one 24-h chart of the four candidates over the healthy zone (${cchart.series.join(", ")})`);
+  check(/healthy zone/.test(await page.textContent("#chart-candidates-text")), "the comparison chart has a text summary");
+  if (shot) await page.locator("#candidates-box").screenshot({ path: join(dirname(shot), "screenshot-compare.png") });
+  const sheetCmp = await sheetOf();
+  check(/Compared regimens/.test(sheetCmp.text) && /Candidate 2 \(08:00=5, 16:00=5\)/.test(sheetCmp.text), "the clinician's sheet carries the comparison");
+  await page.fill("#patient-id", "MRN 0042-18");
+  check(await page.isHidden("#stale") && /Patient ID: MRN 0042-18/.test((await sheetOf()).text) && /MRN 0042-18/.test(await fetchDownload("#download-handout", "handout-id.html")),
+    "a corrected identifier needs no new plan: the sheet and the handout print it");
+  if (shot) {
+    await page.click("#print");
+    await page.emulateMedia({ media: "print" });
+    await page.screenshot({ path: join(dirname(shot), "clinician-sheet.png"), fullPage: true });
+    await page.emulateMedia({ media: "screen" });
+    await page.evaluate(() => document.body.classList.remove("print-sheet"));
+  }
+  expect400 = true;
+  await page.fill("#candidate-3", "07:30=abc");
+  await page.click("#compare");
+  await page.waitForFunction(() => /Not compared/.test(document.querySelector("#compare-status").textContent), null, { timeout: 30000 });
+  const cErr = await page.evaluate(() => ({ invalid: document.querySelector("#candidate-3").getAttribute("aria-invalid"), msg: document.querySelector("#candidate-3-error")?.textContent ?? "",
+    hidden: document.querySelector("#candidates-result").hidden }));
+  check(cErr.invalid === "true" && /^Candidate 3: /.test(cErr.msg) && cErr.hidden, `a bad candidate is refused at its box (${cErr.msg})`);
+  expect400 = false;
+  await page.fill("#candidate-3", "");
+  await page.fill("#days", "5");
+  check(await page.isDisabled("#compare") && await page.isDisabled("#print"), "out of date: no comparison and no sheet");
+  await page.fill("#days", "6");
+  await page.fill("#patient-id", "");
+
+  // The first plan for the patient's own regimen from an empty page: two actions, type the
+  // regimen (which chooses "Other") and press "Recommend doses" (docs/web.md counts the path).
+  await page.reload();
+  await page.waitForSelector("body[data-ready='1']");
+  const tFirst = Date.now();
+  await page.fill("#custom-regimen", "07:00=10,12:00=5,16:00=5");
+  await page.click("#recommend");
+  await page.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
+  const own = await page.evaluate(() => ({ status: document.querySelector("#status").textContent, sel: document.querySelector("#current-regimen").value,
+    now: [...document.querySelectorAll("#comparison tbody tr.current")].map((r) => [r.cells[0].textContent, r.cells[1].textContent]) }));
+  check(own.status.startsWith("Done") && own.sel === "custom" && own.now.length === 1 && /what they take now/.test(own.now[0][0]) && own.now[0][1] === "20.0",
+    `the first plan for the patient's own regimen in two actions, ${Date.now() - tFirst} ms (${JSON.stringify(own.now)})`);
+  await page.selectOption("#current-regimen", "hc20");
+  check((await page.inputValue("#custom-regimen")) === "", "choosing a named regimen clears the typed one");
 
   // Keyboard: one Tab to the skip link, Enter to "Recommend doses", Enter to plan; focus on the plan.
   await page.reload();

@@ -53,8 +53,15 @@ function cort(ugdl, extra = 0) { return `${fmt(toUnit(ugdl), unit.digits + extra
 function roundTo(x, digits) { return Number(Number(x).toFixed(digits)); }
 
 // A warning of the API in the page's words: the unit, and the page's buttons for the API's calls.
+const STOP_WORDS = {
+  "daily-min": "the minimum per day", "daily-max": "the maximum per day", "min-doses-per-day": "the fewest doses per day",
+  "largest-first": "the largest dose first", "last-dose-before-bed": "the hours from the last dose to bedtime",
+  "max-daily-change": "the largest change of the daily total from one day to the next",
+};
 function pageWarning(w) {
-  return inUnit(w.replace(/ \(POST \/api\/fit, `hpa fit`\)/, " (“Fit this patient to the measured values”)"));
+  return inUnit(w.replace(/ \(POST \/api\/fit, `hpa fit`\)/, " (“Fit this patient to the measured values”)")
+    .replace(/^OVERRIDE of the guideline: ([a-z-]+) set to (.*) \(guideline (.*)\)$/, (m, stop, value, g) =>
+      `Beyond the guideline, set on purpose by the physician: ${STOP_WORDS[stop] ?? stop} is ${value} (guideline ${g})`));
 }
 
 // Rewrite "12.5 µg/dL" and "3–25 µg/dL" in the API's sentences into the page's unit.
@@ -103,6 +110,7 @@ function setUnit(name, byUser) {
   if (last) renderAll(last);
   if (lastFit) renderFit(lastFit);
   if (lastNow) renderNow();
+  if (lastCompare) renderCompare();
 }
 
 // ---------- form ----------
@@ -245,6 +253,29 @@ function updateHighRegimen() {
   else $("confirm-high").checked = false;
 }
 
+// Limits beyond the guideline's hard stops (the clinical controller's): each needs the
+// physician's explicit tick, sent as the API's `overrides`.
+function beyondGuideline() {
+  if (!presets || $("preset").value !== "clinical") return [];
+  const g = presets.guideline;
+  const num = (id) => ($(id).value.trim() === "" ? NaN : Number($(id).value));
+  const [lo, hi, n] = [num("daily-min"), num("daily-max"), num("min-doses")];
+  const out = [];
+  if (lo < g.daily_min_mg - 1e-9) out.push({ stop: "daily-min", words: `a minimum of ${lo} mg a day, below the guideline's ${g.daily_min_mg} mg` });
+  if (hi > g.daily_max_mg + 1e-9) out.push({ stop: "daily-max", words: `a maximum of ${hi} mg a day, above the guideline's ${g.daily_max_mg} mg` });
+  if (n < g.min_doses_per_day) out.push({ stop: "min-doses-per-day", words: `${n} dose${n === 1 ? "" : "s"} a day at the fewest, fewer than the guideline's ${g.min_doses_per_day}` });
+  return out;
+}
+
+function updateBeyond() {
+  const b = beyondGuideline();
+  const text = `I set ${b.map((x) => x.words).join(", and ")} on purpose for this patient.`;
+  $("beyond-box").hidden = !b.length;
+  // A tick confirms the words shown: new words need a new tick.
+  if (!b.length || $("beyond-text").textContent !== text) $("beyond").checked = false;
+  if (b.length) $("beyond-text").textContent = text;
+}
+
 function currentRegimen() {
   const v = $("current-regimen").value;
   if (v !== "custom") return v;
@@ -262,15 +293,21 @@ function requestBody() {
     dose_step_mg: Number($("dose-step").value),
     max_dose_mg: Number($("max-dose").value),
     daily_max_mg: Number($("daily-max").value),
+    daily_min_mg: Number($("daily-min").value),
     dose_times: $("dose-times").value.split(",").map((s) => s.trim()).filter(Boolean),
     sample_min: 5,
     dose_model: $("dose-model").value,
     current_regimen: currentRegimen(),
     start: $("start").value,
   };
-  for (const [f, id] of [["days", "days"], ["max_dose_mg", "max-dose"], ["daily_max_mg", "daily-max"]]) {
+  if (!$("min-doses-box").hidden) body.min_doses_per_day = Number($("min-doses").value);
+  for (const [f, id] of [["days", "days"], ["max_dose_mg", "max-dose"], ["daily_min_mg", "daily-min"], ["daily_max_mg", "daily-max"], ["min_doses_per_day", "min-doses"]]) {
+    if (!(f in body)) continue;
     if ($(id).value.trim() === "" || !Number.isFinite(body[f])) throw new FieldError(f, "enter a number");
   }
+  if ("min_doses_per_day" in body && !Number.isInteger(body.min_doses_per_day)) throw new FieldError("min_doses_per_day", `“${$("min-doses").value}”: enter a whole number of doses, for example 2`);
+  const beyond = beyondGuideline();
+  if (beyond.length && $("beyond").checked) body.overrides = beyond.map((b) => b.stop);
   if (!body.dose_times.length) throw new FieldError("dose_times", "enter at least one time, for example 08:00,14:00,20:00");
   const params = patientParams();
   if (Object.keys(params).length) body.params = params;
@@ -306,6 +343,8 @@ const FIELD_LABELS = {
   measurements: "Measured cortisol", ts_min: "the controller's sample time", horizon: "Controller",
   control_horizon: "Controller", quantize: "Controller", dose_model: "Controller", params: "Patient",
   fit_days: "Days on this regimen up to the measured day", fit: "Fit",
+  daily_min_mg: "Min per day", min_doses_per_day: "Fewest doses per day", overrides: "Limits beyond the guideline",
+  candidate_1: "Candidate 1", candidate_2: "Candidate 2", candidate_3: "Candidate 3", patient_id: "Patient identifier",
 };
 
 // The element of the page that a field path of the API (or of the page's own checks) names.
@@ -330,7 +369,8 @@ function fieldTarget(field) {
     patient: "patient", days: "days", dose_step_mg: "dose-step", max_dose_mg: "max-dose",
     daily_max_mg: "daily-max", dose_times: "dose-times", preset: "preset", start: "start",
     ts_min: "preset", horizon: "preset", control_horizon: "preset", quantize: "preset", dose_model: "dose-model",
-    fit_days: "fit-days", fit: "fit",
+    fit_days: "fit-days", fit: "fit", daily_min_mg: "daily-min", min_doses_per_day: "min-doses", overrides: "beyond",
+    candidate_1: "candidate-1", candidate_2: "candidate-2", candidate_3: "candidate-3",
   };
   if (head === "reference") {
     const constant = $("goal-constant").checked;
@@ -342,13 +382,17 @@ function fieldTarget(field) {
 // The API's words for its fields, in the page's labels.
 function pageWords(message, field) {
   let m = message.replace(new RegExp(`^invalid ${field.replace(/[.[\]]/g, "\\$&")}: `), "");
-  m = m.replace(/`?\b(ts_min|dose_times|dose_step_mg|max_dose_mg|daily_max_mg|current_regimen|control_horizon)\b`?/g,
+  // A limit beyond the guideline: the page's tick is the API's override.
+  m = m.replace(/a physician may set it only with an explicit override of `[a-z-]+`/,
+    "to plan with it all the same, tick “I set … on purpose for this patient” under the limits");
+  m = m.replace(/`?\b(ts_min|dose_times|dose_step_mg|max_dose_mg|daily_max_mg|daily_min_mg|min_doses_per_day|current_regimen|control_horizon)\b`?/g,
     (w, name) => FIELD_LABELS[name].toLowerCase());
   m = m.replace(/\bmultiples of the controller's sample time\b/, "multiples of the controller's sample time (60 min)");
   // The measurement checks speak of the columns of a file; the page has a unit selector instead.
   m = m.replace(/^measurements\[\d+\]\.cortisol_(ug_dl|nmol_l): /, "");
   m = m.replace(/write them under the header cortisol_nmol_l/, "choose nmol/L as the cortisol unit at the top of the page");
   m = m.replace(/write them under the header cortisol_ug_dl/, "choose µg/dL as the cortisol unit at the top of the page");
+  m = m.replace(/`([^`]*)`/g, "“$1”");
   return inUnit(m);
 }
 
@@ -384,6 +428,7 @@ function clearResults() {
   last = null;
   lastBody = null;
   planFit = null;
+  clearCompare();
   for (const c of charts) c.destroy();
   charts = [];
   $("results").hidden = true;
@@ -401,7 +446,7 @@ function markStale() {
 
 // Out-of-date results cannot be printed or downloaded.
 function setPrintable(ok) {
-  for (const id of ["print", "print-handout", "download-handout", "export-schedule", "export-curves"]) $(id).disabled = !ok;
+  for (const id of ["print", "print-handout", "download-handout", "export-schedule", "export-curves", "compare"]) $(id).disabled = !ok;
   $("handout-status").textContent = ok ? "" : "The results are out of date: press “Recommend doses” again before printing.";
 }
 
@@ -423,7 +468,8 @@ function renderSchedule(r) {
   $("schedule-hint").textContent =
     `${r.days} days from 00:00 of day 1 (${r.settings.start === "current_regimen" ? "switching from the current regimen" : "untreated start"}), ` +
     `doses at ${r.settings.dose_times.join(", ")}; step ${r.settings.dose_step_mg} mg, at most ` +
-    `${r.settings.max_dose_mg} mg per dose and ${r.settings.daily_max_mg} mg per day. ` +
+    `${r.settings.max_dose_mg} mg per dose and ${r.settings.daily_max_mg} mg per day, at least ${r.settings.daily_min_mg} mg per day` +
+    `${r.settings.clinical ? ` in at least ${r.settings.clinical.min_doses_per_day} doses` : ""}. ` +
     `Tablets: hydrocortisone 5, 10 and 20 mg, scored.`;
   for (const d of r.days_summary) {
     const items = r.schedule.filter((s) => s.day === d.day);
@@ -675,7 +721,7 @@ function renderCharts(r) {
 function renderAll(r) {
   $("results").hidden = false;
   $("print-header").textContent =
-    `${$("handout-name").value.trim() ? `Patient: ${$("handout-name").value.trim()}; ` : ""}Patient model: ${r.patient}${planFit ? ", fitted to the measured values" : Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
+    `${$("patient-id").value.trim() ? `Patient ID: ${$("patient-id").value.trim()}; ` : ""}Patient model: ${r.patient}${planFit ? ", fitted to the measured values" : Object.keys(lastBody?.params ?? {}).length ? " (edited parameters)" : ""}; ` +
     `takes now: ${regimenWords(lastBody?.current_regimen ?? "hc20")}; goal: ${inUnit(r.goal.description)}; hpa ${r.hpa_version}; printed ${new Date().toLocaleString()}`;
   renderWarnings(r);
   renderFittedNote();
@@ -1213,6 +1259,7 @@ async function runRecommend(forFit) {
       else setStatus(`Not computed: ${inUnit(r.error)}`, true);
       return;
     }
+    clearCompare();
     last = r;
     lastBody = body;
     planFit = fitCtx;
@@ -1240,6 +1287,234 @@ function showPlan() {
   const block = $("plan-block");
   block.scrollIntoView({ block: "start" });
   block.focus({ preventScroll: true });
+}
+
+// ---------- candidate regimens side by side (POST /api/compare) ----------
+
+let lastCompare = null; // { r, entries }
+let compareChart = null;
+const COMPARE_STATUS = { id: "compare-status", prefix: "Not compared" };
+const CANDIDATE_COLORS = ["#1f5fbf", "#6a3d9a", "#b8650f", "#a63d40", "#2b8a8a"];
+
+function clearCompare() {
+  lastCompare = null;
+  if (compareChart) compareChart.destroy();
+  compareChart = null;
+  $("candidates-result").hidden = true;
+  $("compare-status").textContent = "";
+}
+
+// The plan's every-day doses (its typical day) as a regimen `HH:MM=mg,…`; "" without doses.
+function planRegimen(r) {
+  return dayDoses(r, typicalDay(r)).map((s) => `${s.clock}=${Number(s.dose_mg.toFixed(2))}`).join(",");
+}
+
+// The comparison's request: the patient, goal, start and days of the shown plan, and the
+// candidates: the plan's every-day doses, what the patient takes now and the typed regimens.
+function compareRequest() {
+  const b = lastBody;
+  const entries = [];
+  const plan = planRegimen(last);
+  if (plan) entries.push({ label: `Recommended plan, every day (${plan.replaceAll(",", ", ")})`, spec: plan, kind: "plan" });
+  if (b.current_regimen !== "none") entries.push({ label: `What they take now: ${regimenWords(b.current_regimen)}`, spec: b.current_regimen, kind: "current" });
+  for (const i of [1, 2, 3]) {
+    const text = $(`candidate-${i}`).value.trim();
+    if (text) entries.push({ label: `Candidate ${i} (${text.replaceAll(",", ", ")})`, spec: text, kind: "typed", input: i });
+  }
+  const body = { patient: b.patient, dose_model: b.dose_model, days: b.days, reference: b.reference, regimens: entries.map((e) => e.spec), sample_min: 5 };
+  if (b.params && Object.keys(b.params).length) body.params = b.params;
+  if (b.start === "current_regimen" && b.current_regimen !== "none") body.start_regimen = b.current_regimen;
+  return { body, entries };
+}
+
+async function runCompare() {
+  clearFieldErrors();
+  if (!last || !$("stale").hidden) return;
+  const { body, entries } = compareRequest();
+  $("compare").disabled = true;
+  const stop = progress("compare-status", "Simulating the candidates…");
+  try {
+    const { ok, r } = await postJson("/api/compare", body);
+    const secs = stop();
+    if (!ok) {
+      clearCompare();
+      const at = /^regimens\[(\d+)\]/.exec(r.field ?? "");
+      const entry = at ? entries[Number(at[1])] : null;
+      if (entry?.kind === "typed") showFieldError(`candidate_${entry.input}`, r.error.replace(/^invalid regimens\[\d+\]: /, ""), COMPARE_STATUS);
+      else setStatus(`Not compared: ${inUnit(r.error)}`, true, "compare-status");
+      return;
+    }
+    lastCompare = { r, entries, dailyMin: last.settings.daily_min_mg, minDoses: last.settings.clinical?.min_doses_per_day ?? null };
+    renderCompare();
+    setStatus(`${entries.length} regimens compared in ${secs.toFixed(1)} s.`, false, "compare-status");
+  } catch (e) {
+    stop();
+    clearCompare();
+    setStatus(`Not compared: ${e.message}.`, true, "compare-status");
+  } finally {
+    $("compare").disabled = !last || !$("stale").hidden;
+  }
+}
+
+// One row per candidate: [label, daily mg, doses per day, clinical measures…, note].
+function compareRows(c) {
+  const { r, entries, dailyMin, minDoses } = c;
+  return r.candidates.map((x, i) => {
+    const k = x.clinical;
+    const doses = k.doses_per_day[k.doses_per_day.length - 1] ?? 0;
+    const notes = [];
+    if (x.daily_total_mg < dailyMin - 1e-9) notes.push(`below the minimum of ${dailyMin} mg a day`);
+    if (minDoses !== null && doses < minDoses) notes.push(`fewer than ${minDoses} doses a day`);
+    return {
+      kind: entries[i].kind, label: entries[i].label, mg: fmt(x.daily_total_mg, 1), doses: String(doses),
+      waking: `${fmt(100 * k.waking_time_below_3, 1)} %`, below: `${fmt(100 * k.time_below_zone, 0)} %`,
+      above: `${fmt(100 * k.time_above_zone, 0)} %`,
+      lowest: k.min_waking_cortisol_ug_dl === null ? "–" : fmt(toUnit(k.min_waking_cortisol_ug_dl), unit.digits + 1),
+      note: notes.join("; "),
+    };
+  });
+}
+
+function renderCompare() {
+  if (!lastCompare) return;
+  $("candidates-result").hidden = false;
+  for (const s of document.querySelectorAll(".low-label")) s.textContent = cort(3, -1);
+  const tbody = $("candidates").querySelector("tbody");
+  tbody.replaceChildren();
+  for (const row of compareRows(lastCompare)) {
+    tbody.append(el("tr", { class: row.kind === "current" ? "current" : "" },
+      el("td", { text: row.label }), el("td", { class: "num", text: row.mg }), el("td", { class: "num", text: row.doses }),
+      el("td", { class: "num", text: row.waking }), el("td", { class: "num", text: row.below }), el("td", { class: "num", text: row.above }),
+      el("td", { class: "num", text: row.lowest }), el("td", { class: "hint", text: row.note })));
+  }
+  renderCompareChart();
+}
+
+// The last simulated day of every candidate, by clock time, over the zone around the goal.
+function renderCompareChart() {
+  const { r, entries } = lastCompare;
+  const z = r.zone;
+  const conv = (v) => (v === null || v === undefined ? null : v * unit.factor);
+  const from = (r.days - 1) * 1440;
+  const first = r.candidates[0].trajectory;
+  const idx = first.t_min.map((t, i) => (t >= from - 1e-9 ? i : -1)).filter((i) => i >= 0);
+  const th = idx.map((i) => (first.t_min[i] - from) / 60);
+  const zoneAt = (key) => th.map((h) => conv(z[key][Math.round((h * 60) / 5) % z[key].length]));
+  const value = (u, v) => (v === null || v === undefined ? "–" : `${v.toFixed(unit.digits + 1)} ${unit.label}`);
+  const healthy = r.reference === "healthy";
+  const zoneName = healthy ? "healthy zone" : "zone around the goal";
+  const data = [th, zoneAt("upper_ug_dl"), zoneAt("lower_ug_dl"), zoneAt("goal_ug_dl")];
+  const series = [
+    { label: "time", value: (u, v) => (v === null ? "–" : clockOf(v * 60)) },
+    { label: `${zoneName} (upper)`, stroke: "rgba(42, 125, 52, 0.45)", width: 1, value },
+    { label: `${zoneName} (lower, waking hours)`, stroke: "rgba(42, 125, 52, 0.45)", width: 1, value },
+    { label: healthy ? "Healthy profile" : "Goal", stroke: COLORS.goal, width: 1.5, dash: [6, 4], value },
+  ];
+  r.candidates.forEach((c, i) => {
+    data.push(idx.map((j) => conv(c.trajectory.cortisol[j])));
+    const e = entries[i];
+    series.push({ label: e.kind === "plan" ? "Recommended plan" : e.kind === "current" ? "What they take now" : `Candidate ${e.input}`,
+      stroke: CANDIDATE_COLORS[i % CANDIDATE_COLORS.length], width: e.kind === "plan" ? 2.5 : 1.5, dash: e.kind === "typed" ? [5, 3] : undefined, value });
+  });
+  const target = $("chart-candidates");
+  target.replaceChildren();
+  target.setAttribute("aria-label", `Chart: cortisol over day ${r.days} of every candidate regimen over the ${zoneName}; described below`);
+  if (compareChart) compareChart.destroy();
+  compareChart = new uPlot({
+    title: `Cortisol on day ${r.days}, every candidate (${unit.label})`,
+    width: chartWidth(target), height: 260,
+    cursor: { drag: { x: true, y: false } },
+    scales: { x: { time: false }, y: { range: (u, min, max) => [0, Math.max(25 * unit.factor, (max ?? 1) * 1.05)] } },
+    axes: [{ values: (u, vals) => vals.map((v) => clockOf(v * 60)), incrs: [1, 2, 3, 6, 12] }, { label: unit.label, size: 56 }],
+    series,
+    bands: [{ series: [1, 2], fill: "rgba(42, 157, 58, 0.14)" }],
+  }, data, target);
+  window.hpaCompareChart = compareChart; // for the end-to-end test
+  const parts = r.candidates.map((c, i) => {
+    const [a, b] = span(idx.map((j) => c.trajectory.t_min[j]), idx.map((j) => c.trajectory.cortisol[j]), from);
+    return `${series[4 + i].label} ${cort(a)}–${cort(b)}`;
+  });
+  $("chart-candidates-text").textContent =
+    `Cortisol on day ${r.days} by clock time, shaded: the ${zoneName} (${healthy ? "Debono et al. 2009: 11.7–20.6 µg/dL at the morning peak, scaled by the hour" : "the same proportions around the goal"}; its lower edge holds in the waking hours ${z.waking.replace("-", "–")}). ${parts.join("; ")}.`;
+}
+
+// ---------- the clinician's sheet (print view) ----------
+
+// The sheet's rows of the plan: every dose with its day, and the daily totals.
+function sheetSchedule(r) {
+  const rows = [];
+  for (const d of r.days_summary) {
+    const items = r.schedule.filter((s) => s.day === d.day && s.dose_mg > 0);
+    rows.push(`<tr><td>Day ${d.day}</td><td>${items.map((s) => `${escapeHtml(s.clock)} ${escapeHtml(mg(s.dose_mg))} (${escapeHtml(s.tablets ?? "no tablet combination")})`).join("<br>") || "none"}</td>` +
+      `<td>${escapeHtml(mg(d.total_mg))}${d.daily_max_reached ? " (daily maximum)" : ""}</td></tr>`);
+  }
+  return `<table class="sheet-plan"><thead><tr><th>Day</th><th>Doses</th><th>Total</th></tr></thead><tbody>${rows.join("")}</tbody></table>`;
+}
+
+// What the physician confirmed or acknowledged for this plan, and its warnings.
+function sheetAcknowledged(r, b) {
+  const items = [];
+  if (b.confirm_high_regimen) items.push(`Confirmed: the patient takes ${fmt(currentDailyMg(b.current_regimen), 1)} mg/day, more than 40 mg/day.`);
+  if (b.acknowledge_implausible_fit) for (const w of planFit?.fit.implausible ?? []) items.push(`Acknowledged, implausible fit: ${inUnit(w)}`);
+  for (const o of r.overrides ?? []) items.push(pageWarning(o));
+  return items.concat([...new Set(r.warnings.map(pageWarning))]);
+}
+
+function sheetHtml(r) {
+  const b = lastBody;
+  const id = $("patient-id").value.trim();
+  const field = (label, v) => `<div>${label}: <strong>${v ? escapeHtml(v) : "—"}</strong></div>`;
+  const params = Object.entries(b.params ?? {});
+  const preset = presets.presets.find((p) => p.name === b.patient);
+  let measured = [];
+  try { measured = measurementLines(); } catch (e) { measured = []; }
+  const measuredHtml = measured.length
+    ? `<table><thead><tr><th>Day on the regimen</th><th>Time</th><th>Cortisol (${unit.label})</th></tr></thead><tbody>${measured.map((m) =>
+      `<tr><td>${m.day}</td><td>${escapeHtml(m.clock)}</td><td>${escapeHtml(String(m.value))} ${unit.label}</td></tr>`).join("")}</tbody></table>`
+    : "<p>None typed.</p>";
+  const fitHtml = planFit
+    ? `<table><thead><tr><th>Quantity</th><th>Fitted</th><th>95 % interval</th><th>Before fitting</th></tr></thead><tbody>${fitRows(planFit.fit).map((x) =>
+      `<tr><td>${escapeHtml(x.label)}</td><td>${escapeHtml(x.fitted)}</td><td>${escapeHtml(x.ci)}</td><td>${escapeHtml(x.before)}</td></tr>`).join("")}</tbody></table>` +
+      `<p>Fitted to ${planFit.fit.n_measurements} measured values after ${planFit.fit.days} days on ${escapeHtml(regimenWords(planFit.body.regimen))}: RMS difference ${escapeHtml(cort(planFit.fit.rmse_ug_dl, 1))}. The plan is for the fitted patient.</p>`
+    : "<p>Not fitted: the plan is for the model as entered.</p>";
+  const s = r.settings;
+  const limits = [`dose step ${s.dose_step_mg} mg`, `at most ${s.max_dose_mg} mg per dose`, `${s.daily_min_mg}–${s.daily_max_mg} mg per day`]
+    .concat(s.clinical ? [`at least ${s.clinical.min_doses_per_day} doses a day`] : [], [`dosing times ${s.dose_times.join(", ")}`, `controller ${s.preset}`, `${r.days} days`]);
+  const k = r.clinical;
+  const acknowledged = sheetAcknowledged(r, b);
+  const compared = lastCompare
+    ? `<h2>Compared regimens (from day 2)</h2><table><thead><tr><th>Regimen</th><th>mg/day</th><th>Doses</th><th>Waking below ${escapeHtml(cort(3, -1))}</th><th>Below zone</th><th>Above zone</th><th>Lowest waking (${unit.label})</th></tr></thead><tbody>${compareRows(lastCompare).map((x) =>
+      `<tr><td>${escapeHtml(x.label)}${x.note ? ` — ${escapeHtml(x.note)}` : ""}</td><td>${x.mg}</td><td>${x.doses}</td><td>${x.waking}</td><td>${x.below}</td><td>${x.above}</td><td>${x.lowest}</td></tr>`).join("")}</tbody></table>` : "";
+  return `<div class="sheet">
+<h1>Clinician's sheet: hydrocortisone plan</h1>
+<div class="who">${field("Patient ID", id)}${field("Prescriber", $("handout-prescriber").value.trim())}${field("Date", $("handout-date").value)}${field("hpa version", r.hpa_version)}</div>
+<h2>Patient</h2>
+<p>${escapeHtml(preset ? presetLabel(preset) : b.patient)} (“${escapeHtml(b.patient)}”); tablets ${b.dose_model === "oral" ? "absorbed from the gut" : "as an instant rise"}; ${params.length ? `changed parameters: ${escapeHtml(params.map(([n, v]) => `${n} = ${sig(v, 4)}`).join(", "))}` : "the model's parameters"}.</p>
+<h2>Current regimen</h2>
+<p>${escapeHtml(regimenWords(b.current_regimen))}; the plan ${b.start === "current_regimen" ? "starts from it (switching on day 1)" : "starts untreated"}.</p>
+<h2>Measured cortisol</h2>
+${measuredHtml}
+<h2>The fit</h2>
+${fitHtml}
+<h2>Goal and limits</h2>
+<p>Goal: ${escapeHtml(inUnit(r.goal.description))}. Limits: ${escapeHtml(limits.join("; "))}.</p>
+<h2>The plan</h2>
+${sheetSchedule(r)}
+<p>From day 2: waking time below ${escapeHtml(cort(3, -1))} ${fmt(100 * k.waking_time_below_3, 1)} %, below the zone ${fmt(100 * k.time_below_zone, 0)} %, above the zone ${fmt(100 * k.time_above_zone, 0)} %, lowest waking cortisol ${k.min_waking_cortisol_ug_dl === null ? "–" : escapeHtml(cort(k.min_waking_cortisol_ug_dl))}.</p>
+<h2>Warnings acknowledged</h2>
+${acknowledged.length ? `<ul>${acknowledged.map((w) => `<li>${escapeHtml(w)}</li>`).join("")}</ul>` : "<p>None.</p>"}
+${compared}
+<p>A research model of the HPA axis (Joshi et al.), not a medical device; checked by the treating physician. hpa ${escapeHtml(r.hpa_version)}, printed ${escapeHtml(new Date().toLocaleString())}.</p>
+<p>Physician's signature: ______________________</p>
+</div>`;
+}
+
+function printSheet() {
+  if (!last || !$("stale").hidden) return;
+  $("sheet").innerHTML = sheetHtml(last);
+  document.body.classList.remove("print-handout");
+  document.body.classList.add("print-sheet");
+  window.print();
 }
 
 // ---------- the patient's handout ----------
@@ -1395,7 +1670,7 @@ function handoutHtml(r) {
     ? `<h2>Points your doctor checked for this plan</h2><ul class="notes">${notes.map((w) => `<li>${escapeHtml(w)}</li>`).join("")}</ul>` : "";
   return `<div class="handout">
 <h1>Your hydrocortisone plan</h1>
-<div class="who">${field("Name or ID", name)}${field("Prescribed by", prescriber)}${field("Date", date)}${field("Clinic phone", clinicSettings().phone)}</div>
+<div class="who">${field("Name", name)}${field("Patient ID", $("patient-id").value.trim())}${field("Prescribed by", prescriber)}${field("Date", date)}${field("Clinic phone", clinicSettings().phone)}</div>
 <h2>Every day</h2>
 <p>Take your hydrocortisone tablets at these times, every day. Tablets can be halved along the score line.</p>
 ${doseTable(r, typical)}
@@ -1441,6 +1716,7 @@ function patientFile() {
   return {
     format: PATIENT_FORMAT, version: 1, saved: new Date().toISOString(),
     hpa_version: last?.hpa_version ?? null,
+    patient_id: $("patient-id").value.trim(),
     patient: $("patient").value,
     params: changedParams(),
     dose_model: $("dose-model").value,
@@ -1451,7 +1727,8 @@ function patientFile() {
     goal: { kind: goal, level_ug_dl: goal === "constant" && Number.isFinite(level) && $("goal-level").value.trim() !== "" ? sig(fromUnit(level), 6) : null },
     limits: {
       controller: $("preset").value, dose_step_mg: Number($("dose-step").value),
-      max_dose_mg: Number($("max-dose").value), daily_max_mg: Number($("daily-max").value),
+      max_dose_mg: Number($("max-dose").value), daily_min_mg: Number($("daily-min").value), daily_max_mg: Number($("daily-max").value),
+      min_doses_per_day: $("min-doses-box").hidden ? null : Number($("min-doses").value),
       dose_times: $("dose-times").value, days: Number($("days").value),
     },
     prescriber: $("handout-prescriber").value.trim(),
@@ -1479,7 +1756,6 @@ function applyPatientFile(f) {
   if (f.dose_model) setSelect("dose-model", f.dose_model, "dose model");
   setSelect("current-regimen", f.current_regimen ?? "hc20", "current regimen");
   $("custom-regimen").value = f.custom_regimen ?? "";
-  $("custom-regimen-box").hidden = $("current-regimen").value !== "custom";
   setSelect("start", f.start ?? "current_regimen", "start of the plan");
   $("measurements").value = (f.measurements ?? []).map((m) =>
     `${m.day}, ${m.clock}, ${roundTo(toUnit(m.cortisol_ug_dl), unit.digits + 1)}`).join("\n");
@@ -1491,9 +1767,15 @@ function applyPatientFile(f) {
   const l = f.limits ?? {};
   if (l.controller) setSelect("preset", l.controller, "controller");
   if (l.dose_step_mg !== undefined) setSelect("dose-step", l.dose_step_mg, "dose step");
-  for (const [id, v] of [["max-dose", l.max_dose_mg], ["daily-max", l.daily_max_mg], ["dose-times", l.dose_times], ["days", l.days]]) {
+  if (l.controller) { const c = presets.controllers.find((x) => x.name === l.controller); $("min-doses-box").hidden = c?.min_doses_per_day == null; }
+  for (const [id, v] of [["max-dose", l.max_dose_mg], ["daily-min", l.daily_min_mg], ["daily-max", l.daily_max_mg], ["min-doses", l.min_doses_per_day], ["dose-times", l.dose_times], ["days", l.days]]) {
     if (v !== undefined && v !== null) $(id).value = String(v);
   }
+  if (f.patient_id !== undefined && typeof f.patient_id !== "string") throw new Error("patient_id: expected text");
+  $("patient-id").value = f.patient_id ?? "";
+  // A limit beyond the guideline is shown again, never ticked again for the physician.
+  updateBeyond();
+  $("beyond").checked = false;
   $("handout-prescriber").value = f.prescriber ?? "";
   clearFieldErrors();
   markStale();
@@ -1508,7 +1790,7 @@ function savePatientFile() {
   try { f = patientFile(); } catch (e) { showFieldError(e.field ?? "measurements", e.message); return; }
   try { localStorage.setItem(STORAGE_KEY, JSON.stringify(f)); } catch (e) { /* storage may be off */ }
   download(`hpa-patient-${f.saved.slice(0, 10)}.json`, JSON.stringify(f, null, 1) + "\n", "application/json");
-  $("file-status").textContent = "Saved. The file holds the model, its parameters, the current treatment, the measurements, the goal and the limits (no name).";
+  $("file-status").textContent = `Saved${f.patient_id ? ` for ${f.patient_id}` : ""}. The file holds the identifier, the model, its parameters, the current treatment, the measurements, the goal and the limits (no name).`;
 }
 
 async function loadPatientFile(file) {
@@ -1527,7 +1809,7 @@ function offerLastPatient() {
   const b = $("restore-patient");
   try {
     const f = JSON.parse(stored);
-    b.textContent = `Restore the last patient (${f.patient}, ${new Date(f.saved).toLocaleString()})`;
+    b.textContent = `Restore the last patient (${f.patient_id ? `${f.patient_id}, ` : ""}${f.patient}, ${new Date(f.saved).toLocaleString()})`;
     b.hidden = false;
     b.onclick = () => {
       try { applyPatientFile(f); $("file-status").textContent = "Last patient restored. Press “Recommend doses” to plan."; } catch (e) { $("file-status").textContent = `Cannot restore: ${e.message}.`; }
@@ -1570,8 +1852,12 @@ async function init() {
       if (e.target.dataset.param === "w3") $("rise").value = r; else $("half-life").value = h;
     }
   });
-  $("current-regimen").addEventListener("change", () => { $("custom-regimen-box").hidden = $("current-regimen").value !== "custom"; updateHighRegimen(); });
-  $("custom-regimen").addEventListener("input", updateHighRegimen);
+  // The typed regimen is always at hand: typing it chooses "Other"; a named choice clears it.
+  $("current-regimen").addEventListener("change", () => { if ($("current-regimen").value !== "custom") $("custom-regimen").value = ""; updateHighRegimen(); });
+  $("custom-regimen").addEventListener("input", () => {
+    if ($("custom-regimen").value.trim() !== "" && $("current-regimen").value !== "custom") $("current-regimen").value = "custom";
+    updateHighRegimen();
+  });
   $("days").max = String(presets.limits.max_days);
   $("days").value = String(presets.limits.default_days);
   $("max-dose").max = String(presets.limits.max_dose_mg);
@@ -1583,13 +1869,21 @@ async function init() {
     $("max-dose").value = String(c.max_dose_mg);
     $("daily-max").value = String(c.daily_max_mg);
     $("dose-times").value = c.dose_times.join(",");
+    $("daily-min").value = String(c.daily_min_mg);
+    $("min-doses-box").hidden = c.min_doses_per_day === null;
+    if (c.min_doses_per_day !== null) $("min-doses").value = String(c.min_doses_per_day);
+    updateBeyond();
   };
   fillLimits();
   $("preset").addEventListener("change", fillLimits);
   // Any change of an input makes the shown results out of date.
-  $("form").addEventListener("input", markStale);
-  $("form").addEventListener("change", markStale);
+  // (The identifier is read when printing: it does not change the plan.)
+  const staleOn = (e) => { if (e.target.id !== "patient-id") markStale(); };
+  $("form").addEventListener("input", staleOn);
+  $("form").addEventListener("change", staleOn);
   $("form").addEventListener("submit", recommend);
+  for (const id of ["daily-min", "daily-max", "min-doses"]) $(id).addEventListener("input", updateBeyond);
+  $("daily-min").max = String(presets.limits.daily_max_mg);
   $("fit").addEventListener("click", runFit);
   $("fit-cancel").addEventListener("click", () => fitAbort?.abort());
   $("fit-ack").addEventListener("change", () => { $("use-fit").disabled = !$("fit-ack").checked; });
@@ -1616,10 +1910,12 @@ async function init() {
   $("unit").addEventListener("change", () => setUnit($("unit").value, true));
   $("export-schedule").addEventListener("click", () => last && download("hpa-schedule.csv", scheduleCsv(last)));
   $("export-curves").addEventListener("click", () => last && download("hpa-curves.csv", curvesCsv(last)));
-  $("print").addEventListener("click", () => { document.body.classList.remove("print-handout"); window.print(); });
+  $("print").addEventListener("click", printSheet);
+  $("compare").addEventListener("click", runCompare);
+  for (const i of [1, 2, 3]) $(`candidate-${i}`).addEventListener("keydown", (e) => { if (e.key === "Enter") runCompare(); });
   $("print-handout").addEventListener("click", printHandout);
   $("download-handout").addEventListener("click", downloadHandout);
-  window.addEventListener("afterprint", () => document.body.classList.remove("print-handout"));
+  window.addEventListener("afterprint", () => document.body.classList.remove("print-handout", "print-sheet"));
   $("handout-date").value = new Date().toISOString().slice(0, 10);
   $("save-patient").addEventListener("click", savePatientFile);
   $("load-patient").addEventListener("change", (e) => { if (e.target.files[0]) loadPatientFile(e.target.files[0]); e.target.value = ""; });
@@ -1627,6 +1923,7 @@ async function init() {
   window.addEventListener("resize", () => {
     for (const c of charts) c.setSize({ width: chartWidth(c.root.parentElement), height: 240 });
     if (fitChart) fitChart.setSize({ width: chartWidth(fitChart.root.parentElement), height: 240 });
+    if (compareChart) compareChart.setSize({ width: chartWidth(compareChart.root.parentElement), height: 260 });
   });
   document.body.dataset.ready = "1";
 }
