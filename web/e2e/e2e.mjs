@@ -209,6 +209,22 @@ try {
     await d.saveAs(path);
     return readFileSync(path, "utf8");
   };
+  // The clinician's sheet as printed: its text and daily totals printed on the clinician's sheet and the every-day total of the handout [mg].
+  const sheetOf = async () => {
+    await page.evaluate(() => { window.print = () => {}; });
+    await page.click("#print");
+    await page.emulateMedia({ media: "print" });
+    const v = await page.evaluate(() => ({
+      shown: getComputedStyle(document.querySelector("#sheet")).display !== "none",
+      main: getComputedStyle(document.querySelector("main")).display,
+      handout: getComputedStyle(document.querySelector("#handout")).display,
+      text: document.querySelector("#sheet").innerText,
+      totals: [...document.querySelectorAll("#sheet .sheet-plan tbody tr td:nth-child(3)")].map((t) => parseFloat(t.textContent)),
+    }));
+    await page.emulateMedia({ media: "screen" });
+    await page.evaluate(() => document.body.classList.remove("print-sheet"));
+    return v;
+  };
   const csv = (await fetchDownload("#export-schedule", "schedule.csv")).trim().split("\n");
   check(csv[0] === "day,clock,dose_mg,tablets" && csv.length === 19, `schedule CSV exported (${csv.length - 1} rows)`);
   const curves = (await fetchDownload("#export-curves", "curves.csv")).trim().split("\n");
@@ -289,6 +305,11 @@ try {
   check(/^Goal: 10 nmol\/L is below the physiological floor of 41 nmol\/L/.test(relabelled) && await page.isHidden("#results"),
     `a goal of 10 read as nmol/L is refused, not planned (${relabelled})`);
   expect400 = false;
+  await page.fill("#goal-level", "");
+  await page.click("#recommend");
+  const emptyNmol = await page.evaluate(() => document.getElementById("goal-level-error")?.textContent ?? "");
+  check(/^Goal: enter the cortisol level to aim for, for example 276 nmol\/L/.test(emptyNmol), `an empty goal under nmol/L is refused in nmol/L (${emptyNmol})`);
+  await page.fill("#goal-level", "10");
   await page.reload();
   await page.waitForSelector("body[data-ready='1']");
   check((await page.inputValue("#unit")) === "nmol_l", "the unit is remembered after a reload");
@@ -363,6 +384,10 @@ try {
   const fittedHandout = await fetchDownload("#download-handout", "handout-fitted.html");
   check(/from your own cortisol measurements \(9 blood tests on 20 mg\/day/.test(fittedHandout) && !/not from measurements of you/.test(fittedHandout),
     "the handout of a plan for the fitted patient says it was made from the patient's measurements");
+  const fittedSheet = await sheetOf();
+  check(/The fit\n+Quantity\s+Fitted\s+95 % interval\s+Before fitting\n+Cortisol half-life\s+\d\.\d\d h\s+\d\.\d\d–\d\.\d\d h/.test(fittedSheet.text) &&
+    /Rise per 10 mg\s+\d+ nmol\/L\s+\d+–\d+ nmol\/L/.test(fittedSheet.text) && /The plan is for the fitted patient/.test(fittedSheet.text) &&
+    /7\s+09:00\s+489 nmol\/L/.test(fittedSheet.text), "the clinician's sheet of a plan for the fitted patient has the fit with its 95 % intervals and the values as typed in nmol/L");
   if (shot) {
     await page.locator("#fit-result").screenshot({ path: join(dirname(shot), "screenshot-fit.png") });
   }
@@ -459,6 +484,7 @@ try {
   await page.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
   const ackPlan = await page.textContent("#status");
   check(/^Done/.test(ackPlan) && await page.isVisible("#fitted-plan-note"), `the acknowledged fit is planned on (the server accepts it with the acknowledgement: ${ackPlan})`);
+  check(/Acknowledged, implausible fit: /.test((await sheetOf()).text), "the clinician's sheet lists the implausible fit as acknowledged");
 
   // A slow fit shows its elapsed time and can be cancelled.
   await page.route("**/api/fit", async (route) => { await new Promise((r) => setTimeout(r, 2500)); try { await route.continue(); } catch (e) { /* cancelled */ } });
@@ -547,21 +573,6 @@ try {
   await page.fill("#measurements", "7, 09:00, 14.2\n7, 16:00, 6.1");
   // Totals of the shown schedule [mg].
   const shownTotals = () => page.$$eval("#schedule tbody tr.total td:nth-child(3)", (ts) => ts.map((t) => parseFloat(t.textContent)));
-  // Daily totals printed on the clinician's sheet and the every-day total of the handout [mg].
-  const sheetOf = async () => {
-    await page.click("#print");
-    await page.emulateMedia({ media: "print" });
-    const v = await page.evaluate(() => ({
-      shown: getComputedStyle(document.querySelector("#sheet")).display !== "none",
-      main: getComputedStyle(document.querySelector("main")).display,
-      handout: getComputedStyle(document.querySelector("#handout")).display,
-      text: document.querySelector("#sheet").innerText,
-      totals: [...document.querySelectorAll("#sheet .sheet-plan tbody tr td:nth-child(3)")].map((t) => parseFloat(t.textContent)),
-    }));
-    await page.emulateMedia({ media: "screen" });
-    await page.evaluate(() => document.body.classList.remove("print-sheet"));
-    return v;
-  };
   const handoutTotals = async (name) => [...(await fetchDownload("#download-handout", name)).matchAll(/<td>All day<\/td><td><\/td><td><strong>([\d.]+) mg/g)].map((m) => Number(m[1]));
   const planWith = async () => {
     await page.click("#recommend");

@@ -49,7 +49,7 @@ let unit = UNITS.ug_dl;
 
 function toUnit(ugdl) { return ugdl === null || ugdl === undefined ? ugdl : ugdl * unit.factor; }
 function fromUnit(x) { return x / unit.factor; }
-function cort(ugdl, extra = 0) { return `${fmt(toUnit(ugdl), unit.digits + extra)} ${unit.label}`; }
+function cort(ugdl, extra = 0) { return `${fmt(toUnit(ugdl), Math.max(0, unit.digits + extra))} ${unit.label}`; }
 function roundTo(x, digits) { return Number(Number(x).toFixed(digits)); }
 
 // A warning of the API in the page's words: the unit, and the page's buttons for the API's calls.
