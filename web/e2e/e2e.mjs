@@ -743,7 +743,8 @@ try {
     await desk.evaluate(() => { document.activeElement?.blur(); window.scrollTo(0, 0); });
     await desk.mouse.move(0, 0);
     await desk.screenshot({ path: shot, fullPage: true });
-    await desk.fill("#handout-name", "A. Patient (ID 0042)");
+    await desk.fill("#patient-id", "ID 0042");
+    await desk.fill("#handout-name", "A. Patient");
     await desk.fill("#handout-prescriber", "Dr. B. Endocrinologist");
     const [d] = await Promise.all([desk.waitForEvent("download"), desk.click("#download-handout")]);
     await d.saveAs(join(profile, "handout-default.html"));
