@@ -567,8 +567,8 @@ try {
   await page.waitForSelector("body[data-ready='1']");
   await page.evaluate(() => { window.print = () => {}; });
   const stops = await page.evaluate(() => ({ min: document.querySelector("#daily-min").value, max: document.querySelector("#daily-max").value,
-    doses: document.querySelector("#min-doses").value, box: document.querySelector("#beyond-box").hidden }));
-  check(stops.min === "15" && stops.max === "25" && stops.doses === "2" && stops.box, `the hard stops beside the daily maximum: ${stops.min}–${stops.max} mg a day, at least ${stops.doses} doses, no override asked`);
+    doses: document.querySelector("#min-doses").value, box: document.querySelector("#beyond-box").hidden, hint: document.querySelector("#limits-hint").textContent }));
+  check(stops.min === "15" && stops.max === "25" && stops.doses === "2" && stops.box && /^Guideline: 15–25 mg a day in at least 2 doses/.test(stops.hint), `the hard stops beside the daily maximum: ${stops.min}–${stops.max} mg a day, at least ${stops.doses} doses, no override asked`);
   await page.fill("#patient-id", "MRN 0042-17");
   await page.fill("#measurements", "7, 09:00, 14.2\n7, 16:00, 6.1");
   // Totals of the shown schedule [mg].

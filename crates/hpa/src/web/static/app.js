@@ -1883,6 +1883,8 @@ async function init() {
   $("form").addEventListener("change", staleOn);
   $("form").addEventListener("submit", recommend);
   for (const id of ["daily-min", "daily-max", "min-doses"]) $(id).addEventListener("input", updateBeyond);
+  const g = presets.guideline;
+  $("limits-hint").textContent = `Guideline: ${g.daily_min_mg}–${g.daily_max_mg} mg a day in at least ${g.min_doses_per_day} doses. A plan never goes below the minimum or above the maximum per day.`;
   $("daily-min").max = String(presets.limits.daily_max_mg);
   $("fit").addEventListener("click", runFit);
   $("fit-cancel").addEventListener("click", () => fitAbort?.abort());
