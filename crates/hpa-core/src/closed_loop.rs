@@ -169,6 +169,109 @@ pub fn run_closed_loop_designed(
     sim: SimOptions,
     draws: Option<&[Patient]>,
 ) -> Result<ClosedLoopResult> {
+    let none = &mut TimedReadings::none();
+    run_closed_loop_reading(
+        patient, design, settings, scenario, reference, sim, draws, none,
+    )
+}
+
+/// Cortisol read at set times of a run beside the scenario's sensor (a clinic's day curves
+/// during a trial): the times [min from 00:00 of day 1, whole minutes, increasing] and what is
+/// reported at each of them for the true serum value [µg/dL] (`None`: nothing the controller
+/// can use, such as a value below the assay's limit, which `hpa next` refuses too).
+///
+/// A reading at a step's time is given to that step, before its dose. A reading between two
+/// steps (a controller on the Ts grid, a time off it) is given to the next step, as the lab's
+/// result arrives after the sample; the clinical design, which steps at any minute, steps at
+/// each reading's time. Several readings given to one step are averaged, as `hpa next` averages
+/// the measurements of one sample.
+pub struct TimedReadings<'a> {
+    pub times_min: Vec<f64>,
+    pub read: Box<dyn FnMut(f64, f64) -> Option<f64> + 'a>,
+}
+
+impl TimedReadings<'_> {
+    /// No reading.
+    pub fn none() -> Self {
+        TimedReadings {
+            times_min: vec![],
+            read: Box::new(|_, _| None),
+        }
+    }
+}
+
+/// The loop every closed-loop run goes through: at each step time t (from 0 up to `t_end`),
+/// the cortisol measured at t (the sensor's on the `ts_min` grid, the readings given to t),
+/// then `policy(t, measured)` gives the dose at t and the time it wants its next step; the
+/// plant takes the dose and is integrated to that time (or to the next reading's, when
+/// `any_minute`). Returns the measurements given to the policy.
+pub(crate) fn drive(
+    plant: &mut SteppingPlant,
+    sensor: &mut Sensor,
+    ts_min: f64,
+    readings: &mut TimedReadings,
+    t_end: f64,
+    any_minute: bool,
+    mut policy: impl FnMut(f64, Option<f64>) -> Result<(f64, f64)>,
+) -> Result<Vec<Measurement>> {
+    let mut measurements = vec![];
+    let (mut next_reading, mut held) = (0usize, (0.0, 0usize));
+    fn hold(held: &mut (f64, usize), y: Option<f64>) {
+        if let Some(y) = y {
+            *held = (held.0 + y, held.1 + 1);
+        }
+    }
+    let mut t_min = 0.0;
+    while t_min < t_end {
+        let mut given = std::mem::take(&mut held);
+        // The sensor reads the Ts grid only (the clinical design's dosing times may lie between).
+        if (t_min / ts_min).fract() == 0.0 {
+            hold(&mut given, sensor.measure(t_min, plant.cortisol_ug_dl()));
+        }
+        while let Some(&tr) = readings.times_min.get(next_reading)
+            && tr <= t_min
+        {
+            hold(&mut given, (readings.read)(tr, plant.cortisol_ug_dl()));
+            next_reading += 1;
+        }
+        let y = (given.1 > 0).then(|| given.0 / given.1 as f64);
+        measurements.extend(y.map(|cortisol_ug_dl| Measurement {
+            t_min,
+            cortisol_ug_dl,
+        }));
+        let (dose_mg, wanted_t_min) = policy(t_min, y)?;
+        let mut t_next = wanted_t_min.min(t_end);
+        if any_minute && let Some(&tr) = readings.times_min.get(next_reading) {
+            t_next = t_next.min(tr);
+        }
+        let mut dose_mg = dose_mg;
+        while let Some(&tr) = readings.times_min.get(next_reading)
+            && tr < t_next
+        {
+            plant.step(dose_mg, tr)?;
+            dose_mg = 0.0;
+            hold(&mut held, (readings.read)(tr, plant.cortisol_ug_dl()));
+            next_reading += 1;
+        }
+        plant.step(dose_mg, t_next)?;
+        t_min = t_next;
+    }
+    Ok(measurements)
+}
+
+/// [`run_closed_loop_designed`] with `readings` given to the controller beside the scenario's
+/// sensor.
+#[allow(clippy::too_many_arguments)]
+pub fn run_closed_loop_reading(
+    patient: &Patient,
+    design: &Patient,
+    settings: &ControllerSettings,
+    scenario: &Scenario,
+    reference: &Reference,
+    sim: SimOptions,
+    draws: Option<&[Patient]>,
+    readings: &mut TimedReadings,
+) -> Result<ClosedLoopResult> {
     settings.validate()?;
     scenario.validate(settings.ts_min)?;
     let (mut ctl, feas) =
@@ -190,28 +293,24 @@ pub fn run_closed_loop_designed(
         s.assay_noise_sd_ug_dl,
         s.noise_seed,
     );
-    let (mut decisions, mut measurements, mut estimates) = (vec![], vec![], vec![]);
+    let (mut decisions, mut estimates) = (vec![], vec![]);
     let mut events = Event::of_design(&feas, settings);
-    let mut t_min = 0.0;
-    while t_min < t_end {
-        // The sensor reads the Ts grid only (the clinical design's dosing times may lie between).
-        let y = if (t_min / ts).fract() == 0.0 {
-            sensor.measure(t_min, plant.cortisol_ug_dl())
-        } else {
-            None
-        };
-        measurements.extend(y.map(|cortisol_ug_dl| Measurement {
-            t_min,
-            cortisol_ug_dl,
-        }));
-        let step = ctl.step(t_min, y)?;
-        let t_next = ctl.next_t_min().min(t_end);
-        plant.step(step.dose_mg, t_next)?;
-        estimates.push(step.estimate);
-        decisions.extend(step.decision);
-        events.extend(step.events);
-        t_min = t_next;
-    }
+    let any_minute = ctl.steps_at_any_minute();
+    let measurements = drive(
+        &mut plant,
+        &mut sensor,
+        ts,
+        readings,
+        t_end,
+        any_minute,
+        |t_min, y| {
+            let step = ctl.step(t_min, y)?;
+            estimates.push(step.estimate);
+            decisions.extend(step.decision);
+            events.extend(step.events);
+            Ok((step.dose_mg, ctl.next_t_min()))
+        },
+    )?;
     let totals = ctl.daily_totals_mg();
     let continuous: Vec<(u32, f64)> = decisions.iter().map(|d| (d.day, d.continuous_mg)).collect();
     events.extend(Event::no_dose_days(totals, &continuous, &feas, settings));
@@ -322,6 +421,60 @@ mod tests {
 
     fn run(p: &Patient, s: &ControllerSettings, r: &Reference, days: u32) -> ClosedLoopResult {
         run_closed_loop(p, s, &Scenario::paper(days), r).unwrap()
+    }
+
+    #[test]
+    fn a_reading_between_samples_reaches_the_grid_s_next_step_and_the_clinical_design_at_its_time()
+    {
+        let p = Patient::preset(Preset::PrimaryHc);
+        let r = Reference::Constant(10.0);
+        let scenario = Scenario {
+            measurement_times_min: Some(vec![]),
+            ..Scenario::paper(2)
+        };
+        for (settings, given_at) in [
+            (ControllerSettings::recommended(), 540.0),
+            (ControllerSettings::clinical(), 510.0),
+        ] {
+            let mut seen = vec![];
+            let mut readings = TimedReadings {
+                times_min: vec![510.0, 1440.0 + 510.0],
+                read: Box::new(|t, serum| {
+                    seen.push((t, serum));
+                    Some(serum)
+                }),
+            };
+            let res = run_closed_loop_reading(
+                &p,
+                &p,
+                &settings,
+                &scenario,
+                &r,
+                SimOptions::default(),
+                None,
+                &mut readings,
+            )
+            .unwrap();
+            drop(readings);
+            let at_0830 = res.trajectory.x[510][CORTISOL];
+            assert_eq!(seen.len(), 2);
+            assert_eq!(seen[0].0, 510.0);
+            assert!(
+                (seen[0].1 / at_0830 - 1.0).abs() < 1e-12,
+                "{seen:?} {at_0830}"
+            );
+            let got: Vec<(f64, f64)> = res
+                .measurements
+                .iter()
+                .map(|m| (m.t_min, m.cortisol_ug_dl))
+                .collect();
+            assert_eq!(
+                got,
+                vec![(given_at, seen[0].1), (1440.0 + given_at, seen[1].1)],
+                "{:?}",
+                settings.preset
+            );
+        }
     }
 
     #[test]

@@ -27,6 +27,9 @@ pub const DEFAULT_ASSAY_CV: f64 = 0.10;
 pub const DEFAULT_LOQ_NMOL_L: f64 = 14.0;
 /// Stream of the day-curve assay noise among a seed's streams (apart from the draws').
 const DAY_CURVE_STREAM: u64 = 0xDA7C_0E5E_0000_0001;
+/// Stream of the assay noise of the day curves measured during a trial run (apart from the
+/// day curve before it and from the draws').
+const RUN_CURVES_STREAM: u64 = 0xDA7C_0E5E_0000_0002;
 
 /// How the clinic draws and reads a day curve.
 #[derive(Debug, Clone, PartialEq)]
@@ -101,6 +104,25 @@ impl DayCurvePlan {
         Ok(())
     }
 
+    /// The times of the day curves drawn during a run of `days` days, one every `every_days`
+    /// days (days N, 2N, … up to `days`), at the plan's clock times [min from 00:00 of day 1 of
+    /// the run], in time order.
+    pub fn run_times_min(&self, every_days: u32, days: u32) -> Vec<f64> {
+        let mut clock = self.clock_min.clone();
+        clock.sort_by(f64::total_cmp);
+        (1..)
+            .map(|k| k * every_days.max(1))
+            .take_while(|&d| d <= days)
+            .flat_map(|d| clock.iter().map(move |c| f64::from(d - 1) * DAY_MIN + c))
+            .collect()
+    }
+
+    /// The assay of the day curves drawn during a run (its error from stream `stream` of `seed`,
+    /// apart from the day curve before the run's).
+    pub fn run_assay(&self, seed: u64, stream: u64) -> ClinicAssay {
+        self.assay(seed ^ RUN_CURVES_STREAM, stream)
+    }
+
     /// Sample times from 00:00 of day 1 [min], in time order.
     pub fn times_min(&self) -> Vec<f64> {
         let day0 = f64::from(self.days - 1) * DAY_MIN;
@@ -132,20 +154,46 @@ pub fn draw_day_curve(
     };
     let x0 = PlantState::new(equilibrium(patient)?.state);
     let states = states_at(&plant, x0, &taken, &times)?;
-    let sigma = (1.0 + plan.assay_cv * plan.assay_cv).ln().sqrt();
-    let mut z = GaussianNoise::new(stream_seed(seed ^ DAY_CURVE_STREAM, stream), 1.0);
+    let mut assay = plan.assay(seed ^ DAY_CURVE_STREAM, stream);
     Ok(times
         .iter()
         .zip(&states)
-        .map(|(&t, s)| {
-            let read = patient.clinic.read_ug_dl(s.x[CORTISOL]) * (sigma * z.sample()).exp();
-            if read < plan.loq_ug_dl || read <= 0.0 {
-                Observation::below(t, plan.loq_ug_dl.max(f64::MIN_POSITIVE))
-            } else {
-                Observation::measured(t, read)
-            }
-        })
+        .map(|(&t, s)| assay.read(patient, t, s.x[CORTISOL]))
         .collect())
+}
+
+/// The clinic's assay of a [`DayCurvePlan`]: the patient's clinic assay (if any), times a seeded
+/// log-normal error, censored below the limit. The day curve before a trial and the day curves
+/// measured during it read through it.
+#[derive(Debug, Clone)]
+pub struct ClinicAssay {
+    sigma: f64,
+    loq_ug_dl: f64,
+    z: GaussianNoise,
+}
+
+impl DayCurvePlan {
+    /// The plan's assay, its error from stream `stream` of `seed`.
+    pub fn assay(&self, seed: u64, stream: u64) -> ClinicAssay {
+        ClinicAssay {
+            sigma: (1.0 + self.assay_cv * self.assay_cv).ln().sqrt(),
+            loq_ug_dl: self.loq_ug_dl,
+            z: GaussianNoise::new(stream_seed(seed, stream), 1.0),
+        }
+    }
+}
+
+impl ClinicAssay {
+    /// What the lab reports at `t_min` for `patient`'s true serum cortisol `serum_ug_dl`: its
+    /// clinic assay's value times e^(σ·z), or `<` the limit below it.
+    pub fn read(&mut self, patient: &Patient, t_min: f64, serum_ug_dl: f64) -> Observation {
+        let read = patient.clinic.read_ug_dl(serum_ug_dl) * (self.sigma * self.z.sample()).exp();
+        if read < self.loq_ug_dl || read <= 0.0 {
+            Observation::below(t_min, self.loq_ug_dl.max(f64::MIN_POSITIVE))
+        } else {
+            Observation::measured(t_min, read)
+        }
+    }
 }
 
 /// Where the fit's history starts: each candidate patient's untreated equilibrium (as `hpa fit`

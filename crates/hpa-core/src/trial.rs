@@ -5,14 +5,15 @@
 //!
 //! The closed loop is reached through [`closed_loop_run`] only.
 
-use crate::closed_loop::run_closed_loop_designed;
+use crate::closed_loop::{TimedReadings, run_closed_loop_reading};
 use crate::control::clinical::stops::DayRules;
 use crate::control::reference::Reference;
 use crate::control::zone::{ClockWindow, Zone};
 use crate::control::{ControllerSettings, Scenario};
+use crate::day_curve::DayCurvePlan;
 use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::{DoseModel, Regimen};
-use crate::error::Result;
+use crate::error::{HpaError, Result};
 use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL, clinical_metrics};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
@@ -173,16 +174,30 @@ pub enum TrialMeasure {
     None,
     /// Noise-free cortisol at every sample of its grid (hourly for the presets).
     Hourly,
+    /// The clinic's day curve (its clock times, assay error and limit) every so many days:
+    /// on days N, 2N, … of the run.
+    DayCurveEvery { days: u32 },
 }
 
 impl TrialMeasure {
-    /// `none`, `hourly`.
-    pub fn name(self) -> &'static str {
+    /// `none`, `hourly`, `day-curve-every N`.
+    pub fn label(self) -> String {
         match self {
-            TrialMeasure::None => "none",
-            TrialMeasure::Hourly => "hourly",
+            TrialMeasure::None => "none".into(),
+            TrialMeasure::Hourly => "hourly".into(),
+            TrialMeasure::DayCurveEvery { days } => format!("day-curve-every {days}"),
         }
     }
+}
+
+/// The clinic's day curves read during a run ([`TrialMeasure::DayCurveEvery`]): the plan's
+/// clock times, assay and limit, the assay error from stream `stream` of `seed` (the same
+/// error sequence for every policy of a patient).
+#[derive(Debug, Clone, Copy)]
+pub struct RunCurves<'a> {
+    pub plan: &'a DayCurvePlan,
+    pub seed: u64,
+    pub stream: u64,
 }
 
 /// What a controller policy knows of its patient: the patient it is designed on and what it
@@ -192,6 +207,8 @@ pub struct Knowledge<'a> {
     /// The patient the controller is designed on (the truth, a fit, the typical patient).
     pub design: &'a Patient,
     pub measure: TrialMeasure,
+    /// The day curves' plan and noise under [`TrialMeasure::DayCurveEvery`].
+    pub curves: Option<RunCurves<'a>>,
 }
 
 /// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]), a
@@ -205,6 +222,7 @@ pub fn run_patient(
     let oracle = Knowledge {
         design: patient,
         measure: TrialMeasure::Hourly,
+        curves: None,
     };
     run_patient_knowing(patient, x0, policy, setup, oracle)
 }
@@ -262,12 +280,42 @@ fn closed_loop_run(
     let scenario = Scenario {
         initial_state: Some(x0),
         measurement_times_min: match knows.measure {
-            TrialMeasure::None => Some(vec![]),
             TrialMeasure::Hourly => None,
+            TrialMeasure::None | TrialMeasure::DayCurveEvery { .. } => Some(vec![]),
         },
         ..Scenario::paper(setup.days)
     };
-    Ok(run_closed_loop_designed(
+    let mut readings = match knows.measure {
+        TrialMeasure::DayCurveEvery { days: every } => {
+            let Some(curves) = knows.curves else {
+                return Err(HpaError::input(
+                    "measure",
+                    "day curves during the run need the clinic's day-curve plan; none was given",
+                ));
+            };
+            if every == 0 || every > setup.days {
+                return Err(HpaError::input(
+                    "measure",
+                    format!(
+                        "a day curve every {every} days; expected 1 to the run's {} days",
+                        setup.days
+                    ),
+                ));
+            }
+            let mut assay = curves.plan.run_assay(curves.seed, curves.stream);
+            TimedReadings {
+                times_min: curves.plan.run_times_min(every, setup.days),
+                // The controller needs measured values: a value below the limit is left out,
+                // as `hpa next` asks.
+                read: Box::new(move |t, serum| {
+                    let o = assay.read(patient, t, serum);
+                    (!o.below_loq).then_some(o.cortisol_ug_dl)
+                }),
+            }
+        }
+        TrialMeasure::None | TrialMeasure::Hourly => TimedReadings::none(),
+    };
+    Ok(run_closed_loop_reading(
         patient,
         knows.design,
         settings,
@@ -275,6 +323,7 @@ fn closed_loop_run(
         &setup.reference,
         setup.sim,
         None,
+        &mut readings,
     )?
     .trajectory)
 }
@@ -502,6 +551,118 @@ mod tests {
                 }
             }
         }
+    }
+
+    const REFERENCE_UG_DL: f64 = 6.0;
+
+    /// The mean daily dose of `truth` under `policy` designed on `design`, measuring `measure`.
+    fn daily_mg(truth: &Patient, design: &Patient, policy: &Policy, measure: TrialMeasure) -> f64 {
+        let s = TrialSetup {
+            reference: Reference::constant(REFERENCE_UG_DL).unwrap(),
+            ..setup(6)
+        };
+        let plan = DayCurvePlan::clinic_default();
+        let knows = Knowledge {
+            design,
+            measure,
+            curves: Some(RunCurves {
+                plan: &plan,
+                seed: 3,
+                stream: 1,
+            }),
+        };
+        let x0 = untreated_state(truth).unwrap();
+        let run = run_patient_knowing(truth, x0, policy, &s, knows).unwrap();
+        let again = run_patient_knowing(truth, x0, policy, &s, knows).unwrap();
+        assert_eq!(run, again, "deterministic");
+        run.metrics.mean_daily_mg
+    }
+
+    #[test]
+    fn day_curves_during_the_run_move_a_wrong_model_s_doses_toward_the_truth_s() {
+        let truth = Patient::preset(Preset::PrimaryHc);
+        let clearance = |p: &Patient| {
+            p.specs()
+                .iter()
+                .find(|s| s.name == "cl_free")
+                .unwrap()
+                .value
+        };
+        let cl = clearance(&truth);
+        let clinical = Policy::clinical(DoseModel::Bolus, Regimen::hc20());
+        let recommended = Policy::Mpc(Box::new(ControllerSettings::recommended()));
+        // A model clearing faster than the patient believes cortisol lower than it is and gives
+        // too much (the clinical design: 25 mg/day against the truth's 17.5); one clearing
+        // slower gives too little (recommended: 10 mg/day against 15).
+        for (name, policy, factor) in [
+            ("clinical", &clinical, 1.3),
+            ("recommended", &recommended, 0.7),
+        ] {
+            let oracle = daily_mg(&truth, &truth, policy, TrialMeasure::None);
+            let mut wrong = truth.clone();
+            wrong.set_param("cl_free", cl * factor).unwrap();
+            let blind = daily_mg(&truth, &wrong, policy, TrialMeasure::None);
+            let every =
+                |days| daily_mg(&truth, &wrong, policy, TrialMeasure::DayCurveEvery { days });
+            let (daily, third) = (every(1), every(3));
+            let why = format!(
+                "{name}, cl_free × {factor}: truth {oracle}, blind {blind}, a day curve every day \
+                 {daily}, every 3rd day {third} mg/day"
+            );
+            let toward = (oracle - blind).signum();
+            assert!((oracle - blind).abs() > 2.0, "{why}");
+            // Toward the truth's dose, measuring every day further than every third day.
+            assert!(toward * (daily - blind) > 1.0, "{why}");
+            assert!(toward * (third - blind) > 0.0, "{why}");
+            assert!(toward * (daily - third) > 0.0, "{why}");
+        }
+    }
+
+    #[test]
+    fn a_day_curve_interval_outside_the_run_or_without_a_plan_is_refused() {
+        let p = Patient::preset(Preset::PrimaryHc);
+        let x0 = untreated_state(&p).unwrap();
+        let plan = DayCurvePlan::clinic_default();
+        let policy = Policy::clinical(DoseModel::Bolus, Regimen::hc20());
+        let curves = Some(RunCurves {
+            plan: &plan,
+            seed: 1,
+            stream: 1,
+        });
+        for (days, curves, want) in [
+            (0, curves, "every 0 days; expected 1 to the run's 6 days"),
+            (7, curves, "every 7 days; expected 1 to the run's 6 days"),
+            (2, None, "need the clinic's day-curve plan"),
+        ] {
+            let knows = Knowledge {
+                design: &p,
+                measure: TrialMeasure::DayCurveEvery { days },
+                curves,
+            };
+            let e = run_patient_knowing(&p, x0, &policy, &setup(6), knows).unwrap_err();
+            assert!(e.to_string().contains(want), "{e}");
+        }
+    }
+
+    #[test]
+    fn run_curves_are_on_days_n_2n_and_so_on_at_the_plan_s_clock() {
+        let plan = DayCurvePlan {
+            clock_min: vec![600.0, 480.0],
+            ..DayCurvePlan::clinic_default()
+        };
+        assert_eq!(
+            plan.run_times_min(2, 5),
+            vec![
+                1440.0 + 480.0,
+                1440.0 + 600.0,
+                3.0 * 1440.0 + 480.0,
+                3.0 * 1440.0 + 600.0
+            ]
+        );
+        assert_eq!(
+            plan.run_times_min(6, 6),
+            vec![5.0 * 1440.0 + 480.0, 5.0 * 1440.0 + 600.0]
+        );
     }
 
     #[test]

@@ -201,8 +201,8 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 /// `daily_max_mg`, `dose_step_mg`, `dose_times`, `sample_clock` (clock times of samples.csv),
 /// `threads`, `shard=(k, n)` (patients split into n contiguous blocks, block k only);
 /// `information` (what the controller policies know of each patient: "oracle", "population"
-/// or "fitted", the default), `measure` ("none" or "hourly"; default hourly under oracle, none
-/// otherwise), and the day curve of `fitted`: `start_regimen` ("hc20"), `day_curve` (clock
+/// or "fitted", the default), `measure` ("none", "hourly" or "day-curve-every N" under fitted;
+/// default hourly under oracle, none otherwise), and the day curve of `fitted`: `start_regimen` ("hc20"), `day_curve` (clock
 /// times, default 08:00,09:00,10:00,12:00,14:00,16:00,20:00), `assay_cv` (0.10) and
 /// `assay_loq_nmol_l` (14; values below it are censored).
 ///

@@ -297,6 +297,88 @@ fn a_controller_that_measures_nothing_gives_the_typical_patients_plan_to_everyon
 }
 
 #[test]
+fn day_curves_during_the_run_are_the_same_for_any_thread_count_and_change_the_controllers_doses() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |measure: &[&'static str], threads: &'static str| {
+        let mut a = vec![
+            "--population",
+            "primary",
+            "--patients",
+            "5",
+            "--seed",
+            "4",
+            "--policy",
+            "hc20",
+            "--policy",
+            "clinical",
+            "--policy",
+            "recommended",
+            "--days",
+            "4",
+            "--sample-clock",
+            "08:00,20:00",
+            "--threads",
+            threads,
+            "--measure",
+        ];
+        a.extend_from_slice(measure);
+        a
+    };
+    let (one, two, blind) = (
+        dir.path().join("t1"),
+        dir.path().join("t2"),
+        dir.path().join("none"),
+    );
+    run(&args(&["day-curve-every", "2"], "1"), &one);
+    run(&args(&["day-curve-every", "2"], "2"), &two);
+    run(&args(&["none"], "2"), &blind);
+    for f in [
+        "patients.csv",
+        "doses.csv",
+        "samples.csv",
+        "profile_counts.csv",
+        "summary.json",
+        "report.md",
+        "trial.json",
+    ] {
+        assert_eq!(
+            std::fs::read(one.join(f)).unwrap(),
+            std::fs::read(two.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    assert_eq!(
+        json(&one.join("trial.json"))["measure"],
+        "day-curve-every 2"
+    );
+    let report = std::fs::read_to_string(one.join("report.md")).unwrap();
+    assert!(report.contains("every 2 days of the run"), "{report}");
+    // The same fits and patients: the fixed regimen's rows are the same, the controllers' doses
+    // differ for some patient once they read the day curves of days 2 and 4.
+    let rows = |d: &Path, policy: &str| -> Vec<String> {
+        std::fs::read_to_string(d.join("doses.csv"))
+            .unwrap()
+            .lines()
+            .filter(|l| l.split(',').nth(1) == Some(policy))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(rows(&one, "hc20"), rows(&blind, "hc20"));
+    for policy in ["clinical", "recommended"] {
+        assert_ne!(rows(&one, policy), rows(&blind, policy), "{policy}");
+        // Day 1 and 2 are decided before the first new curve (day 2's curve starts at 08:00,
+        // after 07:30): the clinical design's day-1 doses cannot differ.
+        let day1 = |d: &Path| -> Vec<String> {
+            rows(d, policy)
+                .into_iter()
+                .filter(|l| l.split(',').nth(2) == Some("1"))
+                .collect()
+        };
+        assert_eq!(day1(&one), day1(&blind), "{policy}");
+    }
+}
+
+#[test]
 fn merge_refuses_shards_of_other_information() {
     let dir = tempfile::tempdir().unwrap();
     let base = [
@@ -323,9 +405,10 @@ fn merge_refuses_shards_of_other_information() {
         run(&a, &d);
         d
     };
-    let cases: [(&[&str], &str); 3] = [
+    let cases: [(&[&str], &str); 4] = [
         (&["--information", "oracle"], "information"),
         (&["--measure", "hourly"], "measure"),
+        (&["--measure", "day-curve-every", "2"], "measure"),
         (&["--assay-cv", "0.2"], "day_curve"),
     ];
     let first = shard("1/2", &[]);
@@ -351,7 +434,33 @@ fn merge_refuses_shards_of_other_information() {
 fn bad_information_flags_are_named_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("t");
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 14] = [
+        (
+            &["--measure", "day-curve-every", "0"],
+            "--measure `day-curve-every 0`: expected day-curve-every N with N a whole number of days >= 1",
+        ),
+        (
+            &["--measure", "day-curve-every", "7"],
+            "--measure day-curve-every 7: expected 1 to the trial's 6 days",
+        ),
+        (
+            &["--measure", "day-curve-every"],
+            "--measure `day-curve-every`: expected day-curve-every N",
+        ),
+        (
+            &["--measure", "day-curve-every", "two"],
+            "--measure `day-curve-every two`",
+        ),
+        (
+            &[
+                "--information",
+                "oracle",
+                "--measure",
+                "day-curve-every",
+                "2",
+            ],
+            "it needs --information fitted",
+        ),
         (
             &["--day-curve", "08:00,12:00"],
             "--day-curve 2 sample times for 2 fitted parameters; at least 3",

@@ -234,7 +234,7 @@ def trial(
     threads: int | None = None,
     shard: tuple[int, int] | None = None,
     information: Literal["oracle", "population", "fitted"] = "fitted",
-    measure: Literal["none", "hourly"] | None = None,
+    measure: str | None = None,
     start_regimen: str = "hc20",
     day_curve: Clocks | None = None,
     assay_cv: float = 0.1,
@@ -249,7 +249,9 @@ def trial(
     information: what the controller policies know of each patient (the true parameters, the
     population's typical patient, or a fit of a day curve drawn after a week on start_regimen
     at day_curve with assay_cv and censored below assay_loq_nmol_l); measure: what they read
-    during the run (default hourly under oracle, none otherwise)."""
+    during the run: "none", "hourly" (noise-free, every hour) or "day-curve-every N" (fitted:
+    a new day curve at day_curve, assay_cv, assay_loq_nmol_l on days N, 2N, …); default hourly
+    under oracle, none otherwise."""
 
 class Controller:
     """The stepping MPC: Controller(patient, reference, preset="recommended", **settings)."""

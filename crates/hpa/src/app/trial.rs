@@ -152,25 +152,59 @@ pub fn parse_information(text: &str) -> Result<InformationKind> {
     }
 }
 
-/// `none` or `hourly`.
+/// `none`, `hourly` or `day-curve-every N` (N whole days ≥ 1; checked against the trial's days
+/// by [`spec`]).
 pub fn parse_measure(text: &str) -> Result<TrialMeasure> {
-    match text.trim() {
-        "none" => Ok(TrialMeasure::None),
-        "hourly" => Ok(TrialMeasure::Hourly),
+    let words: Vec<&str> = text.split_whitespace().collect();
+    match words.as_slice() {
+        ["none"] => Ok(TrialMeasure::None),
+        ["hourly"] => Ok(TrialMeasure::Hourly),
+        ["day-curve-every", n] => match n.parse::<u32>() {
+            Ok(days) if days >= 1 => Ok(TrialMeasure::DayCurveEvery { days }),
+            _ => Err(Error::setting(
+                Field::Measure,
+                format!("`{text}`: expected day-curve-every N with N a whole number of days >= 1"),
+            )),
+        },
+        ["day-curve-every"] => Err(Error::setting(
+            Field::Measure,
+            format!("`{text}`: expected day-curve-every N, N the days between day curves"),
+        )),
         _ => Err(Error::setting(
             Field::Measure,
-            format!("`{text}`: expected none or hourly"),
+            format!("`{text}`: expected none, hourly or day-curve-every N"),
         )),
     }
 }
 
 /// The information of `req`, its day curve checked (`fitted`, `free` parameters to fit), and
-/// what the controllers measure.
+/// what the controllers measure (day curves during the run: every 1 to `days` days, and only
+/// with the day curve of `fitted`).
 fn information(req: &TrialRequest, free: usize) -> Result<(Information, TrialMeasure)> {
     let measure = req.measure.unwrap_or(match req.information {
         InformationKind::Oracle => TrialMeasure::Hourly,
         _ => TrialMeasure::None,
     });
+    if let TrialMeasure::DayCurveEvery { days } = measure {
+        if days == 0 || days > req.days {
+            return Err(Error::setting(
+                Field::Measure,
+                format!(
+                    "day-curve-every {days}: expected 1 to the trial's {} days",
+                    req.days
+                ),
+            ));
+        }
+        if req.information != InformationKind::Fitted {
+            return Err(Error::setting(
+                Field::Measure,
+                format!(
+                    "day-curve-every {days} reads the clinic's day curve (--day-curve, --assay-cv, \
+                     --assay-loq-nmol-l) during the run; it needs --information fitted"
+                ),
+            ));
+        }
+    }
     let info = match req.information {
         InformationKind::Oracle => Information::Oracle,
         InformationKind::Population => Information::Population,

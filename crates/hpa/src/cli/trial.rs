@@ -98,10 +98,12 @@ pub struct RunArgs {
         value_name = "oracle|population|fitted"
     )]
     pub information: String,
-    /// What the controller policies measure during the run: none (the plan is followed) or
-    /// hourly (noise-free cortisol at every sample); default hourly under oracle, else none.
-    #[arg(long, value_name = "none|hourly")]
-    pub measure: Option<String>,
+    /// What the controller policies measure during the run: none (the plan is followed),
+    /// hourly (noise-free cortisol at every sample) or day-curve-every N (fitted: a new day
+    /// curve at the --day-curve times, assay and limit on days N, 2N, …, read as `hpa next`
+    /// reads measurements); default hourly under oracle, else none.
+    #[arg(long, num_args = 1..=2, value_name = "none|hourly|day-curve-every N")]
+    pub measure: Option<Vec<String>>,
     /// The regimen of the week before the day curve (fitted): hc20, hc25 or regimen:HH:MM=mg,….
     #[arg(long, default_value = workflow::DEFAULT_START_REGIMEN, value_name = "R")]
     pub start_regimen: String,
@@ -189,8 +191,8 @@ impl RunArgs {
         req.information = workflow::parse_information(&self.information).map_err(cli_error)?;
         req.measure = self
             .measure
-            .as_deref()
-            .map(workflow::parse_measure)
+            .as_ref()
+            .map(|words| workflow::parse_measure(&words.join(" ")))
             .transpose()
             .map_err(cli_error)?;
         req.start_regimen = self.start_regimen.clone();

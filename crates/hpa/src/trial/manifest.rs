@@ -107,7 +107,7 @@ pub struct Manifest {
     pub sample_clock: Option<Vec<String>>,
     /// What the controller policies know of each patient: `oracle`, `population` or `fitted`.
     pub information: String,
-    /// What they measure during the run: `none` or `hourly`.
+    /// What they measure during the run: `none`, `hourly` or `day-curve-every N`.
     pub measure: String,
     /// The clinic's day curve behind `fitted` (`None` otherwise).
     pub day_curve: Option<DayCurveRecord>,
@@ -166,7 +166,7 @@ impl Manifest {
                 .as_ref()
                 .map(|v| v.iter().map(|t| format_clock(*t)).collect()),
             information: spec.information.name().to_string(),
-            measure: spec.measure.name().to_string(),
+            measure: spec.measure.label(),
             day_curve: match &spec.information {
                 Information::Fitted {
                     plan,

@@ -90,8 +90,17 @@ fn information_json(m: &Manifest) -> Value {
 /// What the controller policies knew, as a sentence of report.md.
 pub fn information_text(m: &Manifest) -> String {
     let measured = match m.measure.as_str() {
-        "hourly" => "and measured noise-free cortisol every hour of the run",
-        _ => "and measured nothing during the run (each followed its plan)",
+        "hourly" => "and measured noise-free cortisol every hour of the run".to_string(),
+        other => match other.strip_prefix("day-curve-every ") {
+            Some("1") => "and read a new day curve (the same times, assay and limit) every day \
+                          of the run, as `hpa next` reads measurements"
+                .to_string(),
+            Some(n) => format!(
+                "and read a new day curve (the same times, assay and limit) every {n} days of \
+                 the run (days {n}, 2 × {n}, …), as `hpa next` reads measurements"
+            ),
+            None => "and measured nothing during the run (each followed its plan)".to_string(),
+        },
     };
     let knew = match (m.information.as_str(), &m.day_curve) {
         ("oracle", _) => "**oracle**: designed on each virtual patient's true parameters, which \

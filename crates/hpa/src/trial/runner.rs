@@ -10,7 +10,7 @@ use hpa_core::day_curve::fit_day_curve;
 use hpa_core::fit::prior::default_free_for;
 use hpa_core::patient::Patient;
 use hpa_core::trial::{
-    Knowledge, PatientRun, Policy, TrialSetup, run_patient_knowing, trial_sim_options,
+    Knowledge, PatientRun, Policy, RunCurves, TrialSetup, run_patient_knowing, trial_sim_options,
     untreated_state,
 };
 use rayon::prelude::*;
@@ -146,15 +146,25 @@ pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -
     let runs = policies
         .iter()
         .map(|p| {
+            let curves = match &spec.information {
+                Information::Fitted { plan, .. } => Some(RunCurves {
+                    plan,
+                    seed: spec.seed,
+                    stream: number,
+                }),
+                _ => None,
+            };
             let knows = match (&p.policy, &design) {
                 (Policy::Mpc(_), Err(why)) => return Err(why.clone()),
                 (_, Ok(Some(d))) => Knowledge {
                     design: d,
                     measure: spec.measure,
+                    curves,
                 },
                 _ => Knowledge {
                     design: &patient,
                     measure: spec.measure,
+                    curves,
                 },
             };
             let run = catch_unwind(AssertUnwindSafe(|| {
