@@ -5,20 +5,24 @@
 //!
 //! The closed loop is reached through [`closed_loop_run`] only.
 
-use crate::closed_loop::{TimedReadings, run_closed_loop_reading};
+use crate::closed_loop::{TimedReadings, drive, run_closed_loop_reading};
+use crate::control::Measurement;
 use crate::control::clinical::stops::DayRules;
 use crate::control::reference::Reference;
 use crate::control::zone::{ClockWindow, Zone};
 use crate::control::{ControllerSettings, Scenario};
 use crate::day_curve::DayCurvePlan;
 use crate::design::equilibrium::equilibrium_with_input;
+use crate::dosing::{DoseEvent, check_dose_mg};
 use crate::dosing::{DoseModel, Regimen};
 use crate::error::{HpaError, Result};
 use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL, clinical_metrics};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
+use crate::plant::sensor::Sensor;
 use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory, simulate};
+use crate::plant::stepping::SteppingPlant;
 
 /// Relative tolerance of the trial's integrator (see docs/trial.md for the error it costs on the
 /// summary metrics against rtol 1e-10).
@@ -43,6 +47,60 @@ pub enum Policy {
     /// A controller in closed loop (`paper`, `recommended`, `clinical`), limits already
     /// applied.
     Mpc(Box<ControllerSettings>),
+    /// A policy stepped from outside (a researcher's controller): asked for the dose every
+    /// [`STEP_POLICY_MIN`] minutes of the run, against the same simulated patient.
+    Stepped(SteppedPolicy),
+}
+
+/// How often a [`Policy::Stepped`] is asked for a dose [min]: every hour from 00:00 of day 1.
+pub const STEP_POLICY_MIN: f64 = 60.0;
+
+/// What a stepped policy is told at each step: the time, and what it has seen and given so far.
+#[derive(Debug, Clone, Copy)]
+pub struct StepState<'a> {
+    /// The patient's number in the trial (from 1): calls of one patient come in time order,
+    /// patients may be run in parallel.
+    pub patient: u64,
+    /// The step's index from 0 (t_min = step × [`STEP_POLICY_MIN`]).
+    pub step: usize,
+    /// Time from 00:00 of day 1 [min].
+    pub t_min: f64,
+    /// Day from 1.
+    pub day: u32,
+    /// Clock time [min after midnight].
+    pub clock_min: f64,
+    /// The cortisol it was given so far, this step's (taken before its dose) last [µg/dL].
+    pub measured: &'a [crate::control::Measurement],
+    /// The doses it gave at the earlier steps (0 mg included) [mg].
+    pub doses: &'a [crate::dosing::DoseEvent],
+}
+
+impl StepState<'_> {
+    /// `step K (day D, HH:MM)`, how errors name the step.
+    pub fn label(&self) -> String {
+        format!(
+            "step {} (day {}, {})",
+            self.step,
+            self.day,
+            crate::dosing::format_clock(self.clock_min)
+        )
+    }
+}
+
+/// A dosing policy outside hpa-core, stepped by the trial's plant.
+pub trait StepPolicy: Send + Sync {
+    /// The dose at `state.t_min` [mg], or why there is none (the patient's run stops with it).
+    fn dose_mg(&self, state: &StepState) -> std::result::Result<f64, String>;
+}
+
+/// A shared [`StepPolicy`].
+#[derive(Clone)]
+pub struct SteppedPolicy(pub std::sync::Arc<dyn StepPolicy>);
+
+impl std::fmt::Debug for SteppedPolicy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SteppedPolicy")
+    }
 }
 
 impl Policy {
@@ -209,6 +267,8 @@ pub struct Knowledge<'a> {
     pub measure: TrialMeasure,
     /// The day curves' plan and noise under [`TrialMeasure::DayCurveEvery`].
     pub curves: Option<RunCurves<'a>>,
+    /// The patient's number in the trial (told to a stepped policy).
+    pub patient: u64,
 }
 
 /// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]), a
@@ -223,6 +283,7 @@ pub fn run_patient(
         design: patient,
         measure: TrialMeasure::Hourly,
         curves: None,
+        patient: 1,
     };
     run_patient_knowing(patient, x0, policy, setup, oracle)
 }
@@ -247,6 +308,11 @@ pub fn run_patient_knowing(
             };
             (traj, own, true)
         }
+        Policy::Stepped(stepped) => (
+            stepped_run(patient, x0, stepped, setup, knows)?,
+            setup.limits,
+            false,
+        ),
     };
     Ok(reduce(patient, &traj, setup, &limits, check_step))
 }
@@ -279,42 +345,10 @@ fn closed_loop_run(
 ) -> Result<Trajectory> {
     let scenario = Scenario {
         initial_state: Some(x0),
-        measurement_times_min: match knows.measure {
-            TrialMeasure::Hourly => None,
-            TrialMeasure::None | TrialMeasure::DayCurveEvery { .. } => Some(vec![]),
-        },
+        measurement_times_min: sensor_times(knows.measure),
         ..Scenario::paper(setup.days)
     };
-    let mut readings = match knows.measure {
-        TrialMeasure::DayCurveEvery { days: every } => {
-            let Some(curves) = knows.curves else {
-                return Err(HpaError::input(
-                    "measure",
-                    "day curves during the run need the clinic's day-curve plan; none was given",
-                ));
-            };
-            if every == 0 || every > setup.days {
-                return Err(HpaError::input(
-                    "measure",
-                    format!(
-                        "a day curve every {every} days; expected 1 to the run's {} days",
-                        setup.days
-                    ),
-                ));
-            }
-            let mut assay = curves.plan.run_assay(curves.seed, curves.stream);
-            TimedReadings {
-                times_min: curves.plan.run_times_min(every, setup.days),
-                // The controller needs measured values: a value below the limit is left out,
-                // as `hpa next` asks.
-                read: Box::new(move |t, serum| {
-                    let o = assay.read(patient, t, serum);
-                    (!o.below_loq).then_some(o.cortisol_ug_dl)
-                }),
-            }
-        }
-        TrialMeasure::None | TrialMeasure::Hourly => TimedReadings::none(),
-    };
+    let mut readings = run_readings(patient, setup, knows)?;
     Ok(run_closed_loop_reading(
         patient,
         knows.design,
@@ -326,6 +360,107 @@ fn closed_loop_run(
         &mut readings,
     )?
     .trajectory)
+}
+
+/// The clock times the sensor reads under `measure` (`None`: every sample).
+fn sensor_times(measure: TrialMeasure) -> Option<Vec<f64>> {
+    match measure {
+        TrialMeasure::Hourly => None,
+        TrialMeasure::None | TrialMeasure::DayCurveEvery { .. } => Some(vec![]),
+    }
+}
+
+/// The day curves read during a run of `patient` (none unless [`TrialMeasure::DayCurveEvery`]).
+fn run_readings<'a>(
+    patient: &'a Patient,
+    setup: &TrialSetup,
+    knows: Knowledge<'a>,
+) -> Result<TimedReadings<'a>> {
+    let TrialMeasure::DayCurveEvery { days: every } = knows.measure else {
+        return Ok(TimedReadings::none());
+    };
+    let Some(curves) = knows.curves else {
+        return Err(HpaError::input(
+            "measure",
+            "day curves during the run need the clinic's day-curve plan; none was given",
+        ));
+    };
+    if every == 0 || every > setup.days {
+        return Err(HpaError::input(
+            "measure",
+            format!(
+                "a day curve every {every} days; expected 1 to the run's {} days",
+                setup.days
+            ),
+        ));
+    }
+    let mut assay = curves.plan.run_assay(curves.seed, curves.stream);
+    Ok(TimedReadings {
+        times_min: curves.plan.run_times_min(every, setup.days),
+        // The controller needs measured values: a value below the limit is left out, as
+        // `hpa next` asks.
+        read: Box::new(move |t, serum| {
+            let o = assay.read(patient, t, serum);
+            (!o.below_loq).then_some(o.cortisol_ug_dl)
+        }),
+    })
+}
+
+/// A stepped policy against the simulated patient from `x0`, asked every [`STEP_POLICY_MIN`]
+/// minutes, measuring what `knows.measure` says, minute samples: the closed loop's driver.
+fn stepped_run(
+    patient: &Patient,
+    x0: State,
+    stepped: &SteppedPolicy,
+    setup: &TrialSetup,
+    knows: Knowledge,
+) -> Result<Trajectory> {
+    let t_end = f64::from(setup.days) * DAY_MIN;
+    let mut plant = SteppingPlant::new(patient, setup.dose_model, x0, t_end as usize + 1)?
+        .with_options(setup.sim);
+    let mut sensor = Sensor::new(
+        STEP_POLICY_MIN,
+        sensor_times(knows.measure).as_deref(),
+        0.0,
+        1,
+    );
+    let mut readings = run_readings(patient, setup, knows)?;
+    let (mut measured, mut doses) = (vec![], vec![]);
+    drive(
+        &mut plant,
+        &mut sensor,
+        STEP_POLICY_MIN,
+        &mut readings,
+        t_end,
+        false,
+        |t_min, y| {
+            measured.extend(y.map(|cortisol_ug_dl| Measurement {
+                t_min,
+                cortisol_ug_dl,
+            }));
+            let step = doses.len();
+            let day = (t_min / DAY_MIN).floor();
+            let state = StepState {
+                patient: knows.patient,
+                step,
+                t_min,
+                day: day as u32 + 1,
+                clock_min: t_min - day * DAY_MIN,
+                measured: &measured,
+                doses: &doses,
+            };
+            let dose_mg = stepped.0.dose_mg(&state).map_err(|why| {
+                HpaError::input(format!("stepped policy at {}", state.label()), why)
+            })?;
+            check_dose_mg(
+                &format!("stepped policy's dose at {}", state.label()),
+                dose_mg,
+            )?;
+            doses.push(DoseEvent { t_min, dose_mg });
+            Ok((dose_mg, t_min + STEP_POLICY_MIN))
+        },
+    )?;
+    Ok(plant.finish())
 }
 
 /// Metrics, doses, samples and last-day profile of a minute-sampled run, its doses checked
@@ -570,6 +705,7 @@ mod tests {
                 seed: 3,
                 stream: 1,
             }),
+            patient: 1,
         };
         let x0 = untreated_state(truth).unwrap();
         let run = run_patient_knowing(truth, x0, policy, &s, knows).unwrap();
@@ -618,6 +754,111 @@ mod tests {
         }
     }
 
+    /// hc20 as a stepped policy: 12/4/4 mg at 08:00/14:00/20:00, `bad` at 08:00 of day 2
+    /// instead, recording what it was told.
+    struct Hc20 {
+        bad: Option<f64>,
+        seen: std::sync::Mutex<Vec<(usize, usize, usize)>>,
+    }
+
+    impl StepPolicy for Hc20 {
+        fn dose_mg(&self, s: &StepState) -> std::result::Result<f64, String> {
+            self.seen
+                .lock()
+                .unwrap()
+                .push((s.step, s.measured.len(), s.doses.len()));
+            assert_eq!(s.t_min, s.step as f64 * STEP_POLICY_MIN);
+            assert_eq!(f64::from(s.day - 1) * DAY_MIN + s.clock_min, s.t_min);
+            if s.day == 2
+                && s.clock_min == 480.0
+                && let Some(b) = self.bad
+            {
+                return if b.is_nan() {
+                    Err("no idea".into())
+                } else {
+                    Ok(b)
+                };
+            }
+            Ok(match s.clock_min {
+                480.0 => 12.0,
+                840.0 | 1200.0 => 4.0,
+                _ => 0.0,
+            })
+        }
+    }
+
+    #[test]
+    fn a_stepped_policy_is_run_by_the_same_plant_and_its_bad_doses_are_refused_naming_the_step() {
+        let p = Patient::preset(Preset::PrimaryHc);
+        let x0 = untreated_state(&p).unwrap();
+        let s = setup(3);
+        let stepped = |bad| {
+            std::sync::Arc::new(Hc20 {
+                bad,
+                seen: Default::default(),
+            })
+        };
+        let ours = stepped(None);
+        let knows = |measure| Knowledge {
+            design: &p,
+            measure,
+            curves: None,
+            patient: 7,
+        };
+        let policy = Policy::Stepped(SteppedPolicy(ours.clone()));
+        let run = run_patient_knowing(&p, x0, &policy, &s, knows(TrialMeasure::Hourly)).unwrap();
+        let fixed = run_patient(&p, x0, &Policy::Regimen(Regimen::hc20()), &s).unwrap();
+        assert_eq!(run.doses, fixed.doses);
+        let (a, b) = (run.metrics, fixed.metrics);
+        for (x, y) in [
+            (a.rmse_ug_dl, b.rmse_ug_dl),
+            (a.min_cortisol_ug_dl, b.min_cortisol_ug_dl),
+            (a.max_cortisol_ug_dl, b.max_cortisol_ug_dl),
+            (a.time_in_range, b.time_in_range),
+        ] {
+            assert!((x - y).abs() <= 1e-6 * y.abs().max(1.0), "{x} vs {y}");
+        }
+        for (x, y) in run.samples.iter().zip(&fixed.samples) {
+            assert!((x.cortisol_ug_dl / y.cortisol_ug_dl - 1.0).abs() < 1e-6);
+        }
+        // Asked every hour, told every measurement so far (hourly: one a step) and its doses.
+        let seen = ours.seen.lock().unwrap().clone();
+        assert_eq!(seen.len(), 3 * 24);
+        assert!(
+            seen.iter().all(|&(k, m, d)| m == k + 1 && d == k),
+            "{seen:?}"
+        );
+        let blind = stepped(None);
+        run_patient_knowing(
+            &p,
+            x0,
+            &Policy::Stepped(SteppedPolicy(blind.clone())),
+            &s,
+            knows(TrialMeasure::None),
+        )
+        .unwrap();
+        assert!(blind.seen.lock().unwrap().iter().all(|&(_, m, _)| m == 0));
+        for (bad, want) in [
+            (
+                -1.0,
+                "stepped policy's dose at step 32 (day 2, 08:00): dose -1 mg; expected a number of mg in [0, 500]",
+            ),
+            (
+                f64::INFINITY,
+                "stepped policy's dose at step 32 (day 2, 08:00): dose inf mg",
+            ),
+            (
+                f64::NAN,
+                "stepped policy at step 32 (day 2, 08:00): no idea",
+            ),
+        ] {
+            let policy = Policy::Stepped(SteppedPolicy(stepped(Some(bad))));
+            let e =
+                run_patient_knowing(&p, x0, &policy, &s, knows(TrialMeasure::None)).unwrap_err();
+            assert!(e.to_string().contains(want), "{e}");
+        }
+    }
+
     #[test]
     fn a_day_curve_interval_outside_the_run_or_without_a_plan_is_refused() {
         let p = Patient::preset(Preset::PrimaryHc);
@@ -638,6 +879,7 @@ mod tests {
                 design: &p,
                 measure: TrialMeasure::DayCurveEvery { days },
                 curves,
+                patient: 1,
             };
             let e = run_patient_knowing(&p, x0, &policy, &setup(6), knows).unwrap_err();
             assert!(e.to_string().contains(want), "{e}");

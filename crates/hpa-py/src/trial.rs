@@ -14,7 +14,12 @@ use hpa::trial::metrics::values as metric_values;
 use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L};
 use hpa_core::dosing::format_clock;
 use hpa_core::population::Population;
+use std::sync::{Arc, Mutex};
+
+use hpa_core::dosing::check_dose_mg;
+use hpa_core::trial::{StepPolicy, StepState, SteppedPolicy};
 use numpy::IntoPyArray;
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -171,6 +176,134 @@ fn profile_table<'py>(py: Python<'py>, rows: &[ProfileCount]) -> PyResult<Bound<
     Ok(d)
 }
 
+/// A Python callable as a trial policy: asked for the dose every hour of each patient's run
+/// (`hpa_core::trial::StepState` as a dict); its first exception or bad dose is kept and
+/// raised when the trial returns, naming the policy, the patient and the step.
+struct PyPolicy {
+    name: String,
+    callable: Py<PyAny>,
+    error: Arc<Mutex<Option<PyErr>>>,
+}
+
+impl PyPolicy {
+    fn fail(&self, err: PyErr) -> String {
+        let text = err.to_string();
+        let mut slot = self.error.lock().unwrap_or_else(|e| e.into_inner());
+        if slot.is_none() {
+            *slot = Some(err);
+        }
+        text
+    }
+
+    fn state<'py>(py: Python<'py>, s: &StepState) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("patient", s.patient)?;
+        d.set_item("step", s.step)?;
+        d.set_item("t_min", s.t_min)?;
+        d.set_item("day", s.day)?;
+        d.set_item("clock", format_clock(s.clock_min))?;
+        d.set_item("clock_min", s.clock_min)?;
+        let m_t: Vec<f64> = s.measured.iter().map(|m| m.t_min).collect();
+        let m_c: Vec<f64> = s.measured.iter().map(|m| m.cortisol_ug_dl).collect();
+        d.set_item("measured_t_min", m_t)?;
+        d.set_item("measured_ug_dl", m_c)?;
+        let d_t: Vec<f64> = s.doses.iter().map(|d| d.t_min).collect();
+        let d_mg: Vec<f64> = s.doses.iter().map(|d| d.dose_mg).collect();
+        d.set_item("doses_t_min", d_t)?;
+        d.set_item("doses_mg", d_mg)?;
+        Ok(d)
+    }
+}
+
+impl StepPolicy for PyPolicy {
+    fn dose_mg(&self, s: &StepState) -> Result<f64, String> {
+        if self
+            .error
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some()
+        {
+            return Err(format!(
+                "policy `{}` failed earlier in the trial",
+                self.name
+            ));
+        }
+        let at = format!("patient {}, {}", s.patient, s.label());
+        Python::attach(|py| {
+            let called = Self::state(py, s).and_then(|state| self.callable.call1(py, (state,)));
+            let value = match called {
+                Ok(v) => v,
+                Err(e) => {
+                    let err = PyRuntimeError::new_err(format!(
+                        "policy `{}` raised at {at}: {e}",
+                        self.name
+                    ));
+                    err.set_cause(py, Some(e));
+                    return Err(self.fail(err));
+                }
+            };
+            let dose_mg: f64 = match value.extract(py) {
+                Ok(d) => d,
+                Err(_) => {
+                    let shown = value
+                        .bind(py)
+                        .repr()
+                        .map_or_else(|_| "?".to_string(), |r| r.to_string());
+                    return Err(self.fail(PyTypeError::new_err(format!(
+                        "policy `{}` returned {shown} at {at}; expected a dose in mg (a float)",
+                        self.name
+                    ))));
+                }
+            };
+            match check_dose_mg("dose", dose_mg) {
+                Ok(d) => Ok(d),
+                Err(e) => Err(self.fail(PyValueError::new_err(format!(
+                    "policy `{}` at {at}: {e}",
+                    self.name
+                )))),
+            }
+        })
+    }
+}
+
+/// A stepped policy and the name it goes by.
+type NamedStepped = (String, SteppedPolicy);
+
+/// The `policies` list: names as `hpa trial --policy` takes them, and callables, each named
+/// `python:` and its `__name__`.
+fn policy_list(
+    policies: &Bound<'_, PyAny>,
+    error: &Arc<Mutex<Option<PyErr>>>,
+) -> PyResult<(Vec<String>, Vec<NamedStepped>)> {
+    let (mut names, mut stepped) = (vec![], vec![]);
+    for (i, p) in policies.try_iter()?.enumerate() {
+        let p = p?;
+        if let Ok(name) = p.extract::<String>() {
+            names.push(name);
+        } else if p.is_callable() {
+            let own: String = p
+                .getattr("__name__")
+                .and_then(|n| n.extract())
+                .unwrap_or_else(|_| "policy".into());
+            let name = format!("python:{own}");
+            names.push(name.clone());
+            stepped.push((
+                name.clone(),
+                SteppedPolicy(Arc::new(PyPolicy {
+                    name,
+                    callable: p.unbind(),
+                    error: error.clone(),
+                })),
+            ));
+        } else {
+            return Err(PyTypeError::new_err(format!(
+                "policies[{i}]: expected a policy name (str) or a callable step_state -> dose_mg"
+            )));
+        }
+    }
+    Ok((names, stepped))
+}
+
 /// `population`: a built-in name or a population TOML file.
 fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
     let name: Option<String> = v.extract().ok();
@@ -196,7 +329,8 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 ///
 /// `population`: primary, secondary, primary-hc, secondary-hc or a population TOML file;
 /// `patients` (N ≥ 1), `seed` (patient i is drawn from (seed, i) alone), `policies` (a list of
-/// hc20, hc25, "regimen:HH:MM=mg,…", paper, recommended); `days` (6), `reference` (µg/dL,
+/// hc20, hc25, "regimen:HH:MM=mg,…", clinical, paper, recommended, and callables
+/// `policy(step_state) -> dose_mg` asked every hour, see docs/trial.md); `days` (6), `reference` (µg/dL,
 /// "sin", "healthy" or a CSV), `dose_model` (default the population's preset's), `max_dose_mg`,
 /// `daily_max_mg`, `dose_step_mg`, `dose_times`, `sample_clock` (clock times of samples.csv),
 /// `threads`, `shard=(k, n)` (patients split into n contiguous blocks, block k only);
@@ -221,7 +355,7 @@ pub fn trial<'py>(
     population: &Bound<'py, PyAny>,
     patients: u64,
     seed: u64,
-    policies: Vec<String>,
+    policies: &Bound<'py, PyAny>,
     baseline: Option<String>,
     days: u32,
     reference: Option<&Bound<'py, PyAny>>,
@@ -243,7 +377,10 @@ pub fn trial<'py>(
     as_frame: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut src = Sources::default();
+    let failed: Arc<Mutex<Option<PyErr>>> = Arc::default();
+    let (policies, stepped) = policy_list(policies, &failed)?;
     let mut req = TrialRequest::new(self::population(population)?, patients, seed, policies);
+    req.stepped = stepped;
     req.days = days;
     req.baseline = baseline;
     if let Some(r) = reference.filter(|r| !r.is_none()) {
@@ -270,9 +407,13 @@ pub fn trial<'py>(
     req.assay_cv = assay_cv;
     req.assay_loq_nmol_l = assay_loq_nmol_l;
     let mut t = Tables::default();
-    let record = py
-        .detach(|| run_in_memory(&req, |m, chunk| chunk.iter().for_each(|r| t.add(m, r))))
-        .map_err(|e| src.any(e))?;
+    let record =
+        py.detach(|| run_in_memory(&req, |m, chunk| chunk.iter().for_each(|r| t.add(m, r))));
+    // A callable's exception or bad dose is the trial's error.
+    if let Some(e) = failed.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        return Err(e);
+    }
+    let record = record.map_err(|e| src.any(e))?;
     let out = PyDict::new(py);
     out.set_item(
         "patients",

@@ -2,6 +2,7 @@
 
 import csv
 import math
+import re
 
 import numpy as np
 import pytest
@@ -175,3 +176,87 @@ def test_trial_as_frame_and_bad_input(hpa_bin, tmp_path):
         hpa.trial("primary", patients=2, seed=1, policies=["hc20"], days=1, shard=(3, 2))
     with pytest.raises(TypeError, match="out"):
         hpa.trial("primary", patients=1, seed=1, policies=["hc20"], out="x")
+
+
+def hc20_policy(state):
+    """hc20 (12/4/4 mg at 08:00/14:00/20:00) as a Python policy."""
+    return {"08:00": 12.0, "14:00": 4.0, "20:00": 4.0}.get(state["clock"], 0.0)
+
+
+def test_a_python_policy_is_stepped_by_the_same_plant():
+    seen = []
+
+    def recorder(state):
+        seen.append(state)
+        return hc20_policy(state)
+
+    kw = dict(patients=3, seed=5, days=2, information="oracle", measure="hourly")
+    t = hpa.trial("primary", policies=["hc20", recorder], **kw)
+    p = t["patients"]
+    assert p["policy"] == ["hc20", "python:recorder"] * 3
+    fixed, ours = (np.array(p["policy"]) == "hc20"), (np.array(p["policy"]) == "python:recorder")
+    for name in ("rmse_ug_dl", "min_cortisol_ug_dl", "max_cortisol_ug_dl", "mean_daily_mg"):
+        assert np.allclose(p[name][ours], p[name][fixed], rtol=1e-6, atol=1e-9), name
+    d = t["doses"]
+    rows = lambda pol: [(a, b, c, x) for a, pp, b, c, x in zip(d["patient"], d["policy"], d["day"], d["clock"], d["dose_mg"]) if pp == pol]
+    assert rows("python:recorder") == rows("hc20")
+    # Asked every hour of each patient's two days, in time order, told its measurements
+    # (hourly: one a step, this step's last) and the doses it gave.
+    assert len(seen) == 3 * 48
+    for s in seen:
+        assert s["t_min"] == 60.0 * s["step"] and s["day"] == 1 + s["step"] // 24
+        assert s["clock_min"] == s["t_min"] - 1440.0 * (s["day"] - 1)
+        assert len(s["measured_ug_dl"]) == s["step"] + 1 and s["measured_t_min"][-1] == s["t_min"]
+        assert len(s["doses_mg"]) == s["step"] and s["doses_t_min"] == [60.0 * k for k in range(s["step"])]
+    assert sorted({s["patient"] for s in seen}) == [1, 2, 3]
+
+
+def test_a_python_policy_reading_cortisol_is_deterministic_and_can_be_the_baseline():
+    def feedback(state):
+        # 10 mg at 08:00, then 5 mg at 14:00 if the last reading was below 8 µg/dL.
+        if state["clock"] == "08:00":
+            return 10.0
+        if state["clock"] == "14:00" and state["measured_ug_dl"] and state["measured_ug_dl"][-1] < 8.0:
+            return 5.0
+        return 0.0
+
+    kw = dict(patients=6, seed=2, days=3, information="oracle", measure="hourly")
+    one = hpa.trial("primary", policies=[feedback, "hc20"], threads=1, **kw)
+    two = hpa.trial("primary", policies=[feedback, "hc20"], threads=2, **kw)
+    for table in ("patients", "doses"):
+        for name, col in one[table].items():
+            assert np.array_equal(np.asarray(col), np.asarray(two[table][name])), (table, name)
+    assert one["summary"]["baseline"] == "python:feedback"
+    assert set(one["patients"]["status"]) == {"ok"}
+    # Measuring nothing, the 14:00 dose is never given.
+    blind = hpa.trial("primary", policies=[feedback], **{**kw, "measure": "none"})
+    assert set(blind["doses"]["clock"]) == {"08:00"}
+    assert "14:00" in set(one["doses"]["clock"])
+
+
+def test_a_python_policy_s_exception_and_bad_doses_are_errors_naming_it_and_the_step():
+    def boom(state):
+        if state["day"] == 2 and state["clock"] == "08:00":
+            return 1 / 0
+        return 0.0
+
+    kw = dict(patients=2, seed=1, days=2, information="oracle")
+    with pytest.raises(RuntimeError, match=r"policy `python:boom` raised at patient \d, step 32 \(day 2, 08:00\): ZeroDivisionError") as e:
+        hpa.trial("primary", policies=["hc20", boom], **kw)
+    assert isinstance(e.value.__cause__, ZeroDivisionError)
+    for bad, err, needle in [
+        (-1.0, ValueError, r"dose -1 mg; expected a number of mg in \[0, 500\]"),
+        (float("nan"), ValueError, "dose NaN mg"),
+        (float("inf"), ValueError, "dose inf mg"),
+        ("ten", TypeError, "returned 'ten'"),
+    ]:
+        def dosing(state, bad=bad):
+            return bad if state["step"] == 8 else 0.0
+
+        with pytest.raises(err, match=r"policy `python:dosing` .*patient \d, step 8 \(day 1, 08:00\)") as e:
+            hpa.trial("primary", policies=[dosing], **kw)
+        assert re.search(needle, str(e.value)), str(e.value)
+    with pytest.raises(TypeError, match=r"policies\[1\]: expected a policy name"):
+        hpa.trial("primary", policies=["hc20", 3], **kw)
+    with pytest.raises(ValueError, match="given twice"):
+        hpa.trial("primary", policies=[hc20_policy, hc20_policy], **kw)

@@ -1,7 +1,7 @@
 """Type stubs of the compiled module hpa._hpa (see the docstrings for units)."""
 
 import os
-from typing import Any, Literal, Sequence, TypedDict, Union
+from typing import Any, Callable, Literal, Sequence, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -221,7 +221,7 @@ def trial(
     *,
     patients: int,
     seed: int,
-    policies: Sequence[str],
+    policies: Sequence[str | Callable[[dict[str, Any]], float]],
     baseline: str | None = None,
     days: int = 6,
     reference: Reference | None = None,
@@ -251,7 +251,13 @@ def trial(
     at day_curve with assay_cv and censored below assay_loq_nmol_l); measure: what they read
     during the run: "none", "hourly" (noise-free, every hour) or "day-curve-every N" (fitted:
     a new day curve at day_curve, assay_cv, assay_loq_nmol_l on days N, 2N, …); default hourly
-    under oracle, none otherwise."""
+    under oracle, none otherwise. A callable in policies is a policy of its own (named
+    python:<its __name__>): called every hour of each patient's run with the step's state, a dict
+    of patient, step, t_min, day, clock ("HH:MM"), clock_min, measured_t_min and measured_ug_dl
+    (the cortisol it was given so far under measure, this step's last), doses_t_min and doses_mg
+    (what it gave so far), it returns the dose [mg]; an exception is raised as RuntimeError, a
+    dose that is not finite and in [0, 500] as ValueError, each naming the policy, the patient
+    and the step."""
 
 class Controller:
     """The stepping MPC: Controller(patient, reference, preset="recommended", **settings)."""

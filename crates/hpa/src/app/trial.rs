@@ -11,7 +11,7 @@ use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::fit::prior::default_free_for;
 use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 use hpa_core::population::Population;
-use hpa_core::trial::{Limits, Policy, TrialMeasure};
+use hpa_core::trial::{Limits, Policy, SteppedPolicy, TrialMeasure};
 use serde_json::Value;
 
 use super::error::{Error, Field, Result, core_detail};
@@ -50,8 +50,11 @@ pub struct TrialRequest {
     pub patients: u64,
     /// Patient i is drawn from (seed, i) alone.
     pub seed: u64,
-    /// `hc20`, `hc25`, `regimen:HH:MM=mg,…`, `paper`, `recommended`, in output order.
+    /// `hc20`, `hc25`, `regimen:HH:MM=mg,…`, `clinical`, `paper`, `recommended` or the name of
+    /// one of `stepped`, in output order.
     pub policies: Vec<String>,
+    /// Policies stepped from outside (a Python callable), by the name `policies` gives them.
+    pub stepped: Vec<(String, SteppedPolicy)>,
     /// The policy every other one is compared with, patient by patient; `None`: the first.
     pub baseline: Option<String>,
     /// The command line (or call) recorded in the outputs; empty: none recorded.
@@ -102,6 +105,7 @@ impl TrialRequest {
             patients,
             seed,
             policies,
+            stepped: Vec::new(),
             baseline: None,
             command_line: Vec::new(),
             days: DEFAULT_DAYS,
@@ -498,6 +502,9 @@ fn policy(
     dm: DoseModel,
 ) -> Result<Policy> {
     let entry = |detail: String| Error::entry(Field::Policies, i, None, detail);
+    if let Some((_, stepped)) = req.stepped.iter().find(|(name, _)| name == spec) {
+        return Ok(Policy::Stepped(stepped.clone()));
+    }
     match spec {
         "hc20" => Ok(Policy::Regimen(Regimen::hc20())),
         "hc25" => Ok(Policy::Regimen(Regimen::hc25())),

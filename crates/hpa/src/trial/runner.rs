@@ -160,11 +160,13 @@ pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -
                     design: d,
                     measure: spec.measure,
                     curves,
+                    patient: number,
                 },
                 _ => Knowledge {
                     design: &patient,
                     measure: spec.measure,
                     curves,
+                    patient: number,
                 },
             };
             let run = catch_unwind(AssertUnwindSafe(|| {
