@@ -11,7 +11,7 @@ use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::fit::prior::default_free_for;
 use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 use hpa_core::population::Population;
-use hpa_core::trial::{Limits, Policy, TrialMeasure};
+use hpa_core::trial::{Limits, Policy, SteppedPolicy, TrialMeasure};
 use serde_json::Value;
 
 use super::error::{Error, Field, Result, core_detail};
@@ -50,8 +50,11 @@ pub struct TrialRequest {
     pub patients: u64,
     /// Patient i is drawn from (seed, i) alone.
     pub seed: u64,
-    /// `hc20`, `hc25`, `regimen:HH:MM=mg,…`, `paper`, `recommended`, in output order.
+    /// `hc20`, `hc25`, `regimen:HH:MM=mg,…`, `clinical`, `paper`, `recommended` or the name of
+    /// one of `stepped`, in output order.
     pub policies: Vec<String>,
+    /// Policies stepped from outside (a Python callable), by the name `policies` gives them.
+    pub stepped: Vec<(String, SteppedPolicy)>,
     /// The policy every other one is compared with, patient by patient; `None`: the first.
     pub baseline: Option<String>,
     /// The command line (or call) recorded in the outputs; empty: none recorded.
@@ -102,6 +105,7 @@ impl TrialRequest {
             patients,
             seed,
             policies,
+            stepped: Vec::new(),
             baseline: None,
             command_line: Vec::new(),
             days: DEFAULT_DAYS,
@@ -152,25 +156,59 @@ pub fn parse_information(text: &str) -> Result<InformationKind> {
     }
 }
 
-/// `none` or `hourly`.
+/// `none`, `hourly` or `day-curve-every N` (N whole days ≥ 1; checked against the trial's days
+/// by [`spec`]).
 pub fn parse_measure(text: &str) -> Result<TrialMeasure> {
-    match text.trim() {
-        "none" => Ok(TrialMeasure::None),
-        "hourly" => Ok(TrialMeasure::Hourly),
+    let words: Vec<&str> = text.split_whitespace().collect();
+    match words.as_slice() {
+        ["none"] => Ok(TrialMeasure::None),
+        ["hourly"] => Ok(TrialMeasure::Hourly),
+        ["day-curve-every", n] => match n.parse::<u32>() {
+            Ok(days) if days >= 1 => Ok(TrialMeasure::DayCurveEvery { days }),
+            _ => Err(Error::setting(
+                Field::Measure,
+                format!("`{text}`: expected day-curve-every N with N a whole number of days >= 1"),
+            )),
+        },
+        ["day-curve-every"] => Err(Error::setting(
+            Field::Measure,
+            format!("`{text}`: expected day-curve-every N, N the days between day curves"),
+        )),
         _ => Err(Error::setting(
             Field::Measure,
-            format!("`{text}`: expected none or hourly"),
+            format!("`{text}`: expected none, hourly or day-curve-every N"),
         )),
     }
 }
 
 /// The information of `req`, its day curve checked (`fitted`, `free` parameters to fit), and
-/// what the controllers measure.
+/// what the controllers measure (day curves during the run: every 1 to `days` days, and only
+/// with the day curve of `fitted`).
 fn information(req: &TrialRequest, free: usize) -> Result<(Information, TrialMeasure)> {
     let measure = req.measure.unwrap_or(match req.information {
         InformationKind::Oracle => TrialMeasure::Hourly,
         _ => TrialMeasure::None,
     });
+    if let TrialMeasure::DayCurveEvery { days } = measure {
+        if days == 0 || days > req.days {
+            return Err(Error::setting(
+                Field::Measure,
+                format!(
+                    "day-curve-every {days}: expected 1 to the trial's {} days",
+                    req.days
+                ),
+            ));
+        }
+        if req.information != InformationKind::Fitted {
+            return Err(Error::setting(
+                Field::Measure,
+                format!(
+                    "day-curve-every {days} reads the clinic's day curve (--day-curve, --assay-cv, \
+                     --assay-loq-nmol-l) during the run; it needs --information fitted"
+                ),
+            ));
+        }
+    }
     let info = match req.information {
         InformationKind::Oracle => Information::Oracle,
         InformationKind::Population => Information::Population,
@@ -464,6 +502,9 @@ fn policy(
     dm: DoseModel,
 ) -> Result<Policy> {
     let entry = |detail: String| Error::entry(Field::Policies, i, None, detail);
+    if let Some((_, stepped)) = req.stepped.iter().find(|(name, _)| name == spec) {
+        return Ok(Policy::Stepped(stepped.clone()));
+    }
     match spec {
         "hc20" => Ok(Policy::Regimen(Regimen::hc20())),
         "hc25" => Ok(Policy::Regimen(Regimen::hc25())),
