@@ -1,9 +1,9 @@
 //! The `fitted` information of `hpa trial`, patient by patient on one thread: each patient of a
 //! population drawn, its day curve simulated (a week of hc20, the 7-point curve, 10 % assay
 //! error, LOQ 14 nmol/L), fitted as `hpa fit` fits, and the recommended and clinical
-//! controllers designed on the fit. Prints the median relative error of the fitted clearance w3
-//! against the truth (and of the population median, for scale), the fits that failed, and the
-//! time per patient of each step (median and mean).
+//! controllers designed on the fit. Prints the median relative error of the fitted clearance
+//! (w3, or cl_free under binding kinetics) against the truth (and of the population median, for
+//! scale), the fits that failed, and the time per patient of each step (median and mean).
 //!
 //! `cargo run --release -p hpa-core --example fitted_arm [N] [bolus|oral] [POPULATION]`
 
@@ -53,8 +53,19 @@ fn main() {
     };
     let (mut t_curve, mut t_fit, mut t_design) = (vec![], vec![], vec![]);
     let (mut err, mut err_typical, mut failed) = (vec![], vec![], 0);
-    let w3 =
-        |p: &hpa_core::patient::Patient| p.specs().iter().find(|s| s.name == "w3").unwrap().value;
+    // The clearance the kinetics draw: w3 [1/min] (linear) or cl_free [L/h] (binding).
+    let clearance = if typical.specs().iter().any(|s| s.name == "w3") {
+        "w3"
+    } else {
+        "cl_free"
+    };
+    let value = |p: &hpa_core::patient::Patient| {
+        p.specs()
+            .iter()
+            .find(|s| s.name == clearance)
+            .unwrap()
+            .value
+    };
     let seed = 1;
     for i in 1..=n {
         let (p, _) = pop.draw(seed, i).unwrap();
@@ -74,16 +85,16 @@ fn main() {
         t_curve.push((t1 - t0).as_secs_f64() * 1e3);
         t_fit.push((t2 - t1).as_secs_f64() * 1e3);
         t_design.push((t3 - t2).as_secs_f64() * 1e3);
-        let truth = w3(&p);
-        err.push(((w3(&result.patient) - truth) / truth).abs());
-        err_typical.push(((w3(&typical) - truth) / truth).abs());
+        let truth = value(&p);
+        err.push(((value(&result.patient) - truth) / truth).abs());
+        err_typical.push(((value(&typical) - truth) / truth).abs());
     }
     println!(
         "{name}, {} doses, {n} patients (seed {seed}), {failed} fits failed",
         dm.name()
     );
     println!(
-        "median |w3 fit - truth| / truth = {:.2} % (population median: {:.2} %)",
+        "median |{clearance} fit - truth| / truth = {:.2} % (population median: {:.2} %)",
         100.0 * median(err),
         100.0 * median(err_typical)
     );

@@ -333,5 +333,8 @@ fn binding_kinetics_group_patients_by_clearance_and_cbg() {
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("## Subgroups: tertiles of the free-cortisol clearance cl_free"));
     assert!(report.contains("## Subgroups: tertiles of the CBG binding capacity"));
-    assert!(report.contains("| metric | low: "), "a capacity's tertiles are low to high");
+    assert!(
+        report.contains("| metric | low: "),
+        "a capacity's tertiles are low to high"
+    );
 }
