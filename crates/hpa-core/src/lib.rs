@@ -25,6 +25,7 @@ pub mod design;
 pub mod dosing;
 pub mod error;
 pub mod fit;
+pub mod formulation;
 pub mod kinetics;
 pub mod metrics;
 pub mod model;

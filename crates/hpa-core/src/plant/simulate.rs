@@ -1,9 +1,11 @@
 //! The simulator: error-controlled integration of a patient with dose events.
 //!
 //! The plant state is the three hormones plus the gut compartment G [mg] of the oral dose model
-//! (G stays 0 under the bolus model). Integration restarts at every dose event, so a dose is a
-//! clean jump and the adaptive step never straddles it; samples between events come from the
-//! method's dense output.
+//! (G stays 0 under the bolus model), the absorption depot into which a modified-release
+//! formulation or a pump releases ([`crate::formulation`]). Integration restarts at every dose
+//! event and release breakpoint, so a dose is a clean jump, a release rate is constant over each
+//! integration, and the adaptive step never straddles either; samples between events come from
+//! the method's dense output.
 
 use differential_equations::control::ControlFlag;
 use differential_equations::interpolate::Interpolation;
@@ -16,6 +18,7 @@ use differential_equations::status::Status;
 
 use crate::dosing::{DoseEvent, DoseModel, validate_events};
 use crate::error::{HpaError, Result, num, num4};
+use crate::formulation::DepotInput;
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
@@ -127,30 +130,41 @@ pub struct Plant<'a> {
     pub options: SimOptions,
 }
 
-impl ODE<f64, [f64; 4]> for Plant<'_> {
+/// A plant driven by a constant release into its depot over one integration: what the solver
+/// integrates, dG/dt = F·r − ka·G.
+struct Driven<'p, 'a> {
+    plant: &'p Plant<'a>,
+    /// Release r into the depot [mg/min] (0 without a modified-release input).
+    release_mg_per_min: f64,
+}
+
+impl ODE<f64, [f64; 4]> for Driven<'_, '_> {
     fn diff(&self, t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) {
-        let ka = self.patient.dose.ka;
-        let u = self.dose_model.input_rate(&self.patient.dose, y[3]);
-        let f = self.patient.rhs(t, &[y[0], y[1], y[2]], u);
-        *dydt = [f[0], f[1], f[2], -ka * y[3]];
+        let plant = self.plant;
+        let dose = &plant.patient.dose;
+        let u = plant.dose_model.input_rate(dose, y[3]);
+        let f = plant.patient.rhs(t, &[y[0], y[1], y[2]], u);
+        let released = dose.F * self.release_mg_per_min;
+        *dydt = [f[0], f[1], f[2], released - dose.ka * y[3]];
     }
 
     fn jacobian(&self, t: f64, y: &[f64; 4], j: &mut Matrix<f64>) {
+        let plant = self.plant;
         let x = [y[0], y[1], y[2]];
-        let u = self.dose_model.input_rate(&self.patient.dose, y[3]);
-        let jm = self
+        let u = plant.dose_model.input_rate(&plant.patient.dose, y[3]);
+        let jm = plant
             .patient
-            .jacobian_at(&x, self.patient.circadian.value(t), u);
+            .jacobian_at(&x, plant.patient.circadian.value(t), u);
         for r in 0..4 {
             for c in 0..4 {
                 j[(r, c)] = if r < 3 && c < 3 { jm[r][c] } else { 0.0 };
             }
         }
-        let ka = self.patient.dose.ka;
+        let ka = plant.patient.dose.ka;
         j[(3, 3)] = -ka;
-        if self.dose_model.has_gut() {
+        if plant.dose_model.has_gut() {
             j[(CORTISOL, 3)] =
-                self.patient.dose.kappa * ka * self.patient.input_sensitivity(y[CORTISOL]);
+                plant.patient.dose.kappa * ka * plant.patient.input_sensitivity(y[CORTISOL]);
         }
     }
 }
@@ -186,6 +200,19 @@ impl<'a> Plant<'a> {
         t1_min: f64,
         sample_times: &[f64],
     ) -> Result<(Vec<PlantState>, PlantState)> {
+        self.advance_released(s0, t0_min, t1_min, sample_times, 0.0)
+    }
+
+    /// As [`Plant::advance`], with hydrocortisone released into the depot at the constant
+    /// `release_mg_per_min` [mg/min] throughout (a modified-release formulation or a pump).
+    pub fn advance_released(
+        &self,
+        s0: PlantState,
+        t0_min: f64,
+        t1_min: f64,
+        sample_times: &[f64],
+        release_mg_per_min: f64,
+    ) -> Result<(Vec<PlantState>, PlantState)> {
         crate::cancel::check()?;
         if t1_min <= t0_min {
             return Ok((sample_times.iter().map(|_| s0).collect(), s0));
@@ -198,7 +225,11 @@ impl<'a> Plant<'a> {
             samples: TEvalSolout::new(&eval, t0_min, t1_min),
             steps: 0,
         };
-        let ivp = IVP::ode(self, t0_min, t1_min, y0).solout(output);
+        let driven = Driven {
+            plant: self,
+            release_mg_per_min,
+        };
+        let ivp = IVP::ode(&driven, t0_min, t1_min, y0).solout(output);
         let sol = match o.method {
             Method::Dopri5 => ivp
                 .method(ExplicitRungeKutta::dopri5().rtol(o.rtol).atol(o.atol))
@@ -475,20 +506,38 @@ pub fn simulate(
     t_end_min: f64,
     sample_min: f64,
 ) -> Result<Trajectory> {
-    let grid = sample_grid(t_end_min, sample_min)?;
     let doses = validate_events(doses, t_end_min)?;
+    simulate_input(plant, x0, &DepotInput::doses(doses), t_end_min, sample_min)
+}
+
+/// Simulate `plant` from `x0` at t = 0 to `t_end_min` under `input` (its jumps, and its
+/// release blocks into the depot, each a stop of the integrator), sampled every `sample_min`.
+/// The trajectory's dose column shows `input`'s intakes. Release blocks need a dose model with
+/// a depot (`oral`).
+pub fn simulate_input(
+    plant: &Plant,
+    x0: PlantState,
+    input: &DepotInput,
+    t_end_min: f64,
+    sample_min: f64,
+) -> Result<Trajectory> {
+    let grid = sample_grid(t_end_min, sample_min)?;
+    input.check(t_end_min, plant.dose_model)?;
     let mut out = Trajectory::default();
     let mut state = x0;
     let mut t = 0.0;
     let mut next_sample = 0usize;
-    let mut next_dose = 0usize;
+    let (mut next_jump, mut next_intake) = (0usize, 0usize);
     loop {
         // Take every dose at this instant (they add up), then record samples at this instant.
+        while next_jump < input.jumps.len() && input.jumps[next_jump].t_min <= t {
+            plant.apply_dose(&mut state, input.jumps[next_jump].dose_mg);
+            next_jump += 1;
+        }
         let mut dose_now = 0.0;
-        while next_dose < doses.len() && doses[next_dose].t_min <= t {
-            plant.apply_dose(&mut state, doses[next_dose].dose_mg);
-            dose_now += doses[next_dose].dose_mg;
-            next_dose += 1;
+        while next_intake < input.intakes.len() && input.intakes[next_intake].t_min <= t {
+            dose_now += input.intakes[next_intake].dose_mg;
+            next_intake += 1;
         }
         while next_sample < grid.len() && grid[next_sample] <= t {
             let shown = if grid[next_sample] == t {
@@ -502,18 +551,19 @@ pub fn simulate(
         if next_sample == grid.len() {
             break;
         }
-        // Up to the next dose, the end, or one day on: the solver's step budget is per
-        // integration, so long dose-free stretches go in day-long pieces.
-        let t_next = doses
-            .get(next_dose)
-            .map_or(t_end_min, |d| d.t_min.min(t_end_min))
+        // Up to the next dose or release breakpoint, the end, or one day on: the solver's step
+        // budget is per integration, so long dose-free stretches go in day-long pieces.
+        let t_next = input
+            .next_breakpoint_after(t)
+            .map_or(t_end_min, |b| b.min(t_end_min))
             .min(t + DAY_MIN);
         let inside: Vec<f64> = grid[next_sample..]
             .iter()
             .copied()
             .take_while(|&g| g < t_next)
             .collect();
-        let (states, end) = plant.advance(state, t, t_next, &inside)?;
+        let (states, end) =
+            plant.advance_released(state, t, t_next, &inside, input.release_at(t))?;
         for (g, s) in inside.iter().zip(states) {
             out.push(plant.patient, *g, s, 0.0);
         }
