@@ -247,6 +247,15 @@ impl DepotInput {
         }
     }
 
+    /// This input and `other` together.
+    pub fn merged(mut self, other: DepotInput) -> Self {
+        self.intakes.extend(other.intakes);
+        self.jumps.extend(other.jumps);
+        self.blocks.extend(other.blocks);
+        self.sort();
+        self
+    }
+
     fn sort(&mut self) {
         self.intakes.sort_by(|a, b| a.t_min.total_cmp(&b.t_min));
         self.jumps.sort_by(|a, b| a.t_min.total_cmp(&b.t_min));

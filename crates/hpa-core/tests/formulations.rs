@@ -110,7 +110,10 @@ fn the_standard_pump_program_is_high_at_8_and_low_at_bedtime() {
     // programs were not 18 mg/day in adults): the test holds the shape, the morning level more
     // than twice the bedtime one, and the model's own numbers to 10 %.
     assert!(at_8 > 2.0 * at_23, "08:00 {at_8}, 23:00 {at_23}");
-    assert!((at_8 - 9.4).abs() < 0.94 && (at_23 - 4.1).abs() < 0.41, "{at_8} {at_23}");
+    assert!(
+        (at_8 - 9.4).abs() < 0.94 && (at_23 - 4.1).abs() < 0.41,
+        "{at_8} {at_23}"
+    );
 }
 
 #[test]

@@ -85,6 +85,12 @@ pub enum Field {
     DayCurve,
     /// The assay's lower limit of quantification [nmol/L].
     AssayLoqNmolL,
+    /// The formulation of hydrocortisone (ir, plenadren, efmody, pump).
+    Formulation,
+    /// The pump's program of infusion blocks.
+    Rates,
+    /// The formulations compared.
+    Formulations,
 }
 
 impl From<Setting> for Field {
@@ -187,6 +193,9 @@ impl Field {
             Field::Measure => "measure",
             Field::DayCurve => "day_curve",
             Field::AssayLoqNmolL => "assay_loq_nmol_l",
+            Field::Formulation => "formulation",
+            Field::Rates => "rates",
+            Field::Formulations => "formulations",
         }
     }
 }

@@ -25,6 +25,7 @@ pub mod compare;
 pub mod controller;
 pub mod error;
 pub mod fit;
+pub mod formulation;
 pub mod history;
 pub mod next;
 pub mod numbers;

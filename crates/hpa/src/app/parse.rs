@@ -8,6 +8,7 @@ use hpa_core::control::zone::ClockWindow;
 use hpa_core::control::{ControllerPreset, Quantize};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::dosing::{DoseModel, Regimen, check_dose_mg, parse_clock};
+use hpa_core::formulation::Formulation;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
 use hpa_core::plant::simulate::{Method, PlantState};
@@ -45,6 +46,11 @@ fn parsed<T: std::str::FromStr<Err = HpaError>>(field: Field, text: &str) -> Res
 /// `bolus` or `oral`.
 pub fn dose_model(text: &str) -> Result<DoseModel> {
     parsed(Field::DoseModel, text)
+}
+
+/// `ir`, `plenadren`, `efmody` or `pump`.
+pub fn formulation(text: &str) -> Result<Formulation> {
+    parsed(Field::Formulation, text)
 }
 
 /// `round`, `exact` or `none`.

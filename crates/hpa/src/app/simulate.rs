@@ -2,9 +2,12 @@
 //! state, sampled on a grid.
 
 use hpa_core::dosing::{DoseEvent, DoseModel, Regimen};
+use hpa_core::formulation::{Formulation, PumpProgram};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
-use hpa_core::plant::simulate::{Method, Plant, Trajectory, sample_grid, simulate as integrate};
+use hpa_core::plant::simulate::{
+    Method, Plant, Trajectory, sample_grid, simulate as integrate, simulate_input,
+};
 
 use super::error::{Error, Field, Result, core_detail};
 use super::history::{DayDose, regimen_and_one_off};
@@ -34,6 +37,11 @@ pub struct SimulateRequest {
     /// Output sampling interval [min].
     pub sample_min: f64,
     pub method: Method,
+    /// `None`: the dose model's immediate release. `Some`: the regimen's and one-off doses are
+    /// intakes of this formulation ([`super::formulation`]).
+    pub formulation: Option<Formulation>,
+    /// The pump's program (with the pump formulation only).
+    pub pump: Option<PumpProgram>,
 }
 
 impl SimulateRequest {
@@ -49,6 +57,8 @@ impl SimulateRequest {
             initial: Initial::Equilibrium,
             sample_min: DEFAULT_SAMPLE_MIN,
             method: Method::default(),
+            formulation: None,
+            pump: None,
         }
     }
 }
@@ -79,11 +89,30 @@ pub fn simulate(req: &SimulateRequest, bounds: &Bounds) -> Result<SimulateResult
     )?;
     doses.sort_by(|a, b| a.t_min.total_cmp(&b.t_min));
     let x0 = parse::initial_state(&patient, req.initial).map_err(|e| req.patient.blame(e))?;
-    let dose_model = req.patient.dose_model(req.dose_model);
-    let mut plant = Plant::new(&patient, dose_model);
-    plant.options.method = req.method;
-    let trajectory =
-        integrate(&plant, x0, &doses, t_end, req.sample_min).map_err(|e| req.patient.explain(e))?;
+    let (dose_model, trajectory) = match req.formulation {
+        None => {
+            let dose_model = req.patient.dose_model(req.dose_model);
+            if req.pump.is_some() {
+                return Err(Error::setting(
+                    Field::Rates,
+                    "given without --formulation pump: a program of rates is the pump's",
+                ));
+            }
+            let mut plant = Plant::new(&patient, dose_model);
+            plant.options.method = req.method;
+            let tr = integrate(&plant, x0, &doses, t_end, req.sample_min);
+            (dose_model, tr.map_err(|e| req.patient.explain(e))?)
+        }
+        Some(f) => {
+            let dose_model = super::formulation::dose_model(f, req.dose_model)?;
+            let input = super::formulation::depot_input(f, &doses, req.pump.as_ref(), req.days)?;
+            let depot = super::formulation::depot_patient(&patient, f);
+            let mut plant = Plant::new(&depot, dose_model);
+            plant.options.method = req.method;
+            let tr = simulate_input(&plant, x0, &input, t_end, req.sample_min);
+            (dose_model, tr.map_err(|e| req.patient.explain(e))?)
+        }
+    };
     Ok(SimulateResult {
         cortisol_free_ug_dl: free_cortisol_ug_dl(&patient, &trajectory),
         patient,

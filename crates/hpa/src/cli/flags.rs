@@ -65,6 +65,9 @@ pub fn flag(f: Field) -> &'static str {
         Field::Measure => "--measure",
         Field::DayCurve => "--day-curve",
         Field::AssayLoqNmolL => "--assay-loq-nmol-l",
+        Field::Formulation => "--formulation",
+        Field::Rates => "--rates",
+        Field::Formulations => "--formulations",
     }
 }
 

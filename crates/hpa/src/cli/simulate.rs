@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use hpa_core::dosing::DoseModel;
+use hpa_core::formulation::Formulation;
 use hpa_core::patient::Preset;
 use hpa_core::plant::simulate::Method;
 
@@ -17,6 +18,7 @@ use crate::app::settings::Bounds;
 use crate::app::simulate::{DEFAULT_DAYS, SimulateRequest, SimulateResult, simulate};
 use crate::io::doses::read_doses_file;
 use crate::io::output::{Plan, Staged};
+use crate::io::pump::read_rates_file;
 use crate::io::table::trajectory_csv_with_free;
 use crate::plot::figures::{RunView, doses_of, run_figure};
 use crate::plot::style::Case;
@@ -40,6 +42,16 @@ pub struct Args {
     /// default: oral for the -hc presets, bolus for the paper's.
     #[arg(long, value_name = "bolus|oral", value_parser = clap_parser(parse::dose_model))]
     pub dose_model: Option<DoseModel>,
+    /// The doses' formulation: ir (immediate release, the oral dose model), plenadren (dual
+    /// release, whole 5 and 20 mg tablets), efmody (delayed and sustained release, whole 5, 10
+    /// and 20 mg capsules) or pump (subcutaneous infusion by --rates, the regimen's doses as
+    /// boluses); default: the dose model's immediate release (docs/formulations.md).
+    #[arg(long, value_name = "ir|plenadren|efmody|pump", value_parser = clap_parser(parse::formulation))]
+    pub formulation: Option<Formulation>,
+    /// The pump's daily program: CSV with header `start,end,mg_per_h` (HH:MM, an end of 24:00
+    /// allowed), with --formulation pump.
+    #[arg(long, value_name = "FILE.csv")]
+    pub rates: Option<PathBuf>,
     /// Initial state: `equilibrium` (of the circadian-averaged, untreated model) or CRH,ACTH,cortisol.
     #[arg(
         long,
@@ -72,6 +84,7 @@ impl Args {
         self.patient
             .sources()
             .file(Field::Doses, self.doses.as_deref())
+            .file(Field::Rates, self.rates.as_deref())
     }
 
     /// The request these flags make.
@@ -87,6 +100,11 @@ impl Args {
         req.initial = parse::initial(&self.initial).map_err(err)?;
         req.sample_min = self.sample_min;
         req.method = self.method;
+        req.formulation = self.formulation;
+        if let Some(f) = &self.rates {
+            req.pump =
+                Some(crate::app::formulation::pump_program(read_rates_file(f)?).map_err(err)?);
+        }
         Ok(req)
     }
 }
@@ -136,9 +154,11 @@ fn figure(a: &Args, r: &SimulateResult) -> crate::plot::stack::StackFigure {
         doses: &doses,
     };
     let subtitle = format!(
-        "patient {}, regimen {}, {} days, dose model {} (kappa = {} µg/dL per mg)",
+        "patient {}, regimen {}{}, {} days, dose model {} (kappa = {} µg/dL per mg)",
         r.patient.preset.name(),
         a.regimen,
+        a.formulation
+            .map_or(String::new(), |f| format!(" ({})", f.name())),
         r.days,
         r.dose_model.name(),
         r.patient.dose.kappa
@@ -154,6 +174,9 @@ fn output_plan(a: &Args) -> Plan {
     }
     if let Some(p) = &a.doses {
         plan.input("--doses", p);
+    }
+    if let Some(p) = &a.rates {
+        plan.input("--rates", p);
     }
     if let Some(p) = &a.out {
         plan.output("--out", p);

@@ -10,6 +10,7 @@ pub mod output;
 pub mod params;
 pub mod population;
 pub mod prior;
+pub mod pump;
 pub mod reference;
 pub mod table;
 pub mod trace;
