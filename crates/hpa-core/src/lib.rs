@@ -26,6 +26,7 @@ pub mod dosing;
 pub mod error;
 pub mod fit;
 pub mod formulation;
+pub mod formulation_plan;
 pub mod kinetics;
 pub mod metrics;
 pub mod model;

@@ -201,3 +201,125 @@ fn modified_release_runs_agree_with_a_tight_dop853_solve() {
         assert!(worst < 1e-6, "{f:?}: relative error {worst:e}");
     }
 }
+
+mod plans {
+    use super::*;
+    use hpa_core::control::clinical::objective::ClinicalWeights;
+    use hpa_core::control::clinical::stops::DayRules;
+    use hpa_core::control::reference::Reference;
+    use hpa_core::control::zone::{ClockWindow, Zone};
+    use hpa_core::formulation::strengths;
+    use hpa_core::formulation_plan::{PlanSetup, plan_cost, plan_formulation, plan_trajectory};
+
+    fn healthy() -> Zone {
+        // Debono 2009 in outline: 15.5 µg/dL at 08:30, 1.8 at 00:20.
+        let table = vec![
+            (20.0, 1.8),
+            (240.0, 3.0),
+            (510.0, 15.5),
+            (900.0, 7.0),
+            (1320.0, 3.0),
+        ];
+        Zone::new(Reference::Table(table), ClockWindow::WAKING)
+    }
+
+    #[test]
+    fn each_formulation_plans_within_its_rules_and_no_rival_beats_it_on_the_full_model() {
+        let patient = Patient::preset(Preset::PrimaryHc);
+        let zone = healthy();
+        let setup = PlanSetup {
+            patient: &patient,
+            x0: PlantState::new(equilibrium(&patient).unwrap().state),
+            zone: &zone,
+            weights: ClinicalWeights::default(),
+            rules: DayRules::guideline(),
+            options: SimOptions {
+                rtol: 1e-6,
+                atol: 1e-9,
+                ..SimOptions::default()
+            },
+        };
+        for f in Formulation::ALL {
+            let plan = plan_formulation(&setup, f).unwrap();
+            assert!(
+                (15.0..=25.0 + 1e-9).contains(&plan.daily_mg),
+                "{f:?} {}",
+                plan.daily_mg
+            );
+            match f {
+                Formulation::Plenadren => {
+                    assert_eq!(plan.intakes.len(), 1);
+                    assert_eq!(plan.intakes[0].0, 420.0);
+                }
+                Formulation::Efmody => {
+                    let times: Vec<f64> = plan.intakes.iter().map(|i| i.0).collect();
+                    assert_eq!(times, [420.0, 1380.0]);
+                    assert!(plan.intakes.iter().all(|i| i.1 > 0.0));
+                }
+                Formulation::Pump => {
+                    for b in &plan.pump.as_ref().unwrap().blocks {
+                        let n = b.rate_mg_per_h / strengths::PUMP_RATE_STEP_MG_PER_H;
+                        assert!((n - n.round()).abs() < 1e-9, "{b:?}");
+                    }
+                    // No worse on the full model than the standard program it starts from.
+                    let mut standard = plan.clone();
+                    standard.pump = Some(hpa_core::formulation::PumpProgram::standard());
+                    assert!(plan.cost <= plan_cost(&setup, &standard).unwrap());
+                }
+                Formulation::Ir => assert!(plan.intakes.len() >= 2),
+            }
+            for (_, mg) in &plan.intakes {
+                let n = mg / f.dose_step_mg();
+                assert!((n - n.round()).abs() < 1e-9, "{f:?} {mg}");
+            }
+            assert!((plan_cost(&setup, &plan).unwrap() - plan.cost).abs() < 1e-12);
+            let tr = plan_trajectory(&setup, &plan).unwrap();
+            assert_eq!(tr.t_min.len(), 3 * 1440 + 1);
+        }
+        // Every whole-unit rival of the modified-release plans, simulated on the full model,
+        // costs no less than the plan (the screening by superposition missed none).
+        for (f, rivals) in [
+            (
+                Formulation::Plenadren,
+                vec![
+                    vec![(420.0, 15.0)],
+                    vec![(420.0, 20.0)],
+                    vec![(420.0, 25.0)],
+                ],
+            ),
+            (
+                Formulation::Efmody,
+                [
+                    (5.0, 10.0),
+                    (5.0, 15.0),
+                    (5.0, 20.0),
+                    (10.0, 5.0),
+                    (10.0, 10.0),
+                    (10.0, 15.0),
+                    (15.0, 5.0),
+                    (15.0, 10.0),
+                    (20.0, 5.0),
+                ]
+                .iter()
+                .map(|&(a, b)| vec![(420.0, a), (1380.0, b)])
+                .collect(),
+            ),
+        ] {
+            let plan = plan_formulation(&setup, f).unwrap();
+            for intakes in rivals {
+                let mut rival = plan.clone();
+                rival.intakes = intakes;
+                rival.daily_mg = rival.intakes.iter().map(|i| i.1).sum();
+                let j = plan_cost(&setup, &rival).unwrap();
+                assert!(
+                    plan.cost <= j + 1e-12,
+                    "{f:?}: {:?} {} beats {:?} {}",
+                    rival.intakes,
+                    j,
+                    plan.intakes,
+                    plan.cost
+                );
+            }
+        }
+    }
+}
