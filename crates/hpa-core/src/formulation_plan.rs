@@ -99,7 +99,14 @@ impl FormulationPlan {
     }
 }
 
-/// Slot clock times (or blocks) and the unit of a formulation's plan.
+/// `rate_mg_per_h` on the pump's resolution, as the nearest double to its decimal (2.3, not
+/// 23 × 0.1).
+fn on_resolution(rate_mg_per_h: f64) -> f64 {
+    let per_mg_h = (1.0 / strengths::PUMP_RATE_STEP_MG_PER_H).round();
+    (rate_mg_per_h * per_mg_h).round() / per_mg_h
+}
+
+/// Slots of a formulation's plan: its usual times, or the pump's blocks.
 fn slot_count(f: Formulation) -> usize {
     match f {
         Formulation::Pump => PUMP_BLOCKS_MIN.len(),
@@ -117,8 +124,7 @@ fn plan_of(f: Formulation, v: &[f64]) -> FormulationPlan {
                 .map(|(&(start_min, end_min), &rate)| PumpBlock {
                     start_min,
                     end_min,
-                    rate_mg_per_h: (rate / strengths::PUMP_RATE_STEP_MG_PER_H).round()
-                        * strengths::PUMP_RATE_STEP_MG_PER_H,
+                    rate_mg_per_h: on_resolution(rate),
                 })
                 .collect();
             (
@@ -292,7 +298,7 @@ impl<'s, 'a> Problem<'s, 'a> {
             for k in 0..v.len() {
                 for d in [step, -step, 5.0 * step, -5.0 * step] {
                     let mut c = v.clone();
-                    c[k] = ((c[k] + d) / step).round() * step;
+                    c[k] = on_resolution(c[k] + d);
                     if !allowed(self.formulation, &c, &self.setup.rules) {
                         continue;
                     }

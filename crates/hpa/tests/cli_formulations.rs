@@ -127,3 +127,55 @@ fn split_modified_release_doses_and_a_bolus_dose_model_are_refused() {
         assert!(o.stdout.is_empty());
     }
 }
+
+#[test]
+fn compare_plans_every_formulation_into_one_table_and_one_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let (table, fig) = (dir.path().join("t.csv"), dir.path().join("f.svg"));
+    let o = hpa(&[
+        "compare",
+        "--patient",
+        "primary-hc",
+        "--formulations",
+        "ir,plenadren,efmody,pump",
+        "--out",
+        table.to_str().unwrap(),
+        "--plot",
+        fig.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = csv_rows(&std::fs::read_to_string(&table).unwrap());
+    assert_eq!(
+        header[..4],
+        ["formulation", "plan", "daily_mg", "intakes_per_day"]
+    );
+    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(names, ["ir", "plenadren", "efmody", "pump"]);
+    // Plenadren once on waking; the pump's rates on its 0.1 mg/h resolution, no intakes.
+    assert_eq!(rows[1][3], "1");
+    assert!(rows[1][1].starts_with("07:00="), "{}", rows[1][1]);
+    assert_eq!(rows[3][3], "0");
+    for block in rows[3][1].split(';') {
+        let rate = block.split('@').nth(1).unwrap();
+        assert!(rate.len() <= 4, "{block}");
+    }
+    let svg = std::fs::read_to_string(&fig).unwrap();
+    assert!(svg.contains("plenadren") && svg.contains("healthy band"));
+    // A formulation named twice is refused and nothing is written.
+    let out = dir.path().join("twice.csv");
+    let o = hpa(&[
+        "compare",
+        "--patient",
+        "primary-hc",
+        "--formulations",
+        "ir,ir",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("named twice"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
+}

@@ -26,6 +26,7 @@ pub mod controller;
 pub mod error;
 pub mod fit;
 pub mod formulation;
+pub mod formulations;
 pub mod history;
 pub mod next;
 pub mod numbers;

@@ -5,26 +5,53 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use hpa_core::dosing::DoseModel;
+use hpa_core::control::zone::LOW_UG_DL;
+use hpa_core::dosing::{DoseModel, format_clock};
+use hpa_core::formulation::Formulation;
+use hpa_core::formulation_plan::FormulationPlan;
+use hpa_core::model::circadian::DAY_MIN;
+use hpa_core::num;
 
 use super::controller_args::{reference_arg, reference_file};
 use super::flags::{Sources, clap_parser, cli_error, whole};
 use super::patient_args::PatientArgs;
 use crate::app::compare::{CompareRequest, NamedRegimen, compare};
+use crate::app::formulations::{FormulationsRequest, FormulationsResult, compare_formulations};
 use crate::app::settings::Bounds;
 use crate::app::simulate::DEFAULT_DAYS;
 use crate::app::start::Start;
 use crate::app::{Field, parse};
 use crate::io::measurements::read_measurements_file;
 use crate::io::output::{Plan, Staged};
+use crate::plot::figures::formulations_figure;
+use crate::plot::{Format, render};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
     /// A candidate daily regimen: hc20, hc25 or HH:MM=mg,… (repeatable, in output order).
-    #[arg(long = "regimen", required = true, value_name = "SPEC")]
+    #[arg(
+        long = "regimen",
+        required_unless_present = "formulations",
+        value_name = "SPEC"
+    )]
     pub regimens: Vec<String>,
+    /// Instead of regimens: plan each formulation (ir, plenadren, efmody, pump; comma-separated)
+    /// for the patient under the clinical objective and its own rules, and write one CSV table
+    /// (docs/formulations.md); the goal defaults to the healthy profile.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LIST",
+        value_parser = clap_parser(parse::formulation),
+        conflicts_with_all = ["regimens", "dose_model", "start_regimen", "measurements"]
+    )]
+    pub formulations: Vec<Formulation>,
+    /// With --formulations: draw the last planned day of every plan over the zone; the format
+    /// follows the extension (.svg or .png).
+    #[arg(long, value_name = "FILE.{svg,png}", requires = "formulations")]
+    pub plot: Option<PathBuf>,
     /// Days to run (1–730); metrics from day 2.
     #[arg(long, default_value_t = DEFAULT_DAYS, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
@@ -36,14 +63,9 @@ pub struct Args {
     #[arg(long, value_name = "SPEC")]
     pub start_regimen: Option<String>,
     /// The goal the metrics are computed against: a level in µg/dL, `sin`, `healthy` or a CSV
-    /// file `t_min,cortisol`.
-    #[arg(
-        long,
-        default_value = "10",
-        value_name = "R",
-        allow_negative_numbers = true
-    )]
-    pub reference: String,
+    /// file `t_min,cortisol` (default 10; with --formulations, healthy).
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub reference: Option<String>,
     /// Cortisol measured: CSV `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l`
     /// (`cortisol_free_nmol_l`, `cortisol_saliva_nmol_l`: as the total at which they read),
     /// compared with each candidate's prediction.
@@ -59,7 +81,23 @@ impl Args {
         self.patient
             .sources()
             .file(Field::Measurements, self.measurements.as_deref())
-            .file(Field::Reference, reference_file(&self.reference))
+            .file(Field::Reference, reference_file(self.reference_text()))
+    }
+
+    /// The goal as given, or the default of the mode (10 µg/dL; healthy with formulations).
+    fn reference_text(&self) -> &str {
+        match (&self.reference, self.formulations.is_empty()) {
+            (Some(r), _) => r,
+            (None, true) => "10",
+            (None, false) => "healthy",
+        }
+    }
+
+    /// The formulations request these flags make.
+    pub fn formulations_request(&self) -> Result<FormulationsRequest> {
+        let mut req = FormulationsRequest::new(self.patient.spec()?, self.formulations.clone());
+        req.reference = reference_arg(self.reference_text())?;
+        Ok(req)
     }
 
     /// The request these flags make (reading the measurement and reference files).
@@ -78,7 +116,7 @@ impl Args {
             req.start =
                 Start::Regimen(parse::regimen_of(Field::StartRegimen, s).map_err(cli_error)?);
         }
-        req.reference = reference_arg(&self.reference)?;
+        req.reference = reference_arg(self.reference_text())?;
         if let Some(f) = &self.measurements {
             req.measurements = read_measurements_file(f, crate::app::compare::MAX_DAYS)?;
         }
@@ -88,6 +126,9 @@ impl Args {
 
 pub fn run(a: Args) -> Result<()> {
     output_plan(&a).check(None)?;
+    if !a.formulations.is_empty() {
+        return run_formulations(&a);
+    }
     let req = a.request()?;
     let r = compare(&req, &Bounds::default()).map_err(|e| a.sources().error(e))?;
     let text = serde_json::to_string_pretty(&r.record(&req))? + "\n";
@@ -105,11 +146,88 @@ fn output_plan(a: &Args) -> Plan {
     if let Some(p) = &a.measurements {
         plan.input("--measurements", p);
     }
-    if let Some(p) = reference_file(&a.reference) {
+    if let Some(p) = &a.plot {
+        plan.output("--plot", p);
+    }
+    if let Some(p) = reference_file(a.reference_text()) {
         plan.input("--reference", p);
     }
     if let Some(p) = &a.out {
         plan.output("--out", p);
     }
     plan
+}
+
+/// `--formulations`: plan each, write the table and the figure (rendered before anything is
+/// written, so a failure writes nothing).
+fn run_formulations(a: &Args) -> Result<()> {
+    if let Some(p) = &a.plot {
+        Format::from_path(p)?;
+    }
+    let req = a.formulations_request()?;
+    let r = compare_formulations(&req).map_err(|e| a.sources().error(e))?;
+    let mut staged = Staged::new();
+    let table = formulations_csv(&r);
+    staged.add(a.out.as_deref().unwrap_or(Path::new("-")), table.as_bytes())?;
+    if let Some(path) = &a.plot {
+        let subtitle = format!(
+            "patient {}, goal {}; the plan's third day from the untreated state",
+            r.patient.preset.name(),
+            r.goal.description
+        );
+        let fig = formulations_figure(Some(subtitle), &r);
+        staged.add(path, &render(&fig.into(), Format::from_path(path)?)?)?;
+    }
+    staged.commit()
+}
+
+/// The table: one row a formulation, with its plan, daily dose, intakes and clinical measures.
+fn formulations_csv(r: &FormulationsResult) -> String {
+    let mut out = String::from(
+        "formulation,plan,daily_mg,intakes_per_day,waking_time_below_3,time_below_zone,\
+         time_above_zone,min_waking_cortisol_ug_dl,cortisol_0700_ug_dl,below_3_at_0700,cost\n",
+    );
+    for row in &r.rows {
+        let c = &row.clinical;
+        out.push_str(&format!(
+            "{},{},{},{},{:.4},{:.4},{:.4},{:.3},{:.3},{},{:.5}\n",
+            row.plan.formulation.name(),
+            plan_text(&row.plan),
+            num(row.plan.daily_mg),
+            row.plan.intakes_per_day(),
+            c.waking_time_below_3,
+            c.time_below_zone,
+            c.time_above_zone,
+            c.min_waking_cortisol_ug_dl,
+            row.cortisol_0700_ug_dl,
+            row.cortisol_0700_ug_dl < LOW_UG_DL,
+            row.plan.cost
+        ));
+    }
+    out
+}
+
+/// A plan as text: `07:00=20;…` for intakes, `00:00-02:00@0.2;…` (mg/h) for the pump.
+fn plan_text(plan: &FormulationPlan) -> String {
+    let mut parts: Vec<String> = plan
+        .intakes
+        .iter()
+        .filter(|i| i.1 > 0.0)
+        .map(|&(t, mg)| format!("{}={}", format_clock(t), num(mg)))
+        .collect();
+    if let Some(p) = &plan.pump {
+        parts.extend(p.blocks.iter().map(|b| {
+            let end = if b.end_min >= DAY_MIN {
+                "24:00".to_string()
+            } else {
+                format_clock(b.end_min)
+            };
+            format!(
+                "{}-{end}@{}",
+                format_clock(b.start_min),
+                num(b.rate_mg_per_h)
+            )
+        }));
+    }
+    parts.join(";")
 }

@@ -369,3 +369,61 @@ pub fn add_cortisol_band(fig: &mut StackFigure, t_min: &[f64], lo: &[f64], hi: &
         });
     }
 }
+
+/// The colour of each formulation's curve (Okabe–Ito, as the cases').
+fn formulation_color(f: hpa_core::formulation::Formulation) -> plotters::style::RGBColor {
+    use hpa_core::formulation::Formulation;
+    use plotters::style::RGBColor;
+    match f {
+        Formulation::Ir => RGBColor(0, 114, 178),
+        Formulation::Plenadren => RGBColor(230, 159, 0),
+        Formulation::Efmody => RGBColor(0, 158, 115),
+        Formulation::Pump => RGBColor(204, 121, 167),
+    }
+}
+
+/// The last planned day of each formulation's plan over the clock, over the zone (the healthy
+/// band by default), one panel.
+pub fn formulations_figure(
+    subtitle: Option<String>,
+    r: &crate::app::formulations::FormulationsResult,
+) -> StackFigure {
+    use hpa_core::formulation_plan::PLAN_DAYS;
+    let mut fig = StackFigure::new(
+        "hpa compare: a clinical plan within each formulation",
+        TimeAxis::ClockHours,
+        0.0,
+        DAY_MIN,
+    );
+    fig.subtitle = subtitle;
+    let mut p = Panel::new("Cortisol on the last planned day", "cortisol [µg/dL]", 420);
+    let t0 = f64::from(PLAN_DAYS - 1) * DAY_MIN;
+    let t: Vec<f64> = (0..=DAY_MIN as usize).map(|m| m as f64).collect();
+    let bounds: Vec<(f64, f64)> = t.iter().map(|&m| r.zone.bounds(m)).collect();
+    p.bands.push(super::stack::Band {
+        label: "zone (healthy band)".into(),
+        color: super::style::RANGE_FILL,
+        t_min: t.clone(),
+        lo: bounds.iter().map(|b| b.0).collect(),
+        hi: bounds.iter().map(|b| b.1).collect(),
+    });
+    for row in &r.rows {
+        let y: Vec<f64> = t
+            .iter()
+            .map(|&m| row.trajectory.cortisol_at(t0 + m))
+            .collect();
+        let label = format!(
+            "{} ({} mg/day)",
+            row.plan.formulation.name(),
+            hpa_core::num(row.plan.daily_mg)
+        );
+        p.lines.push(Line::new(
+            label,
+            formulation_color(row.plan.formulation),
+            t.clone(),
+            y,
+        ));
+    }
+    fig.panels.push(p);
+    fig
+}

@@ -1,0 +1,128 @@
+//! The formulations workflow: one patient's clinical plan within each formulation
+//! ([`hpa_core::formulation_plan`]), run on the patient's own model from the untreated
+//! equilibrium, with the clinical measures of the plan's last day against the zone around the
+//! goal (the healthy profile by default).
+
+use hpa_core::control::clinical::objective::ClinicalWeights;
+use hpa_core::control::clinical::stops::DayRules;
+use hpa_core::control::zone::{ClockWindow, Zone};
+use hpa_core::formulation::Formulation;
+use hpa_core::formulation_plan::{
+    FormulationPlan, PLAN_DAYS, PlanSetup, last_day_cortisol_at, plan_formulation, plan_trajectory,
+};
+use hpa_core::metrics::{ClinicalMetrics, clinical_metrics};
+use hpa_core::patient::Patient;
+use hpa_core::plant::simulate::{SimOptions, Trajectory};
+
+use super::error::{Error, Field, Result};
+use super::parse::{self, Initial};
+use super::patient::PatientSpec;
+use super::reference::{Goal, ReferenceSpec};
+
+/// Integration of the planning runs: relative 1e-6 (the plans' costs to about 1e-5).
+pub const PLAN_OPTIONS: SimOptions = SimOptions {
+    method: hpa_core::plant::simulate::Method::Dopri5,
+    rtol: 1e-6,
+    atol: 1e-9,
+};
+
+/// What to plan and compare.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FormulationsRequest {
+    pub patient: PatientSpec,
+    /// In output order, each once.
+    pub formulations: Vec<Formulation>,
+    /// The goal of the zone (default: the healthy profile).
+    pub reference: ReferenceSpec,
+    /// Waking hours of the clinical measures (09:00–20:00).
+    pub waking: ClockWindow,
+    /// Daily totals, hours and doses a plan must meet (the guideline's).
+    pub rules: DayRules,
+}
+
+impl FormulationsRequest {
+    /// `formulations` for `patient` against the healthy profile under the guideline's rules.
+    pub fn new(patient: PatientSpec, formulations: Vec<Formulation>) -> Self {
+        FormulationsRequest {
+            patient,
+            formulations,
+            reference: ReferenceSpec::Healthy,
+            waking: ClockWindow::WAKING,
+            rules: DayRules::guideline(),
+        }
+    }
+}
+
+/// One formulation's plan and its run.
+#[derive(Debug, Clone)]
+pub struct FormulationRow {
+    pub plan: FormulationPlan,
+    /// [`PLAN_DAYS`] days at 1-min samples.
+    pub trajectory: Trajectory,
+    /// From day 2 on.
+    pub clinical: ClinicalMetrics,
+    /// Cortisol at 07:00 of the last day, before that day's waking dose acts [µg/dL].
+    pub cortisol_0700_ug_dl: f64,
+}
+
+/// The plans side by side.
+#[derive(Debug, Clone)]
+pub struct FormulationsResult {
+    pub patient: Patient,
+    pub goal: Goal,
+    pub zone: Zone,
+    pub rows: Vec<FormulationRow>,
+}
+
+/// Plan every formulation of `req`.
+pub fn compare_formulations(req: &FormulationsRequest) -> Result<FormulationsResult> {
+    if req.formulations.is_empty() {
+        return Err(Error::setting(
+            Field::Formulations,
+            "none given: expected one or more of ir, plenadren, efmody, pump",
+        ));
+    }
+    if let Some((i, f)) = req
+        .formulations
+        .iter()
+        .enumerate()
+        .find(|(i, f)| req.formulations[..*i].contains(f))
+    {
+        return Err(Error::entry(
+            Field::Formulations,
+            i,
+            None,
+            format!("{} is named twice", f.name()),
+        ));
+    }
+    let patient = req.patient.build()?;
+    let (reference, goal) = req.reference.build()?;
+    let zone = Zone::new(reference, req.waking);
+    let x0 =
+        parse::initial_state(&patient, Initial::Equilibrium).map_err(|e| req.patient.blame(e))?;
+    let setup = PlanSetup {
+        patient: &patient,
+        x0,
+        zone: &zone,
+        weights: ClinicalWeights::default(),
+        rules: req.rules,
+        options: PLAN_OPTIONS,
+    };
+    let mut rows = Vec::with_capacity(req.formulations.len());
+    for &f in &req.formulations {
+        let plan = plan_formulation(&setup, f).map_err(|e| req.patient.explain(e))?;
+        let trajectory = plan_trajectory(&setup, &plan).map_err(|e| req.patient.explain(e))?;
+        rows.push(FormulationRow {
+            clinical: clinical_metrics(&trajectory, &zone, PLAN_DAYS),
+            cortisol_0700_ug_dl: last_day_cortisol_at(&trajectory, 420.0),
+            plan,
+            trajectory,
+        });
+    }
+    Ok(FormulationsResult {
+        patient,
+        goal,
+        zone,
+        rows,
+    })
+}
