@@ -212,15 +212,7 @@ mod plans {
     use hpa_core::formulation_plan::{PlanSetup, plan_cost, plan_formulation, plan_trajectory};
 
     fn healthy() -> Zone {
-        // Debono 2009 in outline: 15.5 µg/dL at 08:30, 1.8 at 00:20.
-        let table = vec![
-            (20.0, 1.8),
-            (240.0, 3.0),
-            (510.0, 15.5),
-            (900.0, 7.0),
-            (1320.0, 3.0),
-        ];
-        Zone::new(Reference::Table(table), ClockWindow::WAKING)
+        Zone::new(Reference::healthy(), ClockWindow::WAKING)
     }
 
     #[test]

@@ -179,3 +179,53 @@ fn compare_plans_every_formulation_into_one_table_and_one_figure() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn mpc_plans_within_a_formulation_under_its_rules() {
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary-hc",
+        "--reference",
+        "healthy",
+        "--formulation",
+        "efmody",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, rows) = csv_rows(&String::from_utf8(o.stdout).unwrap());
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0][0], "efmody");
+    // At bedtime and on waking, whole capsules (multiples of 5 mg).
+    let intakes: Vec<(&str, f64)> = rows[0][1]
+        .split(';')
+        .map(|i| {
+            let (t, mg) = i.split_once('=').unwrap();
+            (t, mg.parse().unwrap())
+        })
+        .collect();
+    assert_eq!(
+        intakes.iter().map(|i| i.0).collect::<Vec<_>>(),
+        ["07:00", "23:00"]
+    );
+    assert!(
+        intakes
+            .iter()
+            .all(|i| i.1 > 0.0 && (i.1 / 5.0).fract() == 0.0)
+    );
+    let o = hpa(&[
+        "mpc",
+        "--patient",
+        "primary-hc",
+        "--reference",
+        "healthy",
+        "--formulation",
+        "pump",
+        "--seed",
+        "3",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--seed"),
+        "{}",
+        stderr(&o)
+    );
+}

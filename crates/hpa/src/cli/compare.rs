@@ -5,18 +5,14 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use hpa_core::control::zone::LOW_UG_DL;
-use hpa_core::dosing::{DoseModel, format_clock};
+use hpa_core::dosing::DoseModel;
 use hpa_core::formulation::Formulation;
-use hpa_core::formulation_plan::FormulationPlan;
-use hpa_core::model::circadian::DAY_MIN;
-use hpa_core::num;
 
 use super::controller_args::{reference_arg, reference_file};
 use super::flags::{Sources, clap_parser, cli_error, whole};
 use super::patient_args::PatientArgs;
 use crate::app::compare::{CompareRequest, NamedRegimen, compare};
-use crate::app::formulations::{FormulationsRequest, FormulationsResult, compare_formulations};
+use crate::app::formulations::{FormulationsRequest, compare_formulations};
 use crate::app::settings::Bounds;
 use crate::app::simulate::DEFAULT_DAYS;
 use crate::app::start::Start;
@@ -167,7 +163,7 @@ fn run_formulations(a: &Args) -> Result<()> {
     let req = a.formulations_request()?;
     let r = compare_formulations(&req).map_err(|e| a.sources().error(e))?;
     let mut staged = Staged::new();
-    let table = formulations_csv(&r);
+    let table = crate::io::table::formulations_csv(&r);
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), table.as_bytes())?;
     if let Some(path) = &a.plot {
         let subtitle = format!(
@@ -179,55 +175,4 @@ fn run_formulations(a: &Args) -> Result<()> {
         staged.add(path, &render(&fig.into(), Format::from_path(path)?)?)?;
     }
     staged.commit()
-}
-
-/// The table: one row a formulation, with its plan, daily dose, intakes and clinical measures.
-fn formulations_csv(r: &FormulationsResult) -> String {
-    let mut out = String::from(
-        "formulation,plan,daily_mg,intakes_per_day,waking_time_below_3,time_below_zone,\
-         time_above_zone,min_waking_cortisol_ug_dl,cortisol_0700_ug_dl,below_3_at_0700,cost\n",
-    );
-    for row in &r.rows {
-        let c = &row.clinical;
-        out.push_str(&format!(
-            "{},{},{},{},{:.4},{:.4},{:.4},{:.3},{:.3},{},{:.5}\n",
-            row.plan.formulation.name(),
-            plan_text(&row.plan),
-            num(row.plan.daily_mg),
-            row.plan.intakes_per_day(),
-            c.waking_time_below_3,
-            c.time_below_zone,
-            c.time_above_zone,
-            c.min_waking_cortisol_ug_dl,
-            row.cortisol_0700_ug_dl,
-            row.cortisol_0700_ug_dl < LOW_UG_DL,
-            row.plan.cost
-        ));
-    }
-    out
-}
-
-/// A plan as text: `07:00=20;…` for intakes, `00:00-02:00@0.2;…` (mg/h) for the pump.
-fn plan_text(plan: &FormulationPlan) -> String {
-    let mut parts: Vec<String> = plan
-        .intakes
-        .iter()
-        .filter(|i| i.1 > 0.0)
-        .map(|&(t, mg)| format!("{}={}", format_clock(t), num(mg)))
-        .collect();
-    if let Some(p) = &plan.pump {
-        parts.extend(p.blocks.iter().map(|b| {
-            let end = if b.end_min >= DAY_MIN {
-                "24:00".to_string()
-            } else {
-                format_clock(b.end_min)
-            };
-            format!(
-                "{}-{end}@{}",
-                format_clock(b.start_min),
-                num(b.rate_mg_per_h)
-            )
-        }));
-    }
-    parts.join(";")
 }

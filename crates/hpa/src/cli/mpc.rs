@@ -7,10 +7,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use hpa_core::formulation::Formulation;
 
 use super::controller_args::{ControllerArgs, clocks};
 use super::flags::{Sources, clap_parser, whole};
 use super::patient_args::PatientArgs;
+use crate::app::formulations::{FormulationsRequest, compare_formulations};
 use crate::app::plan::{DEFAULT_DAYS, PlanRequest, PlanResult, plan};
 use crate::app::settings::{Bounds, ScenarioInput};
 use crate::app::start::Start;
@@ -58,6 +60,18 @@ pub struct Args {
     /// follows the extension (.svg or .png).
     #[arg(long, value_name = "FILE.{svg,png}")]
     pub plot: Option<PathBuf>,
+    /// Plan within a formulation instead of running the closed loop: the daily plan of least
+    /// clinical cost under the formulation's own rules (plenadren once on waking, efmody at
+    /// bedtime and on waking, whole units; the pump's block rates at 0.1 mg/h) against the
+    /// zone around --reference; prints its row (plan, daily dose, clinical measures) as CSV,
+    /// or writes DIR/plan.csv with --out (docs/formulations.md).
+    #[arg(
+        long,
+        value_name = "ir|plenadren|efmody|pump",
+        value_parser = clap_parser(parse::formulation),
+        conflicts_with_all = ["posterior", "start_regimen", "measure_times", "noise_sd", "seed", "max_low_risk"]
+    )]
+    pub formulation: Option<Formulation>,
 }
 
 /// `--start-regimen SPEC` as a start.
@@ -141,6 +155,9 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.plot {
         crate::plot::Format::from_path(p)?;
     }
+    if let Some(f) = a.formulation {
+        return run_formulation(&a, f, out);
+    }
     let req = a.request()?;
     let r = plan(&req, &Bounds::default()).map_err(|e| a.sources().error(e))?;
     // The figure is rendered before anything is written, so a failure leaves no output folder.
@@ -221,4 +238,45 @@ fn figure(a: &Args, r: &PlanResult, path: &Path) -> Result<Vec<u8>> {
         );
     }
     crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)
+}
+
+/// `--formulation`: the formulation's clinical plan, its row as CSV (and the figure).
+fn run_formulation(a: &Args, f: Formulation, out: Option<&Path>) -> Result<()> {
+    let mut req = FormulationsRequest::new(a.patient.spec()?, vec![f]);
+    req.reference = super::controller_args::reference_arg(&a.controller.reference)?;
+    let r = compare_formulations(&req).map_err(|e| a.sources().error(e))?;
+    let figure = match &a.plot {
+        Some(path) => {
+            let fig = crate::plot::figures::formulations_figure(None, &r);
+            Some((
+                path,
+                crate::plot::render(&fig.into(), crate::plot::Format::from_path(path)?)?,
+            ))
+        }
+        None => None,
+    };
+    let table = crate::io::table::formulations_csv(&r);
+    let mut staged = Staged::new();
+    let created = match out {
+        Some(dir) => {
+            let created = create_folder(dir).with_context(|| format!("--out {}", dir.display()))?;
+            staged.add(&dir.join("plan.csv"), table.as_bytes())?;
+            Some(created)
+        }
+        None => {
+            staged.add(Path::new("-"), table.as_bytes())?;
+            None
+        }
+    };
+    if let Some((path, bytes)) = figure {
+        staged.add(path, &bytes)?;
+    }
+    let written = staged.commit();
+    if let Some(c) = &created {
+        match &written {
+            Ok(()) => keep_created(c),
+            Err(_) => remove_created(c),
+        }
+    }
+    written
 }

@@ -130,6 +130,64 @@ pub fn band_csv(ev: &PosteriorEvaluation) -> String {
     s
 }
 
+/// The formulations table: one row a formulation, with its plan, daily dose, intakes and
+/// clinical measures.
+pub fn formulations_csv(r: &crate::app::formulations::FormulationsResult) -> String {
+    let mut out = String::from(
+        "formulation,plan,daily_mg,intakes_per_day,waking_time_below_3,time_below_zone,\
+         time_above_zone,min_waking_cortisol_ug_dl,cortisol_0700_ug_dl,below_3_at_0700,cost\n",
+    );
+    for row in &r.rows {
+        let c = &row.clinical;
+        out.push_str(&format!(
+            "{},{},{},{},{:.4},{:.4},{:.4},{:.3},{:.3},{},{:.5}\n",
+            row.plan.formulation.name(),
+            plan_text(&row.plan),
+            hpa_core::num(row.plan.daily_mg),
+            row.plan.intakes_per_day(),
+            c.waking_time_below_3,
+            c.time_below_zone,
+            c.time_above_zone,
+            c.min_waking_cortisol_ug_dl,
+            row.cortisol_0700_ug_dl,
+            row.cortisol_0700_ug_dl < hpa_core::control::zone::LOW_UG_DL,
+            row.plan.cost
+        ));
+    }
+    out
+}
+
+/// A plan as text: `07:00=20;…` for intakes, `00:00-02:00@0.2;…` (mg/h) for the pump.
+fn plan_text(plan: &hpa_core::formulation_plan::FormulationPlan) -> String {
+    let mut parts: Vec<String> = plan
+        .intakes
+        .iter()
+        .filter(|i| i.1 > 0.0)
+        .map(|&(t, mg)| {
+            format!(
+                "{}={}",
+                hpa_core::dosing::format_clock(t),
+                hpa_core::num(mg)
+            )
+        })
+        .collect();
+    if let Some(p) = &plan.pump {
+        parts.extend(p.blocks.iter().map(|b| {
+            let end = if b.end_min >= hpa_core::model::circadian::DAY_MIN {
+                "24:00".to_string()
+            } else {
+                hpa_core::dosing::format_clock(b.end_min)
+            };
+            format!(
+                "{}-{end}@{}",
+                hpa_core::dosing::format_clock(b.start_min),
+                hpa_core::num(b.rate_mg_per_h)
+            )
+        }));
+    }
+    parts.join(";")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
