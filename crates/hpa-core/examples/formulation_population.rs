@@ -4,8 +4,6 @@
 //!
 //!     cargo run --release -p hpa-core --example formulation_population [N] [SEED]
 
-use hpa_core::control::clinical::objective::ClinicalWeights;
-use hpa_core::control::clinical::stops::DayRules;
 use hpa_core::control::reference::Reference;
 use hpa_core::control::zone::{ClockWindow, LOW_UG_DL, Zone};
 use hpa_core::design::equilibrium::equilibrium;
@@ -14,7 +12,7 @@ use hpa_core::formulation::Formulation;
 use hpa_core::formulation_plan::{
     PlanSetup, last_day_cortisol_at, plan_formulation, plan_trajectory,
 };
-use hpa_core::plant::simulate::{PlantState, SimOptions};
+use hpa_core::plant::simulate::PlantState;
 use hpa_core::population::Population;
 
 /// Per formulation: (patients below 3 µg/dL at 07:00, planned, failed, daily mg summed).
@@ -27,18 +25,7 @@ fn tally(pop: &Population, zone: &Zone, seed: u64, ids: impl Iterator<Item = u64
             continue;
         };
         let Ok(eq) = equilibrium(&p) else { continue };
-        let setup = PlanSetup {
-            patient: &p,
-            x0: PlantState::new(eq.state),
-            zone,
-            weights: ClinicalWeights::default(),
-            rules: DayRules::guideline(),
-            options: SimOptions {
-                rtol: 1e-6,
-                atol: 1e-9,
-                ..SimOptions::default()
-            },
-        };
+        let setup = PlanSetup::guideline(&p, PlantState::new(eq.state), zone);
         for (k, f) in Formulation::ALL.into_iter().enumerate() {
             let run = plan_formulation(&setup, f)
                 .and_then(|plan| Ok((plan_trajectory(&setup, &plan)?, plan.daily_mg)));

@@ -13,12 +13,12 @@
 //! are fitted to published single-dose profiles by `examples/fit_formulations.rs`; the numbers
 //! and their sources are in docs/formulations.md.
 
-use crate::dosing::{DoseEvent, DoseModel, check_dose_mg, format_clock, validate_events};
+use crate::dosing::{DoseEvent, DoseModel, Regimen, check_dose_mg, format_clock, validate_events};
 use crate::error::{HpaError, Result, num};
 use crate::kinetics::NMOL_L_PER_UG_DL;
 use crate::model::CORTISOL;
 use crate::model::circadian::DAY_MIN;
-use crate::patient::DoseParams;
+use crate::patient::{DoseParams, Patient};
 use crate::plant::simulate::Trajectory;
 
 /// How one intake of a formulation is released into the depot.
@@ -149,6 +149,13 @@ impl Formulation {
             },
             _ => oral.clone(),
         }
+    }
+
+    /// `patient` with this formulation's depot absorption ([`Formulation::depot`]).
+    pub fn on_depot(self, patient: &Patient) -> Patient {
+        let mut p = patient.clone();
+        p.dose = self.depot(&patient.dose);
+        p
     }
 
     /// Whole-unit strengths [mg] (none for the pump, which is programmed by rate).
@@ -443,14 +450,10 @@ impl PumpProgram {
 
     /// The depot input of the program on days 1..=days (boluses are intakes).
     pub fn depot_input(&self, days: u32) -> DepotInput {
-        let boluses: Vec<DoseEvent> = (0..days)
-            .flat_map(|d| {
-                self.boluses.iter().map(move |&(clock, mg)| DoseEvent {
-                    t_min: f64::from(d) * DAY_MIN + clock,
-                    dose_mg: mg,
-                })
-            })
-            .collect();
+        let boluses = Regimen {
+            items: self.boluses.clone(),
+        }
+        .events(days);
         let mut input = Formulation::Pump.depot_input(&boluses);
         for d in 0..days {
             let day0 = f64::from(d) * DAY_MIN;

@@ -20,7 +20,7 @@
 use crate::control::clinical::objective::{ClinicalWeights, GRID_MIN, ZoneDay, ZoneGrid};
 use crate::control::clinical::stops::DayRules;
 use crate::control::zone::Zone;
-use crate::dosing::DoseEvent;
+use crate::dosing::{DoseModel, Regimen};
 use crate::error::{HpaError, Result};
 use crate::formulation::{DepotInput, Formulation, PumpBlock, PumpProgram, strengths};
 use crate::model::circadian::DAY_MIN;
@@ -46,6 +46,13 @@ pub const PUMP_BLOCKS_MIN: [(f64, f64); 7] = [
     (1140.0, 1440.0),
 ];
 
+/// Integration of the planning runs: relative 1e-6 (the plans' costs to about 1e-5).
+pub const PLAN_OPTIONS: SimOptions = SimOptions {
+    method: crate::plant::simulate::Method::Dopri5,
+    rtol: 1e-6,
+    atol: 1e-9,
+};
+
 /// What a plan is judged on.
 #[derive(Debug, Clone)]
 pub struct PlanSetup<'a> {
@@ -57,6 +64,21 @@ pub struct PlanSetup<'a> {
     pub rules: DayRules,
     /// Integration of the planning runs.
     pub options: SimOptions,
+}
+
+impl<'a> PlanSetup<'a> {
+    /// `patient` from `x0` against `zone` with the clinical design's weights, the guideline's
+    /// day rules and [`PLAN_OPTIONS`].
+    pub fn guideline(patient: &'a Patient, x0: PlantState, zone: &'a Zone) -> Self {
+        PlanSetup {
+            patient,
+            x0,
+            zone,
+            weights: ClinicalWeights::default(),
+            rules: DayRules::guideline(),
+            options: PLAN_OPTIONS,
+        }
+    }
 }
 
 /// A formulation's plan.
@@ -78,14 +100,10 @@ pub struct FormulationPlan {
 impl FormulationPlan {
     /// The plan's depot input on days 1..=days.
     pub fn depot_input(&self, days: u32) -> DepotInput {
-        let intakes: Vec<DoseEvent> = (0..days)
-            .flat_map(|d| {
-                self.intakes.iter().map(move |&(clock, mg)| DoseEvent {
-                    t_min: f64::from(d) * DAY_MIN + clock,
-                    dose_mg: mg,
-                })
-            })
-            .collect();
+        let intakes = Regimen {
+            items: self.intakes.clone(),
+        }
+        .events(days);
         let input = self.formulation.depot_input(&intakes);
         match &self.pump {
             Some(p) => p.depot_input(days).merged(input),
@@ -213,8 +231,7 @@ struct Problem<'s, 'a> {
 
 impl<'s, 'a> Problem<'s, 'a> {
     fn new(setup: &'s PlanSetup<'a>, formulation: Formulation) -> Self {
-        let mut depot = setup.patient.clone();
-        depot.dose = formulation.depot(&setup.patient.dose);
+        let depot = formulation.on_depot(setup.patient);
         let t0 = f64::from(PLAN_DAYS - 1) * DAY_MIN;
         Problem {
             setup,
@@ -226,7 +243,7 @@ impl<'s, 'a> Problem<'s, 'a> {
 
     /// Cortisol on the cost grid of the last day under slot values `v` (full model).
     fn cortisol(&self, v: &[f64]) -> Result<Vec<f64>> {
-        let mut plant = Plant::new(&self.depot, crate::dosing::DoseModel::Oral);
+        let mut plant = Plant::new(&self.depot, DoseModel::Oral);
         plant.options = self.setup.options;
         let input = plan_of(self.formulation, v).depot_input(PLAN_DAYS);
         let t_end_min = f64::from(PLAN_DAYS) * DAY_MIN;
@@ -385,9 +402,8 @@ fn slots_of(plan: &FormulationPlan) -> Vec<f64> {
 
 /// The full 1-min trajectory of `plan` on `setup` over [`PLAN_DAYS`] days (the pump's depot).
 pub fn plan_trajectory(setup: &PlanSetup, plan: &FormulationPlan) -> Result<Trajectory> {
-    let mut depot = setup.patient.clone();
-    depot.dose = plan.formulation.depot(&setup.patient.dose);
-    let mut plant = Plant::new(&depot, crate::dosing::DoseModel::Oral);
+    let depot = plan.formulation.on_depot(setup.patient);
+    let mut plant = Plant::new(&depot, DoseModel::Oral);
     plant.options = setup.options;
     let input = plan.depot_input(PLAN_DAYS);
     simulate_input(

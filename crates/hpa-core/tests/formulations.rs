@@ -22,9 +22,9 @@ fn intake(t_min: f64, dose_mg: f64) -> DoseEvent {
 
 /// `formulation`'s `input` on the `primary-hc` patient from its untreated equilibrium.
 fn run(formulation: Formulation, input: &DepotInput, days: f64, opts: SimOptions) -> Trajectory {
-    let mut patient = Patient::preset(Preset::PrimaryHc);
-    let x0 = PlantState::new(equilibrium(&patient).unwrap().state);
-    patient.dose = formulation.depot(&patient.dose);
+    let oral = Patient::preset(Preset::PrimaryHc);
+    let x0 = PlantState::new(equilibrium(&oral).unwrap().state);
+    let patient = formulation.on_depot(&oral);
     let mut plant = Plant::new(&patient, DoseModel::Oral);
     plant.options = opts;
     simulate_input(&plant, x0, input, days * 1440.0, 1.0).unwrap()
@@ -204,8 +204,6 @@ fn modified_release_runs_agree_with_a_tight_dop853_solve() {
 
 mod plans {
     use super::*;
-    use hpa_core::control::clinical::objective::ClinicalWeights;
-    use hpa_core::control::clinical::stops::DayRules;
     use hpa_core::control::reference::Reference;
     use hpa_core::control::zone::{ClockWindow, Zone};
     use hpa_core::formulation::strengths;
@@ -219,18 +217,8 @@ mod plans {
     fn each_formulation_plans_within_its_rules_and_no_rival_beats_it_on_the_full_model() {
         let patient = Patient::preset(Preset::PrimaryHc);
         let zone = healthy();
-        let setup = PlanSetup {
-            patient: &patient,
-            x0: PlantState::new(equilibrium(&patient).unwrap().state),
-            zone: &zone,
-            weights: ClinicalWeights::default(),
-            rules: DayRules::guideline(),
-            options: SimOptions {
-                rtol: 1e-6,
-                atol: 1e-9,
-                ..SimOptions::default()
-            },
-        };
+        let x0 = PlantState::new(equilibrium(&patient).unwrap().state);
+        let setup = PlanSetup::guideline(&patient, x0, &zone);
         for f in Formulation::ALL {
             let plan = plan_formulation(&setup, f).unwrap();
             assert!(

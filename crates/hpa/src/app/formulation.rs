@@ -7,7 +7,6 @@ use hpa_core::dosing::{DoseEvent, DoseModel, format_clock};
 use hpa_core::formulation::{DepotInput, Formulation, PumpBlock, PumpProgram};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::num;
-use hpa_core::patient::Patient;
 
 use super::error::{Error, Field, Result, core_detail};
 
@@ -26,13 +25,6 @@ pub fn dose_model(formulation: Formulation, requested: Option<DoseModel>) -> Res
             ),
         )),
     }
-}
-
-/// `patient` with the depot's absorption of `formulation` (the pump's subcutaneous one).
-pub fn depot_patient(patient: &Patient, formulation: Formulation) -> Patient {
-    let mut p = patient.clone();
-    p.dose = formulation.depot(&patient.dose);
-    p
 }
 
 /// The pump's program from its blocks.

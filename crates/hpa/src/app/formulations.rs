@@ -3,7 +3,6 @@
 //! equilibrium, with the clinical measures of the plan's last day against the zone around the
 //! goal (the healthy profile by default).
 
-use hpa_core::control::clinical::objective::ClinicalWeights;
 use hpa_core::control::clinical::stops::DayRules;
 use hpa_core::control::zone::{ClockWindow, Zone};
 use hpa_core::formulation::Formulation;
@@ -12,19 +11,12 @@ use hpa_core::formulation_plan::{
 };
 use hpa_core::metrics::{ClinicalMetrics, clinical_metrics};
 use hpa_core::patient::Patient;
-use hpa_core::plant::simulate::{SimOptions, Trajectory};
+use hpa_core::plant::simulate::Trajectory;
 
 use super::error::{Error, Field, Result};
 use super::parse::{self, Initial};
 use super::patient::PatientSpec;
 use super::reference::{Goal, ReferenceSpec};
-
-/// Integration of the planning runs: relative 1e-6 (the plans' costs to about 1e-5).
-pub const PLAN_OPTIONS: SimOptions = SimOptions {
-    method: hpa_core::plant::simulate::Method::Dopri5,
-    rtol: 1e-6,
-    atol: 1e-9,
-};
 
 /// What to plan and compare.
 #[derive(Debug, Clone, PartialEq)]
@@ -101,12 +93,8 @@ pub fn compare_formulations(req: &FormulationsRequest) -> Result<FormulationsRes
     let x0 =
         parse::initial_state(&patient, Initial::Equilibrium).map_err(|e| req.patient.blame(e))?;
     let setup = PlanSetup {
-        patient: &patient,
-        x0,
-        zone: &zone,
-        weights: ClinicalWeights::default(),
         rules: req.rules,
-        options: PLAN_OPTIONS,
+        ..PlanSetup::guideline(&patient, x0, &zone)
     };
     let mut rows = Vec::with_capacity(req.formulations.len());
     for &f in &req.formulations {

@@ -106,7 +106,7 @@ pub fn simulate(req: &SimulateRequest, bounds: &Bounds) -> Result<SimulateResult
         Some(f) => {
             let dose_model = super::formulation::dose_model(f, req.dose_model)?;
             let input = super::formulation::depot_input(f, &doses, req.pump.as_ref(), req.days)?;
-            let depot = super::formulation::depot_patient(&patient, f);
+            let depot = f.on_depot(&patient);
             let mut plant = Plant::new(&depot, dose_model);
             plant.options.method = req.method;
             let tr = simulate_input(&plant, x0, &input, t_end, req.sample_min);
