@@ -97,6 +97,10 @@ fn the_pump_reads_its_program_and_refuses_bad_ones_naming_the_file() {
 
 #[test]
 fn split_modified_release_doses_and_a_bolus_dose_model_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let rates = dir.path().join("rates.csv");
+    std::fs::write(&rates, "start,end,mg_per_h\n00:00,24:00,0.8\n").unwrap();
+    let rates_path = rates.to_str().unwrap();
     for (args, needle) in [
         (
             vec!["--formulation", "plenadren", "--regimen", "07:00=7.5"],
@@ -114,6 +118,7 @@ fn split_modified_release_doses_and_a_bolus_dose_model_are_refused() {
             "--dose-model",
         ),
         (vec!["--formulation", "pump"], "--rates"),
+        (vec!["--rates", rates_path], "--formulation pump"),
         (
             vec!["--formulation", "tablet"],
             "expected ir, plenadren, efmody or pump",
@@ -161,6 +166,21 @@ fn compare_plans_every_formulation_into_one_table_and_one_figure() {
     }
     let svg = std::fs::read_to_string(&fig).unwrap();
     assert!(svg.contains("plenadren") && svg.contains("healthy band"));
+    // --days does not apply (a plan runs three days) and is refused.
+    let o = hpa(&[
+        "compare",
+        "--patient",
+        "primary-hc",
+        "--formulations",
+        "ir",
+        "--days",
+        "4",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--days"),
+        "{}",
+        stderr(&o)
+    );
     // A formulation named twice is refused and nothing is written.
     let out = dir.path().join("twice.csv");
     let o = hpa(&[

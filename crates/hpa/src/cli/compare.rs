@@ -35,13 +35,13 @@ pub struct Args {
     pub regimens: Vec<String>,
     /// Instead of regimens: plan each formulation (ir, plenadren, efmody, pump; comma-separated)
     /// for the patient under the clinical objective and its own rules, and write one CSV table
-    /// (docs/formulations.md); the goal defaults to the healthy profile.
+    /// (docs/formulations.md); the goal defaults to the healthy profile, a plan runs 3 days.
     #[arg(
         long,
         value_delimiter = ',',
         value_name = "LIST",
         value_parser = clap_parser(parse::formulation),
-        conflicts_with_all = ["regimens", "dose_model", "start_regimen", "measurements"]
+        conflicts_with_all = ["regimens", "dose_model", "start_regimen", "measurements", "days"]
     )]
     pub formulations: Vec<Formulation>,
     /// With --formulations: draw the last planned day of every plan over the zone; the format
