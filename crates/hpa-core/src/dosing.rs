@@ -6,7 +6,8 @@
 //!   F·D to G, and u = kappa·ka·G [µg/dL/min] enters the cortisol equation (seed eq. 3).
 //!
 //! The state at a dose time already includes that dose (right-continuous); doses at one instant
-//! add up.
+//! add up. Modified-release formulations and the pump release into the `oral` model's gut
+//! compartment ([`crate::formulation`]).
 
 use crate::error::{HpaError, Result};
 use crate::model::circadian::DAY_MIN;

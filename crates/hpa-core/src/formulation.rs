@@ -69,8 +69,8 @@ pub mod strengths {
     pub const PLENADREN_MG: [f64; 2] = [5.0, 20.0];
     /// Efmody capsules [mg].
     pub const EFMODY_MG: [f64; 3] = [5.0, 10.0, 20.0];
-    /// Pump rate resolution [mg/h] (a basal step of an insulin pump on Solu-Cortef 50 mg/mL is
-    /// 0.002–0.05 mL/h, 0.1–2.5 mg/h: 0.1 mg/h is the coarsest).
+    /// Pump rate resolution [mg/h]: the step the programs are set in (an assumption, not a
+    /// device's specification; docs/formulations.md).
     pub const PUMP_RATE_STEP_MG_PER_H: f64 = 0.1;
     /// Highest block rate taken as a replacement program [mg/h]: 5 mg/h for a day is 120 mg,
     /// four times the 30 mg/day most replacement stays under and above the stress dose of

@@ -4,10 +4,11 @@
 //! adrenal insufficiency (AI) and for recommending hydrocortisone doses by model predictive
 //! control. The modules follow the data flow:
 //!
-//! patient model ([`model`], its cortisol [`kinetics`], [`patient`]) → dose events ([`dosing`]) → plant, the simulated
-//! patient ([`plant`]) → controller design: equilibrium and linearization ([`design`]) →
-//! controller: settings, estimator, reference, QP, quantizer, the stepping controller
-//! ([`control`]) → closed loop: plant, sensor and controller composed
+//! patient model ([`model`], its cortisol [`kinetics`], [`patient`]) → dose events ([`dosing`])
+//! and formulations ([`formulation`]) → plant, the simulated patient ([`plant`]) → controller
+//! design: equilibrium and linearization ([`design`]) → controller: settings, estimator,
+//! reference, QP, quantizer, the stepping controller ([`control`]), plans within a formulation
+//! ([`formulation_plan`]) → closed loop: plant, sensor and controller composed
 //! ([`closed_loop`]) → metrics ([`metrics`]). Individual fitting of a patient to measured
 //! cortisol ([`fit`]) sits beside the controller: it reads the plant and writes a patient.
 //!
