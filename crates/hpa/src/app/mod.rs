@@ -25,6 +25,8 @@ pub mod compare;
 pub mod controller;
 pub mod error;
 pub mod fit;
+pub mod formulation;
+pub mod formulations;
 pub mod history;
 pub mod next;
 pub mod numbers;

@@ -6,25 +6,48 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use hpa_core::dosing::DoseModel;
+use hpa_core::formulation::Formulation;
 
 use super::controller_args::{reference_arg, reference_file};
 use super::flags::{Sources, clap_parser, cli_error, whole};
 use super::patient_args::PatientArgs;
 use crate::app::compare::{CompareRequest, NamedRegimen, compare};
+use crate::app::formulations::{FormulationsRequest, compare_formulations};
 use crate::app::settings::Bounds;
 use crate::app::simulate::DEFAULT_DAYS;
 use crate::app::start::Start;
 use crate::app::{Field, parse};
 use crate::io::measurements::read_measurements_file;
 use crate::io::output::{Plan, Staged};
+use crate::plot::figures::formulations_figure;
+use crate::plot::{Format, render};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     pub patient: PatientArgs,
     /// A candidate daily regimen: hc20, hc25 or HH:MM=mg,… (repeatable, in output order).
-    #[arg(long = "regimen", required = true, value_name = "SPEC")]
+    #[arg(
+        long = "regimen",
+        required_unless_present = "formulations",
+        value_name = "SPEC"
+    )]
     pub regimens: Vec<String>,
+    /// Instead of regimens: plan each formulation (ir, plenadren, efmody, pump; comma-separated)
+    /// for the patient under the clinical objective and its own rules, and write one CSV table
+    /// (docs/formulations.md); the goal defaults to the healthy profile, a plan runs 3 days.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "LIST",
+        value_parser = clap_parser(parse::formulation),
+        conflicts_with_all = ["regimens", "dose_model", "start_regimen", "measurements", "days"]
+    )]
+    pub formulations: Vec<Formulation>,
+    /// With --formulations: draw the last planned day of every plan over the zone; the format
+    /// follows the extension (.svg or .png).
+    #[arg(long, value_name = "FILE.{svg,png}", requires = "formulations")]
+    pub plot: Option<PathBuf>,
     /// Days to run (1–730); metrics from day 2.
     #[arg(long, default_value_t = DEFAULT_DAYS, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub days: u32,
@@ -36,14 +59,9 @@ pub struct Args {
     #[arg(long, value_name = "SPEC")]
     pub start_regimen: Option<String>,
     /// The goal the metrics are computed against: a level in µg/dL, `sin`, `healthy` or a CSV
-    /// file `t_min,cortisol`.
-    #[arg(
-        long,
-        default_value = "10",
-        value_name = "R",
-        allow_negative_numbers = true
-    )]
-    pub reference: String,
+    /// file `t_min,cortisol` (default 10; with --formulations, healthy).
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub reference: Option<String>,
     /// Cortisol measured: CSV `day,time,cortisol_ug_dl` or `day,time,cortisol_nmol_l`
     /// (`cortisol_free_nmol_l`, `cortisol_saliva_nmol_l`: as the total at which they read),
     /// compared with each candidate's prediction.
@@ -59,7 +77,23 @@ impl Args {
         self.patient
             .sources()
             .file(Field::Measurements, self.measurements.as_deref())
-            .file(Field::Reference, reference_file(&self.reference))
+            .file(Field::Reference, reference_file(self.reference_text()))
+    }
+
+    /// The goal as given, or the default of the mode (10 µg/dL; healthy with formulations).
+    fn reference_text(&self) -> &str {
+        match (&self.reference, self.formulations.is_empty()) {
+            (Some(r), _) => r,
+            (None, true) => "10",
+            (None, false) => "healthy",
+        }
+    }
+
+    /// The formulations request these flags make.
+    pub fn formulations_request(&self) -> Result<FormulationsRequest> {
+        let mut req = FormulationsRequest::new(self.patient.spec()?, self.formulations.clone());
+        req.reference = reference_arg(self.reference_text())?;
+        Ok(req)
     }
 
     /// The request these flags make (reading the measurement and reference files).
@@ -78,7 +112,7 @@ impl Args {
             req.start =
                 Start::Regimen(parse::regimen_of(Field::StartRegimen, s).map_err(cli_error)?);
         }
-        req.reference = reference_arg(&self.reference)?;
+        req.reference = reference_arg(self.reference_text())?;
         if let Some(f) = &self.measurements {
             req.measurements = read_measurements_file(f, crate::app::compare::MAX_DAYS)?;
         }
@@ -88,6 +122,9 @@ impl Args {
 
 pub fn run(a: Args) -> Result<()> {
     output_plan(&a).check(None)?;
+    if !a.formulations.is_empty() {
+        return run_formulations(&a);
+    }
     let req = a.request()?;
     let r = compare(&req, &Bounds::default()).map_err(|e| a.sources().error(e))?;
     let text = serde_json::to_string_pretty(&r.record(&req))? + "\n";
@@ -105,11 +142,37 @@ fn output_plan(a: &Args) -> Plan {
     if let Some(p) = &a.measurements {
         plan.input("--measurements", p);
     }
-    if let Some(p) = reference_file(&a.reference) {
+    if let Some(p) = &a.plot {
+        plan.output("--plot", p);
+    }
+    if let Some(p) = reference_file(a.reference_text()) {
         plan.input("--reference", p);
     }
     if let Some(p) = &a.out {
         plan.output("--out", p);
     }
     plan
+}
+
+/// `--formulations`: plan each, write the table and the figure (rendered before anything is
+/// written, so a failure writes nothing).
+fn run_formulations(a: &Args) -> Result<()> {
+    if let Some(p) = &a.plot {
+        Format::from_path(p)?;
+    }
+    let req = a.formulations_request()?;
+    let r = compare_formulations(&req).map_err(|e| a.sources().error(e))?;
+    let mut staged = Staged::new();
+    let table = crate::io::table::formulations_csv(&r);
+    staged.add(a.out.as_deref().unwrap_or(Path::new("-")), table.as_bytes())?;
+    if let Some(path) = &a.plot {
+        let subtitle = format!(
+            "patient {}, goal {}; the plan's third day from the untreated state",
+            r.patient.preset.name(),
+            r.goal.description
+        );
+        let fig = formulations_figure(Some(subtitle), &r);
+        staged.add(path, &render(&fig.into(), Format::from_path(path)?)?)?;
+    }
+    staged.commit()
 }
