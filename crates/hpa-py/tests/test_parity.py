@@ -75,7 +75,9 @@ WORKFLOWS = {
         cli="simulate", http="/api/simulate", py=hpa.simulate,
         options={**PATIENT, **same("regimen", "doses", "days", "dose_model", "initial", "sample_min", "method")},
         own={
-            "cli": {"--out": "the CSV file written", "--plot": "the figure file written"},
+            "cli": {"--out": "the CSV file written", "--plot": "the figure file written",
+                    "--formulation": "modified-release forms and the pump: the command line only so far",
+                    "--rates": "the pump's program file (with --formulation pump)"},
             "http": {"measurements": "the page draws typed values on the curve (hpa compare / hpa.compare compare them)"},
             "py": {"as_frame": "a pandas DataFrame instead of arrays"},
         },
@@ -89,7 +91,8 @@ WORKFLOWS = {
             "max_low_risk": ("--max-low-risk", "max_low_risk", "max_low_risk"),
         },
         own={
-            "cli": {"--out": "the folder written", "--plot": "the figure file written"},
+            "cli": {"--out": "the folder written", "--plot": "the figure file written",
+                    "--formulation": "one formulation's daily plan: the command line only so far"},
             "http": {
                 "start": "the page's switch between untreated and current_regimen (one field: start_regimen elsewhere)",
                 "measurements": "compared with the current regimen on the page (compare elsewhere)",
@@ -132,7 +135,9 @@ WORKFLOWS = {
             "regimens": ("--regimen", "regimens", "regimens"),
         },
         own={
-            "cli": {"--out": "the JSON file written"},
+            "cli": {"--out": "the JSON file written",
+                    "--formulations": "each formulation's plan in one table: the command line only so far",
+                    "--plot": "the formulations' figure file written"},
             "http": {"sample_min": "the curves' sampling sent to the page"},
             "py": {"unit": "the unit of measurement rows", "as_frame": "DataFrames instead of arrays"},
         },
