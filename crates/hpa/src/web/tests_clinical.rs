@@ -178,7 +178,25 @@ fn the_normal_night_time_dip_alone_is_not_a_low_cortisol_warning() {
             && w.contains("19:30–04:00")
             && w.contains("at 10:00–12:00")
             && w.contains("on day 2,")
-            && w.contains("lowest 2.0 µg/dL at 10:00 on day 2"),
+            && w.contains("lowest 2.0 µg/dL at 10:00 on day 2")
+            && w.contains("in the daytime")
+            && !w.contains("early morning"),
+        "{w}"
+    );
+    // 2 µg/dL from 04:30 to 07:00 (before the first tablet is absorbed) is the early morning's,
+    // and its advice is not another daytime dose.
+    let morning = |t: f64| {
+        if (1710.0..1860.0).contains(&t) {
+            2.0
+        } else {
+            healthy_ug_dl(t)
+        }
+    };
+    let w = low_outside_night_warning(&trajectory(morning, 3)).unwrap();
+    assert!(
+        w.contains("at 04:30–07:00")
+            && w.contains("early morning")
+            && !w.contains("in the daytime"),
         "{w}"
     );
 }

@@ -144,6 +144,10 @@ pub const USUAL_DAILY_MG: [f64; 2] = [15.0, 25.0];
 /// healthy profile ([`hpa_core::control::reference::healthy_ug_dl`]) is itself below 3 µg/dL.
 pub const NIGHT_DIP_MIN: [f64; 2] = [1170.0, 240.0];
 
+/// End of the early morning [min after midnight, 08:00]: a low that starts before it lies before
+/// the first tablet of the day has been absorbed.
+const EARLY_MORNING_END_MIN: f64 = 480.0;
+
 fn in_night_dip(t_min: f64) -> bool {
     let c = t_min.rem_euclid(DAY_MIN);
     !(NIGHT_DIP_MIN[1]..NIGHT_DIP_MIN[0]).contains(&c)
@@ -211,11 +215,23 @@ pub fn low_outside_night_warning(tr: &Trajectory) -> Option<String> {
         .iter()
         .map(|&(a, b)| format!("{}–{}", format_clock(a as f64), format_clock(b as f64)))
         .collect();
+    // A run that starts before 08:00 is the early morning before the first tablet's absorption,
+    // which a later dose cannot reach.
+    let early = runs
+        .iter()
+        .any(|&(a, _)| (a as f64) < EARLY_MORNING_END_MIN);
+    let advice = if early {
+        "Low cortisol in the early morning is felt on waking as tiredness, nausea or headache; \
+         immediate-release tablets taken on waking cannot cover the hours before them (an \
+         earlier first dose, or a modified-release form, can)."
+    } else {
+        "Low cortisol in the daytime is felt as tiredness, nausea or dizziness; consider moving \
+         a dose closer to that time or adding one."
+    };
     Some(format!(
         "Predicted cortisol falls below {lo} µg/dL (the lower limit of the normal range) outside \
          the normal night-time dip ({}–{}, when healthy cortisol is that low too): at {} on {}, \
-         lowest {:.1} µg/dL at {} on day {}. Low cortisol in the daytime is felt as tiredness, \
-         nausea or dizziness; consider moving a dose closer to that time or adding one.",
+         lowest {:.1} µg/dL at {} on day {}. {advice}",
         format_clock(NIGHT_DIP_MIN[0]),
         format_clock(NIGHT_DIP_MIN[1]),
         ranges.join(", "),
