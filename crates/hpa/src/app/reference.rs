@@ -90,13 +90,13 @@ impl ReferenceSpec {
             ReferenceSpec::Sin => (
                 Reference::Sin,
                 "sin",
-                "sinusoid 10 + 5·cos(2π(t − 14:00)/24 h) µg/dL: 15 at 14:00, 5 at 02:00".into(),
+                "sinusoid 10 + 5·cos(2π(t − 14:00)/24 h) µg/dL: 15 µg/dL at 14:00, 5 µg/dL at 02:00".into(),
             ),
             ReferenceSpec::Healthy => (
                 Reference::healthy(),
                 "healthy",
-                "the published healthy 24-h profile (Debono 2009): 15.5 µg/dL at 08:30, 1.8 at \
-                 00:20, rising from about 02:00"
+                "the published healthy 24-h profile (Debono 2009): 15.5 µg/dL at 08:30, 1.8 µg/dL \
+                 at 00:20, rising from about 02:00"
                     .into(),
             ),
             ReferenceSpec::Table { points, .. } => (
