@@ -280,7 +280,7 @@ function currentRegimen() {
   const v = $("current-regimen").value;
   if (v !== "custom") return v;
   const text = $("custom-regimen").value.trim();
-  if (!text) throw new FieldError("current_regimen", "enter the doses the patient takes now, for example 07:00=10,12:00=5,17:00=5");
+  if (!text) throw new FieldError("current_regimen", "enter the doses the patient takes now, for example 07:00=10,12:00=5,16:00=5");
   return text;
 }
 
