@@ -1,11 +1,15 @@
 //! `hpa.compare`: the compare workflow (`hpa compare`) with Python values in and out.
 
 use hpa::app::compare::{CompareRequest, MAX_DAYS, NamedRegimen, compare as run};
+use hpa::app::error::core_detail;
+use hpa::app::formulations::{FormulationsRequest, compare_formulations};
 use hpa::app::settings::Bounds;
 use hpa::app::simulate::DEFAULT_DAYS;
 use hpa::app::start::Start;
-use hpa::app::{Field, parse};
-use pyo3::exceptions::PyTypeError;
+use hpa::app::{Error, Field, parse};
+use hpa_core::formulation::Formulation;
+use hpa_core::formulation_plan::PLAN_DAYS;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 
@@ -44,21 +48,53 @@ fn candidates(v: &Bound<'_, PyAny>) -> PyResult<Vec<NamedRegimen>> {
 /// `reference`, `goal`, `candidates`: per candidate `name`, `daily_total_mg`, `metrics`,
 /// `measurements`), each candidate with its `trajectory` (numpy arrays `t_min, crh, acth,
 /// cortisol, reference, dose_mg`; a DataFrame with `as_frame=True`).
+///
+/// Instead of regimens, `formulations` (a list of "ir", "plenadren", "efmody", "pump") plans
+/// each formulation for the patient (`hpa compare --formulations`; the goal defaults to the
+/// healthy profile, a plan runs 3 days) and returns `patient`, `goal`, `days` and `rows`: the
+/// command's table, per formulation `formulation`, `plan`, `daily_mg`, `intakes_per_day`, the
+/// clinical measures, `cortisol_0700_ug_dl`, `below_3_at_0700`, `cost`, with its `intakes`
+/// ({clock, dose_mg}) and the pump's `rates` ({start, end, mg_per_h}).
 #[pyfunction]
-#[pyo3(signature = (patient, regimens, *, days=DEFAULT_DAYS, dose_model=None, start_regimen=None, reference=None, measurements=None, unit=None, as_frame=false))]
+#[pyo3(signature = (patient, regimens=None, *, days=DEFAULT_DAYS, dose_model=None, start_regimen=None, reference=None, measurements=None, unit=None, formulations=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn compare<'py>(
     py: Python<'py>,
     patient: &Bound<'py, PyPatient>,
-    regimens: &Bound<'py, PyAny>,
+    regimens: Option<&Bound<'py, PyAny>>,
     days: u32,
     dose_model: Option<&str>,
     start_regimen: Option<&Bound<'py, PyAny>>,
     reference: Option<&Bound<'py, PyAny>>,
     measurements: Option<&Bound<'py, PyAny>>,
     unit: Option<&str>,
+    formulations: Option<Vec<String>>,
     as_frame: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let regimens = regimens.filter(|r| !r.is_none());
+    if let Some(list) = formulations {
+        let given = [
+            ("regimens", regimens.is_some()),
+            ("days", days != DEFAULT_DAYS),
+            ("dose_model", dose_model.is_some()),
+            ("start_regimen", start_regimen.is_some_and(|r| !r.is_none())),
+            ("measurements", measurements.is_some_and(|m| !m.is_none())),
+            ("unit", unit.is_some()),
+            ("as_frame", as_frame),
+        ];
+        if let Some((k, _)) = given.iter().find(|(_, g)| *g) {
+            return Err(PyValueError::new_err(format!(
+                "{k}: not taken with formulations (each formulation's plan runs {PLAN_DAYS} days \
+                 from the untreated state under its own rules)"
+            )));
+        }
+        return plans(py, patient, &list, reference);
+    }
+    let Some(regimens) = regimens else {
+        return Err(PyTypeError::new_err(
+            "regimens: none given; give a list of regimens, or formulations",
+        ));
+    };
     let mut src = Sources::default();
     let mut req = CompareRequest::new(patient.get().spec.clone(), candidates(regimens)?);
     req.days = days;
@@ -84,4 +120,34 @@ pub fn compare<'py>(
         d.set_item("trajectory", frame(py, tr, as_frame)?)?;
     }
     Ok(out)
+}
+
+/// `compare(..., formulations=[...])`: each formulation's plan, the command's table.
+fn plans<'py>(
+    py: Python<'py>,
+    patient: &Bound<'py, PyPatient>,
+    list: &[String],
+    reference: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut src = Sources::default();
+    let formulations = list
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            f.trim()
+                .parse::<Formulation>()
+                .map_err(|e| Error::entry(Field::Formulations, i, None, core_detail(e)))
+        })
+        .collect::<hpa::app::Result<Vec<_>>>()
+        .map_err(app_err)?;
+    let mut req = FormulationsRequest::new(patient.get().spec.clone(), formulations);
+    if let Some(r) = reference.filter(|r| !r.is_none()) {
+        req.reference = values::reference(r, &mut src)?;
+    }
+    let r = py
+        .detach(|| compare_formulations(&req))
+        .map_err(|e| src.error(e))?;
+    convert::json(py, &r.record())?
+        .cast_into::<PyDict>()
+        .map_err(Into::into)
 }

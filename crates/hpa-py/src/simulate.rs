@@ -18,14 +18,16 @@ use crate::values;
 /// day; `doses`: one-off doses besides it, a CSV file (day,time,dose_mg) or (day, "HH:MM",
 /// dose_mg) rows; `days` (6); `dose_model` ("bolus" or "oral"; default the preset's: oral for
 /// the -hc presets); `initial` ("equilibrium" or [CRH, ACTH, cortisol]); `sample_min` [min] (1);
-/// `method` ("dopri5", "dop853", "kvaerno745").
+/// `method` ("dopri5", "dop853", "kvaerno745"); `formulation` ("ir", "plenadren", "efmody" or
+/// "pump"; default the dose model's immediate release); `rates`: the pump's daily program, a
+/// CSV file (start,end,mg_per_h) or ("HH:MM", "HH:MM", mg_per_h) rows (with "pump").
 ///
 /// Returns the CSV's columns as numpy arrays: `t_min` [min], `crh`, `acth` [pg/mL], `cortisol`
 /// [µg/dL], `circadian` (C(t)), `dose_mg` (dose taken at that sample), and for a patient with
 /// binding kinetics `cortisol_free` [µg/dL] — or a pandas DataFrame of them with
 /// `as_frame=True`.
 #[pyfunction]
-#[pyo3(signature = (patient, *, regimen=None, doses=None, days=DEFAULT_DAYS, dose_model=None, initial=None, sample_min=DEFAULT_SAMPLE_MIN, method=None, as_frame=false))]
+#[pyo3(signature = (patient, *, regimen=None, doses=None, days=DEFAULT_DAYS, dose_model=None, initial=None, sample_min=DEFAULT_SAMPLE_MIN, method=None, formulation=None, rates=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -37,6 +39,8 @@ pub fn simulate<'py>(
     initial: Option<&Bound<'py, PyAny>>,
     sample_min: f64,
     method: Option<&str>,
+    formulation: Option<&str>,
+    rates: Option<&Bound<'py, PyAny>>,
     as_frame: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut src = Sources::default();
@@ -52,6 +56,8 @@ pub fn simulate<'py>(
     if let Some(m) = values::text(method, parse::method)? {
         req.method = m;
     }
+    req.formulation = values::text(formulation, parse::formulation)?;
+    req.pump = values::rates(rates, &mut src)?;
     let r = py
         .detach(|| run(&req, &Bounds::default()))
         .map_err(|e| src.error(e))?;

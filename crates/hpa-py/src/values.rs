@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use hpa::app::clinical::ClinicalInput;
 use hpa::app::fit::PriorPatch;
+use hpa::app::formulation;
 use hpa::app::history::{DayDose, MeasuredValue};
 use hpa::app::parse::{self, Initial};
 use hpa::app::reference::ReferenceSpec;
@@ -15,6 +16,7 @@ use hpa::app::{Field, history};
 use hpa::io::fit_json::FitRecord;
 use hpa::io::measurements::{CortisolUnit, MeasuredCortisol};
 use hpa_core::dosing::{DoseModel, Regimen};
+use hpa_core::formulation::PumpProgram;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
@@ -94,6 +96,34 @@ pub fn doses(
         })
         .collect::<hpa::app::Result<Vec<_>>>()
         .map_err(app_err)
+}
+
+/// The pump's daily program: a CSV path (`start,end,mg_per_h`) or `("HH:MM", "HH:MM", mg_per_h)`
+/// rows (an end of `"24:00"` allowed); `None` without it.
+pub fn rates(v: Option<&Bound<'_, PyAny>>, src: &mut Sources) -> PyResult<Option<PumpProgram>> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(None);
+    };
+    let blocks = if let Some(p) = path(v)? {
+        let blocks = hpa::io::pump::read_rates_file(&p).map_err(file_err)?;
+        src.file(Field::Rates, p);
+        blocks
+    } else {
+        let rows: Vec<(String, String, f64)> = v.extract().map_err(|_| {
+            type_error(
+                Field::Rates,
+                "a CSV file (start,end,mg_per_h) or (\"HH:MM\", \"HH:MM\", mg_per_h) rows",
+            )
+        })?;
+        rows.iter()
+            .enumerate()
+            .map(|(i, (start, end, mg))| formulation::pump_block(i, start, end, *mg))
+            .collect::<hpa::app::Result<Vec<_>>>()
+            .map_err(app_err)?
+    };
+    formulation::pump_program(blocks)
+        .map(Some)
+        .map_err(|e| src.error(e))
 }
 
 /// Measured cortisol: a CSV path (its header names the unit) or `(day, "HH:MM", value)` rows in

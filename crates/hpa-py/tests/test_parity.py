@@ -12,6 +12,7 @@ others fails here.
 
 import csv
 import inspect
+import io
 import json
 import math
 import re
@@ -73,11 +74,10 @@ def same(*names):
 WORKFLOWS = {
     "simulate": dict(
         cli="simulate", http="/api/simulate", py=hpa.simulate,
-        options={**PATIENT, **same("regimen", "doses", "days", "dose_model", "initial", "sample_min", "method")},
+        options={**PATIENT, **same("regimen", "doses", "days", "dose_model", "initial", "sample_min", "method",
+                                    "formulation", "rates")},
         own={
-            "cli": {"--out": "the CSV file written", "--plot": "the figure file written",
-                    "--formulation": "modified-release forms and the pump: the command line only so far",
-                    "--rates": "the pump's program file (with --formulation pump)"},
+            "cli": {"--out": "the CSV file written", "--plot": "the figure file written"},
             "http": {"measurements": "the page draws typed values on the curve (hpa compare / hpa.compare compare them)"},
             "py": {"as_frame": "a pandas DataFrame instead of arrays"},
         },
@@ -133,10 +133,10 @@ WORKFLOWS = {
             **PATIENT,
             **same("days", "dose_model", "start_regimen", "reference", "measurements"),
             "regimens": ("--regimen", "regimens", "regimens"),
+            "formulations": ("--formulations", "formulations", "formulations"),
         },
         own={
-            "cli": {"--out": "the JSON file written",
-                    "--formulations": "each formulation's plan in one table: the command line only so far",
+            "cli": {"--out": "the JSON (or with --formulations the CSV) file written",
                     "--plot": "the formulations' figure file written"},
             "http": {"sample_min": "the curves' sampling sent to the page"},
             "py": {"unit": "the unit of measurement rows", "as_frame": "DataFrames instead of arrays"},
@@ -271,6 +271,10 @@ def cli_args(opts, tmp):
             argv += ["--params", f]
         elif k == "doses":
             argv += ["--doses", write_rows(tmp / "doses.csv", "day,time,dose_mg", v)]
+        elif k == "rates":
+            f = tmp / "rates.csv"
+            f.write_text("start,end,mg_per_h\n" + "".join(f"{a},{b},{x!r}\n" for a, b, x in v))
+            argv += ["--rates", f]
         elif k == "measurements":
             header = "day,time,cortisol_" + opts["unit"]
             argv += ["--measurements", write_rows(tmp / "measured.csv", header, v)]
@@ -313,6 +317,8 @@ def http_body(workflow, opts):
             continue
         if k == "doses":
             body[k] = [{"day": d, "clock": t, "dose_mg": x} for d, t, x in v]
+        elif k == "rates":
+            body[k] = [{"start": a, "end": b, "mg_per_h": x} for a, b, x in v]
         elif k == "measurements":
             body[k] = [{"day": d, "clock": t, "cortisol_" + opts["unit"]: x} for d, t, x in v]
         elif k == "posterior":
@@ -338,7 +344,7 @@ def py_call(workflow, opts):
     if workflow == "fit":
         return f(patient, opts.pop("measurements"), **opts)
     if workflow == "compare":
-        return f(patient, opts.pop("regimens"), **opts)
+        return f(patient, opts.pop("regimens", None), **opts)
     return f(patient, **opts)
 
 
@@ -362,6 +368,11 @@ CASES = [
     # binding kinetics (the -hc presets' default) with a measured CBG; linear on request
     ("simulate", dict(patient="primary-hc", kinetics="binding", cbg_nmol_l=600, regimen="hc20", days=2, sample_min=5)),
     ("simulate", dict(patient="secondary-hc", kinetics="linear", regimen="hc20", days=2, sample_min=10)),
+    # the formulations: the modified-release forms and the pump's program (its doses as boluses)
+    ("simulate", dict(patient="primary-hc", regimen="07:00=20,12:00=5", formulation="plenadren", days=2, sample_min=5)),
+    ("simulate", dict(patient="secondary-hc", regimen="07:00=10,23:00=10", formulation="efmody", days=2)),
+    ("simulate", dict(patient="primary-hc", regimen="07:00=2", formulation="pump",
+                      rates=[("00:00", "08:00", 1.2), ("19:00", "24:00", 0.4)], days=2)),
     # plan
     ("plan", dict(patient="primary", reference=10, preset="paper", days=3)),
     ("plan", dict(patient="primary-hc", reference="healthy", days=2)),  # default dose model: oral
@@ -414,6 +425,9 @@ CASES = [
     ("compare", dict(patient="primary-hc", kinetics="binding", cbg_nmol_l=650, regimens=["hc20", "hc25"],
                      measurements=FREE, unit="free_nmol_l", days=3)),
     ("compare", dict(patient="secondary-hc", kinetics="linear", regimens=["hc20"], days=2)),
+    ("compare", dict(patient="primary-hc", formulations=["ir", "plenadren", "efmody", "pump"])),
+    ("compare", dict(patient="secondary-hc", kinetics="linear", params={"w3": 0.002}, formulations=["efmody", "ir"],
+                     reference=10)),
     # trial (the command and Python)
     ("trial", dict(population="primary", patients=4, seed=3, policies=["hc20", "recommended"], baseline="recommended",
                    days=2)),
@@ -560,7 +574,29 @@ def check_fit(hpa_bin, server, tmp, opts):
     assert py["dose_model"] == expected and f"({expected})" in (out / "patient.toml").read_text()
 
 
+# The columns of `hpa compare --formulations`'s table and the decimals it writes them with.
+FORMULATION_COLUMNS = {"waking_time_below_3": 4, "time_below_zone": 4, "time_above_zone": 4,
+                       "min_waking_cortisol_ug_dl": 3, "cortisol_0700_ug_dl": 3, "cost": 5}
+
+
+def check_formulations(hpa_bin, server, tmp, opts):
+    text = run_cli(hpa_bin, ["compare", "--patient", opts["patient"], *cli_args(opts, tmp)]).stdout
+    cli = list(csv.DictReader(io.StringIO(text)))
+    py = py_call("compare", opts)
+    web = server.ok("/api/compare", http_body("compare", opts))
+    assert web == py
+    assert [r["formulation"] for r in py["rows"]] == [r["formulation"] for r in cli] == opts["formulations"]
+    for p, c in zip(py["rows"], cli):
+        assert p["plan"] == c["plan"] and p["daily_mg"] == float(c["daily_mg"])
+        assert p["intakes_per_day"] == int(c["intakes_per_day"])
+        assert str(p["below_3_at_0700"]).lower() == c["below_3_at_0700"]
+        for k, d in FORMULATION_COLUMNS.items():
+            assert f"{p[k]:.{d}f}" == c[k], k
+
+
 def check_compare(hpa_bin, server, tmp, opts):
+    if "formulations" in opts:
+        return check_formulations(hpa_bin, server, tmp, opts)
     cli = json.loads(run_cli(hpa_bin, ["compare", "--patient", opts["patient"], *cli_args(opts, tmp)]).stdout)
     py = py_call("compare", opts)
     web = server.ok("/api/compare", http_body("compare", opts))

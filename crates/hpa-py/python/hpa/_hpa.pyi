@@ -15,6 +15,7 @@ Rows = Sequence[tuple[int, str, float]]  # (day from 1, "HH:MM", value)
 Reference = Union[float, str, PathLike, Sequence[tuple[float, float]]]  # level, "sin", "healthy", CSV, (t_min, µg/dL)
 Clocks = Union[str, Sequence[str]]  # "08:00,14:00" or ["08:00", "14:00"]
 DoseModel = Literal["bolus", "oral"]  # None: the preset's (oral for the -hc presets)
+Formulation = Literal["ir", "plenadren", "efmody", "pump"]  # docs/formulations.md
 Kinetics = Literal["linear", "binding"]  # None: the preset's (binding for the -hc presets)
 Preset = Literal["clinical", "recommended", "paper"]  # None: clinical
 
@@ -98,11 +99,14 @@ def simulate(
     initial: str | Sequence[float] | None = None,
     sample_min: float = 1.0,
     method: Literal["dopri5", "dop853", "kvaerno745", "stiff"] | None = None,
+    formulation: Formulation | None = None,
+    rates: PathLike | Sequence[tuple[str, str, float]] | None = None,
     as_frame: bool = False,
 ) -> dict[str, Array] | Any:
     """{t_min [min], crh, acth [pg/mL], cortisol [µg/dL], circadian, dose_mg [mg]} as numpy
     arrays, or a pandas DataFrame with as_frame=True. doses: a CSV day,time,dose_mg or (day,
-    "HH:MM", dose_mg) rows besides the regimen."""
+    "HH:MM", dose_mg) rows besides the regimen; formulation: the doses' form; rates: the pump's
+    program, a CSV start,end,mg_per_h or ("HH:MM", "HH:MM", mg_per_h) rows."""
 
 def mpc(
     patient: Patient,
@@ -227,7 +231,7 @@ def fit(
 
 def compare(
     patient: Patient,
-    regimens: Sequence[Regimen],
+    regimens: Sequence[Regimen] | None = None,
     *,
     days: int = 6,
     dose_model: DoseModel | None = None,
@@ -235,10 +239,12 @@ def compare(
     reference: Reference | None = None,
     measurements: PathLike | Rows | None = None,
     unit: Literal["ug_dl", "nmol_l"] | None = None,
+    formulations: Sequence[Formulation] | None = None,
     as_frame: bool = False,
 ) -> dict[str, Any]:
     """`hpa compare`'s record: per candidate name, daily_total_mg, metrics, measurements (the
-    measured values against its prediction) and trajectory (arrays)."""
+    measured values against its prediction) and trajectory (arrays). With formulations instead
+    of regimens: each formulation's plan, `rows` of `hpa compare --formulations`'s table."""
 
 def trial(
     population: str | PathLike,

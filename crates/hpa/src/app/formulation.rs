@@ -3,7 +3,7 @@
 //! pump's program. `ir` is the `oral` dose model; the modified-release forms and the pump need
 //! its depot, so `bolus` is refused with them.
 
-use hpa_core::dosing::{DoseEvent, DoseModel, format_clock};
+use hpa_core::dosing::{DoseEvent, DoseModel, format_clock, parse_clock};
 use hpa_core::formulation::{DepotInput, Formulation, PumpBlock, PumpProgram};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::num;
@@ -25,6 +25,23 @@ pub fn dose_model(formulation: Formulation, requested: Option<DoseModel>) -> Res
             ),
         )),
     }
+}
+
+/// Block `index` of a pump program given as clock times `start` and `end` (HH:MM; an end of
+/// 24:00 is the day's end) and a rate [mg/h], for the edges that take rows rather than a file.
+pub fn pump_block(index: usize, start: &str, end: &str, mg_per_h: f64) -> Result<PumpBlock> {
+    let clock = |column: &'static str, text: &str| {
+        if column == "end" && text.trim() == "24:00" {
+            return Ok(DAY_MIN);
+        }
+        parse_clock(text)
+            .map_err(|e| Error::entry(Field::Rates, index, Some(column), core_detail(e)))
+    };
+    Ok(PumpBlock {
+        start_min: clock("start", start)?,
+        end_min: clock("end", end)?,
+        rate_mg_per_h: mg_per_h,
+    })
 }
 
 /// The pump's program from its blocks.

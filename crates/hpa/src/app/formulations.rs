@@ -4,14 +4,17 @@
 //! goal (the healthy profile by default).
 
 use hpa_core::control::clinical::stops::DayRules;
-use hpa_core::control::zone::{ClockWindow, Zone};
+use hpa_core::control::zone::{ClockWindow, LOW_UG_DL, Zone};
+use hpa_core::dosing::format_clock;
 use hpa_core::formulation::Formulation;
 use hpa_core::formulation_plan::{
     FormulationPlan, PLAN_DAYS, PlanSetup, last_day_cortisol_at, plan_formulation, plan_trajectory,
 };
 use hpa_core::metrics::{ClinicalMetrics, clinical_metrics};
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Patient;
 use hpa_core::plant::simulate::Trajectory;
+use serde_json::json;
 
 use super::error::{Error, Field, Result};
 use super::parse::{self, Initial};
@@ -113,4 +116,97 @@ pub fn compare_formulations(req: &FormulationsRequest) -> Result<FormulationsRes
         zone,
         rows,
     })
+}
+
+impl FormulationsResult {
+    /// The patient, the goal and the table of `hpa compare --formulations` (its columns, the
+    /// numbers unrounded), each row with the plan's intakes and the pump's blocks.
+    pub fn record(&self) -> serde_json::Value {
+        let rows: Vec<serde_json::Value> = self
+            .rows
+            .iter()
+            .map(|row| {
+                let (p, c) = (&row.plan, &row.clinical);
+                let intakes: Vec<_> = p
+                    .intakes
+                    .iter()
+                    .filter(|i| i.1 > 0.0)
+                    .map(|&(t, mg)| json!({"clock": format_clock(t), "dose_mg": mg}))
+                    .collect();
+                let rates: Vec<_> = p
+                    .pump
+                    .iter()
+                    .flat_map(|q| &q.blocks)
+                    .map(|b| {
+                        json!({
+                            "start": format_clock(b.start_min),
+                            "end": clock_or_midnight(b.end_min),
+                            "mg_per_h": b.rate_mg_per_h,
+                        })
+                    })
+                    .collect();
+                json!({
+                    "formulation": p.formulation.name(),
+                    "plan": plan_text(p),
+                    "daily_mg": p.daily_mg,
+                    "intakes_per_day": p.intakes_per_day(),
+                    "waking_time_below_3": c.waking_time_below_3,
+                    "time_below_zone": c.time_below_zone,
+                    "time_above_zone": c.time_above_zone,
+                    "min_waking_cortisol_ug_dl": c.min_waking_cortisol_ug_dl,
+                    "cortisol_0700_ug_dl": row.cortisol_0700_ug_dl,
+                    "below_3_at_0700": row.cortisol_0700_ug_dl < LOW_UG_DL,
+                    "cost": p.cost,
+                    "intakes": intakes,
+                    "rates": rates,
+                })
+            })
+            .collect();
+        json!({
+            "patient": self.patient.preset.name(),
+            "goal": {
+                "kind": self.goal.kind,
+                "description": self.goal.description,
+                "daily_mean_ug_dl": self.goal.daily_mean_ug_dl,
+            },
+            "days": PLAN_DAYS,
+            "rows": rows,
+        })
+    }
+}
+
+/// A clock time, the day's end as `24:00`.
+fn clock_or_midnight(t_min: f64) -> String {
+    if t_min >= DAY_MIN {
+        "24:00".to_string()
+    } else {
+        format_clock(t_min)
+    }
+}
+
+/// A plan as text: `07:00=20;…` for intakes, `00:00-02:00@0.2;…` (mg/h) for the pump.
+pub fn plan_text(plan: &hpa_core::formulation_plan::FormulationPlan) -> String {
+    let mut parts: Vec<String> = plan
+        .intakes
+        .iter()
+        .filter(|i| i.1 > 0.0)
+        .map(|&(t, mg)| {
+            format!(
+                "{}={}",
+                hpa_core::dosing::format_clock(t),
+                hpa_core::num(mg)
+            )
+        })
+        .collect();
+    if let Some(p) = &plan.pump {
+        parts.extend(p.blocks.iter().map(|b| {
+            let end = clock_or_midnight(b.end_min);
+            format!(
+                "{}-{end}@{}",
+                hpa_core::dosing::format_clock(b.start_min),
+                hpa_core::num(b.rate_mg_per_h)
+            )
+        }));
+    }
+    parts.join(";")
 }

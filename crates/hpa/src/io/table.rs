@@ -142,7 +142,7 @@ pub fn formulations_csv(r: &crate::app::formulations::FormulationsResult) -> Str
         out.push_str(&format!(
             "{},{},{},{},{:.4},{:.4},{:.4},{:.3},{:.3},{},{:.5}\n",
             row.plan.formulation.name(),
-            plan_text(&row.plan),
+            crate::app::formulations::plan_text(&row.plan),
             hpa_core::num(row.plan.daily_mg),
             row.plan.intakes_per_day(),
             c.waking_time_below_3,
@@ -155,37 +155,6 @@ pub fn formulations_csv(r: &crate::app::formulations::FormulationsResult) -> Str
         ));
     }
     out
-}
-
-/// A plan as text: `07:00=20;…` for intakes, `00:00-02:00@0.2;…` (mg/h) for the pump.
-fn plan_text(plan: &hpa_core::formulation_plan::FormulationPlan) -> String {
-    let mut parts: Vec<String> = plan
-        .intakes
-        .iter()
-        .filter(|i| i.1 > 0.0)
-        .map(|&(t, mg)| {
-            format!(
-                "{}={}",
-                hpa_core::dosing::format_clock(t),
-                hpa_core::num(mg)
-            )
-        })
-        .collect();
-    if let Some(p) = &plan.pump {
-        parts.extend(p.blocks.iter().map(|b| {
-            let end = if b.end_min >= hpa_core::model::circadian::DAY_MIN {
-                "24:00".to_string()
-            } else {
-                hpa_core::dosing::format_clock(b.end_min)
-            };
-            format!(
-                "{}-{end}@{}",
-                hpa_core::dosing::format_clock(b.start_min),
-                hpa_core::num(b.rate_mg_per_h)
-            )
-        }));
-    }
-    parts.join(";")
 }
 
 #[cfg(test)]

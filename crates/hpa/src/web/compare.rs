@@ -4,6 +4,8 @@
 
 use std::collections::BTreeMap;
 
+use hpa_core::formulation::Formulation;
+use hpa_core::formulation_plan::PLAN_DAYS;
 use serde::Deserialize;
 use serde_json::{Value, json};
 
@@ -14,11 +16,13 @@ use super::request::{
     patient_spec, reference, regimen,
 };
 use crate::app::compare::{CompareRequest, NamedRegimen, compare as run};
+use crate::app::error::core_detail;
+use crate::app::formulations::{FormulationsRequest, compare_formulations};
 use crate::app::simulate::DEFAULT_DAYS;
 use crate::app::start::Start;
 use crate::app::{Error, Field};
 
-/// The request body. `patient` and `regimens` are required.
+/// The request body. `patient` and `regimens` (or `formulations`) are required.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CompareBody {
@@ -30,7 +34,13 @@ pub struct CompareBody {
     /// The patient's CBG [nmol/L] (binding kinetics); absent: the population's.
     pub cbg_nmol_l: Option<f64>,
     /// The candidates: `"hc20"`, `"08:00=10,13:00=5"` or lists of `{clock, dose_mg}`.
+    #[serde(default)]
     pub regimens: Vec<RegimenSpec>,
+    /// Instead of regimens: plan each formulation (`ir`, `plenadren`, `efmody`, `pump`) for the
+    /// patient, like `hpa compare --formulations` (docs/formulations.md); the goal defaults to
+    /// the healthy profile.
+    #[serde(default)]
+    pub formulations: Vec<String>,
     pub days: Option<u32>,
     pub dose_model: Option<String>,
     /// Start every candidate from the steady state of this regimen (default: untreated).
@@ -86,8 +96,64 @@ pub fn request(body: &CompareBody) -> Result<CompareRequest, ApiError> {
     Ok(req)
 }
 
-/// Validate, compare, answer: `hpa compare`'s record with each candidate's curves.
+/// The formulations request of a body with `formulations`; the fields of the regimens'
+/// comparison are refused with it.
+pub fn formulations_request(body: &CompareBody) -> Result<FormulationsRequest, ApiError> {
+    let given = [
+        ("regimens", !body.regimens.is_empty()),
+        ("days", body.days.is_some()),
+        ("dose_model", body.dose_model.is_some()),
+        ("start_regimen", body.start_regimen.is_some()),
+        ("measurements", !body.measurements.is_empty()),
+        ("sample_min", body.sample_min.is_some()),
+    ];
+    if let Some((f, _)) = given.iter().find(|(_, g)| *g) {
+        return Err(ApiError::field(
+            *f,
+            format!(
+                "{f}: not taken with formulations (each formulation's plan runs {PLAN_DAYS} days \
+                 from the untreated state under its own rules)"
+            ),
+        ));
+    }
+    let formulations = body
+        .formulations
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            f.trim()
+                .parse::<Formulation>()
+                .map_err(|e| app_error(Error::entry(Field::Formulations, i, None, core_detail(e))))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut req = FormulationsRequest::new(
+        patient_spec(
+            &body.patient,
+            &body.params,
+            body.kinetics.as_deref(),
+            body.cbg_nmol_l,
+        )?,
+        formulations,
+    );
+    if let Some(r) = &body.reference {
+        req.reference = reference(r)?;
+    }
+    Ok(req)
+}
+
+/// Validate, compare, answer: `hpa compare`'s record with each candidate's curves, or with
+/// `formulations` the plans' table.
 pub fn compare(body: &CompareBody) -> Result<Value, ApiError> {
+    if !body.formulations.is_empty() {
+        let req = formulations_request(body)?;
+        return Ok(compare_formulations(&req).map_err(app_error)?.record());
+    }
+    if body.regimens.is_empty() {
+        return Err(ApiError::field(
+            "regimens",
+            "regimens: none given; give one or more regimens, or formulations",
+        ));
+    }
     let step = body.sample_min.unwrap_or(1);
     if !(1..=60).contains(&step) {
         return Err(ApiError::field(

@@ -702,4 +702,6 @@ mod tests;
 #[cfg(test)]
 mod tests_clinical;
 #[cfg(test)]
+mod tests_formulations;
+#[cfg(test)]
 mod tests_plausible;

@@ -13,6 +13,7 @@ use super::request::{
 };
 use crate::app::Field;
 use crate::app::compare::{MeasurementComparison, compare_measurements};
+use crate::app::formulation;
 use crate::app::history::as_total;
 use crate::app::numbers::round_sig;
 use crate::app::simulate::{
@@ -39,8 +40,24 @@ pub struct SimulateRequest {
     pub initial: Option<InitialSpec>,
     pub sample_min: Option<f64>,
     pub method: Option<String>,
+    /// `ir`, `plenadren`, `efmody` or `pump` (docs/formulations.md); absent: the dose model's
+    /// immediate release.
+    pub formulation: Option<String>,
+    /// The pump's daily program (with `formulation: "pump"`).
+    #[serde(default)]
+    pub rates: Vec<RateBlock>,
     #[serde(default)]
     pub measurements: Vec<Measurement>,
+}
+
+/// A block of the pump's daily program: clock times `HH:MM` (an end of `24:00` allowed) and
+/// the rate [mg/h].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateBlock {
+    pub start: String,
+    pub end: String,
+    pub mg_per_h: f64,
 }
 
 /// The response body.
@@ -79,6 +96,19 @@ pub fn request(body: &SimulateRequest) -> Result<Request, ApiError> {
     req.sample_min = body.sample_min.unwrap_or(DEFAULT_SAMPLE_MIN);
     if let Some(m) = &body.method {
         req.method = crate::app::parse::method(m).map_err(app_error)?;
+    }
+    if let Some(f) = &body.formulation {
+        req.formulation = Some(crate::app::parse::formulation(f).map_err(app_error)?);
+    }
+    if !body.rates.is_empty() {
+        let blocks = body
+            .rates
+            .iter()
+            .enumerate()
+            .map(|(i, b)| formulation::pump_block(i, &b.start, &b.end, b.mg_per_h))
+            .collect::<crate::app::Result<Vec<_>>>()
+            .map_err(app_error)?;
+        req.pump = Some(formulation::pump_program(blocks).map_err(app_error)?);
     }
     Ok(req)
 }
