@@ -698,6 +698,8 @@ fn shutdown_signal() -> Result<impl std::future::Future<Output = ()>> {
 }
 
 #[cfg(test)]
+mod test_requests;
+#[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod tests_clinical;

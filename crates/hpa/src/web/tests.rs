@@ -6,35 +6,7 @@ use http_body_util::BodyExt;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
-use super::router;
-
-async fn call(method: &str, uri: &str, body: Option<String>) -> (StatusCode, Value, String) {
-    let req = Request::builder()
-        .method(method)
-        .uri(uri)
-        .header("content-type", "application/json")
-        .body(body.map_or_else(Body::empty, Body::from))
-        .unwrap();
-    let resp = router().oneshot(req).await.unwrap();
-    let status = resp.status();
-    let ctype = resp
-        .headers()
-        .get("content-type")
-        .map(|v| v.to_str().unwrap().to_string())
-        .unwrap_or_default();
-    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
-    let v = if ctype.starts_with("application/json") {
-        serde_json::from_slice(&bytes).unwrap()
-    } else {
-        Value::String(String::from_utf8_lossy(&bytes).into_owned())
-    };
-    (status, v, ctype)
-}
-
-async fn post(uri: &str, body: Value) -> (StatusCode, Value) {
-    let (s, v, _) = call("POST", uri, Some(body.to_string())).await;
-    (s, v)
-}
+use super::test_requests::{call, post};
 
 /// Assert a 400 naming `field`.
 async fn bad(uri: &str, body: Value, field: &str) -> Value {

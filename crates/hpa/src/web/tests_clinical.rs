@@ -11,20 +11,8 @@ use serde_json::{Value, json};
 use tower::ServiceExt;
 
 use super::router;
+use super::test_requests::post;
 use super::warnings::{below_current_warning, daily_total_warnings, low_outside_night_warning};
-
-async fn post(uri: &str, body: Value) -> (StatusCode, Value) {
-    let req = Request::builder()
-        .method("POST")
-        .uri(uri)
-        .header("content-type", "application/json")
-        .body(Body::from(body.to_string()))
-        .unwrap();
-    let resp = router().oneshot(req).await.unwrap();
-    let status = resp.status();
-    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
-    (status, serde_json::from_slice(&bytes).unwrap())
-}
 
 fn warnings(v: &Value) -> Vec<String> {
     v["warnings"]

@@ -2,43 +2,16 @@
 //! `formulations` of `/api/compare` translate to the application's requests, so the answers are
 //! the command line's.
 
-use axum::body::Body;
-use axum::http::{Request, StatusCode};
+use axum::http::StatusCode;
 use hpa_core::formulation::{Formulation, PumpBlock, PumpProgram};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::Preset;
-use http_body_util::BodyExt;
 use serde_json::{Value, json};
-use tower::ServiceExt;
 
-use super::router;
+use super::test_requests::{post, refused};
 use crate::app::formulations::{FormulationsRequest, compare_formulations};
 use crate::app::patient::PatientSpec;
 use crate::app::simulate::SimulateRequest;
-
-async fn post(uri: &str, body: Value) -> (StatusCode, Value) {
-    let req = Request::builder()
-        .method("POST")
-        .uri(uri)
-        .header("content-type", "application/json")
-        .body(Body::from(body.to_string()))
-        .unwrap();
-    let resp = router().oneshot(req).await.unwrap();
-    let status = resp.status();
-    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
-    (status, serde_json::from_slice(&bytes).unwrap())
-}
-
-/// A 400 naming `field`, its message containing `words`.
-async fn refused(uri: &str, body: Value, field: &str, words: &str) {
-    let (s, v) = post(uri, body.clone()).await;
-    assert_eq!(s, StatusCode::BAD_REQUEST, "{body} -> {v}");
-    assert_eq!(v["field"], field, "{body} -> {v}");
-    assert!(
-        v["error"].as_str().unwrap().contains(words),
-        "{body} -> {v}"
-    );
-}
 
 fn cortisol(v: &Value) -> Vec<f64> {
     v["trajectory"]["cortisol"]

@@ -2,34 +2,10 @@
 //! by the preset: a typed half-life or rise per 10 mg outside its bounds, and a regimen the
 //! patient takes now above 40 mg/day unless confirmed.
 
-use axum::body::Body;
-use axum::http::{Request, StatusCode};
-use http_body_util::BodyExt;
-use serde_json::{Value, json};
-use tower::ServiceExt;
+use axum::http::StatusCode;
+use serde_json::json;
 
-use super::router;
-
-async fn post(uri: &str, body: Value) -> (StatusCode, Value) {
-    let req = Request::builder()
-        .method("POST")
-        .uri(uri)
-        .header("content-type", "application/json")
-        .body(Body::from(body.to_string()))
-        .unwrap();
-    let resp = router().oneshot(req).await.unwrap();
-    let status = resp.status();
-    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
-    (status, serde_json::from_slice(&bytes).unwrap())
-}
-
-async fn refused(uri: &str, body: Value, field: &str, words: &str) {
-    let (s, v) = post(uri, body.clone()).await;
-    assert_eq!(s, StatusCode::BAD_REQUEST, "{body} -> {v}");
-    assert_eq!(v["field"], field, "{body} -> {v}");
-    let e = v["error"].as_str().unwrap();
-    assert!(e.contains(words), "{body} -> {e}");
-}
+use super::test_requests::{post, refused};
 
 fn w3_of_half_life_h(h: f64) -> f64 {
     std::f64::consts::LN_2 / (h * 60.0)
