@@ -623,3 +623,51 @@ fn the_risk_limit_holds_on_fresh_draws_whenever_it_is_said_met() {
         let _ = DayRules::guideline();
     }
 }
+
+#[test]
+fn under_binding_kinetics_the_screened_plan_is_the_exhaustive_one() {
+    // Under CBG binding cortisol is not linear in the doses. Responses taken along the
+    // current regimen's orbit alone once ranked 20 + 2.5 + 2.5 mg first for a patient on
+    // 10/5/5 at 07:00/12:00/16:00, where simulating every candidate settles on 15 + 2.5 +
+    // 2.5 mg. The re-screen about the best simulated plan must find the exhaustive plan's
+    // days, here and for other regimens and patients.
+    use hpa_core::control::clinical::Evaluation;
+    let patients = [
+        Patient::preset(Preset::PrimaryHc),
+        scaled_patient(Preset::PrimaryHc, &[0.8, 1.25], None),
+        scaled_patient(Preset::SecondaryHc, &[1.2, 0.85], None),
+    ];
+    for (pi, p) in patients.iter().enumerate() {
+        for current in [
+            "07:00=10,12:00=5,16:00=5",
+            "07:00=15,12:00=5",
+            "07:00=10,12:00=5,16:00=2.5",
+        ] {
+            let mut s = ControllerSettings::clinical();
+            s.dose_times_min = Regimen::parse(current)
+                .unwrap()
+                .items
+                .iter()
+                .map(|d| d.0)
+                .collect();
+            s.clinical.as_mut().unwrap().current_regimen = Some(Regimen::parse(current).unwrap());
+            let mut exhaustive = s.clone();
+            exhaustive.clinical.as_mut().unwrap().evaluation = Evaluation::Exhaustive;
+            let run = |s: &ControllerSettings| {
+                run_closed_loop(p, s, &Scenario::paper(4), &Reference::healthy()).unwrap()
+            };
+            let (screened, reference) = (run(&s), run(&exhaustive));
+            assert_eq!(
+                screened.daily_totals_mg, reference.daily_totals_mg,
+                "patient {pi} on {current}"
+            );
+            if pi == 0 && current.starts_with("07:00=10,12:00=5,16:00=5") {
+                assert!(
+                    screened.daily_totals_mg[2..].iter().all(|t| *t <= 20.0),
+                    "{:?}",
+                    screened.daily_totals_mg
+                );
+            }
+        }
+    }
+}

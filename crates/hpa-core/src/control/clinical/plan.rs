@@ -13,6 +13,12 @@ use crate::plant::simulate::PlantState;
 /// Relative margin by which a screened cost must beat the best simulated one to be simulated.
 pub const SCREEN_TOLERANCE: f64 = 1e-3;
 
+/// Most re-screens about the best simulated plan per decision.
+pub const RELINEARIZE_ROUNDS: usize = 3;
+
+/// Dose step of the local responses of a re-screen [mg].
+pub const LOCAL_STEP_MG: f64 = 2.5;
+
 /// Everything a decision's candidates are judged against.
 #[derive(Debug, Clone, Copy)]
 pub struct Judge<'a> {
@@ -105,21 +111,71 @@ impl Judge<'_> {
 
     /// Choose among `candidates` (not empty), screening from `base` (the free response when
     /// `None`).
+    ///
+    /// [`Evaluation::Screened`] screens along the orbit, simulates the best, then re-screens
+    /// about the best simulated plan (its own dose responses, [`Judge::local`]) until the
+    /// re-screen finds nothing better to simulate or [`RELINEARIZE_ROUNDS`] are spent: under
+    /// CBG binding cortisol is not linear in the doses, and responses taken at one regimen
+    /// misrank plans far from it.
     pub fn choose(&self, candidates: &[Candidate], base: Option<Base>) -> Result<Choice> {
-        let times = &self.grid.t_min;
         let base = match base {
             Some(b) => b,
             None => self.free()?,
         };
-        // Response of the grid to 1 mg at each of today's slots from the decision's.
+        let rows = self.orbit_rows();
+        let screened = self.screen(candidates, &base, &rows);
+        let n = screened.len();
+        let limit = match self.evaluation {
+            Evaluation::Linear => {
+                let (cost, index, cortisol) = screened.into_iter().next().expect("not empty");
+                let raw = cortisol
+                    .iter()
+                    .zip(self.multiplier)
+                    .map(|(c, m)| c / m)
+                    .collect();
+                return Ok(Choice {
+                    index,
+                    cost,
+                    cortisol,
+                    raw,
+                    screened: n,
+                    simulated: 0,
+                });
+            }
+            Evaluation::Exhaustive => n,
+            Evaluation::Screened { max_simulated } => max_simulated.min(n),
+        };
+        let mut done = vec![false; n];
+        let mut best = None;
+        self.verify(candidates, &screened, limit, &mut done, &mut best)?;
+        if matches!(self.evaluation, Evaluation::Screened { .. }) {
+            for _ in 0..RELINEARIZE_ROUNDS {
+                let b = best.as_ref().expect("at least one candidate is simulated");
+                let (base, rows) = self.local(&candidates[b.index], &b.raw)?;
+                let rescreened = self.screen(candidates, &base, &rows);
+                let before = b.index;
+                if self.verify(candidates, &rescreened, limit, &mut done, &mut best)? == 0
+                    || best.as_ref().is_some_and(|b| b.index == before)
+                {
+                    break;
+                }
+            }
+        }
+        let mut b: Choice = best.expect("at least one candidate is simulated");
+        b.screened = n;
+        b.simulated = done.iter().filter(|d| **d).count();
+        Ok(b)
+    }
+
+    /// Response of the grid to 1 mg at each of today's remaining slots, from the orbit's
+    /// per-minute responses [µg/dL per mg].
+    fn orbit_rows(&self) -> Vec<Vec<f64>> {
         let today = self.day as f64 * DAY_MIN;
-        let positions: Vec<(usize, f64)> = (self.slot..self.slots.len())
-            .map(|j| (j, today + self.slots[j]))
-            .collect();
-        let rows: Vec<Vec<f64>> = positions
-            .iter()
-            .map(|&(j, te)| {
-                times
+        (self.slot..self.slots.len())
+            .map(|j| {
+                let te = today + self.slots[j];
+                self.grid
+                    .t_min
                     .iter()
                     .map(|&t| {
                         let lag = (t - te).round();
@@ -131,7 +187,47 @@ impl Judge<'_> {
                     })
                     .collect()
             })
-            .collect();
+            .collect()
+    }
+
+    /// The base and rows of a re-screen about `c` (its simulated cortisol without the offset,
+    /// `raw`): each row the secant of the model's cortisol over [`LOCAL_STEP_MG`] more at one
+    /// of today's slots.
+    fn local(&self, c: &Candidate, raw: &[f64]) -> Result<(Base, Vec<Vec<f64>>)> {
+        let rows = (0..c.today.len())
+            .map(|k| {
+                let mut today = c.today.clone();
+                today[k] += LOCAL_STEP_MG;
+                let bumped = Candidate {
+                    today,
+                    regimen: c.regimen.clone(),
+                };
+                let y = self.model.cortisol(
+                    self.state,
+                    self.t_min,
+                    &self.events(&bumped),
+                    &self.grid.t_min,
+                )?;
+                Ok(y.iter()
+                    .zip(raw)
+                    .map(|(a, b)| (a - b) / LOCAL_STEP_MG)
+                    .collect())
+            })
+            .collect::<Result<Vec<Vec<f64>>>>()?;
+        let base = Base {
+            raw: raw.to_vec(),
+            doses_mg: c.today.clone(),
+        };
+        Ok((base, rows))
+    }
+
+    /// Every candidate's screened (cost, index, cortisol with the offset), best first.
+    fn screen(
+        &self,
+        candidates: &[Candidate],
+        base: &Base,
+        rows: &[Vec<f64>],
+    ) -> Vec<(f64, usize, Vec<f64>)> {
         let mut screened: Vec<(f64, usize, Vec<f64>)> = candidates
             .iter()
             .enumerate()
@@ -152,57 +248,50 @@ impl Judge<'_> {
             })
             .collect();
         screened.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let n = screened.len();
-        let limit = match self.evaluation {
-            Evaluation::Linear => {
-                let (cost, index, cortisol) = screened.swap_remove(0);
-                let raw = cortisol
-                    .iter()
-                    .zip(self.multiplier)
-                    .map(|(c, m)| c / m)
-                    .collect();
-                return Ok(Choice {
-                    index,
-                    cost,
-                    cortisol,
-                    raw,
-                    screened: n,
-                    simulated: 0,
-                });
-            }
-            Evaluation::Exhaustive => n,
-            Evaluation::Screened { max_simulated } => max_simulated.min(n),
-        };
-        let mut best: Option<Choice> = None;
+        screened
+    }
+
+    /// Simulate the not yet simulated candidates of `screened` in its order, at most `limit`
+    /// of them, keeping the best in `best`; the count simulated. Stops (except
+    /// [`Evaluation::Exhaustive`]) when no screened cost is clearly (by more than the
+    /// screening's own error on a plant linear in the doses) below the best simulated one.
+    fn verify(
+        &self,
+        candidates: &[Candidate],
+        screened: &[(f64, usize, Vec<f64>)],
+        limit: usize,
+        done: &mut [bool],
+        best: &mut Option<Choice>,
+    ) -> Result<usize> {
         let mut simulated = 0;
-        for (screened_cost, index, _) in &screened {
+        for (screened_cost, index, _) in screened {
             if simulated == limit {
                 break;
             }
-            // Stop when no screened cost is clearly (by more than the screening's own error on a
-            // plant linear in the doses) below the best simulated one.
-            if let Some(b) = &best
+            if let Some(b) = best.as_ref()
                 && self.evaluation != Evaluation::Exhaustive
                 && *screened_cost >= b.cost - SCREEN_TOLERANCE * (1.0 + b.cost.abs())
             {
                 break;
             }
+            if done[*index] {
+                continue;
+            }
             let (cortisol, raw) = self.simulate(&candidates[*index])?;
+            done[*index] = true;
             simulated += 1;
             let cost = self.cost(&candidates[*index], &cortisol);
             if best.as_ref().is_none_or(|b| cost < b.cost) {
-                best = Some(Choice {
+                *best = Some(Choice {
                     index: *index,
                     cost,
                     cortisol,
                     raw,
-                    screened: n,
+                    screened: 0,
                     simulated: 0,
                 });
             }
         }
-        let mut b = best.expect("at least one candidate is simulated");
-        b.simulated = simulated;
-        Ok(b)
+        Ok(simulated)
     }
 }
