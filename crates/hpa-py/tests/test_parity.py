@@ -138,7 +138,8 @@ WORKFLOWS = {
         own={
             "cli": {"--out": "the JSON (or with --formulations the CSV) file written",
                     "--plot": "the formulations' figure file written"},
-            "http": {"sample_min": "the curves' sampling sent to the page"},
+            "http": {"sample_min": "the curves' sampling sent to the page (with formulations: each row's curves, "
+                             "sent only when it is given)"},
             "py": {"unit": "the unit of measurement rows", "as_frame": "DataFrames instead of arrays"},
         },
     ),

@@ -205,17 +205,24 @@ impl CompareResult {
     /// The zone over one day every [`ZONE_STEP_MIN`]: `t_min` (minute of the day), the goal and
     /// the lower and upper band [µg/dL] (the lower band is 0 outside the waking hours).
     pub fn zone_json(&self) -> serde_json::Value {
-        let n = (DAY_MIN / ZONE_STEP_MIN) as usize;
-        let t: Vec<f64> = (0..n).map(|i| i as f64 * ZONE_STEP_MIN).collect();
-        let bounds: Vec<(f64, f64)> = t.iter().map(|&x| self.zone.bounds(x)).collect();
-        serde_json::json!({
-            "t_min": t,
-            "goal_ug_dl": t.iter().map(|&x| round_sig(self.zone.reference.value(x), 5)).collect::<Vec<_>>(),
-            "lower_ug_dl": bounds.iter().map(|b| round_sig(b.0, 5)).collect::<Vec<_>>(),
-            "upper_ug_dl": bounds.iter().map(|b| round_sig(b.1, 5)).collect::<Vec<_>>(),
-            "waking": self.zone.waking.label(),
-        })
+        zone_json(&self.zone)
     }
+}
+
+/// A zone over one day every [`ZONE_STEP_MIN`]: `t_min` (minute of the day), the goal and the
+/// lower and upper band [µg/dL] (the lower band is 0 outside the waking hours), and the waking
+/// hours.
+pub fn zone_json(zone: &Zone) -> serde_json::Value {
+    let n = (DAY_MIN / ZONE_STEP_MIN) as usize;
+    let t: Vec<f64> = (0..n).map(|i| i as f64 * ZONE_STEP_MIN).collect();
+    let bounds: Vec<(f64, f64)> = t.iter().map(|&x| zone.bounds(x)).collect();
+    serde_json::json!({
+        "t_min": t,
+        "goal_ug_dl": t.iter().map(|&x| round_sig(zone.reference.value(x), 5)).collect::<Vec<_>>(),
+        "lower_ug_dl": bounds.iter().map(|b| round_sig(b.0, 5)).collect::<Vec<_>>(),
+        "upper_ug_dl": bounds.iter().map(|b| round_sig(b.1, 5)).collect::<Vec<_>>(),
+        "waking": zone.waking.label(),
+    })
 }
 
 /// Metrics under the keys of a plan's summary.

@@ -131,7 +131,19 @@ impl FormulationsResult {
                     .intakes
                     .iter()
                     .filter(|i| i.1 > 0.0)
-                    .map(|&(t, mg)| json!({"clock": format_clock(t), "dose_mg": mg}))
+                    .map(|&(t, mg)| {
+                        json!({
+                            "clock": format_clock(t),
+                            "dose_mg": mg,
+                            "units": whole_units(p.formulation, mg).map(|u| {
+                                u.iter()
+                                    .map(|&(count, strength_mg)| {
+                                        json!({"count": count, "strength_mg": strength_mg})
+                                    })
+                                    .collect::<Vec<_>>()
+                            }),
+                        })
+                    })
                     .collect();
                 let rates: Vec<_> = p
                     .pump
@@ -171,8 +183,33 @@ impl FormulationsResult {
             },
             "days": PLAN_DAYS,
             "rows": rows,
+            "zone": super::compare::zone_json(&self.zone),
         })
     }
+}
+
+/// A dose as the fewest whole tablets or capsules of the formulation's strengths, largest
+/// first: `(count, strength [mg])`; `None` for the pump, and when whole units do not make the
+/// dose exactly (a halved immediate-release tablet).
+pub fn whole_units(formulation: Formulation, dose_mg: f64) -> Option<Vec<(u32, f64)>> {
+    let strengths = formulation.strengths_mg();
+    if strengths.is_empty() || !dose_mg.is_finite() || dose_mg <= 0.0 {
+        return None;
+    }
+    let mut by_size: Vec<f64> = strengths.to_vec();
+    by_size.sort_by(|a, b| b.total_cmp(a));
+    // The strengths on the market each divide the next larger (5 | 10 | 20, 5 | 20), so taking
+    // the largest first gives the fewest units.
+    let mut left = dose_mg;
+    let mut units = Vec::new();
+    for s in by_size {
+        let n = ((left + 1e-9) / s).floor();
+        if n >= 1.0 {
+            units.push((n as u32, s));
+            left -= n * s;
+        }
+    }
+    (left.abs() < 1e-9).then_some(units)
 }
 
 /// A clock time, the day's end as `24:00`.
@@ -209,4 +246,33 @@ pub fn plan_text(plan: &hpa_core::formulation_plan::FormulationPlan) -> String {
         }));
     }
     parts.join(";")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whole_units_are_the_fewest_tablets_or_capsules_of_the_strengths() {
+        assert_eq!(
+            whole_units(Formulation::Plenadren, 20.0),
+            Some(vec![(1, 20.0)])
+        );
+        assert_eq!(
+            whole_units(Formulation::Plenadren, 30.0),
+            Some(vec![(1, 20.0), (2, 5.0)])
+        );
+        assert_eq!(
+            whole_units(Formulation::Efmody, 15.0),
+            Some(vec![(1, 10.0), (1, 5.0)])
+        );
+        assert_eq!(
+            whole_units(Formulation::Ir, 25.0),
+            Some(vec![(1, 20.0), (1, 5.0)])
+        );
+        // Half a tablet, a pump and no dose are not whole units.
+        assert_eq!(whole_units(Formulation::Ir, 7.5), None);
+        assert_eq!(whole_units(Formulation::Pump, 10.0), None);
+        assert_eq!(whole_units(Formulation::Efmody, 0.0), None);
+    }
 }

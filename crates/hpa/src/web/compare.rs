@@ -49,7 +49,8 @@ pub struct CompareBody {
     pub reference: Option<ReferenceJson>,
     #[serde(default)]
     pub measurements: Vec<Measurement>,
-    /// Sampling of the curves sent back [min] (1–60, default 1).
+    /// Sampling of the curves sent back [min] (1–60, default 1); with `formulations` the rows
+    /// carry curves only when it is given.
     pub sample_min: Option<u32>,
 }
 
@@ -105,7 +106,6 @@ pub fn formulations_request(body: &CompareBody) -> Result<FormulationsRequest, A
         ("dose_model", body.dose_model.is_some()),
         ("start_regimen", body.start_regimen.is_some()),
         ("measurements", !body.measurements.is_empty()),
-        ("sample_min", body.sample_min.is_some()),
     ];
     if let Some((f, _)) = given.iter().find(|(_, g)| *g) {
         return Err(ApiError::field(
@@ -142,23 +142,39 @@ pub fn formulations_request(body: &CompareBody) -> Result<FormulationsRequest, A
 }
 
 /// Validate, compare, answer: `hpa compare`'s record with each candidate's curves, or with
-/// `formulations` the plans' table.
+/// `formulations` the plans' table (each row with its curves over the plan's days when
+/// `sample_min` is given).
 pub fn compare(body: &CompareBody) -> Result<Value, ApiError> {
-    if !body.formulations.is_empty() {
-        let req = formulations_request(body)?;
-        return Ok(compare_formulations(&req).map_err(app_error)?.record());
-    }
-    if body.regimens.is_empty() {
-        return Err(ApiError::field(
-            "regimens",
-            "regimens: none given; give one or more regimens, or formulations",
-        ));
-    }
     let step = body.sample_min.unwrap_or(1);
     if !(1..=60).contains(&step) {
         return Err(ApiError::field(
             "sample_min",
             format!("{step}: expected a whole number of minutes from 1 to 60"),
+        ));
+    }
+    if !body.formulations.is_empty() {
+        let req = formulations_request(body)?;
+        let r = compare_formulations(&req).map_err(app_error)?;
+        let mut v = r.record();
+        if body.sample_min.is_some() {
+            for (row, out) in r
+                .rows
+                .iter()
+                .zip(v["rows"].as_array_mut().into_iter().flatten())
+            {
+                out["trajectory"] = json!(Curves::from_trajectory(
+                    &row.trajectory,
+                    step as usize,
+                    None
+                ));
+            }
+        }
+        return Ok(v);
+    }
+    if body.regimens.is_empty() {
+        return Err(ApiError::field(
+            "regimens",
+            "regimens: none given; give one or more regimens, or formulations",
         ));
     }
     let req = request(body)?;

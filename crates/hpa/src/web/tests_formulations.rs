@@ -182,7 +182,6 @@ async fn compare_formulations_refuses_bad_names_and_the_regimens_fields() {
         ("days", json!(3)),
         ("dose_model", json!("oral")),
         ("start_regimen", json!("hc20")),
-        ("sample_min", json!(5)),
     ] {
         refused(
             "/api/compare",
@@ -197,6 +196,88 @@ async fn compare_formulations_refuses_bad_names_and_the_regimens_fields() {
         json!({"patient": "primary-hc"}),
         "regimens",
         "none given",
+    )
+    .await;
+}
+
+#[tokio::test]
+async fn compare_formulations_sends_each_plans_units_zone_and_curves_for_the_page() {
+    let (s, v) = post(
+        "/api/compare",
+        json!({"patient": "primary-hc", "formulations": ["ir", "plenadren", "efmody", "pump"],
+               "sample_min": 5}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let req = FormulationsRequest::new(
+        PatientSpec::new(Preset::PrimaryHc),
+        vec![
+            Formulation::Ir,
+            Formulation::Plenadren,
+            Formulation::Efmody,
+            Formulation::Pump,
+        ],
+    );
+    let r = compare_formulations(&req).unwrap();
+    let days = f64::from(hpa_core::formulation_plan::PLAN_DAYS);
+    for (row, want) in v["rows"].as_array().unwrap().iter().zip(&r.rows) {
+        let tr = &row["trajectory"];
+        let t = tr["t_min"].as_array().unwrap();
+        // Every 5 min over the plan's days, the last sample kept.
+        assert_eq!(t[1].as_f64().unwrap(), 5.0, "{row}");
+        assert_eq!(t.last().unwrap().as_f64().unwrap(), days * DAY_MIN, "{row}");
+        // The curve is the row's: its 07:00 of the last day is the row's cortisol at 07:00.
+        let at = ((days - 1.0) * DAY_MIN + 420.0) / 5.0;
+        let c = tr["cortisol"][at as usize].as_f64().unwrap();
+        assert!(
+            (c - want.cortisol_0700_ug_dl).abs() < 1e-3 * c.max(1.0),
+            "{c} vs {row}"
+        );
+        // The doses of the curves sum to the plan's daily dose on every day.
+        let given: f64 = tr["dose_mg"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .sum();
+        if want.plan.pump.is_none() {
+            assert!(
+                (given - days * want.plan.daily_mg).abs() < 1e-6,
+                "{given} vs {row}"
+            );
+        }
+        // Whole tablets or capsules make each intake of the oral forms.
+        for i in row["intakes"].as_array().unwrap() {
+            let units = &i["units"];
+            if row["formulation"] == "ir" && units.is_null() {
+                continue;
+            }
+            let made: f64 = units
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|u| u["count"].as_f64().unwrap() * u["strength_mg"].as_f64().unwrap())
+                .sum();
+            assert_eq!(made, i["dose_mg"].as_f64().unwrap(), "{row}");
+        }
+    }
+    // The zone of the healthy profile, over one day.
+    let zone = &v["zone"];
+    assert_eq!(zone["t_min"].as_array().unwrap().len(), 288, "{zone}");
+    assert_eq!(zone["waking"], "09:00-20:00");
+    // Without sample_min the answer is the application's record (the command's and Python's).
+    let (s, w) = post(
+        "/api/compare",
+        json!({"patient": "primary-hc", "formulations": ["ir", "plenadren", "efmody", "pump"]}),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{w}");
+    assert_eq!(w, r.record());
+    refused(
+        "/api/compare",
+        json!({"patient": "primary-hc", "formulations": ["ir"], "sample_min": 0}),
+        "sample_min",
+        "1 to 60",
     )
     .await;
 }
