@@ -11,10 +11,13 @@
 // a 502 and a stopped server, a slow fit's progress and cancel; the clinical hard stops beside the
 // limits (no plan below the daily minimum shown or printed, the override ticked on purpose), the
 // clinician's sheet, the patient identifier saved and reopened, candidate regimens side by side,
-// the first plan for the patient's own regimen in two actions; and that the page asked nothing of
+// the first plan for the patient's own regimen in two actions; the formulations compared (doses as
+// the API's, µg/dL and nmol/L) and one chosen for the handout (Plenadren, Efmody, the pump's rates
+// and their total), stale after a change; and that the page asked nothing of
 // any other host (no CDN). Exits non-zero on the first failed check. Saves the screenshot given,
 // and screenshot-phone.png, screenshot-phone-first.png, screenshot-plan.png, screenshot-now.png,
-// screenshot-fit.png, screenshot-compare.png, clinician-sheet.png and handout.png next to it.
+// screenshot-fit.png, screenshot-compare.png, screenshot-formulations.png, clinician-sheet.png and
+// handout.png next to it.
 import { chromium } from "playwright-core";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
@@ -726,6 +729,121 @@ try {
     await phone.screenshot({ path: join(dirname(shot), "screenshot-phone.png"), fullPage: false });
   }
   await phone.close();
+
+  // ---------- formulations compared for the default patient, one chosen for the handout ----------
+  {
+    const fp = await context.newPage();
+    await fp.setViewportSize({ width: 1400, height: 1000 });
+    await fp.route("**/*", (route) => {
+      const u = route.request().url();
+      if (u.startsWith(origin) || u.startsWith("blob:") || u.startsWith("data:")) return route.fallback();
+      foreign.push(u);
+      return route.abort();
+    });
+    fp.on("pageerror", (e) => errors.push(`page error: ${e.message}`));
+    await fp.goto(url);
+    await fp.waitForSelector("body[data-ready='1']");
+    await fp.selectOption("#unit", "ug_dl");
+    await fp.evaluate(() => { window.print = () => {}; });
+    const download = async (name) => {
+      const [d] = await Promise.all([fp.waitForEvent("download"), fp.click("#download-handout")]);
+      const path = join(profile, name);
+      await d.saveAs(path);
+      return readFileSync(path, "utf8");
+    };
+    const sheetText = async () => {
+      await fp.click("#print");
+      const text = await fp.evaluate(() => document.querySelector("#sheet").innerText);
+      await fp.evaluate(() => document.body.classList.remove("print-sheet"));
+      return text;
+    };
+    await fp.click("#recommend");
+    await fp.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
+    check((await fp.textContent("#status")).startsWith("Done"), "a plan of the default patient to compare formulations for");
+    const irHandout = await download("handout-forms-ir.html");
+    check(/<td class="time">12:00<\/td>/.test(irHandout), "the recommended plan's handout has a 12:00 tablet line");
+    const tF = Date.now();
+    await fp.click("#compare-formulations");
+    await fp.waitForFunction(() => /planned|Not compared/.test(document.querySelector("#formulations-status").textContent), null, { timeout: 120000 });
+    console.log(`   formulations shown after ${Date.now() - tF} ms`);
+    const patient = await fp.inputValue("#patient");
+    const api = await fp.evaluate(async (p) => (await (await fetch("/api/compare", { method: "POST", headers: { "content-type": "application/json" },
+      body: JSON.stringify({ patient: p, reference: "healthy", formulations: ["ir", "plenadren", "efmody", "pump"] }) })).json()), patient);
+    const rowsOf = () => fp.$$eval("#formulations tbody tr", (rs) => rs.map((r) => ({ f: r.dataset.formulation, cells: Array.from(r.cells, (c) => c.textContent.trim()) })));
+    const rowsF = await rowsOf();
+    check(rowsF.length === 4 && rowsF.map((r) => r.f).join() === "ir,plenadren,efmody,pump" && api.rows.map((r) => r.formulation).join() === "ir,plenadren,efmody,pump",
+      `four formulations in one table (${rowsF.map((r) => r.cells[1]).join(" | ")})`);
+    check(rowsF.every((r, i) => Number(r.cells[3]) === Number(api.rows[i].daily_mg.toFixed(1)) && Number(r.cells[3]) > 0),
+      `the daily doses are the API's (${rowsF.map((r) => r.cells[3]).join(", ")} mg; API ${api.rows.map((r) => r.daily_mg).join(", ")})`);
+    check(rowsF.slice(0, 3).every((r, i) => Number(r.cells[4]) === api.rows[i].intakes_per_day) && rowsF[3].cells[4] === "pump",
+      `intakes per day (${rowsF.map((r) => r.cells[4]).join(", ")})`);
+    const wake = (r) => parseFloat(r.cells[5]);
+    // For the default patient neither leaves waking time below 3 µg/dL (both 0 %); Efmody's
+    // bedtime capsules show before waking: above 3 µg/dL at 07:00 where the tablets are below.
+    check(api.rows[2].waking_time_below_3 <= api.rows[0].waking_time_below_3 && wake(rowsF[2]) <= wake(rowsF[0]),
+      `Efmody leaves no more waking time below 3 µg/dL than immediate-release tablets (${rowsF[2].cells[5]} vs ${rowsF[0].cells[5]})`);
+    check(api.rows[2].cortisol_0700_ug_dl > 3 && api.rows[0].cortisol_0700_ug_dl < 3 && !api.rows[2].below_3_at_0700 && api.rows[0].below_3_at_0700 &&
+      Number(rowsF[2].cells[9]) > 3 && Number(rowsF[0].cells[9]) < 3,
+      `Efmody is above 3 µg/dL at 07:00, the tablets below (${rowsF[2].cells[9]} vs ${rowsF[0].cells[9]} µg/dL)`);
+    check(rowsF.every((r, i) => r.cells[9] === api.rows[i].cortisol_0700_ug_dl.toFixed(2) && r.cells[8] === api.rows[i].min_waking_cortisol_ug_dl.toFixed(2)),
+      `lowest waking cortisol and 07:00 in µg/dL (${rowsF.map((r) => `${r.cells[8]}/${r.cells[9]}`).join(", ")})`);
+    check(await fp.isChecked("#choose-ir") && /recommended schedule/.test(await fp.textContent("#formulation-choice-note")),
+      "immediate-release tablets, the recommended plan, are printed until another is chosen");
+    const fchart = await fp.evaluate(() => { const c = window.hpaFormsChart; return { series: c.series.map((s) => s.label), x0: c.data[0][0], x1: c.data[0][c.data[0].length - 1],
+      band: c.data[1].some((v, i) => v > c.data[2][i]), y: c.data[6].slice(0, 300) } });
+    check(fchart.series.length === 8 && fchart.x0 === 0 && fchart.x1 === 24 && fchart.band && fchart.series.some((s) => /Efmody/.test(s)) && fchart.series.some((s) => /healthy zone/.test(s)),
+      `one 24-h chart of the four formulations over the healthy zone (${fchart.series.join(", ")})`);
+    // Plenadren to print: its words on the handout, none of the tablets' 12:00 line.
+    await fp.check("#choose-plenadren");
+    const plen = await download("handout-plenadren.html");
+    check(/Plenadren/.test(plen) && /on waking/.test(plen) && /Swallow it whole: do not split or chew it/.test(plen) && !/12:00/.test(plen) && /double/.test(plen) && /100 mg/.test(plen),
+      "choosing Plenadren: the handout says Plenadren, on waking, swallow whole, has no 12:00 line and keeps the sick-day rules");
+    const plenTake = /<td class="time">[\d:]+<\/td><td>([^<]+)<\/td>/.exec(plen)?.[1] ?? "";
+    const plenDose = api.rows[1].intakes[0];
+    check(plenTake.includes(`${plenDose.dose_mg === 20 ? "one 20 mg" : ""}`) && new RegExp(`${plenDose.clock}`).test(plen) && /Plenadren modified-release tablet/.test(plenTake),
+      `the Plenadren intake in tablets (${plenTake}, API ${plenDose.clock} ${plenDose.dose_mg} mg)`);
+    const sheetPlen = await sheetText();
+    check(/Printed for the patient: Plenadren/.test(sheetPlen) && sheetPlen.includes(`${plenDose.clock} ${plenDose.dose_mg} mg`), "the clinician's sheet names Plenadren and its plan");
+    // Efmody: the bedtime and the waking capsules.
+    await fp.check("#choose-efmody");
+    const efm = await download("handout-efmody.html");
+    check(/Efmody capsules at bedtime \(23:00\)/.test(efm) && /on waking/.test(efm) && /do not open or chew them/.test(efm),
+      `choosing Efmody: bedtime and waking capsules, swallowed whole (${/<p>(Take [^<]+)<\/p>/.exec(efm)?.[1]})`);
+    // The pump: its block rates and their total.
+    await fp.check("#choose-pump");
+    const pump = await download("handout-pump.html");
+    const blocks = [...pump.matchAll(/<tr><td class="time">(\d\d:\d\d)–(\d\d:\d\d)<\/td><td>([\d.]+) mg\/h<\/td>/g)].map((m) => ({ start: m[1], end: m[2], rate: Number(m[3]) }));
+    const total = Number(/total ([\d.]+) mg\/day/.exec(pump)?.[1]);
+    const hoursOf = (c) => Number(c.slice(0, 2)) + Number(c.slice(3)) / 60;
+    const sum = blocks.reduce((a, b) => a + b.rate * (hoursOf(b.end) - hoursOf(b.start)), 0);
+    check(blocks.length === api.rows[3].rates.length && blocks.length > 0 && blocks.every((b, i) => b.start === api.rows[3].rates[i].start && b.end === api.rows[3].rates[i].end && Math.abs(b.rate - api.rows[3].rates[i].mg_per_h) < 1e-9),
+      `choosing the pump: the handout has the API's ${blocks.length} block rates (${blocks.map((b) => `${b.start}–${b.end} ${b.rate}`).join(", ")})`);
+    check(Math.abs(sum - total) < 0.01 && Math.abs(total - api.rows[3].daily_mg) < 0.01 && /Solu-Cortef 50 mg\/mL/.test(pump) && /If the pump stops or alarms/.test(pump),
+      `the pump's total ${total} mg/day is the sum of rate × hours (${sum.toFixed(3)}) and the API's daily dose; Solu-Cortef and the pump-stop line are there`);
+    check(/Printed for the patient: Subcutaneous pump/.test(await sheetText()), "the clinician's sheet names the pump");
+    await fp.check("#choose-efmody");
+    if (shot) await fp.locator("#formulations-box").screenshot({ path: join(dirname(shot), "screenshot-formulations.png") });
+    // nmol/L: every cortisol number of the table and the chart converted.
+    await fp.selectOption("#unit", "nmol_l");
+    const rowsN = await rowsOf();
+    const head = await fp.textContent("#formulations thead");
+    check(/nmol\/L/.test(head) && !/µg\/dL/.test(head) && rowsN.every((r, i) => r.cells[8] === (api.rows[i].min_waking_cortisol_ug_dl * 27.59).toFixed(1) && r.cells[9] === (api.rows[i].cortisol_0700_ug_dl * 27.59).toFixed(1)),
+      `nmol/L: lowest waking and 07:00 cortisol converted (${rowsN.map((r) => `${r.cells[8]}/${r.cells[9]}`).join(", ")})`);
+    const yN = await fp.evaluate(() => window.hpaFormsChart.data[6].slice(0, 300));
+    check(yN.every((v, i) => Math.abs(v - 27.59 * fchart.y[i]) < 1e-6 * Math.max(1, v)) && /nmol\/L/.test(await fp.textContent("#chart-formulations-text")),
+      "nmol/L: the formulations' chart and its text converted");
+    check(await fp.isChecked("#choose-efmody"), "the choice survives a change of unit");
+    await fp.selectOption("#unit", "ug_dl");
+    // Out of date after a change: no choosing, no printing, no new comparison.
+    await fp.fill("#days", "5");
+    const stale = await fp.evaluate(() => ({ banner: !document.querySelector("#stale").hidden, radios: [...document.querySelectorAll("input[name=formulation-choice]")].every((x) => x.disabled),
+      cmp: document.querySelector("#compare-formulations").disabled, dl: document.querySelector("#download-handout").disabled, print: document.querySelector("#print").disabled }));
+    check(stale.banner && stale.radios && stale.cmp && stale.dl && stale.print, `a changed input makes the formulations stale: no choice, no print (${JSON.stringify(stale)})`);
+    await fp.click("#recommend");
+    await fp.waitForFunction(() => /^(Done|Not computed)/.test(document.querySelector("#status").textContent), null, { timeout: 60000 });
+    check(await fp.isHidden("#formulations-result") && !/Efmody/.test(await download("handout-forms-new.html")), "a new plan clears the comparison and prints the tablets again");
+    await fp.close();
+  }
 
   // The README's screenshot: the page as a physician first meets it (its defaults), recommended.
   if (shot) {

@@ -111,6 +111,7 @@ function setUnit(name, byUser) {
   if (lastFit) renderFit(lastFit);
   if (lastNow) renderNow();
   if (lastCompare) renderCompare();
+  if (lastForms) renderForms();
 }
 
 // ---------- form ----------
@@ -429,6 +430,7 @@ function clearResults() {
   lastBody = null;
   planFit = null;
   clearCompare();
+  clearForms();
   for (const c of charts) c.destroy();
   charts = [];
   $("results").hidden = true;
@@ -446,7 +448,9 @@ function markStale() {
 
 // Out-of-date results cannot be printed or downloaded.
 function setPrintable(ok) {
-  for (const id of ["print", "print-handout", "download-handout", "export-schedule", "export-curves", "compare"]) $(id).disabled = !ok;
+  for (const id of ["print", "print-handout", "download-handout", "export-schedule", "export-curves", "compare", "compare-formulations"]) $(id).disabled = !ok;
+  // The formulation to print is chosen on up-to-date results only.
+  for (const radio of document.querySelectorAll("input[name=formulation-choice]")) radio.disabled = !ok;
   $("handout-status").textContent = ok ? "" : "The results are out of date: press “Recommend doses” again before printing.";
 }
 
@@ -1260,6 +1264,7 @@ async function runRecommend(forFit) {
       return;
     }
     clearCompare();
+    clearForms();
     last = r;
     lastBody = body;
     planFit = fitCtx;
@@ -1438,6 +1443,232 @@ function renderCompareChart() {
     `Cortisol on day ${r.days} by clock time, shaded: the ${zoneName} (${healthy ? "Debono et al. 2009: 11.7–20.6 µg/dL at the morning peak, scaled by the hour" : "the same proportions around the goal"}; its lower edge holds in the waking hours ${z.waking.replace("-", "–")}). ${parts.join("; ")}.`;
 }
 
+// ---------- formulations compared (POST /api/compare with formulations) ----------
+
+let lastForms = null;   // { r, body }: the last formulations' answer and its request
+let chosenForm = "ir";  // the formulation the handout and the sheet print
+let formsChart = null;
+const FORMULATIONS = ["ir", "plenadren", "efmody", "pump"];
+const FORM_NAMES = {
+  ir: "Immediate-release tablets", plenadren: "Plenadren (dual release)",
+  efmody: "Efmody (delayed and sustained release)", pump: "Subcutaneous pump",
+};
+const FORM_COLORS = { ir: "#1f5fbf", plenadren: "#b8650f", efmody: "#6a3d9a", pump: "#a63d40" };
+
+function clearForms() {
+  lastForms = null;
+  chosenForm = "ir";
+  if (formsChart) formsChart.destroy();
+  formsChart = null;
+  $("formulations-result").hidden = true;
+  $("formulations-status").textContent = "";
+}
+
+// The formulations' request: the patient (and changed or fitted parameters) and the goal of the
+// shown plan; the curves every 5 min.
+function formsRequest() {
+  const b = lastBody;
+  const body = { patient: b.patient, reference: b.reference, formulations: FORMULATIONS, sample_min: 5 };
+  if (b.params && Object.keys(b.params).length) body.params = b.params;
+  return body;
+}
+
+async function runForms() {
+  if (!last || !$("stale").hidden) return;
+  const body = formsRequest();
+  $("compare-formulations").disabled = true;
+  const stop = progress("formulations-status", "Planning each formulation…");
+  try {
+    const { ok, r } = await postJson("/api/compare", body);
+    const secs = stop();
+    if (!ok) {
+      clearForms();
+      setStatus(`Not compared: ${inUnit(r.error)}`, true, "formulations-status");
+      return;
+    }
+    lastForms = { r, body };
+    chosenForm = "ir";
+    renderForms();
+    setStatus(`${r.rows.length} formulations planned in ${secs.toFixed(1)} s.`, false, "formulations-status");
+  } catch (e) {
+    stop();
+    clearForms();
+    setStatus(`Not compared: ${e.message}.`, true, "formulations-status");
+  } finally {
+    $("compare-formulations").disabled = !last || !$("stale").hidden;
+  }
+}
+
+// The row of the chosen formulation (null: the recommended plan of immediate-release tablets).
+function chosenRow() {
+  if (!lastForms || chosenForm === "ir") return null;
+  return lastForms.r.rows.find((x) => x.formulation === chosenForm) ?? null;
+}
+
+// A plan in the page's words: "07:00 20 mg" for intakes, "00:00–02:00 0.4 mg/h" for the pump.
+function formPlanWords(row) {
+  const parts = row.intakes.map((i) => `${i.clock} ${mg(i.dose_mg)}`)
+    .concat(row.rates.map((b) => `${b.start}–${b.end} ${Number(b.mg_per_h.toFixed(3))} mg/h`));
+  return parts.join(", ") || "none";
+}
+
+// One row per formulation, as shown: [formulation, plan, daily mg, intakes, measures…].
+function formsRows(c) {
+  return c.r.rows.map((x) => ({
+    formulation: x.formulation, label: FORM_NAMES[x.formulation] ?? x.formulation, plan: formPlanWords(x),
+    mg: fmt(x.daily_mg, 1), intakes: x.formulation === "pump" ? "pump" : String(x.intakes_per_day),
+    waking: `${fmt(100 * x.waking_time_below_3, 1)} %`, below: `${fmt(100 * x.time_below_zone, 0)} %`,
+    above: `${fmt(100 * x.time_above_zone, 0)} %`,
+    lowest: x.min_waking_cortisol_ug_dl === null ? "–" : fmt(toUnit(x.min_waking_cortisol_ug_dl), unit.digits + 1),
+    at7: fmt(toUnit(x.cortisol_0700_ug_dl), unit.digits + 1),
+  }));
+}
+
+function renderForms() {
+  if (!lastForms) return;
+  $("formulations-result").hidden = false;
+  for (const s of document.querySelectorAll(".low-label")) s.textContent = cort(3, -1);
+  const tbody = $("formulations").querySelector("tbody");
+  tbody.replaceChildren();
+  const printable = !!last && $("stale").hidden;
+  for (const row of formsRows(lastForms)) {
+    const radio = el("input", { type: "radio", name: "formulation-choice", value: row.formulation, id: `choose-${row.formulation}`,
+      "aria-label": `Print ${row.label}` });
+    radio.checked = row.formulation === chosenForm;
+    radio.disabled = !printable;
+    radio.addEventListener("change", () => chooseForm(row.formulation));
+    tbody.append(el("tr", { class: row.formulation === chosenForm ? "chosen" : "", "data-formulation": row.formulation },
+      el("td", {}, radio), el("th", { scope: "row", text: row.label }), el("td", { text: row.plan }),
+      el("td", { class: "num", text: row.mg }), el("td", { class: "num", text: row.intakes }),
+      el("td", { class: "num", text: row.waking }), el("td", { class: "num", text: row.below }), el("td", { class: "num", text: row.above }),
+      el("td", { class: "num", text: row.lowest }), el("td", { class: "num", text: row.at7 })));
+  }
+  renderChoiceNote();
+  renderFormsChart();
+}
+
+function chooseForm(f) {
+  if (!last || !$("stale").hidden || !lastForms) return;
+  chosenForm = f;
+  for (const tr of $("formulations").querySelectorAll("tbody tr")) tr.classList.toggle("chosen", tr.dataset.formulation === f);
+  renderChoiceNote();
+}
+
+function renderChoiceNote() {
+  const row = chosenRow();
+  $("formulation-choice-note").textContent = row
+    ? `To print: ${FORM_NAMES[row.formulation]}, ${formPlanWords(row)} (${mg(row.daily_mg)} a day). The handout and the clinician's sheet give this plan instead of the recommended schedule.`
+    : "To print: immediate-release tablets, the recommended schedule above (with your limits and dosing times). Its row here is hpa's plan for these tablets under the guideline's rules, for comparison with the other formulations.";
+}
+
+// The last planned day of every formulation, by clock time, over the zone around the goal.
+function renderFormsChart() {
+  const { r } = lastForms;
+  const z = r.zone;
+  const conv = (v) => (v === null || v === undefined ? null : v * unit.factor);
+  const from = (r.days - 1) * 1440;
+  const first = r.rows[0].trajectory;
+  const idx = first.t_min.map((t, i) => (t >= from - 1e-9 ? i : -1)).filter((i) => i >= 0);
+  const th = idx.map((i) => (first.t_min[i] - from) / 60);
+  const zoneAt = (key) => th.map((h) => conv(z[key][Math.round((h * 60) / 5) % z[key].length]));
+  const value = (u, v) => (v === null || v === undefined ? "–" : `${v.toFixed(unit.digits + 1)} ${unit.label}`);
+  const healthy = r.goal.kind === "healthy";
+  const zoneName = healthy ? "healthy zone" : "zone around the goal";
+  const data = [th, zoneAt("upper_ug_dl"), zoneAt("lower_ug_dl"), zoneAt("goal_ug_dl")];
+  const series = [
+    { label: "time", value: (u, v) => (v === null ? "–" : clockOf(v * 60)) },
+    { label: `${zoneName} (upper)`, stroke: "rgba(42, 125, 52, 0.45)", width: 1, value },
+    { label: `${zoneName} (lower, waking hours)`, stroke: "rgba(42, 125, 52, 0.45)", width: 1, value },
+    { label: healthy ? "Healthy profile" : "Goal", stroke: COLORS.goal, width: 1.5, dash: [6, 4], value },
+  ];
+  for (const row of r.rows) {
+    data.push(idx.map((j) => conv(row.trajectory.cortisol[j])));
+    series.push({ label: FORM_NAMES[row.formulation] ?? row.formulation, stroke: FORM_COLORS[row.formulation] ?? "#2b8a8a", width: 2, value });
+  }
+  const target = $("chart-formulations");
+  target.replaceChildren();
+  target.setAttribute("aria-label", `Chart: cortisol over the last planned day of every formulation over the ${zoneName}; described below`);
+  if (formsChart) formsChart.destroy();
+  formsChart = new uPlot({
+    title: `Cortisol on day ${r.days}, every formulation (${unit.label})`,
+    width: chartWidth(target), height: 260,
+    cursor: { drag: { x: true, y: false } },
+    scales: { x: { time: false }, y: { range: (u, min, max) => [0, Math.max(25 * unit.factor, (max ?? 1) * 1.05)] } },
+    axes: [{ values: (u, vals) => vals.map((v) => clockOf(v * 60)), incrs: [1, 2, 3, 6, 12] }, { label: unit.label, size: 56 }],
+    series,
+    bands: [{ series: [1, 2], fill: "rgba(42, 157, 58, 0.14)" }],
+  }, data, target);
+  window.hpaFormsChart = formsChart; // for the end-to-end test
+  const parts = r.rows.map((row, i) => {
+    const [a, b] = span(idx.map((j) => row.trajectory.t_min[j]), idx.map((j) => row.trajectory.cortisol[j]), from);
+    return `${series[4 + i].label} ${cort(a)}–${cort(b)}, ${cort(row.cortisol_0700_ug_dl)} at 07:00`;
+  });
+  $("chart-formulations-text").textContent =
+    `Cortisol on day ${r.days} by clock time, shaded: the ${zoneName} (its lower edge holds in the waking hours ${z.waking.replace("-", "–")}). ${parts.join("; ")}.`;
+}
+
+// ---------- a formulation's plan in the patient's words ----------
+
+const COUNT_WORDS = ["no", "one", "two", "three", "four", "five", "six"];
+function countWord(n) { return COUNT_WORDS[n] ?? String(n); }
+
+// "on waking" before 10:00 and "at bedtime" from 21:00: the words of the formulations' labels.
+function whenWords(clock) {
+  const h = Number(clock.slice(0, 2));
+  if (h >= 4 && h < 10) return `on waking (${clock})`;
+  if (h >= 21) return `at bedtime (${clock})`;
+  return `at ${clock}`;
+}
+
+// An intake's whole tablets or capsules: "one 20 mg Plenadren modified-release tablet".
+function unitWords(formulation, intake) {
+  const [one, many] = formulation === "plenadren"
+    ? ["Plenadren modified-release tablet", "Plenadren modified-release tablets"]
+    : ["Efmody capsule", "Efmody capsules"];
+  if (!intake.units) return `${mg(intake.dose_mg)} of ${many}`;
+  return intake.units.map((u) => `${countWord(u.count)} ${Number(u.strength_mg)} mg ${u.count === 1 ? one : many}`).join(" and ");
+}
+
+// The block's hours [h] and its hydrocortisone [mg].
+function blockHours(b) {
+  const min = (c) => Number(c.slice(0, 2)) * 60 + Number(c.slice(3, 5));
+  return (min(b.end) - min(b.start)) / 60;
+}
+
+function formHandoutHtml(row) {
+  if (row.formulation === "pump") {
+    const rows = row.rates.map((b) =>
+      `<tr><td class="time">${escapeHtml(b.start)}–${escapeHtml(b.end)}</td><td>${escapeHtml(String(Number(b.mg_per_h.toFixed(3))))} mg/h</td><td>${escapeHtml(mg(b.mg_per_h * blockHours(b)))}</td></tr>`);
+    return `<h2>Every day: your pump settings</h2>
+<p>Your pump gives hydrocortisone (Solu-Cortef 50 mg/mL) under the skin all day and night at these rates:</p>
+<table class="pump"><thead><tr><th>Hours</th><th>Rate</th><th>In these hours</th></tr></thead><tbody>${rows.join("")}` +
+      `<tr><td>All day</td><td></td><td><strong>total ${escapeHtml(mg(row.daily_mg))}/day</strong></td></tr></tbody></table>
+<p><strong>If the pump stops or alarms</strong> and you cannot put it right at once, do not go without hydrocortisone: take your hydrocortisone tablets as your clinic's back-up plan says, and follow the emergency plan below if you are unwell.</p>`;
+  }
+  const name = row.formulation === "plenadren" ? "Plenadren" : "Efmody";
+  const order = row.formulation === "efmody" ? [...row.intakes].sort((a, b) => (b.clock >= "21:00") - (a.clock >= "21:00")) : row.intakes;
+  const sentence = row.formulation === "plenadren" && row.intakes.length === 1
+    ? `Take ${unitWords("plenadren", row.intakes[0])} ${whenWords(row.intakes[0].clock)}, once a day. Swallow it whole: do not split or chew it.`
+    : `Take ${order.map((i) => `${mg(i.dose_mg)} ${row.formulation === "efmody" ? "Efmody capsules " : ""}${whenWords(i.clock)}`).join(" and ")}, every day. Swallow ${row.formulation === "plenadren" ? "the tablets" : "the capsules"} whole: do not ${row.formulation === "plenadren" ? "split" : "open"} or chew them.`;
+  const rows = order.map((i) =>
+    `<tr><td class="time">${escapeHtml(i.clock)}</td><td>${escapeHtml(unitWords(row.formulation, i))}, ${escapeHtml(whenWords(i.clock).replace(/ \(.*\)$/, ""))}</td><td>${escapeHtml(mg(i.dose_mg))}</td></tr>`);
+  return `<h2>Every day: ${escapeHtml(name)}</h2>
+<p>${escapeHtml(sentence)}</p>
+<table><thead><tr><th>Time</th><th>Take</th><th>Dose</th></tr></thead><tbody>${rows.join("")}` +
+    `<tr><td>All day</td><td></td><td><strong>${escapeHtml(mg(row.daily_mg))}</strong></td></tr></tbody></table>`;
+}
+
+// The clinician's sheet's part on the formulations: the one printed and the table compared.
+function sheetFormsHtml() {
+  if (!lastForms) return "";
+  const row = chosenRow();
+  const chosen = row
+    ? `<p>Printed for the patient: <strong>${escapeHtml(FORM_NAMES[row.formulation])}</strong>, ${escapeHtml(formPlanWords(row))} (${escapeHtml(mg(row.daily_mg))} a day; planned by hpa under the guideline's rules; from day 2: waking time below ${escapeHtml(cort(3, -1))} ${fmt(100 * row.waking_time_below_3, 1)} %, lowest waking cortisol ${row.min_waking_cortisol_ug_dl === null ? "–" : escapeHtml(cort(row.min_waking_cortisol_ug_dl))}, ${escapeHtml(cort(row.cortisol_0700_ug_dl))} at 07:00). The handout gives this plan, not the schedule above.</p>`
+    : "<p>Printed for the patient: <strong>immediate-release tablets</strong>, the plan above.</p>";
+  return `<h2>Formulation</h2>${chosen}<table><thead><tr><th>Formulation</th><th>Plan</th><th>mg/day</th><th>Intakes</th><th>Waking below ${escapeHtml(cort(3, -1))}</th><th>Below zone</th><th>Above zone</th><th>Lowest waking (${unit.label})</th><th>07:00 (${unit.label})</th></tr></thead><tbody>${formsRows(lastForms).map((x) =>
+    `<tr><td>${escapeHtml(x.label)}${x.formulation === (row?.formulation ?? "ir") ? " (printed)" : ""}</td><td>${escapeHtml(x.plan)}</td><td>${x.mg}</td><td>${x.intakes}</td><td>${x.waking}</td><td>${x.below}</td><td>${x.above}</td><td>${x.lowest}</td><td>${x.at7}</td></tr>`).join("")}</tbody></table>`;
+}
+
 // ---------- the clinician's sheet (print view) ----------
 
 // The sheet's rows of the plan: every dose with its day, and the daily totals.
@@ -1501,6 +1732,7 @@ ${fitHtml}
 <h2>The plan</h2>
 ${sheetSchedule(r)}
 <p>From day 2: waking time below ${escapeHtml(cort(3, -1))} ${fmt(100 * k.waking_time_below_3, 1)} %, below the zone ${fmt(100 * k.time_below_zone, 0)} %, above the zone ${fmt(100 * k.time_above_zone, 0)} %, lowest waking cortisol ${k.min_waking_cortisol_ug_dl === null ? "–" : escapeHtml(cort(k.min_waking_cortisol_ug_dl))}.</p>
+${sheetFormsHtml()}
 <h2>Warnings acknowledged</h2>
 ${acknowledged.length ? `<ul>${acknowledged.map((w) => `<li>${escapeHtml(w)}</li>`).join("")}</ul>` : "<p>None.</p>"}
 ${compared}
@@ -1664,6 +1896,21 @@ function handoutHtml(r) {
     }
     const lastDiffering = Math.max(...differing);
     if (lastDiffering < r.days) changes += `<p>From day ${lastDiffering + 1} on, take the “every day” doses above.</p>`;
+  }
+  const form = chosenRow();
+  if (form) {
+    const oral = form.formulation === "pump" ? [] : form.intakes;
+    const replacesForm = r.settings.start === "current_regimen" && nowMg !== null && nowMg > 0
+      ? `<p>This plan replaces your present hydrocortisone tablets (${escapeHtml(mg(nowMg))} a day) from the first day.</p>` : "";
+    return `<div class="handout">
+<h1>Your hydrocortisone plan: ${escapeHtml(FORM_NAMES[form.formulation])}</h1>
+<div class="who">${field("Name", name)}${field("Patient ID", $("patient-id").value.trim())}${field("Prescribed by", prescriber)}${field("Date", date)}${field("Clinic phone", clinicSettings().phone)}</div>
+${formHandoutHtml(form)}
+${replacesForm}
+${sickDayHtml(r, oral)}${form.formulation === "pump" ? "\n<p>With the pump: ask the clinic beforehand how you take the extra hydrocortisone on sick days.</p>" : ""}
+<p class="small basis">${basisLine(r)} It is not medical advice and is valid only when your doctor has checked it. If anything is unclear, ask your doctor.</p>
+<p class="small">Prescriber's signature: ______________________</p>
+</div>`;
   }
   const notes = planWarnings(r);
   const notesHtml = notes.length
@@ -1914,6 +2161,7 @@ async function init() {
   $("export-curves").addEventListener("click", () => last && download("hpa-curves.csv", curvesCsv(last)));
   $("print").addEventListener("click", printSheet);
   $("compare").addEventListener("click", runCompare);
+  $("compare-formulations").addEventListener("click", runForms);
   for (const i of [1, 2, 3]) $(`candidate-${i}`).addEventListener("keydown", (e) => { if (e.key === "Enter") runCompare(); });
   $("print-handout").addEventListener("click", printHandout);
   $("download-handout").addEventListener("click", downloadHandout);
@@ -1926,6 +2174,7 @@ async function init() {
     for (const c of charts) c.setSize({ width: chartWidth(c.root.parentElement), height: 240 });
     if (fitChart) fitChart.setSize({ width: chartWidth(fitChart.root.parentElement), height: 240 });
     if (compareChart) compareChart.setSize({ width: chartWidth(compareChart.root.parentElement), height: 260 });
+    if (formsChart) formsChart.setSize({ width: chartWidth(formsChart.root.parentElement), height: 260 });
   });
   document.body.dataset.ready = "1";
 }
