@@ -796,8 +796,9 @@ try {
     // Plenadren to print: its words on the handout, none of the tablets' 12:00 line.
     await fp.check("#choose-plenadren");
     const plen = await download("handout-plenadren.html");
-    check(/Plenadren/.test(plen) && /on waking/.test(plen) && /Swallow it whole: do not split or chew it/.test(plen) && !/12:00/.test(plen) && /double/.test(plen) && /100 mg/.test(plen),
-      "choosing Plenadren: the handout says Plenadren, on waking, swallow whole, has no 12:00 line and keeps the sick-day rules");
+    check(/Plenadren/.test(plen) && /on waking/.test(plen) && /Swallow it whole: do not split or chew it/.test(plen) && !/12:00/.test(plen) && /double/.test(plen) && /100 mg/.test(plen) &&
+      /With Plenadren:<\/strong> ask the clinic beforehand how you take the extra hydrocortisone/.test(plen) && !/instead of/.test(plen),
+      "choosing Plenadren: the handout says Plenadren, on waking, swallow whole, has no 12:00 line, keeps the sick-day rules and leaves their doses to the clinic");
     const plenTake = /<td class="time">[\d:]+<\/td><td>([^<]+)<\/td>/.exec(plen)?.[1] ?? "";
     const plenDose = api.rows[1].intakes[0];
     check(plenTake.includes(`${plenDose.dose_mg === 20 ? "one 20 mg" : ""}`) && new RegExp(`${plenDose.clock}`).test(plen) && /Plenadren modified-release tablet/.test(plenTake),
@@ -818,7 +819,7 @@ try {
     const sum = blocks.reduce((a, b) => a + b.rate * (hoursOf(b.end) - hoursOf(b.start)), 0);
     check(blocks.length === api.rows[3].rates.length && blocks.length > 0 && blocks.every((b, i) => b.start === api.rows[3].rates[i].start && b.end === api.rows[3].rates[i].end && Math.abs(b.rate - api.rows[3].rates[i].mg_per_h) < 1e-9),
       `choosing the pump: the handout has the API's ${blocks.length} block rates (${blocks.map((b) => `${b.start}–${b.end} ${b.rate}`).join(", ")})`);
-    check(Math.abs(sum - total) < 0.01 && Math.abs(total - api.rows[3].daily_mg) < 0.01 && /Solu-Cortef 50 mg\/mL/.test(pump) && /If the pump stops or alarms/.test(pump),
+    check(Math.abs(sum - total) < 0.01 && Math.abs(total - api.rows[3].daily_mg) < 0.01 && /Solu-Cortef 50 mg\/mL/.test(pump) && /If the pump stops or alarms/.test(pump) && /With the pump:/.test(pump),
       `the pump's total ${total} mg/day is the sum of rate × hours (${sum.toFixed(3)}) and the API's daily dose; Solu-Cortef and the pump-stop line are there`);
     check(/Printed for the patient: Subcutaneous pump/.test(await sheetText()), "the clinician's sheet names the pump");
     await fp.check("#choose-efmody");

@@ -1851,7 +1851,8 @@ function basisLine(r) {
   return `This plan was worked out with hpa, a research tool, from a model of the body (“${escapeHtml(r.patient)}”), not from measurements of you.`;
 }
 
-function sickDayHtml(r, usual) {
+// `extra`: one more item (HTML) at the head of the list.
+function sickDayHtml(r, usual, extra = "") {
   const c = clinicSettings();
   const times = (k) => usual.length ? ` (for example ${usual.map((s) => `${mg(k * s.dose_mg)} instead of ${mg(s.dose_mg)} at ${s.clock}`).join(", ")})` : "";
   const emergency = c.emergency ? `<strong>${escapeHtml(c.emergency)}</strong>` : "the local emergency number: ________";
@@ -1859,7 +1860,7 @@ function sickDayHtml(r, usual) {
   const primary = String(r.patient).startsWith("primary");
   return `<h2>When you are ill (sick-day rules)</h2>
 <ul>
-<li><strong>Fever of ${escapeHtml(fmt(c.fever2, 1))} °C or more, or ill enough to stay in bed:</strong> take <strong>double</strong> each dose${escapeHtml(times(2))} until you are well again (usually 2–3 days), then go back to your usual doses.</li>
+${extra}<li><strong>Fever of ${escapeHtml(fmt(c.fever2, 1))} °C or more, or ill enough to stay in bed:</strong> take <strong>double</strong> each dose${escapeHtml(times(2))} until you are well again (usually 2–3 days), then go back to your usual doses.</li>
 <li><strong>Fever of ${escapeHtml(fmt(c.fever3, 1))} °C or more, or a severe illness:</strong> take <strong>three times</strong> each dose${escapeHtml(times(3))}, and call the clinic.</li>
 <li><strong>Call the clinic</strong> (${phone}) if you have been ill for more than 24–48 hours, if you are not getting better on the extra doses, or before you change your doses for any other reason.</li>
 <li><strong>Operations, dental work under anaesthesia, childbirth, strenuous exercise:</strong> you need extra hydrocortisone; ask the clinic for your plan beforehand and show your steroid emergency card.</li>
@@ -1899,7 +1900,9 @@ function handoutHtml(r) {
   }
   const form = chosenRow();
   if (form) {
-    const oral = form.formulation === "pump" ? [] : form.intakes;
+    // The extra doses of a modified-release form or the pump are the clinic's to set: the rules
+    // are given without doses spelled out, with a line to ask.
+    const ask = `<li><strong>With ${form.formulation === "pump" ? "the pump" : escapeHtml(FORM_NAMES[form.formulation].replace(/ \(.*\)$/, ""))}:</strong> ask the clinic beforehand how you take the extra hydrocortisone on sick days.</li>\n`;
     const replacesForm = r.settings.start === "current_regimen" && nowMg !== null && nowMg > 0
       ? `<p>This plan replaces your present hydrocortisone tablets (${escapeHtml(mg(nowMg))} a day) from the first day.</p>` : "";
     return `<div class="handout">
@@ -1907,7 +1910,7 @@ function handoutHtml(r) {
 <div class="who">${field("Name", name)}${field("Patient ID", $("patient-id").value.trim())}${field("Prescribed by", prescriber)}${field("Date", date)}${field("Clinic phone", clinicSettings().phone)}</div>
 ${formHandoutHtml(form)}
 ${replacesForm}
-${sickDayHtml(r, oral)}${form.formulation === "pump" ? "\n<p>With the pump: ask the clinic beforehand how you take the extra hydrocortisone on sick days.</p>" : ""}
+${sickDayHtml(r, [], ask)}
 <p class="small basis">${basisLine(r)} It is not medical advice and is valid only when your doctor has checked it. If anything is unclear, ask your doctor.</p>
 <p class="small">Prescriber's signature: ______________________</p>
 </div>`;
