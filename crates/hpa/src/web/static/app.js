@@ -1476,11 +1476,14 @@ function formsRequest() {
 async function runForms() {
   if (!last || !$("stale").hidden) return;
   const body = formsRequest();
+  const forPlan = last;
   $("compare-formulations").disabled = true;
   const stop = progress("formulations-status", "Planning each formulation…");
   try {
     const { ok, r } = await postJson("/api/compare", body);
     const secs = stop();
+    // A new plan while this one was planned: the answer is of the old one's patient.
+    if (last !== forPlan) { $("formulations-status").textContent = ""; return; }
     if (!ok) {
       clearForms();
       setStatus(`Not compared: ${inUnit(r.error)}`, true, "formulations-status");
