@@ -28,6 +28,7 @@ pub mod error;
 pub mod fit;
 pub mod formulation;
 pub mod formulation_plan;
+pub mod formulation_trial;
 pub mod kinetics;
 pub mod metrics;
 pub mod model;

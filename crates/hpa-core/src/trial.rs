@@ -16,6 +16,7 @@ use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::{DoseEvent, check_dose_mg};
 use crate::dosing::{DoseModel, Regimen};
 use crate::error::{HpaError, Result};
+use crate::formulation_trial::{self, Delivery};
 use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL, clinical_metrics};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
@@ -50,6 +51,9 @@ pub enum Policy {
     /// A policy stepped from outside (a researcher's controller): asked for the dose every
     /// [`STEP_POLICY_MIN`] minutes of the run, against the same simulated patient.
     Stepped(SteppedPolicy),
+    /// A formulation's daily plan (`plenadren:SPEC`, `efmody:SPEC`, `pump:FILE`,
+    /// `clinical:FORMULATION`), released through its depot ([`crate::formulation_trial`]).
+    Formulation(Delivery),
 }
 
 /// How often a [`Policy::Stepped`] is asked for a dose [min]: every hour from 00:00 of day 1.
@@ -188,8 +192,14 @@ pub struct PatientMetrics {
     pub min_doses_per_day: u32,
     pub max_doses_per_day: u32,
     /// Hard stops broken, summed over the days (day 1 on) of the run, against
-    /// [`TrialClinical::rules`].
+    /// [`TrialClinical::rules`] (a formulation's days against its own rules,
+    /// [`formulation_trial::count_days`]).
     pub hard_stop_violations: u32,
+    /// Share of the days from day 2 on whose cortisol at 07:00 is below 3 µg/dL (the early
+    /// morning a tablet on waking leaves uncovered).
+    pub below_3_at_0700: f64,
+    /// Cortisol at 07:00 of the last day [µg/dL].
+    pub cortisol_0700_ug_dl: f64,
 }
 
 /// A dose given (> 0 mg).
@@ -313,8 +323,28 @@ pub fn run_patient_knowing(
             setup.limits,
             false,
         ),
+        Policy::Formulation(delivery) => {
+            return formulation_run(patient, x0, delivery, setup, knows);
+        }
     };
     Ok(reduce(patient, &traj, setup, &limits, check_step))
+}
+
+/// A formulation's plan (designed on `knows.design` if it is a clinical plan) followed from
+/// `x0`, its days counted against the formulation's own rules.
+fn formulation_run(
+    patient: &Patient,
+    x0: State,
+    delivery: &Delivery,
+    setup: &TrialSetup,
+    knows: Knowledge,
+) -> Result<PatientRun> {
+    let design_x0 = formulation_trial::design_start(patient, x0, knows.design)?;
+    let plan = formulation_trial::daily_plan(delivery, knows.design, design_x0, setup)?;
+    let traj = formulation_trial::plan_run(patient, x0, &plan, setup)?;
+    let mut run = reduce(patient, &traj, setup, &setup.limits, false);
+    formulation_trial::count_days(&mut run, &plan, setup);
+    Ok(run)
 }
 
 /// A regimen from `x0` as the patient takes it (late doses, if drawn), minute samples.
@@ -558,11 +588,29 @@ fn reduce(
             min_doses_per_day: fewest as u32,
             max_doses_per_day: most as u32,
             hard_stop_violations: hard_stop_violations(&doses, days, &setup.clinical),
+            below_3_at_0700: below_3_at(traj, days, MORNING_CLOCK_MIN),
+            cortisol_0700_ug_dl: traj.x[at(last + MORNING_CLOCK_MIN)][CORTISOL],
         },
         doses,
         samples,
         last_day_ug_dl,
     }
+}
+
+/// The clock time of the morning measure, 07:00 [min after midnight].
+pub const MORNING_CLOCK_MIN: f64 = 420.0;
+
+/// Share of the days from day 2 on (day 1 if the run is one day) whose cortisol at `clock_min`
+/// is below 3 µg/dL (minute samples).
+fn below_3_at(traj: &Trajectory, days: u32, clock_min: f64) -> f64 {
+    let first = u32::from(days > 1);
+    let low = (first..days)
+        .filter(|&d| {
+            let i = (f64::from(d) * DAY_MIN + clock_min).round() as usize;
+            traj.x[i.min(traj.x.len() - 1)][CORTISOL] < NORMAL_RANGE_UG_DL.0
+        })
+        .count();
+    low as f64 / f64::from(days - first)
 }
 
 /// Hard stops broken, summed over the days: each day's doses against `c.rules`, the change rule

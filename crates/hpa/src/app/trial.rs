@@ -9,6 +9,8 @@ use hpa_core::control::{ControllerPreset, ControllerSettings};
 use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L, DayCurvePlan};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::fit::prior::default_free_for;
+use hpa_core::formulation::{Formulation, PumpBlock, PumpProgram};
+use hpa_core::formulation_trial::Delivery;
 use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 use hpa_core::population::Population;
 use hpa_core::trial::{Limits, Policy, SteppedPolicy, TrialMeasure};
@@ -463,9 +465,14 @@ fn policies(req: &TrialRequest, limits: &Limits, dm: DoseModel) -> Result<Vec<Na
                 format!("`{p}` is given twice"),
             ));
         }
+        let (policy, file_sha256) = match formulation_policy(p, dm) {
+            Some(f) => f.map_err(|detail| Error::entry(Field::Policies, i, None, detail))?,
+            None => (policy(req, i, p, limits, dm)?, None),
+        };
         out.push(NamedPolicy {
             name: p.clone(),
-            policy: policy(req, i, p, limits, dm)?,
+            policy,
+            file_sha256,
         });
     }
     if out.is_empty() {
@@ -537,10 +544,80 @@ fn policy(
                 .map(Policy::Regimen)
                 .map_err(|e| entry(format!("`{spec}`: {}", core_detail(e)))),
             _ => Err(entry(format!(
-                "`{spec}`: expected hc20, hc25, regimen:HH:MM=mg,…, clinical, recommended or paper"
+                "`{spec}`: expected hc20, hc25, regimen:HH:MM=mg,…, clinical, recommended, paper, \
+                 plenadren:HH:MM=mg,…, efmody:HH:MM=mg,…, pump:FILE.csv, pump:standard or \
+                 clinical:ir|plenadren|efmody|pump"
             ))),
         },
     }
+}
+
+/// A formulation policy (`plenadren:SPEC`, `efmody:SPEC`, `pump:FILE`, `pump:standard`,
+/// `clinical:FORMULATION`) with the SHA-256 of its program file; `None` if `spec` is none, an
+/// error naming the policy if it is one that is wrong (the depot formulations refuse the bolus
+/// dose model).
+fn formulation_policy(
+    spec: &str,
+    dm: DoseModel,
+) -> Option<std::result::Result<(Policy, Option<String>), String>> {
+    let (kind, rest) = spec.split_once(':')?;
+    let formulation = match kind {
+        "plenadren" | "efmody" | "pump" | "clinical" => delivery(kind, rest.trim()),
+        _ => return None,
+    };
+    let depot = |d: &Delivery| d.formulation() != Formulation::Ir;
+    Some(
+        formulation
+            .and_then(|(d, sha)| match dm {
+                DoseModel::Bolus if depot(&d) => Err(format!(
+                    "`{spec}`: the {} formulation releases into the depot of the oral dose model; \
+             leave --dose-model out or set it to oral",
+                    d.formulation().name()
+                )),
+                _ => Ok((Policy::Formulation(d), sha)),
+            })
+            .map_err(|e| {
+                if e.starts_with('`') {
+                    e
+                } else {
+                    format!("`{spec}`: {e}")
+                }
+            }),
+    )
+}
+
+/// The delivery of a formulation policy `kind:rest`, and its program file's SHA-256.
+fn delivery(kind: &str, rest: &str) -> std::result::Result<(Delivery, Option<String>), String> {
+    match kind {
+        "clinical" => {
+            let f: Formulation = rest.parse().map_err(core_detail)?;
+            Ok((Delivery::Clinical(f), None))
+        }
+        "pump" if rest == "standard" => Ok((Delivery::Pump(PumpProgram::standard()), None)),
+        "pump" => {
+            let (blocks, sha) = read_pump_file(rest)?;
+            let program = PumpProgram::new(blocks, vec![]).map_err(core_detail)?;
+            Ok((Delivery::Pump(program), Some(sha)))
+        }
+        _ => {
+            let f: Formulation = kind.parse().map_err(core_detail)?;
+            let regimen = Regimen::parse(rest).map_err(core_detail)?;
+            Ok((Delivery::intakes(f, regimen).map_err(core_detail)?, None))
+        }
+    }
+}
+
+/// The blocks of the pump program file `path` and the SHA-256 of its bytes.
+fn read_pump_file(path: &str) -> std::result::Result<(Vec<PumpBlock>, String), String> {
+    if path.is_empty() {
+        return Err("expected pump:FILE.csv (start,end,mg_per_h) or pump:standard".into());
+    }
+    let bytes = crate::io::input::read_bytes(Path::new(path), "pump program")
+        .map_err(|e| format!("{e:#}"))?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|_| format!("pump program {path}: not a UTF-8 text file"))?;
+    let blocks = crate::io::pump::parse_rates_csv(text, path).map_err(|e| format!("{e:#}"))?;
+    Ok((blocks, crate::io::trace::sha256_hex(&bytes)))
 }
 
 /// Run the trial `req` into the folder `out` (patients.csv, doses.csv, samples.csv,

@@ -1,5 +1,5 @@
 //! `trial.json`: every setting of a run and where it came from (hpa version, the command line,
-//! the SHA-256 of the population and reference files), so that `hpa trial merge` can check that
+//! the SHA-256 of the population, reference and policy files), so that `hpa trial merge` can check that
 //! shards belong together and rebuild the unsharded summary and report.
 
 use std::ffi::OsString;
@@ -76,6 +76,14 @@ impl DayCurveRecord {
     }
 }
 
+/// A file a policy reads (`pump:FILE`) and the SHA-256 of its bytes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicyFile {
+    pub policy: String,
+    pub sha256: String,
+}
+
 /// The settings of a trial run (one shard or all patients).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -99,6 +107,8 @@ pub struct Manifest {
     pub reference: String,
     /// SHA-256 of the reference file (`None` for a constant or `sin`).
     pub reference_sha256: Option<String>,
+    /// SHA-256 of each file a policy reads (a pump program), by policy.
+    pub policy_files: Vec<PolicyFile>,
     pub dose_model: String,
     pub max_dose_mg: f64,
     pub daily_max_mg: f64,
@@ -156,6 +166,16 @@ impl Manifest {
             days: spec.days,
             reference: spec.reference_label.clone(),
             reference_sha256: spec.reference_sha256.clone(),
+            policy_files: spec
+                .policies
+                .iter()
+                .filter_map(|p| {
+                    p.file_sha256.as_ref().map(|sha| PolicyFile {
+                        policy: p.name.clone(),
+                        sha256: sha.clone(),
+                    })
+                })
+                .collect(),
             dose_model: spec.dose_model.name().to_string(),
             max_dose_mg: spec.limits.max_dose_mg,
             daily_max_mg: spec.limits.daily_max_mg,

@@ -54,7 +54,7 @@ impl Metric {
 
 /// Every metric the trial reports, in the order of the patients.csv columns. Fractions of time
 /// are over minute samples from day 2 to the end (see `hpa_core::trial`).
-pub const METRICS: [Metric; 16] = [
+pub const METRICS: [Metric; 18] = [
     Metric {
         key: "rmse_ug_dl",
         label: "RMSE against the reference",
@@ -198,6 +198,24 @@ pub const METRICS: [Metric; 16] = [
         decimals: 2,
         better: Better::Lower,
         value: |m| f64::from(m.hard_stop_violations),
+    },
+    Metric {
+        key: "below_3_at_0700",
+        label: "days below 3 µg/dL at 07:00 (from day 2)",
+        unit: "%",
+        scale: 100.0,
+        decimals: 1,
+        better: Better::Lower,
+        value: |m| m.below_3_at_0700,
+    },
+    Metric {
+        key: "cortisol_0700_ug_dl",
+        label: "cortisol at 07:00 of the last day",
+        unit: "µg/dL",
+        scale: 1.0,
+        decimals: 2,
+        better: Better::Neither,
+        value: |m| m.cortisol_0700_ug_dl,
     },
 ];
 

@@ -29,6 +29,8 @@ use hpa_core::trial::{Limits, Policy, TrialMeasure};
 pub struct NamedPolicy {
     pub name: String,
     pub policy: Policy,
+    /// SHA-256 of the policy's file (a pump program), when it reads one.
+    pub file_sha256: Option<String>,
 }
 
 /// What the controller policies know of each patient (fixed regimens need nothing).

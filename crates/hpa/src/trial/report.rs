@@ -60,6 +60,7 @@ pub fn summary(
         "days": m.days,
         "reference": m.reference,
         "reference_sha256": m.reference_sha256,
+        "policy_files": m.policy_files,
         "dose_model": m.dose_model,
         "information": information_json(m),
         "limits": {
@@ -492,6 +493,9 @@ pub fn report(m: &Manifest, agg: &Aggregate, c: &Comparisons) -> String {
         if let Some(sha) = sha {
             let _ = writeln!(r, "SHA-256 of the {what}: `{sha}`\n");
         }
+    }
+    for f in &m.policy_files {
+        let _ = writeln!(r, "SHA-256 of the file of `{}`: `{}`\n", f.policy, f.sha256);
     }
     let _ = writeln!(r, "Drawn parameters (log-normal; median, CV):\n");
     for d in &m.drawn {

@@ -68,14 +68,21 @@ impl Arms {
                     .context("the population's typical patient")?,
             ),
         };
-        let any_controller = spec
-            .policies
-            .iter()
-            .any(|p| matches!(p.policy, Policy::Mpc(_)));
+        let any_controller = spec.policies.iter().any(|p| designed(&p.policy));
         Ok(Arms {
             typical,
             any_controller,
         })
+    }
+}
+
+/// Whether `policy` is designed on a model of the patient (a controller, a formulation's
+/// clinical plan), and so depends on what the arm knows.
+fn designed(policy: &Policy) -> bool {
+    match policy {
+        Policy::Mpc(_) => true,
+        Policy::Formulation(d) => d.is_designed(),
+        Policy::Regimen(_) | Policy::Stepped(_) => false,
     }
 }
 
@@ -155,7 +162,7 @@ pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -
                 _ => None,
             };
             let knows = match (&p.policy, &design) {
-                (Policy::Mpc(_), Err(why)) => return Err(why.clone()),
+                (policy, Err(why)) if designed(policy) => return Err(why.clone()),
                 (_, Ok(Some(d))) => Knowledge {
                     design: d,
                     measure: spec.measure,
