@@ -83,7 +83,7 @@ fn files_are_identical_for_one_and_two_threads_and_for_merged_shards() {
     // curve (the default information), written beside the truth.
     assert_eq!(
         lines.next().unwrap(),
-        "patient,policy,k0,k1,k2,ka,F,cbg,v_free,cl_free,fit_cl_free,fit_v_free,fit_ka,rmse_ug_dl,time_in_range,time_below_3,time_above_25,min_cortisol_ug_dl,max_cortisol_ug_dl,mean_daily_mg,waking_time_below_3,time_below_zone,time_above_zone,min_waking_cortisol_ug_dl,zero_dose_days,once_daily_days,min_doses_per_day,max_doses_per_day,hard_stop_violations,limit_violations,status"
+        "patient,policy,k0,k1,k2,ka,F,cbg,v_free,cl_free,fit_cl_free,fit_v_free,fit_ka,rmse_ug_dl,time_in_range,time_below_3,time_above_25,min_cortisol_ug_dl,max_cortisol_ug_dl,mean_daily_mg,waking_time_below_3,time_below_zone,time_above_zone,min_waking_cortisol_ug_dl,zero_dose_days,once_daily_days,min_doses_per_day,max_doses_per_day,hard_stop_violations,below_3_at_0700,cortisol_0700_ug_dl,limit_violations,status"
     );
     let order: Vec<(String, String)> = lines
         .map(|l| {

@@ -554,36 +554,26 @@ fn policy(
 
 /// A formulation policy (`plenadren:SPEC`, `efmody:SPEC`, `pump:FILE`, `pump:standard`,
 /// `clinical:FORMULATION`) with the SHA-256 of its program file; `None` if `spec` is none, an
-/// error naming the policy if it is one that is wrong (the depot formulations refuse the bolus
-/// dose model).
+/// error naming the policy if it is one that is wrong (every formulation runs on the oral dose
+/// model's depot, so the bolus dose model is refused).
 fn formulation_policy(
     spec: &str,
     dm: DoseModel,
 ) -> Option<std::result::Result<(Policy, Option<String>), String>> {
     let (kind, rest) = spec.split_once(':')?;
-    let formulation = match kind {
-        "plenadren" | "efmody" | "pump" | "clinical" => delivery(kind, rest.trim()),
-        _ => return None,
-    };
-    let depot = |d: &Delivery| d.formulation() != Formulation::Ir;
-    Some(
-        formulation
-            .and_then(|(d, sha)| match dm {
-                DoseModel::Bolus if depot(&d) => Err(format!(
-                    "`{spec}`: the {} formulation releases into the depot of the oral dose model; \
-             leave --dose-model out or set it to oral",
-                    d.formulation().name()
-                )),
-                _ => Ok((Policy::Formulation(d), sha)),
-            })
-            .map_err(|e| {
-                if e.starts_with('`') {
-                    e
-                } else {
-                    format!("`{spec}`: {e}")
-                }
-            }),
-    )
+    if !["plenadren", "efmody", "pump", "clinical"].contains(&kind) {
+        return None;
+    }
+    let named = |e: String| format!("`{spec}`: {e}");
+    Some(delivery(kind, rest.trim()).map_err(named).and_then(|(d, sha)| match dm {
+        DoseModel::Bolus => Err(named(format!(
+            "the {} formulation releases into the depot of the oral dose model (ir is the oral \
+             dose model), not the bolus model's instant rise; leave --dose-model out or set it \
+             to oral",
+            d.formulation().name()
+        ))),
+        DoseModel::Oral => Ok((Policy::Formulation(d), sha)),
+    }))
 }
 
 /// The delivery of a formulation policy `kind:rest`, and its program file's SHA-256.
