@@ -52,8 +52,9 @@ pub struct TrialRequest {
     pub patients: u64,
     /// Patient i is drawn from (seed, i) alone.
     pub seed: u64,
-    /// `hc20`, `hc25`, `regimen:HH:MM=mg,…`, `clinical`, `paper`, `recommended` or the name of
-    /// one of `stepped`, in output order.
+    /// `hc20`, `hc25`, `regimen:HH:MM=mg,…`, `clinical`, `paper`, `recommended`,
+    /// `plenadren:SPEC`, `efmody:SPEC`, `pump:FILE`, `pump:standard`, `clinical:FORMULATION` or
+    /// the name of one of `stepped`, in output order.
     pub policies: Vec<String>,
     /// Policies stepped from outside (a Python callable), by the name `policies` gives them.
     pub stepped: Vec<(String, SteppedPolicy)>,

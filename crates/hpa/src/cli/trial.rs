@@ -51,7 +51,10 @@ pub struct RunArgs {
     #[arg(long, required = true, value_name = "S", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// hc20, hc25, regimen:HH:MM=mg,…, clinical (the clinical design from the standard 20
-    /// mg/day, with its guideline limits), recommended or paper (repeatable, in output order).
+    /// mg/day, with its guideline limits), recommended, paper, plenadren:HH:MM=mg,…,
+    /// efmody:HH:MM=mg,…, pump:FILE.csv (start,end,mg_per_h), pump:standard or
+    /// clinical:ir|plenadren|efmody|pump (a formulation's plan; docs/trial.md) (repeatable, in
+    /// output order).
     #[arg(long = "policy", required = true, value_name = "P")]
     pub policies: Vec<String>,
     /// The policy every other one is compared with, patient by patient (default: the first).
