@@ -35,6 +35,7 @@ pub(crate) mod params;
 pub mod patient;
 pub mod plant;
 pub mod population;
+pub mod pump_loop;
 pub mod trial;
 
 pub use cancel::Cancel;

@@ -1,9 +1,11 @@
 //! The plant: the simulated patient. An event-restarted, error-controlled integrator of a
 //! patient's model under doses ([`simulate`]), the same stepped sample by sample as a closed
 //! loop drives it ([`stepping`]), and the simulated assay that measures it ([`sensor`]) with
-//! seeded noise ([`noise`]), and the periodic steady state of a daily regimen
+//! seeded noise ([`noise`]), a continuous interstitial sensor with lag, noise and dropouts
+//! ([`interstitial`]), and the periodic steady state of a daily regimen
 //! ([`steady_state`]).
 
+pub mod interstitial;
 pub mod noise;
 pub mod sensor;
 pub mod simulate;

@@ -1,5 +1,6 @@
 //! The simulated patient stepped in time, as a closed loop drives it: give a dose, integrate to
-//! the next sample, recording every minute (a wrapper over [`Plant`]).
+//! the next sample, recording every minute (a wrapper over [`Plant`]); a pump's rate is a
+//! constant release into the depot over the step.
 
 use std::borrow::Cow;
 
@@ -81,7 +82,33 @@ impl<'a> SteppingPlant<'a> {
     /// recording every minute from now (the dose in this minute's row) up to, not including,
     /// `t_next_min`.
     pub fn step(&mut self, dose_mg: f64, t_next_min: f64) -> Result<()> {
+        self.step_released(dose_mg, 0.0, t_next_min)
+    }
+
+    /// As [`SteppingPlant::step`], with hydrocortisone released into the depot at the constant
+    /// `release_mg_per_min` [mg/min] until `t_next_min` (a pump's rate; needs the oral depot).
+    pub fn step_released(
+        &mut self,
+        dose_mg: f64,
+        release_mg_per_min: f64,
+        t_next_min: f64,
+    ) -> Result<()> {
         let t = self.t_min;
+        if !(release_mg_per_min.is_finite() && release_mg_per_min >= 0.0) {
+            return Err(HpaError::input(
+                "release",
+                format!("{release_mg_per_min} mg/min; expected a finite rate >= 0"),
+            ));
+        }
+        if release_mg_per_min > 0.0 && !self.dose_model.has_gut() {
+            return Err(HpaError::input(
+                "dose model",
+                format!(
+                    "{}: a pump needs the oral dose model's depot",
+                    self.dose_model.name()
+                ),
+            ));
+        }
         check_dose_mg("dose", dose_mg)?;
         let minutes = t_next_min - t;
         if !(minutes >= 1.0 && minutes.fract() == 0.0) {
@@ -98,7 +125,8 @@ impl<'a> SteppingPlant<'a> {
         let inside: Vec<f64> = (1..(t_next_min - t) as usize)
             .map(|m| t + m as f64)
             .collect();
-        let (states, end) = plant.advance(self.state, t, t_next_min, &inside)?;
+        let (states, end) =
+            plant.advance_released(self.state, t, t_next_min, &inside, release_mg_per_min)?;
         for (ti, s) in inside.iter().zip(states) {
             check_plausible(patient, "closed loop", *ti, &s.x, s.gut_mg)?;
             self.trajectory.push(patient, *ti, s, 0.0);
