@@ -72,7 +72,7 @@ impl PumpLimits {
     pub fn check(&self, sample_min: f64) -> Result<()> {
         let step = strengths::PUMP_RATE_STEP_MG_PER_H;
         let r = self.max_rate_mg_per_h;
-        if !(r.is_finite() && r >= step && r <= strengths::PUMP_MAX_RATE_MG_PER_H) || !on_step(r) {
+        if !(r.is_finite() && r >= step && r <= strengths::PUMP_MAX_RATE_MG_PER_H && on_step(r)) {
             return Err(HpaError::input(
                 "pump maximum rate",
                 format!(

@@ -91,6 +91,26 @@ pub enum Field {
     Rates,
     /// The formulations compared.
     Formulations,
+    /// The sensor a pump loop reads.
+    Sensor,
+    /// The sensor's sampling interval [min].
+    SensorMin,
+    /// The sensor's lag behind plasma [min].
+    SensorLagMin,
+    /// The sensor's noise, a coefficient of variation.
+    SensorNoiseCv,
+    /// The probability a sensor sample is lost.
+    SensorDropout,
+    /// Windows without sensor data.
+    SensorOutage,
+    /// The pump's highest rate [mg/h].
+    MaxRateMgPerH,
+    /// The length of the pump's rolling window [h].
+    WindowH,
+    /// The most the pump delivers in a rolling window [mg].
+    WindowMaxMg,
+    /// The age after which a reading is stale [min].
+    StaleMin,
 }
 
 impl From<Setting> for Field {
@@ -196,6 +216,16 @@ impl Field {
             Field::Formulation => "formulation",
             Field::Rates => "rates",
             Field::Formulations => "formulations",
+            Field::Sensor => "sensor",
+            Field::SensorMin => "sensor_min",
+            Field::SensorLagMin => "sensor_lag_min",
+            Field::SensorNoiseCv => "sensor_noise_cv",
+            Field::SensorDropout => "sensor_dropout",
+            Field::SensorOutage => "sensor_outage",
+            Field::MaxRateMgPerH => "max_rate_mg_per_h",
+            Field::WindowH => "window_h",
+            Field::WindowMaxMg => "window_max_mg",
+            Field::StaleMin => "stale_min",
         }
     }
 }

@@ -11,6 +11,7 @@
 //! | fit | [`fit::fit`] | [`fit::FitRequest`] → [`fit::FitOutcome`] |
 //! | posterior evaluation | [`posterior::evaluate`] | [`posterior::PosteriorRequest`] → `PosteriorEvaluation` |
 //! | a stepping controller for an own plant | [`controller::design`] | patient, goal, [`settings::ControllerInput`] → [`controller::Design`] |
+//! | a pump loop on a continuous sensor | [`pump_loop::pump_loop`] | [`pump_loop::PumpLoopRequest`] → [`pump_loop::PumpLoopOutcome`] |
 //! | compare regimens | [`compare::compare`] | [`compare::CompareRequest`] → [`compare::CompareResult`] |
 //! | trial | [`trial::run`], [`trial::run_in_memory`] | [`trial::TrialRequest`] → files, [`trial::TrialRecord`] |
 //!
@@ -35,6 +36,7 @@ pub mod patient;
 pub mod plan;
 pub mod plausible;
 pub mod posterior;
+pub mod pump_loop;
 pub mod reference;
 pub mod settings;
 pub mod simulate;

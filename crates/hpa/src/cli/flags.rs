@@ -68,6 +68,16 @@ pub fn flag(f: Field) -> &'static str {
         Field::Formulation => "--formulation",
         Field::Rates => "--rates",
         Field::Formulations => "--formulations",
+        Field::Sensor => "--sensor",
+        Field::SensorMin => "--sensor-min",
+        Field::SensorLagMin => "--sensor-lag-min",
+        Field::SensorNoiseCv => "--sensor-noise-cv",
+        Field::SensorDropout => "--sensor-dropout",
+        Field::SensorOutage => "--sensor-outage",
+        Field::MaxRateMgPerH => "--max-rate-mg-per-h",
+        Field::WindowH => "--window-h",
+        Field::WindowMaxMg => "--window-max-mg",
+        Field::StaleMin => "--stale-min",
     }
 }
 

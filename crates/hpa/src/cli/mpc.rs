@@ -14,6 +14,7 @@ use super::flags::{Sources, clap_parser, whole};
 use super::patient_args::PatientArgs;
 use crate::app::formulations::{FormulationsRequest, compare_formulations};
 use crate::app::plan::{DEFAULT_DAYS, PlanRequest, PlanResult, plan};
+use crate::app::pump_loop::{self, PumpLoopOutcome, PumpLoopRequest, SensorKind};
 use crate::app::settings::{Bounds, ScenarioInput};
 use crate::app::start::Start;
 use crate::app::{Field, parse};
@@ -69,9 +70,89 @@ pub struct Args {
         long,
         value_name = "ir|plenadren|efmody|pump",
         value_parser = clap_parser(parse::formulation),
-        conflicts_with_all = ["posterior", "start_regimen", "measure_times", "noise_sd", "seed", "max_low_risk"]
+        conflicts_with_all = ["posterior", "start_regimen", "measure_times", "noise_sd", "max_low_risk"]
     )]
     pub formulation: Option<Formulation>,
+    /// With --formulation pump: run the pump loop on a continuous sensor (interstitial: a
+    /// microdialysis-like tissue cortisol sensor with lag, noise and dropouts); the pump
+    /// corrects its programmed basal toward the zone each sample under --max-rate-mg-per-h and
+    /// --window-max-mg, and falls back to the basal on missing, stale or implausible data. Needs
+    /// --out DIR: writes plan.csv, pump_loop.csv (each sample) and pump_loop.json (the counts
+    /// and the clinical measures beside the open-loop program).
+    #[arg(long, value_name = "interstitial", requires = "formulation", value_parser = clap_parser(pump_loop::sensor_kind))]
+    pub sensor: Option<SensorKind>,
+    /// The sensor's sampling interval [min], a divisor of a day [default: 20].
+    #[arg(
+        long,
+        value_name = "M",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub sensor_min: Option<f64>,
+    /// The sensor's lag behind plasma cortisol, a first-order time constant [min] [default: 15].
+    #[arg(
+        long,
+        value_name = "M",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub sensor_lag_min: Option<f64>,
+    /// The sensor's multiplicative noise, a coefficient of variation [default: 0.10].
+    #[arg(
+        long,
+        value_name = "CV",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub sensor_noise_cv: Option<f64>,
+    /// The probability that a sensor sample is lost [default: 0.05].
+    #[arg(
+        long,
+        value_name = "P",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub sensor_dropout: Option<f64>,
+    /// Windows without sensor data: HH:MM-HH:MM (every day) or D@HH:MM-HH:MM (day D), comma-
+    /// separated.
+    #[arg(long, value_name = "SPEC,…", requires = "sensor")]
+    pub sensor_outage: Option<String>,
+    /// The pump's highest rate [mg/h], on its 0.1 mg/h resolution [default: 3].
+    #[arg(
+        long,
+        value_name = "MG_PER_H",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub max_rate_mg_per_h: Option<f64>,
+    /// The length of the pump's rolling window [h] [default: 24].
+    #[arg(
+        long,
+        value_name = "H",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub window_h: Option<f64>,
+    /// The most the pump delivers in any rolling window [mg] [default: 30].
+    #[arg(
+        long,
+        value_name = "MG",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub window_max_mg: Option<f64>,
+    /// A reading older than this is stale and the pump runs its basal [min] [default: 45].
+    #[arg(
+        long,
+        value_name = "M",
+        requires = "sensor",
+        allow_negative_numbers = true
+    )]
+    pub stale_min: Option<f64>,
+    /// The pump's programmed basal for the loop: CSV with header `start,end,mg_per_h` (HH:MM,
+    /// an end of 24:00 allowed) [default: the planned program].
+    #[arg(long, value_name = "FILE.csv", requires = "sensor")]
+    pub rates: Option<PathBuf>,
 }
 
 /// `--start-regimen SPEC` as a start.
@@ -85,6 +166,7 @@ impl Args {
             .sources()
             .file(Field::Reference, self.controller.reference_file())
             .file(Field::Posterior, self.posterior.as_deref())
+            .file(Field::Rates, self.rates.as_deref())
     }
 
     /// The request these flags make (reading the parameter, reference and fit files).
@@ -130,7 +212,12 @@ fn output_plan(a: &Args, out: Option<&Path>) -> Plan {
         plan.input("--reference", reference);
     }
     if let Some(out) = out {
-        for name in OUT_FILES {
+        let names: &[&str] = if a.sensor.is_some() {
+            &PUMP_LOOP_FILES
+        } else {
+            &OUT_FILES
+        };
+        for name in names {
             plan.output(&format!("--out {}", out.display()), &out.join(name));
         }
     }
@@ -142,6 +229,9 @@ fn output_plan(a: &Args, out: Option<&Path>) -> Plan {
     }
     if let Some(p) = &a.plot {
         plan.output("--plot", p);
+    }
+    if let Some(p) = &a.rates {
+        plan.input("--rates", p);
     }
     plan
 }
@@ -156,6 +246,12 @@ pub fn run(a: Args) -> Result<()> {
         crate::plot::Format::from_path(p)?;
     }
     if let Some(f) = a.formulation {
+        if a.sensor.is_some() {
+            return run_pump_loop(&a, f, out);
+        }
+        if a.seed.is_some() {
+            bail!("--seed: with --formulation only the pump loop (--sensor) draws noise");
+        }
         return run_formulation(&a, f, out);
     }
     let req = a.request()?;
@@ -279,4 +375,80 @@ fn run_formulation(a: &Args, f: Formulation, out: Option<&Path>) -> Result<()> {
         }
     }
     written
+}
+
+/// The files of `--sensor` written into `--out DIR`.
+pub const PUMP_LOOP_FILES: [&str; 3] = ["plan.csv", "pump_loop.csv", "pump_loop.json"];
+
+impl Args {
+    /// The pump loop request these flags make (reading the rates file).
+    fn pump_loop_request(&self, f: Formulation) -> Result<PumpLoopRequest> {
+        let err = |e| self.sources().error(e);
+        let mut plan = FormulationsRequest::new(self.patient.spec()?, vec![Formulation::Pump]);
+        plan.reference = super::controller_args::reference_arg(&self.controller.reference)?;
+        let mut req = PumpLoopRequest::new(plan);
+        req.formulation = f;
+        req.days = self.days;
+        let s = &mut req.sensor;
+        s.sample_min = self.sensor_min.unwrap_or(s.sample_min);
+        s.lag_min = self.sensor_lag_min.unwrap_or(s.lag_min);
+        s.noise_cv = self.sensor_noise_cv.unwrap_or(s.noise_cv);
+        s.dropout_p = self.sensor_dropout.unwrap_or(s.dropout_p);
+        s.seed = self.seed.unwrap_or(s.seed);
+        if let Some(o) = &self.sensor_outage {
+            s.outages = pump_loop::outages(o).map_err(err)?;
+        }
+        let l = &mut req.limits;
+        l.max_rate_mg_per_h = self.max_rate_mg_per_h.unwrap_or(l.max_rate_mg_per_h);
+        l.window_max_mg = self.window_max_mg.unwrap_or(l.window_max_mg);
+        l.stale_min = self.stale_min.unwrap_or(l.stale_min);
+        req.window_h = self.window_h.unwrap_or(req.window_h);
+        if let Some(f) = &self.rates {
+            let blocks = crate::io::pump::read_rates_file(f)?;
+            req.program = Some(crate::app::formulation::pump_program(blocks).map_err(err)?);
+        }
+        Ok(req)
+    }
+}
+
+/// `--sensor`: the pump loop's plan row, samples and summary into `--out DIR`.
+fn run_pump_loop(a: &Args, f: Formulation, out: Option<&Path>) -> Result<()> {
+    let Some(dir) = out else {
+        bail!(
+            "--sensor: the pump loop writes {} into a folder; give --out DIR",
+            PUMP_LOOP_FILES.join(", ")
+        );
+    };
+    if a.plot.is_some() {
+        bail!("--plot: not drawn for the pump loop (--sensor); leave it out");
+    }
+    let req = a.pump_loop_request(f)?;
+    let r: PumpLoopOutcome = pump_loop::pump_loop(&req).map_err(|e| a.sources().error(e))?;
+    let summary = serde_json::to_string_pretty(&r.record(&req))? + "\n";
+    let files = [
+        crate::io::table::formulations_csv(&r.plan),
+        crate::io::table::pump_loop_csv(&r.run),
+        summary,
+    ];
+    let mut staged = Staged::new();
+    let created = create_folder(dir).with_context(|| format!("--out {}", dir.display()))?;
+    let written = PUMP_LOOP_FILES
+        .iter()
+        .zip(&files)
+        .try_for_each(|(name, text)| staged.add(&dir.join(name), text.as_bytes()))
+        .and_then(|()| staged.commit());
+    match &written {
+        Ok(()) => keep_created(&created),
+        Err(_) => remove_created(&created),
+    }
+    written?;
+    for e in r
+        .run
+        .events
+        .iter()
+        .filter(|e| matches!(e, hpa_core::pump_loop::PumpLoopEvent::ProgramClipped { .. }))
+    {
+        eprintln!("hpa: note: {e}");
+    }
+    Ok(())
 }

@@ -157,6 +157,41 @@ pub fn formulations_csv(r: &crate::app::formulations::FormulationsResult) -> Str
     out
 }
 
+/// The pump loop's samples: `t_min,clock,cortisol_ug_dl,reading_ug_dl,mode,cause,
+/// correction_mg_per_h,rate_mg_per_h,window_mg` (reading empty when none came, cause empty
+/// under control; the rate the interval's mean, the window total up to its end).
+pub fn pump_loop_csv(r: &hpa_core::pump_loop::PumpLoopResult) -> String {
+    use hpa_core::plant::interstitial::SensorSample;
+    use hpa_core::pump_loop::Mode;
+    let mut out = String::from(
+        "t_min,clock,cortisol_ug_dl,reading_ug_dl,mode,cause,correction_mg_per_h,\
+         rate_mg_per_h,window_mg\n",
+    );
+    for s in &r.samples {
+        let reading = match s.sample {
+            SensorSample::Reading(v) => hpa_core::num(v),
+            SensorSample::Missing(_) => String::new(),
+        };
+        let (mode, cause, correction) = match s.decision.mode {
+            Mode::Control {
+                correction_mg_per_h,
+            } => ("control", "", correction_mg_per_h),
+            Mode::Fallback(c) => ("fallback", c.name(), 0.0),
+        };
+        let rate = s.decision.delivered_mg() * 60.0 / r.sample_min;
+        out.push_str(&format!(
+            "{},{},{},{reading},{mode},{cause},{},{},{}\n",
+            hpa_core::num(s.t_min),
+            hpa_core::dosing::format_clock(s.t_min),
+            hpa_core::num(s.cortisol_ug_dl),
+            hpa_core::num(correction),
+            hpa_core::num(rate),
+            hpa_core::num(s.decision.window_mg)
+        ));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
