@@ -4,7 +4,7 @@
 //! controller's model does not match.
 
 use hpa_core::control::reference::Reference;
-use hpa_core::control::zone::{ClockWindow, LOW_UG_DL, Zone};
+use hpa_core::control::zone::{ClockWindow, Zone};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::formulation::{Formulation, PumpProgram};
 use hpa_core::formulation_plan::{PlanSetup, plan_formulation};
@@ -227,18 +227,19 @@ fn an_implausible_or_stale_reading_falls_back_to_the_basal_and_says_why() {
 fn with_noise_and_lag_the_loop_is_no_worse_than_the_program_when_waking() {
     let model = Patient::preset(Preset::PrimaryHc);
     let program = planned(&model, &zone());
-    for factor in [1.0, 0.7, 1.3] {
+    for (factor, seed) in [0.7, 1.0, 1.3]
+        .into_iter()
+        .flat_map(|f| (1..=3).map(move |s| (f, s)))
+    {
         let plant = with_clearance(factor);
-        let r = run(
-            &plant,
-            program.clone(),
-            SensorSettings::default(),
-            PumpLimits::default(),
-            6,
-        );
+        let sensor = SensorSettings {
+            seed,
+            ..SensorSettings::default()
+        };
+        let r = run(&plant, program.clone(), sensor, PumpLimits::default(), 6);
         let (l, o) = (&r.clinical, &r.open_loop_clinical);
         eprintln!(
-            "clearance x{factor}: waking below 3 loop {:.4} open {:.4}; below zone {:.4} / {:.4}; \
+            "clearance x{factor} seed {seed}: waking below 3 loop {:.4} open {:.4}; below zone {:.4} / {:.4}; \
              above zone {:.4} / {:.4}; min waking {:.2} / {:.2}; fallback {} min",
             l.waking_time_below_3,
             o.waking_time_below_3,
@@ -252,11 +253,18 @@ fn with_noise_and_lag_the_loop_is_no_worse_than_the_program_when_waking() {
         );
         assert!(
             l.waking_time_below_3 <= o.waking_time_below_3,
-            "x{factor}: {} > {}",
+            "x{factor} seed {seed}: {} > {}",
             l.waking_time_below_3,
             o.waking_time_below_3
         );
-        assert!(l.min_waking_cortisol_ug_dl >= LOW_UG_DL.min(o.min_waking_cortisol_ug_dl));
+        assert!(
+            l.time_below_zone <= o.time_below_zone,
+            "x{factor} seed {seed}"
+        );
+        assert!(
+            l.time_above_zone <= o.time_above_zone,
+            "x{factor} seed {seed}"
+        );
         assert_eq!((r.minutes_above_max_rate(), r.window_violations()), (0, 0));
     }
 }

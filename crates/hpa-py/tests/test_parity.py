@@ -92,7 +92,11 @@ WORKFLOWS = {
         },
         own={
             "cli": {"--out": "the folder written", "--plot": "the figure file written",
-                    "--formulation": "one formulation's daily plan: the command line only so far"},
+                    "--formulation": "one formulation's daily plan: the command line only so far",
+                    **{f: "the pump loop on a sensor, with --formulation pump: the command line only so far"
+                       for f in ["--sensor", "--sensor-min", "--sensor-lag-min", "--sensor-noise-cv",
+                                 "--sensor-dropout", "--sensor-outage", "--max-rate-mg-per-h", "--window-h",
+                                 "--window-max-mg", "--stale-min", "--rates"]}},
             "http": {
                 "start": "the page's switch between untreated and current_regimen (one field: start_regimen elsewhere)",
                 "measurements": "compared with the current regimen on the page (compare elsewhere)",
