@@ -226,7 +226,11 @@ impl std::fmt::Display for PumpLoopEvent {
                 f,
                 "the program's block {}–{} at {} mg/h is above the maximum rate; it runs at {} mg/h",
                 format_clock(*start_min),
-                format_clock(end_min.rem_euclid(DAY_MIN)),
+                if *end_min >= DAY_MIN {
+                    "24:00".to_string()
+                } else {
+                    format_clock(*end_min)
+                },
                 num(*rate_mg_per_h),
                 num(*max_rate_mg_per_h)
             ),
@@ -920,6 +924,11 @@ mod tests {
         let p = PumpProgram::standard();
         let (c, ev) = clip_program(&p, 1.0);
         assert_eq!(ev.len(), 1);
+        let (_, late) = clip_program(&p, 0.3);
+        assert!(
+            late.last().unwrap().to_string().contains("19:00–24:00"),
+            "{late:?}"
+        );
         assert!(c.blocks.iter().all(|b| b.rate_mg_per_h <= 1.0));
         assert!(
             ev[0].to_string().contains("04:00–08:00 at 1.6 mg/h"),
