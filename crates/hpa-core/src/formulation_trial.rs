@@ -2,7 +2,9 @@
 //! plan — fixed intakes of Plenadren or Efmody, a pump program, or the formulation's clinical
 //! plan ([`plan_formulation`]) designed on the patient the arm knows — followed every day of the
 //! run through the formulation's release ([`simulate_input`] on its depot), and its days counted
-//! against the formulation's own rules.
+//! against the formulation's own rules. A pump loop ([`Delivery::PumpLoop`]) corrects its program
+//! each sample of a continuous sensor on the simulated patient ([`run_pump_loop`]), its
+//! controller's model the patient the arm knows.
 
 use crate::control::zone::Zone;
 use crate::dosing::{DoseModel, Regimen, format_clock};
@@ -12,7 +14,10 @@ use crate::formulation_plan::{FormulationPlan, PlanSetup, plan_formulation};
 use crate::model::State;
 use crate::model::circadian::DAY_MIN;
 use crate::patient::Patient;
+use crate::plant::interstitial::SensorSettings;
+use crate::plant::noise::stream_seed;
 use crate::plant::simulate::{Plant, PlantState, Trajectory, simulate_input};
+use crate::pump_loop::{LoopLaw, PumpLimits, PumpLoopResult, PumpLoopSetup, run_pump_loop};
 use crate::trial::{GivenDose, PatientRun, TrialSetup, untreated_state};
 
 /// Clock times of an intake "on waking" [min after midnight]: 05:00–10:00.
@@ -33,6 +38,18 @@ pub enum Delivery {
     /// The formulation's clinical plan, designed per patient on the patient the arm knows
     /// (from its untreated state, against the trial's zone and rules), then followed.
     Clinical(Formulation),
+    /// A pump loop on a continuous interstitial sensor: the program is the basal, the
+    /// controller's model the patient the arm knows, the sensor and limits the defaults.
+    PumpLoop(LoopProgram),
+}
+
+/// The programmed basal of a pump loop.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoopProgram {
+    /// A given program.
+    Program(PumpProgram),
+    /// The pump's clinical plan, designed per patient on the patient the arm knows.
+    Clinical,
 }
 
 impl Delivery {
@@ -78,14 +95,15 @@ impl Delivery {
     pub fn formulation(&self) -> Formulation {
         match self {
             Delivery::Intakes { formulation, .. } => *formulation,
-            Delivery::Pump(_) => Formulation::Pump,
+            Delivery::Pump(_) | Delivery::PumpLoop(_) => Formulation::Pump,
             Delivery::Clinical(f) => *f,
         }
     }
 
-    /// Whether the plan is designed on the patient (and so depends on what the arm knows).
+    /// Whether the plan is designed on the patient, or its loop's controller models one (and so
+    /// depends on what the arm knows).
     pub fn is_designed(&self) -> bool {
-        matches!(self, Delivery::Clinical(_))
+        matches!(self, Delivery::Clinical(_) | Delivery::PumpLoop(_))
     }
 }
 
@@ -160,7 +178,15 @@ pub fn daily_plan(
             formulation,
             regimen,
         } => Ok(fixed(*formulation, regimen.items.clone(), None)),
-        Delivery::Pump(p) => Ok(fixed(Formulation::Pump, vec![], Some(p.clone()))),
+        Delivery::Pump(p) | Delivery::PumpLoop(LoopProgram::Program(p)) => {
+            Ok(fixed(Formulation::Pump, vec![], Some(p.clone())))
+        }
+        Delivery::PumpLoop(LoopProgram::Clinical) => daily_plan(
+            &Delivery::Clinical(Formulation::Pump),
+            design,
+            design_x0,
+            setup,
+        ),
         Delivery::Clinical(f) => {
             let zone = Zone::new(setup.reference.clone(), setup.clinical.waking);
             let mut ps = PlanSetup::guideline(design, PlantState::new(design_x0), &zone);
@@ -178,16 +204,7 @@ pub fn plan_run(
     plan: &FormulationPlan,
     setup: &TrialSetup,
 ) -> Result<Trajectory> {
-    if setup.dose_model != DoseModel::Oral {
-        return Err(HpaError::input(
-            "dose model",
-            format!(
-                "{}: the {} formulation releases into the depot of the oral dose model",
-                setup.dose_model.name(),
-                plan.formulation.name()
-            ),
-        ));
-    }
+    check_oral(plan.formulation, setup)?;
     let t_end = f64::from(setup.days) * DAY_MIN;
     let events = Regimen {
         items: plan.intakes.clone(),
@@ -208,6 +225,67 @@ pub fn plan_run(
     simulate_input(&plant, PlantState::new(x0), &input, t_end, 1.0)
 }
 
+/// A formulation releases into the depot of the oral dose model only.
+fn check_oral(formulation: Formulation, setup: &TrialSetup) -> Result<()> {
+    if setup.dose_model == DoseModel::Oral {
+        return Ok(());
+    }
+    Err(HpaError::input(
+        "dose model",
+        format!(
+            "{}: the {} formulation releases into the depot of the oral dose model",
+            setup.dose_model.name(),
+            formulation.name()
+        ),
+    ))
+}
+
+/// Stream of the trial seed's per-patient stream that draws the pump loop's sensor.
+const LOOP_SENSOR_STREAM: u64 = 0x5345_4e53;
+
+/// The pump loop's sensor for patient `number` of a trial of `seed`: the defaults of
+/// `hpa mpc --sensor interstitial`, seeded from (seed, number) alone.
+pub fn loop_sensor(seed: u64, number: u64) -> SensorSettings {
+    SensorSettings {
+        seed: stream_seed(stream_seed(seed, number), LOOP_SENSOR_STREAM),
+        ..SensorSettings::default()
+    }
+}
+
+/// The pump loop of `plan`'s program on `patient` from `x0`, its controller modelling `design`
+/// from `design_x0`, reading `sensor`, under the default limits and law, against the trial's
+/// zone.
+pub fn loop_run(
+    patient: &Patient,
+    x0: State,
+    design: &Patient,
+    design_x0: State,
+    plan: &FormulationPlan,
+    sensor: SensorSettings,
+    setup: &TrialSetup,
+) -> Result<PumpLoopResult> {
+    check_oral(Formulation::Pump, setup)?;
+    let program = plan.pump.clone().ok_or_else(|| {
+        HpaError::input(
+            "pump loop",
+            format!("the {} plan has no pump program", plan.formulation.name()),
+        )
+    })?;
+    let zone = Zone::new(setup.reference.clone(), setup.clinical.waking);
+    run_pump_loop(&PumpLoopSetup {
+        plant: patient,
+        model: design,
+        x0: PlantState::new(x0),
+        model_x0: PlantState::new(design_x0),
+        zone: &zone,
+        program,
+        limits: PumpLimits::default(),
+        law: LoopLaw::default(),
+        sensor,
+        days: setup.days,
+    })
+}
+
 /// The design patient's start: `x0` when the arm knows the patient itself.
 pub fn design_start(patient: &Patient, x0: State, design: &Patient) -> Result<State> {
     if std::ptr::eq(patient, design) {
@@ -224,9 +302,9 @@ fn infused_mg_per_day(plan: &FormulationPlan) -> f64 {
     })
 }
 
-/// Each day's total [mg]: its intakes and the pump's infusion.
-fn daily_totals_mg(doses: &[GivenDose], days: u32, infused_mg: f64) -> Vec<f64> {
-    let mut t = vec![infused_mg; days as usize];
+/// Each day's total [mg]: its intakes and the pump's infusion that day.
+fn daily_totals_mg(doses: &[GivenDose], infused_mg: &[f64]) -> Vec<f64> {
+    let mut t = infused_mg.to_vec();
     for d in doses {
         t[(d.day - 1) as usize] += d.dose_mg;
     }
@@ -240,9 +318,40 @@ fn daily_totals_mg(doses: &[GivenDose], days: u32, infused_mg: f64) -> Vec<f64> 
 /// the change rule allows (day 1 from the current total). The schedule rules (Plenadren once on
 /// waking, Efmody at bedtime and on waking, the pump's rates) hold by construction.
 pub fn count_days(run: &mut PatientRun, plan: &FormulationPlan, setup: &TrialSetup) {
+    let infused = vec![infused_mg_per_day(plan); setup.days as usize];
+    count_totals(run, plan.formulation, &infused, 0, setup);
+}
+
+/// [`count_days`] of a pump loop's run: each day's total is what the loop delivered, and
+/// `limit_violations` adds the minutes above the maximum rate and the windows above their
+/// maximum, recounted from the delivered record.
+pub fn count_loop_days(run: &mut PatientRun, result: &PumpLoopResult, setup: &TrialSetup) {
+    let rates = result.rate_per_minute();
+    let infused: Vec<f64> = (0..setup.days as usize)
+        .map(|d| {
+            let day = rates
+                .iter()
+                .skip(d * DAY_MIN as usize)
+                .take(DAY_MIN as usize);
+            day.sum::<f64>() / 60.0
+        })
+        .collect();
+    let breaches = result.minutes_above_max_rate() + result.window_violations();
+    count_totals(run, Formulation::Pump, &infused, breaches, setup);
+}
+
+/// Count the days whose infusions are `infused_mg` (one a day) plus the run's doses, with
+/// `breaches` more limit violations.
+fn count_totals(
+    run: &mut PatientRun,
+    formulation: Formulation,
+    infused_mg: &[f64],
+    breaches: usize,
+    setup: &TrialSetup,
+) {
     let days = setup.days;
-    let totals = daily_totals_mg(&run.doses, days, infused_mg_per_day(plan));
-    let step = plan.formulation.dose_step_mg();
+    let totals = daily_totals_mg(&run.doses, infused_mg);
+    let step = formulation.dose_step_mg();
     let off_unit = run
         .doses
         .iter()
@@ -266,7 +375,7 @@ pub fn count_days(run: &mut PatientRun, plan: &FormulationPlan, setup: &TrialSet
     }
     let m = &mut run.metrics;
     m.mean_daily_mg = totals.iter().sum::<f64>() / f64::from(days);
-    m.limit_violations = (off_unit + above) as u32;
+    m.limit_violations = (off_unit + above + breaches) as u32;
     m.hard_stop_violations = stops;
 }
 
@@ -318,7 +427,7 @@ mod tests {
             cost: f64::NAN,
             simulated: 0,
         };
-        let t = daily_totals_mg(&[], 3, infused_mg_per_day(&plan));
+        let t = daily_totals_mg(&[], &[infused_mg_per_day(&plan); 3]);
         assert!(t.iter().all(|&d| (d - 18.0).abs() < 1e-9), "{t:?}");
     }
 }

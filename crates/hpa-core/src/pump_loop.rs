@@ -728,8 +728,10 @@ pub struct PumpLoopSetup<'a> {
     pub plant: &'a Patient,
     /// The controller's model of the patient.
     pub model: &'a Patient,
-    /// The state at t = 0 of both.
+    /// The simulated patient's state at t = 0.
     pub x0: PlantState,
+    /// The model's state at t = 0 (`x0` when the model is the patient).
+    pub model_x0: PlantState,
     pub zone: &'a Zone,
     /// The programmed basal (its boluses are not given by the loop).
     pub program: PumpProgram,
@@ -830,7 +832,7 @@ pub fn run_pump_loop(setup: &PumpLoopSetup) -> Result<PumpLoopResult> {
     let zone = setup.zone;
     let mut controller = PumpLoopController::new(
         setup.model,
-        setup.x0,
+        setup.model_x0,
         &setup.program,
         setup.limits,
         setup.law,

@@ -279,6 +279,9 @@ pub struct Knowledge<'a> {
     pub curves: Option<RunCurves<'a>>,
     /// The patient's number in the trial (told to a stepped policy).
     pub patient: u64,
+    /// The trial's seed: with `patient`, it draws a policy's own noise (the pump loop's
+    /// sensor), the same for every thread count and shard.
+    pub seed: u64,
 }
 
 /// Run `patient` under `policy` from its untreated equilibrium `x0` ([`untreated_state`]), a
@@ -294,6 +297,7 @@ pub fn run_patient(
         measure: TrialMeasure::Hourly,
         curves: None,
         patient: 1,
+        seed: 1,
     };
     run_patient_knowing(patient, x0, policy, setup, oracle)
 }
@@ -341,6 +345,21 @@ fn formulation_run(
 ) -> Result<PatientRun> {
     let design_x0 = formulation_trial::design_start(patient, x0, knows.design)?;
     let plan = formulation_trial::daily_plan(delivery, knows.design, design_x0, setup)?;
+    if let Delivery::PumpLoop(_) = delivery {
+        let sensor = formulation_trial::loop_sensor(knows.seed, knows.patient);
+        let result = formulation_trial::loop_run(
+            patient,
+            x0,
+            knows.design,
+            design_x0,
+            &plan,
+            sensor,
+            setup,
+        )?;
+        let mut run = reduce(patient, &result.trajectory, setup, &setup.limits, false);
+        formulation_trial::count_loop_days(&mut run, &result, setup);
+        return Ok(run);
+    }
     let traj = formulation_trial::plan_run(patient, x0, &plan, setup)?;
     let mut run = reduce(patient, &traj, setup, &setup.limits, false);
     formulation_trial::count_days(&mut run, &plan, setup);
@@ -754,6 +773,7 @@ mod tests {
                 stream: 1,
             }),
             patient: 1,
+            seed: 3,
         };
         let x0 = untreated_state(truth).unwrap();
         let run = run_patient_knowing(truth, x0, policy, &s, knows).unwrap();
@@ -852,6 +872,7 @@ mod tests {
             measure,
             curves: None,
             patient: 7,
+            seed: 1,
         };
         let policy = Policy::Stepped(SteppedPolicy(ours.clone()));
         let run = run_patient_knowing(&p, x0, &policy, &s, knows(TrialMeasure::Hourly)).unwrap();
@@ -928,6 +949,7 @@ mod tests {
                 measure: TrialMeasure::DayCurveEvery { days },
                 curves,
                 patient: 1,
+                seed: 1,
             };
             let e = run_patient_knowing(&p, x0, &policy, &setup(6), knows).unwrap_err();
             assert!(e.to_string().contains(want), "{e}");

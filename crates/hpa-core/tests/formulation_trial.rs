@@ -63,6 +63,7 @@ fn clinical_pump_plans_meet_the_pump_s_rules_on_every_patient() {
             measure: TrialMeasure::None,
             curves: None,
             patient: i,
+            seed: 1,
         };
         let run =
             run_patient_knowing(&p, x0, &Policy::Formulation(delivery.clone()), &s, knows).unwrap();

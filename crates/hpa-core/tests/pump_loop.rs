@@ -57,6 +57,7 @@ fn run(
         plant,
         model: &model,
         x0: x0(&model),
+        model_x0: x0(&model),
         zone: &zone,
         program,
         limits,

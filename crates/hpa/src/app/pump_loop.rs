@@ -112,6 +112,7 @@ pub fn pump_loop(req: &PumpLoopRequest) -> Result<PumpLoopOutcome> {
         plant: patient,
         model: patient,
         x0,
+        model_x0: x0,
         zone: &zone,
         program: req.program.clone().unwrap_or(planned_program),
         limits,

@@ -10,7 +10,7 @@ use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L, DayCurvePlan};
 use hpa_core::dosing::{DoseModel, Regimen, format_clock};
 use hpa_core::fit::prior::default_free_for;
 use hpa_core::formulation::{Formulation, PumpBlock, PumpProgram};
-use hpa_core::formulation_trial::Delivery;
+use hpa_core::formulation_trial::{Delivery, LoopProgram};
 use hpa_core::kinetics::NMOL_L_PER_UG_DL;
 use hpa_core::population::Population;
 use hpa_core::trial::{Limits, Policy, SteppedPolicy, TrialMeasure};
@@ -546,15 +546,15 @@ fn policy(
                 .map_err(|e| entry(format!("`{spec}`: {}", core_detail(e)))),
             _ => Err(entry(format!(
                 "`{spec}`: expected hc20, hc25, regimen:HH:MM=mg,…, clinical, recommended, paper, \
-                 plenadren:HH:MM=mg,…, efmody:HH:MM=mg,…, pump:FILE.csv, pump:standard or \
-                 clinical:ir|plenadren|efmody|pump"
+                 plenadren:HH:MM=mg,…, efmody:HH:MM=mg,…, pump:FILE.csv, pump:standard, \
+                 clinical:ir|plenadren|efmody|pump or pump-loop:standard|clinical|FILE.csv"
             ))),
         },
     }
 }
 
 /// A formulation policy (`plenadren:SPEC`, `efmody:SPEC`, `pump:FILE`, `pump:standard`,
-/// `clinical:FORMULATION`) with the SHA-256 of its program file; `None` if `spec` is none, an
+/// `clinical:FORMULATION`, `pump-loop:standard|clinical|FILE`) with the SHA-256 of its program file; `None` if `spec` is none, an
 /// error naming the policy if it is one that is wrong (every formulation runs on the oral dose
 /// model's depot, so the bolus dose model is refused).
 fn formulation_policy(
@@ -562,7 +562,7 @@ fn formulation_policy(
     dm: DoseModel,
 ) -> Option<std::result::Result<(Policy, Option<String>), String>> {
     let (kind, rest) = spec.split_once(':')?;
-    if !["plenadren", "efmody", "pump", "clinical"].contains(&kind) {
+    if !["plenadren", "efmody", "pump", "clinical", "pump-loop"].contains(&kind) {
         return None;
     }
     let named = |e: String| format!("`{spec}`: {e}");
@@ -586,16 +586,38 @@ fn delivery(kind: &str, rest: &str) -> std::result::Result<(Delivery, Option<Str
         }
         "pump" if rest == "standard" => Ok((Delivery::Pump(PumpProgram::standard()), None)),
         "pump" => {
-            let (blocks, sha) = read_pump_file(rest)?;
-            let program = PumpProgram::new(blocks, vec![]).map_err(core_detail)?;
+            let (program, sha) = pump_file(rest)?;
             Ok((Delivery::Pump(program), Some(sha)))
         }
+        "pump-loop" => match rest {
+            "standard" => Ok((
+                Delivery::PumpLoop(LoopProgram::Program(PumpProgram::standard())),
+                None,
+            )),
+            "clinical" => Ok((Delivery::PumpLoop(LoopProgram::Clinical), None)),
+            "" => Err(
+                "expected pump-loop:standard, pump-loop:clinical or pump-loop:FILE.csv \
+                       (start,end,mg_per_h)"
+                    .into(),
+            ),
+            file => {
+                let (program, sha) = pump_file(file)?;
+                Ok((Delivery::PumpLoop(LoopProgram::Program(program)), Some(sha)))
+            }
+        },
         _ => {
             let f: Formulation = kind.parse().map_err(core_detail)?;
             let regimen = Regimen::parse(rest).map_err(core_detail)?;
             Ok((Delivery::intakes(f, regimen).map_err(core_detail)?, None))
         }
     }
+}
+
+/// The pump program of file `path` and the SHA-256 of its bytes.
+fn pump_file(path: &str) -> std::result::Result<(PumpProgram, String), String> {
+    let (blocks, sha) = read_pump_file(path)?;
+    let program = PumpProgram::new(blocks, vec![]).map_err(core_detail)?;
+    Ok((program, sha))
 }
 
 /// The blocks of the pump program file `path` and the SHA-256 of its bytes.

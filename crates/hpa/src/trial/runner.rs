@@ -168,12 +168,14 @@ pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -
                     measure: spec.measure,
                     curves,
                     patient: number,
+                    seed: spec.seed,
                 },
                 _ => Knowledge {
                     design: &patient,
                     measure: spec.measure,
                     curves,
                     patient: number,
+                    seed: spec.seed,
                 },
             };
             let run = catch_unwind(AssertUnwindSafe(|| {
