@@ -50,3 +50,14 @@ def test_a_pump_file_is_hashed_and_bad_formulation_policies_are_refused(tmp_path
             hpa.trial("primary-hc", policies=[policy], **TRIAL)
     with pytest.raises(ValueError, match="releases into the depot of the oral dose model"):
         hpa.trial("primary-hc", policies=["clinical:efmody"], dose_model="bolus", **TRIAL)
+
+
+def test_a_pump_loop_policy_runs_within_its_limits_and_is_refused_by_name():
+    py = hpa.trial("primary-hc", policies=["pump:standard", "pump-loop:standard"], **TRIAL)
+    p = py["patients"]
+    assert list(p["status"]) == ["ok"] * 6
+    assert np.all(np.asarray(p["limit_violations"]) == 0)
+    waking = np.asarray(p["waking_time_below_3"])
+    assert waking[1::2].mean() <= waking[0::2].mean()
+    with pytest.raises(ValueError, match="`pump-loop:`: expected pump-loop:standard"):
+        hpa.trial("primary-hc", policies=["pump-loop:"], **TRIAL)
