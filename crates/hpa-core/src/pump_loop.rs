@@ -52,6 +52,13 @@ pub struct PumpLimits {
     pub window_max_mg: f64,
     /// A reading older than this is stale [min].
     pub stale_min: f64,
+    /// The calendar day's delivered total [mg], 00:00–24:00: the loop keeps it within
+    /// [min, max] — or, for a program whose own total is outside, no further out than the
+    /// program's (the guideline's 15–25 mg/day, as the clinical design's hard stops).
+    pub daily_mg: [f64; 2],
+    /// Largest change of the day's total from the day before [mg] (the guideline's 5; day 1
+    /// from the program's total). A day of fallback runs the program whatever the change.
+    pub max_daily_change_mg: f64,
 }
 
 impl Default for PumpLimits {
@@ -63,6 +70,8 @@ impl Default for PumpLimits {
             window_min: DAY_MIN,
             window_max_mg: 30.0,
             stale_min: 45.0,
+            daily_mg: crate::dosing::GUIDELINE_DAILY_MG,
+            max_daily_change_mg: crate::control::clinical::stops::GUIDELINE_MAX_DAILY_CHANGE_MG,
         }
     }
 }
@@ -98,6 +107,22 @@ impl PumpLimits {
             return Err(HpaError::input(
                 "pump window maximum",
                 format!("{} mg: expected a number > 0", num(self.window_max_mg)),
+            ));
+        }
+        let [lo, hi] = self.daily_mg;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+            return Err(HpaError::input(
+                "pump daily total",
+                format!("{}–{} mg: expected 0 ≤ min ≤ max", num(lo), num(hi)),
+            ));
+        }
+        if !(self.max_daily_change_mg.is_finite() && self.max_daily_change_mg >= 0.0) {
+            return Err(HpaError::input(
+                "pump daily change",
+                format!(
+                    "{} mg: expected a number ≥ 0",
+                    num(self.max_daily_change_mg)
+                ),
             ));
         }
         if !(self.stale_min.is_finite() && self.stale_min >= sample_min) {
@@ -206,6 +231,13 @@ pub enum PumpLoopEvent {
     },
     /// From `t_min`, the pump ran its basal.
     Fallback { t_min: f64, cause: FallbackCause },
+    /// At `t_min` the day's band (its total and its change from the day before) held the
+    /// correction to `correction_mg_per_h` instead of the law's `wanted_mg_per_h`.
+    DayLimited {
+        t_min: f64,
+        wanted_mg_per_h: f64,
+        correction_mg_per_h: f64,
+    },
     /// At `t_min` the rolling window cut the rate below what was wanted.
     WindowLimited {
         t_min: f64,
@@ -239,6 +271,18 @@ impl std::fmt::Display for PumpLoopEvent {
                 "day {} {}: programmed basal, {cause}",
                 day_of(*t_min),
                 format_clock(*t_min)
+            ),
+            PumpLoopEvent::DayLimited {
+                t_min,
+                wanted_mg_per_h,
+                correction_mg_per_h,
+            } => write!(
+                f,
+                "day {} {}: the day's total limits held the correction of {} mg/h to {} mg/h",
+                day_of(*t_min),
+                format_clock(*t_min),
+                num(*wanted_mg_per_h),
+                num(*correction_mg_per_h)
             ),
             PumpLoopEvent::WindowLimited {
                 t_min,
@@ -497,8 +541,14 @@ impl PumpLoopController {
         let correction = match mode {
             Mode::Control {
                 correction_mg_per_h,
-            } => correction_mg_per_h,
+            } => self.within_day(t_min, t_end, correction_mg_per_h),
             Mode::Fallback(_) => 0.0,
+        };
+        let mode = match mode {
+            Mode::Control { .. } => Mode::Control {
+                correction_mg_per_h: correction,
+            },
+            m => m,
         };
         let wanted: Vec<RateSegment> = basal_segments(&self.program, t_min, t_end)
             .into_iter()
@@ -584,6 +634,51 @@ impl PumpLoopController {
         let c = self.law.max_change_mg_per_h;
         let floor = -(1.0 - self.law.min_basal_fraction) * basal_at(&self.program, t_min);
         round_rate(((target - predicted) / gain).clamp(-c, c).max(floor))
+    }
+
+    /// `correction` [mg/h] over `[t_min, t_end)`, held so that the day's total — delivered so
+    /// far, this interval, and the program for the rest of the day — stays within the day's
+    /// band ([`PumpLimits::daily_mg`] and the change from the day before, widened to take in
+    /// the program's own total): by induction every day ends inside it, and a fallback (the
+    /// program) never leaves it.
+    fn within_day(&mut self, t_min: f64, t_end: f64, correction: f64) -> f64 {
+        let day0 = (t_min / DAY_MIN).floor() * DAY_MIN;
+        let programmed = |a: f64, b: f64| -> f64 {
+            basal_segments(&self.program, a, b)
+                .iter()
+                .map(|s| s.rate_mg_per_h * (s.t1_min - s.t0_min) / 60.0)
+                .sum()
+        };
+        let program_day_mg = programmed(day0, day0 + DAY_MIN);
+        let done = self.delivered_sum_mg[t_min as usize] - self.delivered_sum_mg[day0 as usize];
+        let projected = done + programmed(t_min, day0 + DAY_MIN);
+        let previous = if day0 >= DAY_MIN {
+            self.delivered_sum_mg[day0 as usize] - self.delivered_sum_mg[(day0 - DAY_MIN) as usize]
+        } else {
+            program_day_mg
+        };
+        let [lo, hi] = self.limits.daily_mg;
+        let d = self.limits.max_daily_change_mg;
+        let lo = lo.max(previous - d).min(program_day_mg);
+        let hi = hi.min(previous + d).max(program_day_mg).max(lo);
+        let hours = (t_end - t_min) / 60.0;
+        let step = strengths::PUMP_RATE_STEP_MG_PER_H;
+        // Within the band, on the resolution, rounded toward its inside.
+        let c_lo = ((lo - projected) / hours / step - 1e-9).ceil() * step;
+        let c_hi = ((hi - projected) / hours / step + 1e-9).floor() * step;
+        let held = if c_lo > c_hi {
+            0.0
+        } else {
+            correction.clamp(c_lo, c_hi)
+        };
+        if held != correction {
+            self.events.push(PumpLoopEvent::DayLimited {
+                t_min,
+                wanted_mg_per_h: correction,
+                correction_mg_per_h: held,
+            });
+        }
+        held
     }
 
     /// Cortisol `h` minutes after a step of 1 mg/h held for those minutes [µg/dL].

@@ -100,6 +100,7 @@ fn a_week_of_noise_and_dropouts_never_exceeds_the_rate_or_the_window() {
         window_min: 240.0,
         window_max_mg: 4.0,
         stale_min: 45.0,
+        ..PumpLimits::default()
     };
     let sensor = SensorSettings {
         noise_cv: 0.2,
@@ -267,5 +268,47 @@ fn with_noise_and_lag_the_loop_is_no_worse_than_the_program_when_waking() {
             "x{factor} seed {seed}"
         );
         assert_eq!((r.minutes_above_max_rate(), r.window_violations()), (0, 0));
+    }
+}
+
+#[test]
+fn every_day_delivered_stays_within_the_daily_band_and_the_change_rule() {
+    // A patient who clears twice as fast as the model and one who clears at half: the loop
+    // wants far more (or far less) than the program, and the rate and window limits are
+    // generous, so only the day's band can hold it. Every calendar day's delivered total —
+    // summed here from the minute record — stays within 15–25 mg and within 5 mg of the day
+    // before (day 1: of the program's total), and the held corrections are recorded.
+    for factor in [2.0, 0.5] {
+        let plant = with_clearance(factor);
+        let limits = PumpLimits {
+            max_rate_mg_per_h: 5.0,
+            window_max_mg: 100.0,
+            ..PumpLimits::default()
+        };
+        let program = planned(&Patient::preset(Preset::PrimaryHc), &zone());
+        let program_mg = program.daily_total_mg();
+        let r = run(&plant, program, SensorSettings::default(), limits, 6);
+        let per_min = r.rate_per_minute();
+        let days: Vec<f64> = per_min
+            .chunks(1440)
+            .filter(|d| d.len() == 1440)
+            .map(|d| d.iter().sum::<f64>() / 60.0)
+            .collect();
+        assert_eq!(days.len(), 6, "clearance x{factor}");
+        let mut previous = program_mg;
+        for (i, &t) in days.iter().enumerate() {
+            assert!(
+                (15.0 - 1e-6..=25.0 + 1e-6).contains(&t) && (t - previous).abs() <= 5.0 + 1e-6,
+                "clearance x{factor}, day {}: {t} mg after {previous} mg ({days:?})",
+                i + 1
+            );
+            previous = t;
+        }
+        assert!(
+            r.events
+                .iter()
+                .any(|e| matches!(e, PumpLoopEvent::DayLimited { .. })),
+            "clearance x{factor}: the band never held the loop ({days:?})"
+        );
     }
 }

@@ -149,6 +149,11 @@ impl PumpLoopOutcome {
             .iter()
             .filter(|e| matches!(e, PumpLoopEvent::WindowLimited { .. }))
             .count();
+        let day_limited = r
+            .events
+            .iter()
+            .filter(|e| matches!(e, PumpLoopEvent::DayLimited { .. }))
+            .count();
         let delivered: f64 = r.samples.iter().map(|x| x.decision.delivered_mg()).sum();
         let clinical = |c: &hpa_core::metrics::ClinicalMetrics| {
             json!({
@@ -161,7 +166,12 @@ impl PumpLoopOutcome {
         let notes: Vec<String> = r
             .events
             .iter()
-            .filter(|e| !matches!(e, PumpLoopEvent::WindowLimited { .. }))
+            .filter(|e| {
+                !matches!(
+                    e,
+                    PumpLoopEvent::WindowLimited { .. } | PumpLoopEvent::DayLimited { .. }
+                )
+            })
             .map(|e| e.to_string())
             .collect();
         json!({
@@ -196,6 +206,7 @@ impl PumpLoopOutcome {
             "minutes_above_max_rate": r.minutes_above_max_rate(),
             "window_violations": r.window_violations(),
             "window_limited_samples": window_limited,
+            "day_limited_samples": day_limited,
             "fallback_minutes": r.fallback_minutes(),
             "fallback_minutes_by_cause": by_cause,
             "delivered_mg_per_day": delivered / f64::from(req.days),
