@@ -279,11 +279,29 @@ pub fn loop_run(
         model_x0: PlantState::new(design_x0),
         zone: &zone,
         program,
-        limits: PumpLimits::default(),
+        limits: loop_limits(setup),
         law: LoopLaw::default(),
         sensor,
         days: setup.days,
     })
+}
+
+/// The loop's limits in a trial: the defaults, with the day's band and change rule those the
+/// trial counts its days against (the rules, `--daily-max-mg`, the total before day 1).
+fn loop_limits(setup: &TrialSetup) -> PumpLimits {
+    let rules = &setup.clinical.rules;
+    PumpLimits {
+        daily_mg: [
+            rules.daily_min_mg,
+            rules
+                .daily_max_mg
+                .min(setup.limits.daily_max_mg)
+                .max(rules.daily_min_mg),
+        ],
+        max_daily_change_mg: rules.max_daily_change_mg,
+        before_day1_mg: Some(setup.clinical.current_total_mg),
+        ..PumpLimits::default()
+    }
 }
 
 /// The design patient's start: `x0` when the arm knows the patient itself.

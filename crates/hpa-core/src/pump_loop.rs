@@ -59,6 +59,8 @@ pub struct PumpLimits {
     /// Largest change of the day's total from the day before [mg] (the guideline's 5; day 1
     /// from the program's total). A day of fallback runs the program whatever the change.
     pub max_daily_change_mg: f64,
+    /// The total of the day before day 1 [mg], for the change rule (`None`: the program's).
+    pub before_day1_mg: Option<f64>,
 }
 
 impl Default for PumpLimits {
@@ -72,6 +74,7 @@ impl Default for PumpLimits {
             stale_min: 45.0,
             daily_mg: crate::dosing::GUIDELINE_DAILY_MG,
             max_daily_change_mg: crate::control::clinical::stops::GUIDELINE_MAX_DAILY_CHANGE_MG,
+            before_day1_mg: None,
         }
     }
 }
@@ -348,6 +351,11 @@ fn round_rate(r: f64) -> f64 {
     (r * steps_per_mg_h()).round() / steps_per_mg_h()
 }
 
+/// The lowest rate on the resolution not below `r` (negative rates allowed: a correction).
+fn ceil_rate(r: f64) -> f64 {
+    (r * steps_per_mg_h() - 1e-9).ceil() / steps_per_mg_h()
+}
+
 /// The highest rate on the resolution not above `r`.
 fn floor_rate(r: f64) -> f64 {
     ((r * steps_per_mg_h() + 1e-9).floor() / steps_per_mg_h()).max(0.0)
@@ -436,6 +444,8 @@ pub struct PumpLoopController {
     response: Vec<f64>,
     /// Rate above the program, every minute delivered [mg/h].
     deviation_mg_per_h: Vec<f64>,
+    /// The program's running sum over one day, minute by minute (1441 entries) [mg].
+    program_day_sum_mg: Vec<f64>,
     /// Delivered every minute [mg], and its running sum (one more entry).
     delivered_mg: Vec<f64>,
     delivered_sum_mg: Vec<f64>,
@@ -479,6 +489,8 @@ impl PumpLoopController {
             ));
         }
         let (program, events) = clip_program(program, limits.max_rate_mg_per_h);
+        let program_day_sum_mg = program_day_sum(&program);
+        check_window_fits(&program_day_sum_mg, &limits)?;
         let (programmed_ug_dl, response) = model_runs(model, x0, &program, days, law.horizon_min)?;
         Ok(PumpLoopController {
             model_tissue_ug_dl: programmed_ug_dl[0],
@@ -491,6 +503,7 @@ impl PumpLoopController {
             deviation_mg_per_h: Vec::with_capacity(programmed_ug_dl.len()),
             delivered_mg: Vec::with_capacity(programmed_ug_dl.len()),
             delivered_sum_mg: vec![0.0],
+            program_day_sum_mg,
             programmed_ug_dl,
             response,
             model_t_min: 0,
@@ -632,8 +645,14 @@ impl PumpLoopController {
             return 0.0;
         }
         let c = self.law.max_change_mg_per_h;
-        let floor = -(1.0 - self.law.min_basal_fraction) * basal_at(&self.program, t_min);
-        round_rate(((target - predicted) / gain).clamp(-c, c).max(floor))
+        // The lowest basal of the interval, so that no segment goes below its share of the
+        // program; rounded toward zero onto the resolution.
+        let lowest = basal_segments(&self.program, t_min, t_min + self.sample_min)
+            .iter()
+            .map(|s| s.rate_mg_per_h)
+            .fold(f64::INFINITY, f64::min);
+        let floor = ceil_rate(-(1.0 - self.law.min_basal_fraction) * lowest);
+        round_rate(((target - predicted) / gain).clamp(-c, c)).max(floor)
     }
 
     /// `correction` [mg/h] over `[t_min, t_end)`, held so that the day's total — delivered so
@@ -655,7 +674,7 @@ impl PumpLoopController {
         let previous = if day0 >= DAY_MIN {
             self.delivered_sum_mg[day0 as usize] - self.delivered_sum_mg[(day0 - DAY_MIN) as usize]
         } else {
-            program_day_mg
+            self.limits.before_day1_mg.unwrap_or(program_day_mg)
         };
         let [lo, hi] = self.limits.daily_mg;
         let d = self.limits.max_daily_change_mg;
@@ -738,17 +757,41 @@ impl PumpLoopController {
         out
     }
 
-    /// The highest constant rate over minutes `[a, b)` that keeps every window ending in
-    /// `(a, b]` within its maximum [mg/h].
+    /// The highest constant rate over minutes `[a, b)` that keeps every window overlapping it
+    /// within its maximum with the program delivered after `b` [mg/h]. Each interval keeping
+    /// this leaves the program deliverable from then on (the program alone fits every window,
+    /// [`PumpLoopController::new`] checks), so the window never cuts the basal.
     fn window_allowance(&self, a: usize, b: usize) -> f64 {
         let w = self.limits.window_min as usize;
-        (a + 1..=b)
+        (a + 1..=b + w)
             .map(|end| {
                 let start = end.saturating_sub(w);
-                let past = self.delivered_sum_mg[a] - self.delivered_sum_mg[start.min(a)];
-                (self.limits.window_max_mg - past).max(0.0) * 60.0 / (end - a) as f64
+                let past = if start < a {
+                    self.delivered_sum_mg[a] - self.delivered_sum_mg[start]
+                } else {
+                    0.0
+                };
+                let future = if end > b {
+                    self.programmed_mg(start.max(b), end)
+                } else {
+                    0.0
+                };
+                let overlap = end.min(b) - start.max(a).min(end.min(b));
+                if overlap == 0 {
+                    return f64::INFINITY;
+                }
+                (self.limits.window_max_mg - past - future).max(0.0) * 60.0 / overlap as f64
             })
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The program's delivery over minutes `[a, b)` [mg].
+    fn programmed_mg(&self, a: usize, b: usize) -> f64 {
+        let day = DAY_MIN as usize;
+        let at = |t: usize| {
+            (t / day) as f64 * self.program_day_sum_mg[day] + self.program_day_sum_mg[t % day]
+        };
+        at(b) - at(a)
     }
 
     /// Delivered over the window ending at minute `end` [mg].
@@ -756,6 +799,39 @@ impl PumpLoopController {
         let start = end.saturating_sub(self.limits.window_min as usize);
         self.delivered_sum_mg[end] - self.delivered_sum_mg[start]
     }
+}
+
+/// The running sum of `program`'s delivery over one day, minute by minute [mg].
+fn program_day_sum(program: &PumpProgram) -> Vec<f64> {
+    let mut sum = Vec::with_capacity(DAY_MIN as usize + 1);
+    sum.push(0.0);
+    for m in 0..DAY_MIN as usize {
+        let last = *sum.last().expect("starts with 0");
+        sum.push(last + basal_at(program, m as f64) / 60.0);
+    }
+    sum
+}
+
+/// The program alone must fit every window: otherwise the window limit would have to cut the
+/// basal, and the basal is what the pump falls back to.
+fn check_window_fits(day_sum_mg: &[f64], limits: &PumpLimits) -> Result<()> {
+    let day = DAY_MIN as usize;
+    let w = limits.window_min as usize;
+    let at = |t: usize| (t / day) as f64 * day_sum_mg[day] + day_sum_mg[t % day];
+    let most = (0..day).map(|s| at(s + w) - at(s)).fold(0.0_f64, f64::max);
+    if most > limits.window_max_mg + 1e-9 {
+        return Err(HpaError::input(
+            "pump window maximum",
+            format!(
+                "{} mg in {} h: the program alone delivers {} mg in such a window, and the \
+                 window must never cut the basal; expected at least that",
+                num(limits.window_max_mg),
+                num(limits.window_min / 60.0),
+                num((most * 100.0).ceil() / 100.0)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn check_law(law: &LoopLaw) -> Result<()> {

@@ -8,6 +8,7 @@ use hpa_core::control::zone::{ClockWindow, Zone};
 use hpa_core::design::equilibrium::equilibrium;
 use hpa_core::formulation::{Formulation, PumpProgram};
 use hpa_core::formulation_plan::{PlanSetup, plan_formulation};
+use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
 use hpa_core::plant::interstitial::{Missing, Outage, SensorSample, SensorSettings};
 use hpa_core::plant::simulate::PlantState;
@@ -97,9 +98,14 @@ fn a_week_of_noise_and_dropouts_never_exceeds_the_rate_or_the_window() {
     let plant = with_clearance(1.6);
     let limits = PumpLimits {
         max_rate_mg_per_h: 1.5,
-        window_min: 240.0,
-        window_max_mg: 4.0,
+        window_min: DAY_MIN,
+        // A little above the standard program's 18 mg a day (less than the program alone is
+        // refused: the window must never cut the basal).
+        window_max_mg: 19.5,
         stale_min: 45.0,
+        // The day's band wide open, so that the rate and the window are what bind.
+        daily_mg: [0.0, 1000.0],
+        max_daily_change_mg: 1000.0,
         ..PumpLimits::default()
     };
     let sensor = SensorSettings {
@@ -109,10 +115,28 @@ fn a_week_of_noise_and_dropouts_never_exceeds_the_rate_or_the_window() {
         ..SensorSettings::default()
     };
     let r = run(&plant, PumpProgram::standard(), sensor, limits, 7);
-    let (above, windows) = recount(&r, 1.5, 240, 4.0);
+    let (above, windows) = recount(&r, 1.5, DAY_MIN as usize, 19.5);
     assert_eq!((above, windows), (0, 0));
     assert_eq!(r.minutes_above_max_rate(), 0);
     assert_eq!(r.window_violations(), 0);
+    // The window never cuts the basal (the program clipped to the maximum rate): it only
+    // limits what the loop adds, so a fallback always gets its program.
+    let program = hpa_core::pump_loop::clip_program(&PumpProgram::standard(), 1.5).0;
+    for s in &r.samples {
+        for g in &s.decision.segments {
+            let basal = basal_at(&program, g.t0_min);
+            if let Mode::Fallback(_) = s.decision.mode {
+                assert!(
+                    (g.rate_mg_per_h - basal).abs() < 1e-9,
+                    "{g:?} basal {basal}"
+                );
+            }
+            assert!(
+                g.rate_mg_per_h >= 0.5 * basal - 1e-9,
+                "{g:?} below half the basal {basal}"
+            );
+        }
+    }
     // The limits did bind: the program's 1.6 mg/h block was clipped and the window cut rates.
     assert!(
         r.events

@@ -144,16 +144,16 @@ impl PumpLoopOutcome {
                 *v = json!(v.as_f64().unwrap_or(0.0) + r.sample_min);
             }
         }
-        let window_limited = r
-            .events
-            .iter()
-            .filter(|e| matches!(e, PumpLoopEvent::WindowLimited { .. }))
-            .count();
-        let day_limited = r
-            .events
-            .iter()
-            .filter(|e| matches!(e, PumpLoopEvent::DayLimited { .. }))
-            .count();
+        let held = |day: bool| {
+            r.events
+                .iter()
+                .filter(|e| match e {
+                    PumpLoopEvent::WindowLimited { .. } => !day,
+                    PumpLoopEvent::DayLimited { .. } => day,
+                    _ => false,
+                })
+                .count()
+        };
         let delivered: f64 = r.samples.iter().map(|x| x.decision.delivered_mg()).sum();
         let clinical = |c: &hpa_core::metrics::ClinicalMetrics| {
             json!({
@@ -167,9 +167,9 @@ impl PumpLoopOutcome {
             .events
             .iter()
             .filter(|e| {
-                !matches!(
+                matches!(
                     e,
-                    PumpLoopEvent::WindowLimited { .. } | PumpLoopEvent::DayLimited { .. }
+                    PumpLoopEvent::ProgramClipped { .. } | PumpLoopEvent::Fallback { .. }
                 )
             })
             .map(|e| e.to_string())
@@ -177,24 +177,8 @@ impl PumpLoopOutcome {
         json!({
             "patient": self.plan.patient.preset.name(),
             "days": req.days,
-            "sensor": {
-                "kind": "interstitial",
-                "sensor_min": s.sample_min,
-                "lag_min": s.lag_min,
-                "noise_cv": s.noise_cv,
-                "dropout_p": s.dropout_p,
-                "outages": s.outages.iter().map(|o| json!({
-                    "t0_min": o.t0_min, "t1_min": o.t1_min, "daily": o.daily,
-                })).collect::<Vec<_>>(),
-                "seed": s.seed,
-            },
-            "limits": {
-                "max_rate_mg_per_h": r.limits.max_rate_mg_per_h,
-                "window_h": r.limits.window_min / 60.0,
-                "window_max_mg": r.limits.window_max_mg,
-                "stale_min": r.limits.stale_min,
-                "rate_step_mg_per_h": hpa_core::formulation::strengths::PUMP_RATE_STEP_MG_PER_H,
-            },
+            "sensor": sensor_record(s),
+            "limits": limits_record(&r.limits),
             "program": {
                 "source": if self.planned { "planned" } else { "rates" },
                 "daily_mg": r.program.daily_total_mg(),
@@ -205,8 +189,8 @@ impl PumpLoopOutcome {
             "samples": r.samples.len(),
             "minutes_above_max_rate": r.minutes_above_max_rate(),
             "window_violations": r.window_violations(),
-            "window_limited_samples": window_limited,
-            "day_limited_samples": day_limited,
+            "window_limited_samples": held(false),
+            "day_limited_samples": held(true),
             "fallback_minutes": r.fallback_minutes(),
             "fallback_minutes_by_cause": by_cause,
             "delivered_mg_per_day": delivered / f64::from(req.days),
@@ -215,6 +199,34 @@ impl PumpLoopOutcome {
             "notes": notes,
         })
     }
+}
+
+/// The sensor's settings as recorded.
+fn sensor_record(s: &SensorSettings) -> serde_json::Value {
+    json!({
+        "kind": "interstitial",
+        "sensor_min": s.sample_min,
+        "lag_min": s.lag_min,
+        "noise_cv": s.noise_cv,
+        "dropout_p": s.dropout_p,
+        "outages": s.outages.iter().map(|o| json!({
+            "t0_min": o.t0_min, "t1_min": o.t1_min, "daily": o.daily,
+        })).collect::<Vec<_>>(),
+        "seed": s.seed,
+    })
+}
+
+/// The pump's limits as recorded.
+fn limits_record(l: &PumpLimits) -> serde_json::Value {
+    json!({
+        "max_rate_mg_per_h": l.max_rate_mg_per_h,
+        "window_h": l.window_min / 60.0,
+        "window_max_mg": l.window_max_mg,
+        "daily_mg": l.daily_mg,
+        "max_daily_change_mg": l.max_daily_change_mg,
+        "stale_min": l.stale_min,
+        "rate_step_mg_per_h": hpa_core::formulation::strengths::PUMP_RATE_STEP_MG_PER_H,
+    })
 }
 
 /// The sensor's settings, each refused by its own field.

@@ -34,8 +34,9 @@ use stops::{
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Evaluation {
     /// Screen every candidate by the dose responses along the orbit, then simulate the best
-    /// ones on the patient until no screened candidate can beat the best simulated one (at
-    /// most `max_simulated`).
+    /// ones on the patient until no screened candidate can beat the best simulated one, and
+    /// re-screen about the best simulated (at most `max_simulated` candidates simulated in all,
+    /// besides one response simulation per remaining slot and re-screen).
     Screened { max_simulated: usize },
     /// Simulate every candidate on the patient (the reference design; slow).
     Exhaustive,
@@ -98,7 +99,7 @@ impl Default for ClinicalSettings {
             weights: ClinicalWeights::default(),
             current_regimen: None,
             disturbance: DisturbanceModel::default(),
-            evaluation: Evaluation::Screened { max_simulated: 4 },
+            evaluation: Evaluation::Screened { max_simulated: 16 },
             plan_rtol: 1e-5,
             max_low_risk: DEFAULT_MAX_LOW_RISK,
         }

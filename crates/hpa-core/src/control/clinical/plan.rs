@@ -154,7 +154,9 @@ impl Judge<'_> {
                 let (base, rows) = self.local(&candidates[b.index], &b.raw)?;
                 let rescreened = self.screen(candidates, &base, &rows);
                 let before = b.index;
-                if self.verify(candidates, &rescreened, limit, &mut done, &mut best)? == 0
+                let left = limit.saturating_sub(done.iter().filter(|d| **d).count());
+                if left == 0
+                    || self.verify(candidates, &rescreened, left, &mut done, &mut best)? == 0
                     || best.as_ref().is_some_and(|b| b.index == before)
                 {
                     break;
