@@ -812,6 +812,9 @@ fn program_day_sum(program: &PumpProgram) -> Vec<f64> {
     sum
 }
 
+/// What a window maximum below the program's own delivery is refused as.
+pub const WINDOW_BELOW_PROGRAM: &str = "pump window maximum";
+
 /// The program alone must fit every window: otherwise the window limit would have to cut the
 /// basal, and the basal is what the pump falls back to.
 fn check_window_fits(day_sum_mg: &[f64], limits: &PumpLimits) -> Result<()> {
@@ -821,7 +824,7 @@ fn check_window_fits(day_sum_mg: &[f64], limits: &PumpLimits) -> Result<()> {
     let most = (0..day).map(|s| at(s + w) - at(s)).fold(0.0_f64, f64::max);
     if most > limits.window_max_mg + 1e-9 {
         return Err(HpaError::input(
-            "pump window maximum",
+            WINDOW_BELOW_PROGRAM,
             format!(
                 "{} mg in {} h: the program alone delivers {} mg in such a window, and the \
                  window must never cut the basal; expected at least that",

@@ -103,6 +103,11 @@ fn bad_flags_are_refused_by_name_and_write_nothing() {
         (vec!["--max-rate-mg-per-h", "9"], "--max-rate-mg-per-h 9"),
         (vec!["--window-h", "0.1"], "--window-h 0.1"),
         (vec!["--window-max-mg", "0"], "--window-max-mg 0"),
+        // Below what the program alone gives in its busiest 4 h: the window would cut the basal.
+        (
+            vec!["--window-h", "4", "--window-max-mg", "5"],
+            "--window-max-mg 5 mg in 4 h: the program alone delivers",
+        ),
         (vec!["--stale-min", "5"], "--stale-min 5"),
         (vec!["--sensor", "saliva"], "--sensor"),
     ] {

@@ -3,13 +3,16 @@
 //! own model from the untreated equilibrium, beside the open-loop program; the plan row is the
 //! formulations workflow's for the pump.
 
+use hpa_core::HpaError;
 use hpa_core::control::zone::Zone;
 use hpa_core::dosing::parse_clock;
 use hpa_core::formulation::{Formulation, PumpProgram};
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::num;
 use hpa_core::plant::interstitial::{Outage, SensorSettings};
-use hpa_core::pump_loop::{LoopLaw, PumpLimits, PumpLoopResult, PumpLoopSetup, run_pump_loop};
+use hpa_core::pump_loop::{
+    LoopLaw, PumpLimits, PumpLoopResult, PumpLoopSetup, WINDOW_BELOW_PROGRAM, run_pump_loop,
+};
 use serde_json::json;
 
 use super::error::{Error, Field, Result};
@@ -120,7 +123,12 @@ pub fn pump_loop(req: &PumpLoopRequest) -> Result<PumpLoopOutcome> {
         sensor: req.sensor.clone(),
         days: req.days,
     };
-    let run = run_pump_loop(&setup).map_err(|e| req.plan.patient.explain(e))?;
+    let run = run_pump_loop(&setup).map_err(|e| match e {
+        HpaError::InvalidInput { what, detail } if what == WINDOW_BELOW_PROGRAM => {
+            Error::setting(Field::WindowMaxMg, detail)
+        }
+        e => req.plan.patient.explain(e),
+    })?;
     Ok(PumpLoopOutcome {
         planned: req.program.is_none(),
         plan,

@@ -1615,11 +1615,11 @@ function renderFormsChart() {
 const COUNT_WORDS = ["no", "one", "two", "three", "four", "five", "six"];
 function countWord(n) { return COUNT_WORDS[n] ?? String(n); }
 
-// "on waking" before 10:00 and "at bedtime" from 21:00: the words of the formulations' labels.
+// "on waking" 05:00–10:00 and "at bedtime" from 20:00: the hours the formulations' rules take.
 function whenWords(clock) {
   const h = Number(clock.slice(0, 2));
-  if (h >= 4 && h < 10) return `on waking (${clock})`;
-  if (h >= 21) return `at bedtime (${clock})`;
+  if (h >= 5 && h < 10) return `on waking (${clock})`;
+  if (h >= 20) return `at bedtime (${clock})`;
   return `at ${clock}`;
 }
 
@@ -1649,7 +1649,7 @@ function formHandoutHtml(row) {
 <p><strong>If the pump stops or alarms</strong> and you cannot put it right at once, do not go without hydrocortisone: take your hydrocortisone tablets as your clinic's back-up plan says, and follow the emergency plan below if you are unwell.</p>`;
   }
   const name = row.formulation === "plenadren" ? "Plenadren" : "Efmody";
-  const order = row.formulation === "efmody" ? [...row.intakes].sort((a, b) => (b.clock >= "21:00") - (a.clock >= "21:00")) : row.intakes;
+  const order = row.formulation === "efmody" ? [...row.intakes].sort((a, b) => (b.clock >= "20:00") - (a.clock >= "20:00")) : row.intakes;
   const sentence = row.formulation === "plenadren" && row.intakes.length === 1
     ? `Take ${unitWords("plenadren", row.intakes[0])} ${whenWords(row.intakes[0].clock)}, once a day. Swallow it whole: do not split or chew it.`
     : `Take ${order.map((i) => `${mg(i.dose_mg)} ${row.formulation === "efmody" ? "Efmody capsules " : ""}${whenWords(i.clock)}`).join(" and ")}, every day. Swallow ${row.formulation === "plenadren" ? "the tablets" : "the capsules"} whole: do not ${row.formulation === "plenadren" ? "split" : "open"} or chew them.`;
