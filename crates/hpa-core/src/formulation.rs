@@ -168,6 +168,12 @@ impl Formulation {
         }
     }
 
+    /// Whether `dose_mg` is made of whole units of this form (a multiple of its dose step).
+    pub fn is_whole_units(self, dose_mg: f64) -> bool {
+        let n = dose_mg / self.dose_step_mg();
+        (n - n.round()).abs() <= 1e-9
+    }
+
     /// Smallest step of a dose made of whole units [mg]: 2.5 (halved IR tablets), 5 (Plenadren,
     /// Efmody); for the pump its bolus step, 0.5 mg.
     pub fn dose_step_mg(self) -> f64 {

@@ -134,8 +134,7 @@ fn clock_list(times: &[f64]) -> String {
 fn check_units(f: Formulation, regimen: &Regimen) -> Result<()> {
     let step = f.dose_step_mg();
     for &(t, mg) in &regimen.items {
-        let n = mg / step;
-        if !(mg > 0.0 && (n - n.round()).abs() <= 1e-9) {
+        if !(mg > 0.0 && f.is_whole_units(mg)) {
             let units: Vec<String> = f.strengths_mg().iter().map(|s| num(*s)).collect();
             return Err(HpaError::input(
                 f.name(),

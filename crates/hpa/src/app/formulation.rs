@@ -90,10 +90,10 @@ pub fn depot_input(
 /// Every dose of a modified-release form is a sum of its whole units (they are not split).
 fn whole_units(formulation: Formulation, doses: &[DoseEvent]) -> Result<()> {
     let step = formulation.dose_step_mg();
-    if let Some(e) = doses.iter().find(|e| {
-        let n = e.dose_mg / step;
-        (n - n.round()).abs() > 1e-9
-    }) {
+    if let Some(e) = doses
+        .iter()
+        .find(|e| !formulation.is_whole_units(e.dose_mg))
+    {
         let strengths: Vec<String> = formulation.strengths_mg().iter().map(|s| num(*s)).collect();
         return Err(Error::setting(
             Field::Formulation,

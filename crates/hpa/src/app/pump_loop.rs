@@ -106,7 +106,16 @@ pub fn pump_loop(req: &PumpLoopRequest) -> Result<PumpLoopOutcome> {
     let mut plan_req = req.plan.clone();
     plan_req.formulations = vec![Formulation::Pump];
     let plan = compare_formulations(&plan_req)?;
-    let planned_program = plan.rows[0].plan.pump.clone().expect("the pump's plan");
+    let planned_program = plan
+        .rows
+        .first()
+        .and_then(|r| r.plan.pump.clone())
+        .ok_or_else(|| {
+            Error::setting(
+                Field::Formulation,
+                "pump: the planner returned no pump program to run the loop on".to_string(),
+            )
+        })?;
     let patient = &plan.patient;
     let x0 = parse::initial_state(patient, Initial::Equilibrium)
         .map_err(|e| req.plan.patient.blame(e))?;
