@@ -97,6 +97,30 @@ fn saturable_root(a: f64, b: f64, k: f64, y: f64) -> f64 {
 }
 
 /// Free cortisol and its first two derivatives in total cortisol, at one total level.
+/// Free cortisol F and its derivatives at total cortisol `total` (F solves
+/// total = a·F + b·F/(k + F), a = 1 + n_alb, b = CBG, k = Kd, all in µg/dL): with
+/// g(F) = dC/dF = a + b·k/(k + F)², F′ = 1/g and F″ = −g′(F)/g³.
+fn bound_at(a: f64, b: f64, k: f64, total: f64) -> Bound {
+    let free = saturable_root(a, b, k, total.max(0.0));
+    let inv_kf = 1.0 / (k + free);
+    let bk_kf2 = b * k * inv_kf * inv_kf;
+    let d_free = 1.0 / (a + bk_kf2);
+    // g′ = −2·b·k/(k + F)³.
+    let dg = -2.0 * bk_kf2 * inv_kf;
+    Bound {
+        free,
+        d_free,
+        d2_free: -dg * d_free * d_free * d_free,
+    }
+}
+
+/// dA/dC and d²A/dC² [dL, dL²/µg] of the amount A = vp·(C − F) + vf·F (volumes [dL]):
+/// A′ = vp + (vf − vp)·F′, A″ = (vf − vp)·F″.
+fn capacity_at(vp_dl: f64, vf_dl: f64, bound: &Bound) -> (f64, f64) {
+    let dv = vf_dl - vp_dl;
+    (vp_dl + dv * bound.d_free, dv * bound.d2_free)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bound {
     /// Free cortisol F [µg/dL].
@@ -149,19 +173,14 @@ impl BindingParams {
         )
     }
 
-    /// Free cortisol and its derivatives at total cortisol `total_ug_dl`: with
-    /// g(F) = dC/dF = 1 + n_alb + CBG·Kd/(Kd + F)², F′ = 1/g and F″ = −g′(F)/g³.
+    /// Free cortisol and its derivatives at total cortisol `total_ug_dl` ([`bound_at`]).
     pub fn bound(&self, total_ug_dl: f64) -> Bound {
-        let (b, k) = (self.cbg_ug_dl(), self.kd_ug_dl());
-        let free = self.free_ug_dl(total_ug_dl.max(0.0));
-        let kf = k + free;
-        let g = 1.0 + self.n_alb + b * k / (kf * kf);
-        let dg = -2.0 * b * k / (kf * kf * kf);
-        Bound {
-            free,
-            d_free: 1.0 / g,
-            d2_free: -dg / (g * g * g),
-        }
+        bound_at(
+            1.0 + self.n_alb,
+            self.cbg_ug_dl(),
+            self.kd_ug_dl(),
+            total_ug_dl,
+        )
     }
 
     /// Cortisol in the body [µg] at total plasma cortisol `total_ug_dl`:
@@ -182,13 +201,6 @@ impl BindingParams {
             amount_ug,
         );
         free * (1.0 + self.n_alb) + self.cbg_ug_dl() * free / (self.kd_ug_dl() + free)
-    }
-
-    /// dA/dC and d²A/dC² [dL, dL²/µg] from the bound state: A′ = v_plasma + (v_free −
-    /// v_plasma)·F′, A″ = (v_free − v_plasma)·F″.
-    fn capacity_dl(&self, bound: &Bound) -> (f64, f64) {
-        let dv = 10.0 * (self.v_free - self.v_plasma);
-        (10.0 * self.v_plasma + dv * bound.d_free, dv * bound.d2_free)
     }
 
     /// Clearance of free cortisol [dL/min].
@@ -284,53 +296,80 @@ impl Kinetics {
 }
 
 /// The cortisol equation of a patient with binding kinetics, for the [`crate::patient::Patient`]
-/// methods: `f` is the model's right-hand side at `x`, `w3` its linear elimination rate, `v_dl`
-/// the volume 1000/kappa [dL] and `u` the input [µg/dL/min].
-pub(crate) struct BoundCortisol<'a> {
-    pub params: &'a BindingParams,
+/// methods: `w3` is the model's linear elimination rate, `v_dl` the volume 1000/kappa [dL] and
+/// `u` the input [µg/dL/min]. The constants in µg/dL, dL and minutes are derived once
+/// ([`BoundCortisol::new`]), so that the integrator's right-hand side does not divide them
+/// again at every stage.
+pub(crate) struct BoundCortisol {
     pub w3: f64,
     pub v_dl: f64,
+    /// 1 + n_alb, CBG and Kd [µg/dL] of [`bound_at`].
+    a: f64,
+    cbg_ug_dl: f64,
+    kd_ug_dl: f64,
+    /// v_plasma and v_free [dL].
+    vp_dl: f64,
+    vf_dl: f64,
+    cl_dl_min: f64,
+    r_endo_ug_min: f64,
 }
 
-impl BoundCortisol<'_> {
+impl BoundCortisol {
+    pub fn new(params: &BindingParams, w3: f64, v_dl: f64) -> Self {
+        BoundCortisol {
+            w3,
+            v_dl,
+            a: 1.0 + params.n_alb,
+            cbg_ug_dl: params.cbg_ug_dl(),
+            kd_ug_dl: params.kd_ug_dl(),
+            vp_dl: 10.0 * params.v_plasma,
+            vf_dl: 10.0 * params.v_free,
+            cl_dl_min: params.cl_dl_min(),
+            r_endo_ug_min: params.r_endo_ug_min(),
+        }
+    }
+
+    fn bound(&self, x3: f64) -> Bound {
+        bound_at(self.a, self.cbg_ug_dl, self.kd_ug_dl, x3)
+    }
+
     /// Inflow [µg/min]: secretion s = f3 + w3·C and input, in the volume V, plus r_endo.
     fn inflow_ug_min(&self, f3: f64, x3: f64, u: f64) -> f64 {
-        self.v_dl * (f3 + self.w3 * x3 + u) + self.params.r_endo_ug_min()
+        self.v_dl * (f3 + self.w3 * x3 + u) + self.r_endo_ug_min
     }
 
     /// dC/dt [µg/dL/min] from the model's f3 at x.
     pub fn rate(&self, f3: f64, x3: f64, u: f64) -> f64 {
-        let b = self.params.bound(x3);
-        let (cap, _) = self.params.capacity_dl(&b);
-        (self.inflow_ug_min(f3, x3, u) - self.params.cl_dl_min() * b.free) / cap
+        let b = self.bound(x3);
+        let (cap, _) = capacity_at(self.vp_dl, self.vf_dl, &b);
+        (self.inflow_ug_min(f3, x3, u) - self.cl_dl_min * b.free) / cap
     }
 
     /// The cortisol row of the Jacobian from the model's row `j3` (∂f3/∂x) and f3 at x.
     pub fn jacobian_row(&self, j3: [f64; 3], f3: f64, x3: f64, u: f64) -> [f64; 3] {
-        let p = self.params;
-        let b = p.bound(x3);
-        let (cap, dcap) = p.capacity_dl(&b);
-        let numerator = self.inflow_ug_min(f3, x3, u) - p.cl_dl_min() * b.free;
+        let b = self.bound(x3);
+        let (cap, dcap) = capacity_at(self.vp_dl, self.vf_dl, &b);
+        let numerator = self.inflow_ug_min(f3, x3, u) - self.cl_dl_min * b.free;
         // ∂s/∂x = j3 + w3·e3.
         [
             self.v_dl * j3[0] / cap,
             self.v_dl * j3[1] / cap,
-            (self.v_dl * (j3[2] + self.w3) - p.cl_dl_min() * b.d_free) / cap
+            (self.v_dl * (j3[2] + self.w3) - self.cl_dl_min * b.d_free) / cap
                 - numerator * dcap / (cap * cap),
         ]
     }
 
     /// ∂(dC/dt)/∂u at total cortisol `x3`: V/A′(C).
     pub fn input_sensitivity(&self, x3: f64) -> f64 {
-        let (cap, _) = self.params.capacity_dl(&self.params.bound(x3));
+        let (cap, _) = capacity_at(self.vp_dl, self.vf_dl, &self.bound(x3));
         self.v_dl / cap
     }
 
     /// The input u' under which the model's own cortisol equation (f3 + u' = 0) balances where
     /// the bound one does with input u: u' = w3·C − (cl_free·F − r_endo)/V + u.
     pub fn equivalent_input(&self, x3: f64, u: f64) -> f64 {
-        let p = self.params;
-        self.w3 * x3 - (p.cl_dl_min() * p.free_ug_dl(x3) - p.r_endo_ug_min()) / self.v_dl + u
+        let free = self.bound(x3).free;
+        self.w3 * x3 - (self.cl_dl_min * free - self.r_endo_ug_min) / self.v_dl + u
     }
 }
 
@@ -379,7 +418,7 @@ mod tests {
             let fd2 = (b.bound(c + h).d_free - b.bound(c - h).d_free) / (2.0 * h);
             assert!((bd.d_free - fd1).abs() < 1e-7 * fd1, "{c}");
             assert!((bd.d2_free - fd2).abs() < 1e-5 * fd2.abs(), "{c}");
-            let (cap, _) = b.capacity_dl(&bd);
+            let (cap, _) = capacity_at(10.0 * b.v_plasma, 10.0 * b.v_free, &bd);
             let fda = (b.amount_ug(c + h) - b.amount_ug(c - h)) / (2.0 * h);
             assert!((cap - fda).abs() < 1e-7 * fda, "{c}");
             let a = b.amount_ug(c);
@@ -390,11 +429,7 @@ mod tests {
     #[test]
     fn a_bound_jacobian_row_matches_finite_differences() {
         let p = params();
-        let bc = BoundCortisol {
-            params: &p,
-            w3: 0.0058,
-            v_dl: 400.0,
-        };
+        let bc = BoundCortisol::new(&p, 0.0058, 400.0);
         // A model row with secretion s = 0.002·ACTH + 0.001·CRH (f3 = s − w3·C).
         let f3 = |x: &State| 0.001 * x[0] + 0.002 * x[1] - 0.0058 * x[2];
         let rate = |x: &State, u: f64| bc.rate(f3(x), x[2], u);

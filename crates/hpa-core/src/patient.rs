@@ -274,29 +274,33 @@ impl Patient {
     /// Right-hand side at time `t_min` with cortisol input `u` [µg/dL/min] (seed eqs. 1–3, the
     /// cortisol equation under the patient's kinetics).
     pub fn rhs(&self, t_min: f64, x: &State, u_ug_dl_per_min: f64) -> State {
-        self.rhs_at(x, self.circadian.value(t_min), u_ug_dl_per_min)
+        self.prepared().rhs(t_min, x, u_ug_dl_per_min)
     }
 
     /// The binding patient's cortisol equation, if binding.
-    fn bound(&self) -> Option<BoundCortisol<'_>> {
+    fn bound(&self) -> Option<BoundCortisol> {
         let params = self.kinetics.binding_params()?;
-        Some(BoundCortisol {
+        Some(BoundCortisol::new(
             params,
-            w3: self.model.cortisol_elimination().map_or(0.0, |(_, w)| w),
-            v_dl: 1000.0 / self.dose.kappa,
-        })
+            self.model.cortisol_elimination().map_or(0.0, |(_, w)| w),
+            1000.0 / self.dose.kappa,
+        ))
+    }
+
+    /// The patient with its binding equation derived once ([`Prepared`]): what an integrator
+    /// or a scan evaluates many times.
+    pub(crate) fn prepared(&self) -> Prepared<'_> {
+        Prepared {
+            patient: self,
+            bound: self.bound(),
+        }
     }
 
     /// Right-hand side at circadian drive `circadian` with input `u` [µg/dL/min]: linear
     /// kinetics add u to the cortisol equation, binding kinetics replace it
     /// ([`crate::kinetics`]).
     pub fn rhs_at(&self, x: &State, circadian: f64, u_ug_dl_per_min: f64) -> State {
-        let mut f = self.model.rhs(x, circadian);
-        match self.bound() {
-            None => f[CORTISOL] += u_ug_dl_per_min,
-            Some(b) => f[CORTISOL] = b.rate(f[CORTISOL], x[CORTISOL], u_ug_dl_per_min),
-        }
-        f
+        self.prepared().rhs_at(x, circadian, u_ug_dl_per_min)
     }
 
     /// ∂f/∂x of [`Self::rhs_at`] (row = equation; under binding kinetics it depends on u).
@@ -347,8 +351,7 @@ impl Patient {
     /// constant input `u` (the model's [`HpaModel::balance_at_cortisol`] under the patient's
     /// kinetics).
     pub fn balance_at_cortisol(&self, x3: f64, circadian: f64, u: f64) -> Option<[f64; 2]> {
-        let u_model = self.bound().map_or(u, |b| b.equivalent_input(x3, u));
-        self.model.balance_at_cortisol(x3, circadian, u_model)
+        self.prepared().balance_at_cortisol(x3, circadian, u)
     }
 
     /// Free cortisol [µg/dL] at total cortisol `cortisol_ug_dl`, if the kinetics bind it.
@@ -365,6 +368,39 @@ impl Patient {
             None => self.model.cortisol_elimination().map(|(_, w)| w),
             Some(b) => Some(b.free_elimination_per_min()),
         }
+    }
+}
+
+/// A patient with its binding equation derived once ([`Patient::prepared`]); the one
+/// implementation of the right-hand side and of the balance behind [`Patient::rhs`],
+/// [`Patient::rhs_at`] and [`Patient::balance_at_cortisol`].
+pub(crate) struct Prepared<'a> {
+    patient: &'a Patient,
+    bound: Option<BoundCortisol>,
+}
+
+impl Prepared<'_> {
+    /// [`Patient::rhs`].
+    pub fn rhs(&self, t_min: f64, x: &State, u_ug_dl_per_min: f64) -> State {
+        self.rhs_at(x, self.patient.circadian.value(t_min), u_ug_dl_per_min)
+    }
+
+    /// [`Patient::rhs_at`].
+    pub fn rhs_at(&self, x: &State, circadian: f64, u_ug_dl_per_min: f64) -> State {
+        let mut f = self.patient.model.rhs(x, circadian);
+        match &self.bound {
+            None => f[CORTISOL] += u_ug_dl_per_min,
+            Some(b) => f[CORTISOL] = b.rate(f[CORTISOL], x[CORTISOL], u_ug_dl_per_min),
+        }
+        f
+    }
+
+    /// [`Patient::balance_at_cortisol`].
+    pub fn balance_at_cortisol(&self, x3: f64, circadian: f64, u: f64) -> Option<[f64; 2]> {
+        let u_model = self.bound.as_ref().map_or(u, |b| b.equivalent_input(x3, u));
+        self.patient
+            .model
+            .balance_at_cortisol(x3, circadian, u_model)
     }
 }
 

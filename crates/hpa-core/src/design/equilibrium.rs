@@ -79,12 +79,13 @@ fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<State> {
 /// CRH and ACTH balance the other two equations ([`Patient::balance_at_cortisol`]): sign changes
 /// on a log grid of cortisol from 1e-6 to 1e4 µg/dL, refined by bisection.
 fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
+    let prepared = patient.prepared();
     let point = |x3: f64| {
-        patient
+        prepared
             .balance_at_cortisol(x3, c_mean, u)
             .map(|[x1, x2]| [x1, x2, x3])
     };
-    let g = |x3: f64| point(x3).map(|x| patient.rhs_at(&x, c_mean, u)[0]);
+    let g = |x3: f64| point(x3).map(|x| prepared.rhs_at(&x, c_mean, u)[0]);
     const N: usize = 4000;
     // The grid is the same for every call: computed once (the `powf`s were a tenth of a trial).
     static GRID: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
@@ -156,6 +157,63 @@ fn bisect(g: &impl Fn(f64) -> Option<f64>, mut a: f64, mut b: f64, ga: f64) -> O
 /// The physiological equilibrium of the circadian-averaged patient with constant cortisol
 /// input `u_ug_dl_per_min` (0 for the untreated patient).
 pub fn equilibrium_with_input(patient: &Patient, u_ug_dl_per_min: f64) -> Result<Equilibrium> {
+    let key = EquilibriumKey::of(patient, u_ug_dl_per_min);
+    if let Some(e) = RECENT.with_borrow(|recent| {
+        recent
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, e)| e.clone())
+    }) {
+        return Ok(e);
+    }
+    let e = solve_equilibrium(patient, u_ug_dl_per_min)?;
+    RECENT.with_borrow_mut(|recent| {
+        if recent.len() == RECENT_CAPACITY {
+            recent.pop_front();
+        }
+        recent.push_back((key, e.clone()));
+    });
+    Ok(e)
+}
+
+/// How many equilibria [`RECENT`] keeps.
+const RECENT_CAPACITY: usize = 32;
+
+thread_local! {
+    /// The equilibria last solved on this thread, by what they depend on: a fit asks again for
+    /// the same patient whenever only a dose parameter (ka, F) moves, as in its design points
+    /// and its difference quotients in ka. A pure function's results, so the cache changes no
+    /// number.
+    static RECENT: std::cell::RefCell<std::collections::VecDeque<(EquilibriumKey, Equilibrium)>> =
+        const { std::cell::RefCell::new(std::collections::VecDeque::new()) };
+}
+
+/// Everything [`solve_equilibrium`] reads of a patient: the model (by name and parameter
+/// values), the circadian drive, the kinetics, kappa (the binding volume 1000/kappa) and the
+/// input; not ka or F, which the averaged model with a constant input never sees.
+#[derive(Debug, Clone, PartialEq)]
+struct EquilibriumKey {
+    model: &'static str,
+    values: Vec<f64>,
+}
+
+impl EquilibriumKey {
+    fn of(patient: &Patient, u_ug_dl_per_min: f64) -> Self {
+        let values = [u_ug_dl_per_min, patient.dose.kappa]
+            .into_iter()
+            .chain(patient.model.specs().iter().map(|s| s.value))
+            .chain(patient.circadian.specs().iter().map(|s| s.value))
+            .chain(patient.kinetics.specs().iter().map(|s| s.value))
+            .collect();
+        EquilibriumKey {
+            model: patient.model.name(),
+            values,
+        }
+    }
+}
+
+/// [`equilibrium_with_input`] without the cache.
+fn solve_equilibrium(patient: &Patient, u_ug_dl_per_min: f64) -> Result<Equilibrium> {
     let c_mean = patient.circadian.daily_mean();
     // Bracketed roots of the reduced scalar equation, polished by Newton on the full system;
     // Newton from the model's guess if the reduction finds none.

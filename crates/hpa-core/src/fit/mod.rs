@@ -35,6 +35,7 @@ pub use prior::Prior;
 use crate::error::{HpaError, Result, num, num4};
 use crate::params::Domain;
 use crate::patient::Patient;
+use crate::plant::simulate::SimOptions;
 use optimizer::{LmSettings, levenberg_marquardt};
 use uncertainty::{Z95, band, correlation, laplace_covariance, posterior_draws};
 
@@ -70,6 +71,9 @@ pub struct FitSettings {
     pub lm: LmSettings,
     /// How many of the best design points the search starts from.
     pub starts: usize,
+    /// Integration settings of the search (the ranking of the design points and the
+    /// Levenberg–Marquardt steps); the estimate is then evaluated with the problem's own.
+    pub search: SimOptions,
 }
 
 impl Default for FitSettings {
@@ -77,6 +81,7 @@ impl Default for FitSettings {
         FitSettings {
             lm: LmSettings::default(),
             starts: 2,
+            search: objective::SEARCH_OPTIONS,
         }
     }
 }
@@ -462,7 +467,7 @@ pub fn fit(problem: &Problem, settings: &FitSettings) -> Result<FitResult> {
     check_problem(problem)?;
     let (lo, hi) = problem.phi_bounds();
     let search = Problem {
-        options: objective::SEARCH_OPTIONS,
+        options: settings.search,
         ..problem.clone()
     };
     // Rank the design points by the objective (a point whose simulation fails is skipped).
@@ -546,7 +551,7 @@ fn summarize(problem: &Problem, best: optimizer::LmOutcome, starts: usize) -> Re
         .collect();
     let patient = problem.patient_at(&best.x)?;
     let predicted = problem.predict(&best.x)?;
-    let final_residuals = problem.residuals(&best.x)?;
+    let final_residuals = problem.residuals_of(&best.x, &predicted)?;
     let population = problem.predict(&problem.phi_median())?;
     let residuals: Vec<Residual> = problem
         .observations

@@ -28,21 +28,25 @@ use crate::plant::simulate::{Plant, PlantState, SimOptions, states_at};
 /// [`FIT_OPTIONS`]' rtol 1e-8 the rounding part of the error (≈ 1e-8 / h) and the truncation part
 /// (≈ h²/6 · f‴) are both about 1e-5 relative.
 pub const FD_STEP: f64 = 1e-3;
-/// Forward-difference step in ln θ of the search's Jacobians (p simulations instead of 2p; an
-/// error of about 1e-4 relative only steers the search, which stops on the objective itself).
+/// Forward-difference step in ln θ of the search's Jacobians (p simulations instead of 2p; with
+/// [`SEARCH_OPTIONS`] an error of about 2e-3 relative, which only steers the search: it stops on
+/// the objective itself).
 pub const FD_STEP_FORWARD: f64 = 3e-4;
-/// Integration settings of the search (rtol 1e-7: its objective is noisy only at about 1e-5
-/// relative, far below a step's gain); the estimate is then re-evaluated with [`FIT_OPTIONS`].
+/// Integration settings of the search, Dopri5 at rtol 1e-4: on a week of hc20 (`primary-hc`,
+/// oral doses) its predictions at a day curve are within 1e-6 relative of a tight solve, five
+/// orders below the assay's error, and over 40 simulated patients its estimates lie within
+/// 1e-4 in ln θ (0.2 % of their sd) of a search at rtol 1e-7, for about half the work. The
+/// estimate is then evaluated with [`FIT_OPTIONS`].
 pub const SEARCH_OPTIONS: SimOptions = SimOptions {
     method: crate::plant::simulate::Method::Dopri5,
-    rtol: 1e-7,
-    atol: 1e-9,
+    rtol: 1e-4,
+    atol: 1e-6,
 };
-/// Integration settings of the fit: Dopri5 at rtol 1e-8 (the data carry ≥ 1 % assay error; the
-/// predictions stay within about 1e-7 of a tight solve), three times faster than the simulator's
-/// default 1e-10.
+/// Integration settings of the fit's estimate, covariance and residuals: Dop853 at rtol 1e-8
+/// (the data carry ≥ 1 % assay error; the predictions stay within about 1e-9 relative of a
+/// tight solve), with about two thirds of Dopri5's right-hand sides at the same tolerance.
 pub const FIT_OPTIONS: SimOptions = SimOptions {
-    method: crate::plant::simulate::Method::Dopri5,
+    method: crate::plant::simulate::Method::Dop853,
     rtol: 1e-8,
     atol: 1e-10,
 };
@@ -82,6 +86,17 @@ impl Observation {
             below_loq: true,
         }
     }
+}
+
+/// ln f of predictions `f`; an error if one is not positive and finite.
+fn log_of(f: &[f64]) -> Result<DVector<f64>> {
+    if let Some(v) = f.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+        return Err(HpaError::numerical(
+            "fit",
+            format!("predicted cortisol {v} µg/dL is not positive"),
+        ));
+    }
+    Ok(DVector::from_iterator(f.len(), f.iter().map(|v| v.ln())))
 }
 
 /// How the data rows of a Jacobian are weighted.
@@ -184,14 +199,13 @@ impl Problem {
 
     /// ln f at the observations; an error if a prediction is not positive and finite.
     pub fn log_prediction(&self, phi: &DVector<f64>) -> Result<DVector<f64>> {
-        let f = self.predict(phi)?;
-        if let Some(v) = f.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
-            return Err(HpaError::numerical(
-                "fit",
-                format!("predicted cortisol {v} µg/dL is not positive"),
-            ));
-        }
-        Ok(DVector::from_iterator(f.len(), f.iter().map(|v| v.ln())))
+        log_of(&self.predict(phi)?)
+    }
+
+    /// The weighted residual vector r(φ) from the predictions `predicted` at φ (as
+    /// [`Self::predict`] returns them), without simulating again.
+    pub fn residuals_of(&self, phi: &DVector<f64>, predicted: &[f64]) -> Result<DVector<f64>> {
+        Ok(self.residuals_from(phi, &log_of(predicted)?))
     }
 
     /// The weighted residual vector r(φ) (data, then priors) with J(φ) = |r|².

@@ -502,3 +502,59 @@ fn a_cancelled_fit_stops_with_cancelled() {
     // The same fit outside the token succeeds.
     assert!(fit(&pr, &FitSettings::default()).is_ok());
 }
+
+/// The search's loose integration ([`objective::SEARCH_OPTIONS`]) does not move the estimate: the
+/// same noisy day curves fitted with a search at Dop853 rtol 1e-10 give estimates within 1 % of
+/// their posterior sd and the same objective, under binding kinetics with oral doses (three
+/// free parameters) and linear kinetics with bolus doses.
+#[test]
+fn the_loose_search_finds_the_estimate_of_a_tight_search() {
+    let tight_search = FitSettings {
+        search: SimOptions {
+            method: Method::Dop853,
+            rtol: 1e-10,
+            atol: 1e-12,
+        },
+        ..FitSettings::default()
+    };
+    let mut binding = Patient::preset(Preset::PrimaryHc);
+    binding.set_param("cl_free", 260.0).unwrap();
+    binding.set_param("ka", 0.03).unwrap();
+    let cases = [
+        (binding, Patient::preset(Preset::PrimaryHc), DoseModel::Oral),
+        (
+            hydrocortisone_patient(),
+            Patient::preset(Preset::Primary),
+            DoseModel::Bolus,
+        ),
+    ];
+    for (truth, population, dm) in cases {
+        let r = Regimen::hc20();
+        for seed in [5, 6] {
+            let obs = day_curve(&truth, dm, &r, 3, 0.1, seed);
+            let pr = Problem {
+                priors: prior::default_free_for(&population.kinetics, dm)
+                    .iter()
+                    .map(|n| Prior::default_for(&population, n).unwrap())
+                    .collect(),
+                ..problem(&Patient::preset(Preset::Primary), dm, &r, 3, obs)
+            };
+            let pr = Problem {
+                patient: population.clone(),
+                ..pr
+            };
+            let loose = fit(&pr, &FitSettings::default()).unwrap();
+            let tight = fit(&pr, &tight_search).unwrap();
+            for (j, e) in tight.estimates.iter().enumerate() {
+                let shift = (loose.phi[j] - tight.phi[j]).abs() / e.sd_log;
+                assert!(shift < 0.01, "{dm:?} seed {seed} {}: {shift}", e.prior.name);
+            }
+            assert!(
+                (loose.objective - tight.objective).abs() < 1e-4,
+                "{dm:?} seed {seed}: {} vs {}",
+                loose.objective,
+                tight.objective
+            );
+        }
+    }
+}

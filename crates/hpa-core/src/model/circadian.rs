@@ -6,6 +6,7 @@
 //! The product of the rising and the falling Hill function lies in [0, 1), so C(t) lies in
 //! [Nc·epsilon, Nc·(1 + epsilon)). It is periodic with period T for any t (also negative).
 
+use crate::model::hill_ratio;
 use crate::params::{Domain, MAX_HILL_EXPONENT, param_struct};
 
 /// Length of the day [min].
@@ -42,16 +43,24 @@ impl Default for Circadian {
 impl Circadian {
     /// The shifted time of day tm = (t - delta) mod T in [0, T) [min].
     pub fn shifted_time_min(&self, t_min: f64) -> f64 {
-        let tm = (t_min - self.delta).rem_euclid(DAY_MIN);
-        // rem_euclid can return T itself for tiny negative arguments through rounding.
-        if tm >= DAY_MIN { 0.0 } else { tm }
+        // By floor rather than `rem_euclid` (libm's software `fmod`, a tenth of a fit's time);
+        // the two agree to the rounding of t (about 1e-10 min after a year).
+        let s = t_min - self.delta;
+        let tm = s - DAY_MIN * (s / DAY_MIN).floor();
+        // Rounding can leave T itself or a tiny negative value.
+        if (0.0..DAY_MIN).contains(&tm) {
+            tm
+        } else {
+            0.0
+        }
     }
 
     /// C as a function of the shifted time tm in [0, T] [dimensionless].
     pub fn of_shifted(&self, tm: f64) -> f64 {
-        let rise = hill(tm, self.alpha1, self.k);
-        let fall = hill(DAY_MIN - tm, self.beta, self.l);
-        self.Nc * (rise * fall + self.epsilon)
+        // rise · fall = 1/(1 + r_rise) · 1/(1 + r_fall), with one division.
+        let r_rise = hill_ratio(tm, self.alpha1, self.k);
+        let r_fall = hill_ratio(DAY_MIN - tm, self.beta, self.l);
+        self.Nc * (1.0 / ((1.0 + r_rise) * (1.0 + r_fall)) + self.epsilon)
     }
 
     /// C(t) at absolute time `t_min` (minutes from 00:00 of day 1), seed eq. 4.
@@ -73,11 +82,6 @@ impl Circadian {
         }
         sum * 0.5 * h / DAY_MIN
     }
-}
-
-/// Hill function x^n / (x^n + c^n) for x >= 0 (0 for x <= 0): the models' one implementation.
-fn hill(x: f64, c: f64, n: f64) -> f64 {
-    crate::model::hill_and_derivative(x, c, n).0
 }
 
 /// Nodes of the 8-point Gauss–Legendre rule on [-1, 1].

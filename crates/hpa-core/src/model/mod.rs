@@ -63,21 +63,12 @@ impl Clone for Box<dyn HpaModel> {
 }
 
 /// Hill function x^n / (x^n + c^n) and its derivative in x, for x >= 0 (0 for x <= 0), written
-/// as 1 / (1 + (c/x)^n) so that x^n cannot overflow for large n. Also used by the circadian drive.
+/// as 1 / (1 + (c/x)^n) ([`hill_ratio`]) so that x^n cannot overflow for large n.
 pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
     if x <= 0.0 {
         return (0.0, 0.0);
     }
-    // c^n / x^n; integer exponents (all of the seed's and Table 1's) by multiplication, which is
-    // several times faster than `powf` and the trial's hot spot.
-    let q = c / x;
-    let r = if n == 1.0 {
-        q
-    } else if n.abs() <= 64.0 && f64::from(n as i32) == n {
-        q.powi(n as i32)
-    } else {
-        q.powf(n)
-    };
+    let r = hill_ratio(x, c, n);
     let h = 1.0 / (1.0 + r);
     // d/dx [1/(1+r)] with dr/dx = -n r / x  →  n r / (x (1+r)^2) = n / (x (1+r) (1+1/r)),
     // written so that r = ∞ (x far below c, large n) and r = 0 give 0 instead of ∞/∞ = NaN.
@@ -85,9 +76,50 @@ pub(crate) fn hill_and_derivative(x: f64, c: f64, n: f64) -> (f64, f64) {
     (h, dh)
 }
 
+/// (c/x)^n, the Hill function's 1/h − 1 (∞ for x <= 0, where h is 0), for the models and the
+/// circadian drive: integer exponents (all of the seed's and Table 1's) by multiplication,
+/// several times faster than `powf` and the trial's hot spot.
+pub(crate) fn hill_ratio(x: f64, c: f64, n: f64) -> f64 {
+    if x <= 0.0 {
+        return f64::INFINITY;
+    }
+    let q = c / x;
+    if n == 1.0 {
+        q
+    } else if (0.0..=64.0).contains(&n) && f64::from(n as i32) == n {
+        int_pow(q, n as u32)
+    } else {
+        q.powf(n)
+    }
+}
+
+/// q^n by repeated squaring, inline (`powi` calls a library routine; this is the integrator's
+/// innermost loop). The same products as `powi`'s, to rounding.
+fn int_pow(q: f64, n: u32) -> f64 {
+    let (mut acc, mut base, mut e) = (1.0, q, n);
+    while e > 0 {
+        if e & 1 == 1 {
+            acc *= base;
+        }
+        base *= base;
+        e >>= 1;
+    }
+    acc
+}
+
 #[cfg(test)]
 mod tests {
-    use super::hill_and_derivative;
+    use super::{hill_and_derivative, int_pow};
+
+    #[test]
+    fn the_inline_integer_power_is_powf_to_rounding() {
+        for n in 0..=64u32 {
+            for q in [1e-3, 0.37, 1.0, 1.42, 3.9, 250.0] {
+                let (a, b) = (int_pow(q, n), q.powf(f64::from(n)));
+                assert!((a - b).abs() <= 1e-13 * b.abs(), "{q}^{n}: {a} vs {b}");
+            }
+        }
+    }
 
     #[test]
     fn hill_derivative_is_finite_and_matches_a_difference_quotient_for_steep_exponents() {

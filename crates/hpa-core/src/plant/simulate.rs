@@ -21,7 +21,7 @@ use crate::error::{HpaError, Result, num, num4};
 use crate::formulation::DepotInput;
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
-use crate::patient::Patient;
+use crate::patient::{Patient, Prepared};
 
 /// Integration method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -136,6 +136,8 @@ struct Driven<'p, 'a> {
     plant: &'p Plant<'a>,
     /// Release r into the depot [mg/min] (0 without a modified-release input).
     release_mg_per_min: f64,
+    /// The patient with its binding equation derived once per integration.
+    patient: Prepared<'a>,
 }
 
 impl ODE<f64, [f64; 4]> for Driven<'_, '_> {
@@ -143,7 +145,7 @@ impl ODE<f64, [f64; 4]> for Driven<'_, '_> {
         let plant = self.plant;
         let dose = &plant.patient.dose;
         let u = plant.dose_model.input_rate(dose, y[3]);
-        let f = plant.patient.rhs(t, &[y[0], y[1], y[2]], u);
+        let f = self.patient.rhs(t, &[y[0], y[1], y[2]], u);
         let released = dose.F * self.release_mg_per_min;
         *dydt = [f[0], f[1], f[2], released - dose.ka * y[3]];
     }
@@ -228,6 +230,7 @@ impl<'a> Plant<'a> {
         let driven = Driven {
             plant: self,
             release_mg_per_min,
+            patient: self.patient.prepared(),
         };
         let ivp = IVP::ode(&driven, t0_min, t1_min, y0).solout(output);
         let sol = match o.method {
