@@ -219,3 +219,37 @@ fn hill_exponents_above_twenty_are_refused_by_name() {
         p.set_param(key, 20.0).unwrap();
     }
 }
+
+/// The equilibria kept per thread change no number: after the base patient's equilibrium is
+/// kept, a patient differing in any one parameter gets what a fresh thread (nothing kept)
+/// computes for it, and a patient differing only in ka or F (which the averaged model with a
+/// constant input never reads) gets exactly the base's.
+#[test]
+fn kept_equilibria_are_the_fresh_solves_for_every_parameter_changed() {
+    let fresh = |p: &Patient| {
+        let p = p.clone();
+        std::thread::spawn(move || equilibrium(&p).unwrap())
+            .join()
+            .unwrap()
+    };
+    for preset in [Preset::PrimaryHc, Preset::Primary, Preset::Normal] {
+        let base = Patient::preset(preset);
+        let kept = equilibrium(&base).unwrap();
+        for spec in base.specs() {
+            let mut p = base.clone();
+            let value = if spec.value == 0.0 {
+                0.1
+            } else {
+                spec.value * 1.1
+            };
+            if p.set_param(spec.name, value).is_err() {
+                continue;
+            }
+            let here = equilibrium(&p).unwrap();
+            assert_eq!(here, fresh(&p), "{preset:?} {}", spec.name);
+            if matches!(spec.name, "ka" | "F") {
+                assert_eq!(here, kept, "{preset:?} {}", spec.name);
+            }
+        }
+    }
+}
