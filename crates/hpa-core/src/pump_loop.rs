@@ -26,7 +26,7 @@ use crate::formulation::{Formulation, PumpBlock, PumpProgram, ReleaseBlock, stre
 use crate::formulation_plan::PLAN_OPTIONS;
 use crate::metrics::{ClinicalMetrics, clinical_metrics};
 use crate::model::CORTISOL;
-use crate::model::circadian::DAY_MIN;
+use crate::model::circadian::{DAY_MIN, clock_min};
 use crate::patient::Patient;
 use crate::plant::interstitial::{
     InterstitialSensor, Missing, SensorSample, SensorSettings, lag_step,
@@ -394,7 +394,7 @@ pub fn clip_program(
 
 /// The program's rate at `t_min` [mg/h] (0 outside every block).
 pub fn basal_at(program: &PumpProgram, t_min: f64) -> f64 {
-    let c = t_min.rem_euclid(DAY_MIN);
+    let c = clock_min(t_min);
     program
         .blocks
         .iter()

@@ -5,7 +5,7 @@
 //! [`Reference::healthy`] tabulates the published healthy 24-h profile ([`healthy_ug_dl`]).
 
 use crate::error::{HpaError, Result};
-use crate::model::circadian::DAY_MIN;
+use crate::model::circadian::{DAY_MIN, clock_min};
 
 /// A cortisol reference trajectory.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,7 +45,7 @@ pub const HEALTHY_NADIR: (f64, f64) = (20.0, 1.8);
 /// night: about 10.7 at 12:00, 5.8 at 16:00, 2.8 at 20:00). Daily mean 6.41 µg/dL.
 pub fn healthy_ug_dl(t_min: f64) -> f64 {
     let ((tn, n), (tp, p)) = (HEALTHY_NADIR, HEALTHY_PEAK);
-    let t = t_min.rem_euclid(DAY_MIN);
+    let t = clock_min(t_min);
     let shape = if (tn..=tp).contains(&t) {
         let u = (t - tn) / (tp - tn);
         (1.0 - (std::f64::consts::PI * u * u).cos()) / 2.0
@@ -132,7 +132,7 @@ impl Reference {
                 10.0 + 5.0 * (2.0 * std::f64::consts::PI * (t_min - 840.0) / DAY_MIN).cos()
             }
             Reference::Table(p) => {
-                let tc = t_min.rem_euclid(DAY_MIN);
+                let tc = clock_min(t_min);
                 let n = p.len();
                 if n == 1 {
                     return p[0].1;

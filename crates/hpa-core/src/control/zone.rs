@@ -11,7 +11,7 @@
 
 use crate::dosing::{format_clock, parse_clock};
 use crate::error::{HpaError, Result, Setting};
-use crate::model::circadian::DAY_MIN;
+use crate::model::circadian::{DAY_MIN, clock_min};
 
 use super::reference::Reference;
 
@@ -71,7 +71,7 @@ impl ClockWindow {
 
     /// Whether clock time `t_min` (any day) lies in the window.
     pub fn contains(&self, t_min: f64) -> bool {
-        let c = t_min.rem_euclid(DAY_MIN);
+        let c = clock_min(t_min);
         self.start_min <= c && c < self.end_min
     }
 

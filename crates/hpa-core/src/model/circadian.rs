@@ -12,6 +12,24 @@ use crate::params::{Domain, MAX_HILL_EXPONENT, param_struct};
 /// Length of the day [min].
 pub const DAY_MIN: f64 = 1440.0;
 
+/// The time of day [min, in [0, 1440)] of `t_min` (minutes from 00:00 of day 1, also
+/// negative, |t| < 1e18): `t_min.rem_euclid(1440)`, computed by a floor instead of libm's
+/// software `fmod` (a tenth of a fit's time when the integrator's right-hand side called it),
+/// with the same value:
+/// the rest t − 1440·n is exact (Sterbenz), and when t/1440 rounds up to the next whole day the
+/// tiny negative rest plus one day is the exact remainder. A remainder that rounds to 1440
+/// itself (t a hair below a midnight) is 0.
+pub fn clock_min(t_min: f64) -> f64 {
+    let c = t_min - DAY_MIN * floor(t_min / DAY_MIN);
+    if c < 0.0 {
+        c + DAY_MIN
+    } else if c >= DAY_MIN {
+        0.0
+    } else {
+        c
+    }
+}
+
 param_struct! {
     /// Parameters of the circadian drive (seed Table 1).
     pub struct Circadian {
@@ -40,19 +58,20 @@ impl Default for Circadian {
     }
 }
 
+/// ⌊q⌋ for |q| < 2^63 by the processor's truncating conversion (`f64::floor` is a library call
+/// on the baseline x86-64 target, without SSE4.1); NaN stays NaN.
+fn floor(q: f64) -> f64 {
+    if q.is_nan() {
+        return q;
+    }
+    let t = q as i64 as f64;
+    if t > q { t - 1.0 } else { t }
+}
+
 impl Circadian {
     /// The shifted time of day tm = (t - delta) mod T in [0, T) [min].
     pub fn shifted_time_min(&self, t_min: f64) -> f64 {
-        // By floor rather than `rem_euclid` (libm's software `fmod`, a tenth of a fit's time);
-        // the two agree to the rounding of t (about 1e-10 min after a year).
-        let s = t_min - self.delta;
-        let tm = s - DAY_MIN * (s / DAY_MIN).floor();
-        // Rounding can leave T itself or a tiny negative value.
-        if (0.0..DAY_MIN).contains(&tm) {
-            tm
-        } else {
-            0.0
-        }
+        clock_min(t_min - self.delta)
     }
 
     /// C as a function of the shifted time tm in [0, T] [dimensionless].
@@ -110,6 +129,32 @@ const GL8_WEIGHTS: [f64; 8] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_clock_is_the_euclidean_remainder_exactly() {
+        let mut ts = vec![
+            0.0, -0.0, 1e-300, -1e-300, -1e-20, 1440.0, -1440.0, 1e7, -1e7,
+        ];
+        for k in [-3i32, -1, 0, 1, 2, 7, 365, 100_000] {
+            let day = 1440.0 * f64::from(k);
+            for c in [0.0, 1e-9, 0.5, 480.0, 719.999_999, 1439.5] {
+                ts.extend([day + c, day - c]);
+            }
+            // The doubles next to each midnight.
+            ts.extend([
+                f64::from_bits(day.to_bits().wrapping_add(1)),
+                f64::from_bits(day.to_bits().wrapping_sub(1)),
+            ]);
+        }
+        for t in ts.into_iter().filter(|t: &f64| t.is_finite()) {
+            let r = t.rem_euclid(DAY_MIN);
+            let expected = if r >= DAY_MIN { 0.0 } else { r };
+            assert_eq!(clock_min(t), expected, "t = {t:e}");
+            let q = t / DAY_MIN;
+            assert_eq!(floor(q), q.floor(), "q = {q:e}");
+            assert!((0.0..DAY_MIN).contains(&clock_min(t)), "t = {t:e}");
+        }
+    }
 
     #[test]
     fn period_holds_for_negative_and_far_times() {

@@ -7,7 +7,7 @@
 //! noise and dropouts are assumptions (docs/formulations.md).
 
 use crate::error::{HpaError, Result, num};
-use crate::model::circadian::DAY_MIN;
+use crate::model::circadian::{DAY_MIN, clock_min};
 use crate::plant::noise::{GaussianNoise, stream_seed};
 
 /// Default sampling interval [min] (U-RHYTHM's 72-h mode).
@@ -33,7 +33,7 @@ impl Outage {
     /// Whether `t_min` lies in the outage.
     pub fn contains(&self, t_min: f64) -> bool {
         if self.daily {
-            let c = t_min.rem_euclid(DAY_MIN);
+            let c = clock_min(t_min);
             self.t0_min <= c && c < self.t1_min
         } else {
             self.t0_min <= t_min && t_min < self.t1_min

@@ -34,7 +34,7 @@ use crate::design::feasibility::Feasibility;
 use crate::dosing::check_dose_mg;
 use crate::error::{HpaError, Result, Setting};
 use crate::model::CORTISOL;
-use crate::model::circadian::DAY_MIN;
+use crate::model::circadian::{DAY_MIN, clock_min};
 use crate::patient::Patient;
 use crate::plant::simulate::{PlantState, SimOptions};
 
@@ -249,7 +249,7 @@ impl ClinicalController {
 
     /// Whether clock time `t_min` (any day) is a dosing time.
     pub fn is_dosing_time(&self, t_min: f64) -> bool {
-        let c = t_min.rem_euclid(DAY_MIN);
+        let c = clock_min(t_min);
         self.dose_times.iter().any(|&d| (d - c).abs() < 1e-6)
     }
 
