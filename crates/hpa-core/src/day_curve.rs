@@ -31,6 +31,10 @@ const DAY_CURVE_STREAM: u64 = 0xDA7C_0E5E_0000_0001;
 /// day curve before it and from the draws').
 const RUN_CURVES_STREAM: u64 = 0xDA7C_0E5E_0000_0002;
 
+/// Stream of the posterior draws a trial's clinical design plans over (apart from the day
+/// curves').
+const POSTERIOR_STREAM: u64 = 0xDA7C_0E5E_0000_0003;
+
 /// How the clinic draws and reads a day curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DayCurvePlan {
@@ -243,6 +247,20 @@ pub fn fit_day_curve(
     let obs = draw_day_curve(truth, dose_model, plan, seed, stream, sim)?;
     let problem = day_curve_problem(typical, dose_model, plan, obs)?;
     crate::fit::fit(&problem, &FitSettings::default())
+}
+
+/// `n` draws of `fit`'s Laplace posterior around its patient, from stream `stream` of `seed`
+/// (a trial's patient number): the patients the clinical design keeps its risk limit over.
+pub fn posterior_draws(
+    fit: &FitResult,
+    n: usize,
+    (seed, stream): (u64, u64),
+) -> Result<Vec<Patient>> {
+    fit.posterior().draws(
+        &fit.patient,
+        n,
+        stream_seed(seed ^ POSTERIOR_STREAM, stream),
+    )
 }
 
 #[cfg(test)]

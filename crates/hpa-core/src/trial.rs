@@ -274,6 +274,10 @@ pub struct RunCurves<'a> {
 pub struct Knowledge<'a> {
     /// The patient the controller is designed on (the truth, a fit, the typical patient).
     pub design: &'a Patient,
+    /// Draws of the fit's posterior the clinical design keeps its risk limit over
+    /// ([`crate::control::clinical::risk`]); `None`: designed on `design` alone. The QP designs
+    /// and the formulations' plans ignore them.
+    pub draws: Option<&'a [Patient]>,
     pub measure: TrialMeasure,
     /// The day curves' plan and noise under [`TrialMeasure::DayCurveEvery`].
     pub curves: Option<RunCurves<'a>>,
@@ -294,6 +298,7 @@ pub fn run_patient(
 ) -> Result<PatientRun> {
     let oracle = Knowledge {
         design: patient,
+        draws: None,
         measure: TrialMeasure::Hourly,
         curves: None,
         patient: 1,
@@ -405,7 +410,7 @@ fn closed_loop_run(
         &scenario,
         &setup.reference,
         setup.sim,
-        None,
+        knows.draws,
         &mut readings,
     )?
     .trajectory)
@@ -766,6 +771,7 @@ mod tests {
         let plan = DayCurvePlan::clinic_default();
         let knows = Knowledge {
             design,
+            draws: None,
             measure,
             curves: Some(RunCurves {
                 plan: &plan,
@@ -869,6 +875,7 @@ mod tests {
         let ours = stepped(None);
         let knows = |measure| Knowledge {
             design: &p,
+            draws: None,
             measure,
             curves: None,
             patient: 7,
@@ -946,6 +953,7 @@ mod tests {
         ] {
             let knows = Knowledge {
                 design: &p,
+                draws: None,
                 measure: TrialMeasure::DayCurveEvery { days },
                 curves,
                 patient: 1,

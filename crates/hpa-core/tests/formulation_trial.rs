@@ -61,6 +61,7 @@ fn clinical_pump_plans_meet_the_pump_s_rules_on_every_patient() {
         );
         let knows = Knowledge {
             design: &p,
+            draws: None,
             measure: TrialMeasure::None,
             curves: None,
             patient: i,
@@ -96,6 +97,7 @@ fn a_pump_loop_models_what_the_arm_knows_and_draws_its_sensor_from_seed_and_pati
     let run = |design: &Patient, patient: u64, seed: u64| {
         let knows = Knowledge {
             design,
+            draws: None,
             measure: TrialMeasure::None,
             curves: None,
             patient,

@@ -338,7 +338,9 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 /// or "fitted", the default), `measure` ("none", "hourly" or "day-curve-every N" under fitted;
 /// default hourly under oracle, none otherwise), and the day curve of `fitted`: `start_regimen` ("hc20"), `day_curve` (clock
 /// times, default 08:00,09:00,10:00,12:00,14:00,16:00,20:00), `assay_cv` (0.10) and
-/// `assay_loq_nmol_l` (14; values below it are censored).
+/// `assay_loq_nmol_l` (14; values below it are censored); `max_low_risk` (fitted: the
+/// `clinical` policy keeps this largest share of 100 draws of each fit's posterior with waking
+/// cortisol below 3 µg/dL; default off).
 ///
 /// Returns every table of `hpa trial`'s folder: `patients` (patients.csv: `patient`, `policy`,
 /// the drawn parameters, the fitted ones `fit_NAME` (`fitted`), the metrics of patients.csv
@@ -348,7 +350,7 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 /// `sample_clock`), `profile_counts` (profile_counts.csv), `summary` (summary.json) and
 /// `manifest` (trial.json) — tables as numpy arrays and lists, or DataFrames with `as_frame=True`.
 #[pyfunction]
-#[pyo3(signature = (population, *, patients, seed, policies, baseline=None, days=DEFAULT_DAYS, reference=None, dose_model=None, kinetics=None, max_dose_mg=None, daily_max_mg=None, dose_step_mg=None, dose_times=None, sample_clock=None, threads=None, shard=None, information="fitted", measure=None, start_regimen=DEFAULT_START_REGIMEN, day_curve=None, assay_cv=DEFAULT_ASSAY_CV, assay_loq_nmol_l=DEFAULT_LOQ_NMOL_L, as_frame=false))]
+#[pyo3(signature = (population, *, patients, seed, policies, baseline=None, days=DEFAULT_DAYS, reference=None, dose_model=None, kinetics=None, max_dose_mg=None, daily_max_mg=None, dose_step_mg=None, dose_times=None, sample_clock=None, threads=None, shard=None, information="fitted", measure=None, start_regimen=DEFAULT_START_REGIMEN, day_curve=None, assay_cv=DEFAULT_ASSAY_CV, assay_loq_nmol_l=DEFAULT_LOQ_NMOL_L, max_low_risk=None, as_frame=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn trial<'py>(
     py: Python<'py>,
@@ -374,6 +376,7 @@ pub fn trial<'py>(
     day_curve: Option<&Bound<'py, PyAny>>,
     assay_cv: f64,
     assay_loq_nmol_l: f64,
+    max_low_risk: Option<f64>,
     as_frame: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut src = Sources::default();
@@ -406,6 +409,7 @@ pub fn trial<'py>(
     req.day_curve_min = values::sorted_clocks(Field::DayCurve, day_curve)?;
     req.assay_cv = assay_cv;
     req.assay_loq_nmol_l = assay_loq_nmol_l;
+    req.max_low_risk = max_low_risk;
     let mut t = Tables::default();
     let record =
         py.detach(|| run_in_memory(&req, |m, chunk| chunk.iter().for_each(|r| t.add(m, r))));

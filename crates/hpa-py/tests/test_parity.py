@@ -153,7 +153,7 @@ WORKFLOWS = {
             **same("population", "patients", "seed", "days", "reference", "dose_model", "kinetics", "max_dose_mg",
                    "daily_max_mg", "dose_step_mg", "dose_times", "sample_clock", "threads", "shard",
                    "baseline", "information", "measure", "start_regimen", "day_curve", "assay_cv",
-                   "assay_loq_nmol_l"),
+                   "assay_loq_nmol_l", "max_low_risk"),
             "policies": ("--policy", None, "policies"),
         },
         own={
@@ -447,6 +447,8 @@ CASES = [
     ("trial", dict(population="primary-hc", patients=3, seed=5, policies=["hc20", "recommended"], days=2,
                    information="fitted", measure="hourly", start_regimen="hc25",
                    day_curve=["08:00", "10:00", "14:00", "20:00"], assay_cv=0.15, assay_loq_nmol_l=20)),
+    ("trial", dict(population="primary-hc", patients=2, seed=8, policies=["hc20", "clinical"], days=2,
+                   max_low_risk=0.2)),
     ("trial", dict(population="primary", patients=2, seed=6, policies=["paper"], days=2, information="population")),
     ("trial", dict(population="primary", patients=2, seed=6, policies=["paper"], days=2, information="oracle")),
 ]

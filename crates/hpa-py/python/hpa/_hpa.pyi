@@ -270,6 +270,7 @@ def trial(
     day_curve: Clocks | None = None,
     assay_cv: float = 0.1,
     assay_loq_nmol_l: float = 14.0,
+    max_low_risk: float | None = None,
     as_frame: bool = False,
 ) -> dict[str, Any]:
     """`hpa trial`'s every table: patients (patients.csv: patient, policy, <drawn parameters>,
@@ -282,7 +283,9 @@ def trial(
     at day_curve with assay_cv and censored below assay_loq_nmol_l); measure: what they read
     during the run: "none", "hourly" (noise-free, every hour) or "day-curve-every N" (fitted:
     a new day curve at day_curve, assay_cv, assay_loq_nmol_l on days N, 2N, …); default hourly
-    under oracle, none otherwise. A callable in policies is a policy of its own (named
+    under oracle, none otherwise. max_low_risk (fitted): the clinical policy keeps this largest
+    share of 100 draws of each fit's posterior with waking cortisol below 3 µg/dL (default
+    off). A callable in policies is a policy of its own (named
     python:<its __name__>): called every hour of each patient's run with the step's state, a dict
     of patient, step, t_min, day, clock ("HH:MM"), clock_min, measured_t_min and measured_ug_dl
     (the cortisol it was given so far under measure, this step's last), doses_t_min and doses_mg

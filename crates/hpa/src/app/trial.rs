@@ -19,11 +19,12 @@ use serde_json::Value;
 use super::error::{Error, Field, Result, core_detail};
 use super::parse;
 use super::patient::{KineticsKind, default_dose_model};
+use super::plan::PLANNING_DRAWS;
 use super::reference::ReferenceSpec;
 use crate::trial::aggregate::{Aggregate, BIN_UG_DL, profile_clocks};
 use crate::trial::files::PatientResult;
 use crate::trial::manifest::Manifest;
-use crate::trial::{Information, NamedPolicy, Shard, TrialSpec, report, runner};
+use crate::trial::{Information, NamedPolicy, PosteriorRisk, Shard, TrialSpec, report, runner};
 
 /// Longest run per patient [days].
 pub const MAX_DAYS: u32 = hpa_core::closed_loop::MAX_DAYS;
@@ -90,6 +91,10 @@ pub struct TrialRequest {
     pub assay_cv: f64,
     /// The assay's lower limit of quantification [nmol/L]; values below it are censored.
     pub assay_loq_nmol_l: f64,
+    /// The `clinical` policy keeps this risk limit over [`PLANNING_DRAWS`] draws of each
+    /// patient's fit (`fitted` only): the largest share of draws with waking cortisol below
+    /// 3 µg/dL. `None`: designed on the fit alone.
+    pub max_low_risk: Option<f64>,
     pub shard: Shard,
     /// Worker threads; `None`: the machine's cores.
     pub threads: Option<usize>,
@@ -126,6 +131,7 @@ impl TrialRequest {
             day_curve_min: None,
             assay_cv: DEFAULT_ASSAY_CV,
             assay_loq_nmol_l: DEFAULT_LOQ_NMOL_L,
+            max_low_risk: None,
             shard: Shard { index: 1, count: 1 },
             threads: None,
         }
@@ -218,9 +224,37 @@ fn information(req: &TrialRequest, free: usize) -> Result<(Information, TrialMea
         InformationKind::Fitted => Information::Fitted {
             plan: day_curve_plan(req, free)?,
             start_regimen: req.start_regimen.trim().to_string(),
+            posterior_risk: req.max_low_risk.map(|r| PosteriorRisk {
+                draws: PLANNING_DRAWS,
+                max_low_risk: r,
+            }),
         },
     };
     Ok((info, measure))
+}
+
+/// A risk limit over each fit's posterior needs the fit (`fitted`) and the policy that keeps it
+/// (`clinical`); its value is checked with the policy's settings.
+fn posterior_risk(req: &TrialRequest) -> Result<()> {
+    let Some(r) = req.max_low_risk else {
+        return Ok(());
+    };
+    if req.information != InformationKind::Fitted {
+        return Err(Error::setting(
+            Field::MaxLowRisk,
+            format!("{r}: a limit on draws of each patient's fit; it needs --information fitted"),
+        ));
+    }
+    if !req.policies.iter().any(|p| p.trim() == "clinical") {
+        return Err(Error::setting(
+            Field::MaxLowRisk,
+            format!(
+                "{r}: the `clinical` policy keeps it, and the trial has none; add --policy \
+                 clinical or leave it out"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The clinic's day curve of a `fitted` trial, with at least `free` + 1 samples.
@@ -335,6 +369,7 @@ pub fn spec(req: &TrialRequest) -> Result<TrialSpec> {
         ));
     }
     let free = default_free_for(&population.kinetics, dose_model).len();
+    posterior_risk(req)?;
     let (information, measure) = information(req, free)?;
     let baseline = baseline(req, &policies)?;
     let reference_sha256 = match &req.reference {
@@ -528,6 +563,9 @@ fn policy(
             let Policy::Mpc(mut c) = Policy::clinical(dm, current_regimen()) else {
                 unreachable!("the clinical policy is a controller")
             };
+            if let (Some(cs), Some(r)) = (c.clinical.as_mut(), req.max_low_risk) {
+                cs.max_low_risk = r;
+            }
             // The clinical design keeps its guideline limits unless the trial sets its own.
             c.max_dose_mg = req.max_dose_mg.unwrap_or(c.max_dose_mg);
             c.daily_max_mg = req.daily_max_mg.unwrap_or(c.daily_max_mg);

@@ -120,6 +120,11 @@ pub struct RunArgs {
     /// The assay's lower limit of quantification [nmol/L] (fitted): values below it are censored.
     #[arg(long, default_value_t = hpa_core::day_curve::DEFAULT_LOQ_NMOL_L, value_name = "L", allow_negative_numbers = true)]
     pub assay_loq_nmol_l: f64,
+    /// The `clinical` policy keeps this risk limit over 100 draws of each patient's fitted
+    /// posterior (fitted): the largest share of draws with waking cortisol below 3 µg/dL, as
+    /// `hpa mpc` does with a fit's posterior. Off by default (each draw costs simulations).
+    #[arg(long, value_name = "R", allow_negative_numbers = true)]
+    pub max_low_risk: Option<f64>,
     /// Worker threads (default: the machine's cores).
     #[arg(long, value_name = "T", value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub threads: Option<usize>,
@@ -202,6 +207,7 @@ impl RunArgs {
         req.day_curve_min = sorted_clocks(Field::DayCurve, &self.day_curve)?;
         req.assay_cv = self.assay_cv;
         req.assay_loq_nmol_l = self.assay_loq_nmol_l;
+        req.max_low_risk = self.max_low_risk;
         Ok(())
     }
 }

@@ -9,7 +9,7 @@ use hpa_core::dosing::format_clock;
 use hpa_core::trial::{TRIAL_ATOL, TRIAL_RTOL};
 use serde::{Deserialize, Serialize};
 
-use super::{Information, MAX_PATIENTS, TrialSpec};
+use super::{Information, MAX_PATIENTS, PosteriorRisk, TrialSpec};
 use crate::io::trace::HPA_VERSION;
 use hpa_core::day_curve::DayCurvePlan;
 use hpa_core::kinetics::NMOL_L_PER_UG_DL;
@@ -62,16 +62,24 @@ pub struct DayCurveRecord {
     pub clock: Vec<String>,
     pub assay_cv: f64,
     pub assay_loq_nmol_l: f64,
+    /// Draws of each fit's posterior the `clinical` policy plans over, and its risk limit
+    /// (absent: designed on the fit alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub posterior_draws: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_low_risk: Option<f64>,
 }
 
 impl DayCurveRecord {
-    fn of(plan: &DayCurvePlan, start_regimen: &str) -> Self {
+    fn of(plan: &DayCurvePlan, start_regimen: &str, risk: Option<PosteriorRisk>) -> Self {
         DayCurveRecord {
             start_regimen: start_regimen.to_string(),
             days: plan.days,
             clock: plan.clock_min.iter().map(|t| format_clock(*t)).collect(),
             assay_cv: plan.assay_cv,
             assay_loq_nmol_l: plan.loq_ug_dl * NMOL_L_PER_UG_DL,
+            posterior_draws: risk.map(|r| r.draws),
+            max_low_risk: risk.map(|r| r.max_low_risk),
         }
     }
 }
@@ -191,7 +199,8 @@ impl Manifest {
                 Information::Fitted {
                     plan,
                     start_regimen,
-                } => Some(DayCurveRecord::of(plan, start_regimen)),
+                    posterior_risk,
+                } => Some(DayCurveRecord::of(plan, start_regimen, *posterior_risk)),
                 _ => None,
             },
             fit_parameters: super::runner::fit_parameters(spec),

@@ -45,7 +45,18 @@ pub enum Information {
     Fitted {
         plan: DayCurvePlan,
         start_regimen: String,
+        /// The risk limit the `clinical` policy keeps over draws of each fit's posterior;
+        /// `None`: designed on the fit alone.
+        posterior_risk: Option<PosteriorRisk>,
     },
+}
+
+/// A risk limit over draws of each patient's fitted posterior.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PosteriorRisk {
+    pub draws: usize,
+    /// Largest share of draws with waking cortisol below 3 µg/dL.
+    pub max_low_risk: f64,
 }
 
 impl Information {

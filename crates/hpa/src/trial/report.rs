@@ -122,8 +122,22 @@ pub fn information_text(m: &Manifest) -> String {
         ),
         (other, None) => format!("`{other}`,"),
     };
+    let risk = match m
+        .day_curve
+        .as_ref()
+        .and_then(|d| d.posterior_draws.zip(d.max_low_risk))
+    {
+        Some((n, r)) => format!(
+            " The `clinical` policy kept its risk limit over {n} draws of each fit's posterior: \
+             at most {} % of the draws with waking cortisol below 3 µg/dL (one-sided 95 % \
+             bound, docs/clinical.md).",
+            r * 100.0
+        ),
+        None => String::new(),
+    };
     format!(
-        "What the controller policies knew: {knew} {measured}. Fixed regimens need no knowledge."
+        "What the controller policies knew: {knew} {measured}.{risk} Fixed regimens need no \
+         knowledge."
     )
 }
 

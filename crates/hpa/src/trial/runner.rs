@@ -6,7 +6,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use hpa_core::day_curve::fit_day_curve;
+use hpa_core::day_curve::{fit_day_curve, posterior_draws};
 use hpa_core::fit::prior::default_free_for;
 use hpa_core::patient::Patient;
 use hpa_core::trial::{
@@ -86,19 +86,42 @@ fn designed(policy: &Policy) -> bool {
     }
 }
 
-/// The patient the controllers of `patient` (number `number`) are designed on, and the fitted
-/// values when it is a fit; a failed fit is the message of every controller run.
+/// What the controllers of a patient are designed on, when not the patient itself.
+struct Designed {
+    patient: Patient,
+    /// Draws of the fit's posterior the `clinical` policy keeps its risk limit over.
+    draws: Option<Vec<Patient>>,
+}
+
+impl Designed {
+    fn on(patient: Patient) -> Self {
+        Designed {
+            patient,
+            draws: None,
+        }
+    }
+}
+
+/// What the controllers of `patient` (number `number`) are designed on, and the fitted values
+/// when it is a fit; a failed fit is the message of every controller run.
 fn design_of(
     spec: &TrialSpec,
     arms: &Arms,
     patient: &Patient,
     number: u64,
-) -> (Result<Option<Patient>, String>, Option<Vec<f64>>) {
-    let (typical, plan) = match (&spec.information, &arms.typical) {
+) -> (Result<Option<Designed>, String>, Option<Vec<f64>>) {
+    let (typical, plan, risk) = match (&spec.information, &arms.typical) {
         _ if !arms.any_controller => return (Ok(None), None),
         (Information::Oracle, _) | (_, None) => return (Ok(None), None),
-        (Information::Population, Some(t)) => return (Ok(Some(t.clone())), None),
-        (Information::Fitted { plan, .. }, Some(t)) => (t, plan),
+        (Information::Population, Some(t)) => return (Ok(Some(Designed::on(t.clone()))), None),
+        (
+            Information::Fitted {
+                plan,
+                posterior_risk,
+                ..
+            },
+            Some(t),
+        ) => (t, plan, posterior_risk),
     };
     let fit = catch_unwind(AssertUnwindSafe(|| {
         fit_day_curve(
@@ -113,7 +136,18 @@ fn design_of(
     match fit {
         Ok(Ok(f)) => {
             let values = f.estimates.iter().map(|e| e.estimate).collect();
-            (Ok(Some(f.patient)), Some(values))
+            let draws = match risk {
+                Some(r) => match posterior_draws(&f, r.draws, (spec.seed, number)) {
+                    Ok(d) => Some(d),
+                    Err(e) => return (Err(format!("posterior draws: {e}")), Some(values)),
+                },
+                None => None,
+            };
+            let designed = Designed {
+                patient: f.patient,
+                draws,
+            };
+            (Ok(Some(designed)), Some(values))
         }
         Ok(Err(e)) => (Err(format!("fit: {e}")), None),
         Err(panic) => (
@@ -164,7 +198,8 @@ pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -
             let knows = match (&p.policy, &design) {
                 (policy, Err(why)) if designed(policy) => return Err(why.clone()),
                 (_, Ok(Some(d))) => Knowledge {
-                    design: d,
+                    design: &d.patient,
+                    draws: d.draws.as_deref(),
                     measure: spec.measure,
                     curves,
                     patient: number,
@@ -172,6 +207,7 @@ pub fn run_one(spec: &TrialSpec, arms: &Arms, number: u64, setup: &TrialSetup) -
                 },
                 _ => Knowledge {
                     design: &patient,
+                    draws: None,
                     measure: spec.measure,
                     curves,
                     patient: number,
