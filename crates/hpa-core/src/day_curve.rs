@@ -249,8 +249,8 @@ pub fn fit_day_curve(
     crate::fit::fit(&problem, &FitSettings::default())
 }
 
-/// `n` draws of `fit`'s Laplace posterior around its patient, from stream `stream` of `seed`
-/// (a trial's patient number): the patients the clinical design keeps its risk limit over.
+/// `n` draws of `fit`'s Laplace posterior around its patient, from stream `stream` (a trial's
+/// patient number) of `seed`: the patients the clinical design keeps its risk limit over.
 pub fn posterior_draws(
     fit: &FitResult,
     n: usize,

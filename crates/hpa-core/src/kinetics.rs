@@ -96,7 +96,6 @@ fn saturable_root(a: f64, b: f64, k: f64, y: f64) -> f64 {
     }
 }
 
-/// Free cortisol and its first two derivatives in total cortisol, at one total level.
 /// Free cortisol F and its derivatives at total cortisol `total` (F solves
 /// total = a·F + b·F/(k + F), a = 1 + n_alb, b = CBG, k = Kd, all in µg/dL): with
 /// g(F) = dC/dF = a + b·k/(k + F)², F′ = 1/g and F″ = −g′(F)/g³.
@@ -121,6 +120,7 @@ fn capacity_at(vp_dl: f64, vf_dl: f64, bound: &Bound) -> (f64, f64) {
     (vp_dl + dv * bound.d_free, dv * bound.d2_free)
 }
 
+/// Free cortisol and its first two derivatives in total cortisol, at one total level.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bound {
     /// Free cortisol F [µg/dL].

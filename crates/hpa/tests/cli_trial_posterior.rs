@@ -171,10 +171,14 @@ fn merge_refuses_shards_with_another_risk_limit_and_bad_uses_are_refused() {
     assert!(!merged.exists());
 
     let out = dir.path().join("bad");
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 5] = [
         (
             &["--max-low-risk", "0.1", "--information", "oracle"],
             "--max-low-risk 0.1: a limit on draws of each patient's fit; it needs --information fitted",
+        ),
+        (
+            &["--max-low-risk", "0.02"],
+            "--max-low-risk 0.02: no plan can meet it on 100 draws",
         ),
         (&["--max-low-risk", "1.5"], "--max-low-risk"),
         (&["--max-low-risk", "-0.1"], "--max-low-risk"),

@@ -157,7 +157,9 @@ fn bisect(g: &impl Fn(f64) -> Option<f64>, mut a: f64, mut b: f64, ga: f64) -> O
 /// The physiological equilibrium of the circadian-averaged patient with constant cortisol
 /// input `u_ug_dl_per_min` (0 for the untreated patient).
 pub fn equilibrium_with_input(patient: &Patient, u_ug_dl_per_min: f64) -> Result<Equilibrium> {
-    let key = EquilibriumKey::of(patient, u_ug_dl_per_min);
+    let Some(key) = EquilibriumKey::of(patient, u_ug_dl_per_min) else {
+        return solve_equilibrium(patient, u_ug_dl_per_min);
+    };
     if let Some(e) = RECENT.with_borrow(|recent| {
         recent
             .iter()
@@ -188,27 +190,31 @@ thread_local! {
         const { std::cell::RefCell::new(std::collections::VecDeque::new()) };
 }
 
-/// Everything [`solve_equilibrium`] reads of a patient: the model (by name and parameter
-/// values), the circadian drive, the kinetics, kappa (the binding volume 1000/kappa) and the
-/// input; not ka or F, which the averaged model with a constant input never sees.
+/// Everything [`solve_equilibrium`] reads of a patient: the model (its name and
+/// [`crate::model::HpaModel::equilibrium_key`]), the circadian drive, the kinetics, kappa (the
+/// binding volume 1000/kappa) and the input, bit for bit; not ka or F, which the averaged model
+/// with a constant input never sees.
 #[derive(Debug, Clone, PartialEq)]
 struct EquilibriumKey {
     model: &'static str,
-    values: Vec<f64>,
+    bits: Vec<u64>,
 }
 
 impl EquilibriumKey {
-    fn of(patient: &Patient, u_ug_dl_per_min: f64) -> Self {
-        let values = [u_ug_dl_per_min, patient.dose.kappa]
+    /// `None` for a model that does not say what its equations read.
+    fn of(patient: &Patient, u_ug_dl_per_min: f64) -> Option<Self> {
+        let model = patient.model.equilibrium_key()?;
+        let bits = [u_ug_dl_per_min, patient.dose.kappa]
             .into_iter()
-            .chain(patient.model.specs().iter().map(|s| s.value))
+            .chain(model)
             .chain(patient.circadian.specs().iter().map(|s| s.value))
             .chain(patient.kinetics.specs().iter().map(|s| s.value))
+            .map(f64::to_bits)
             .collect();
-        EquilibriumKey {
+        Some(EquilibriumKey {
             model: patient.model.name(),
-            values,
-        }
+            bits,
+        })
     }
 }
 

@@ -555,6 +555,15 @@ fn the_loose_search_finds_the_estimate_of_a_tight_search() {
                 loose.objective,
                 tight.objective
             );
+            // The same verdicts: converged, and the same kinds of warning.
+            assert_eq!(loose.converged, tight.converged, "{dm:?} seed {seed}");
+            let kinds = |f: &FitResult| {
+                f.warnings
+                    .iter()
+                    .map(std::mem::discriminant)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(kinds(&loose), kinds(&tight), "{dm:?} seed {seed}");
         }
     }
 }

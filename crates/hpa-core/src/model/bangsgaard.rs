@@ -79,6 +79,11 @@ impl HpaModel for Bangsgaard2017 {
         Bangsgaard2017::specs(self)
     }
 
+    fn equilibrium_key(&self) -> Option<Vec<f64>> {
+        // The parameter table is every value the equations read.
+        Some(self.specs().iter().map(|s| s.value).collect())
+    }
+
     fn set(&mut self, key: &str, value: f64) -> Result<bool> {
         Bangsgaard2017::set(self, key, value)
     }

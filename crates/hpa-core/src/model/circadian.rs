@@ -13,7 +13,8 @@ use crate::params::{Domain, MAX_HILL_EXPONENT, param_struct};
 pub const DAY_MIN: f64 = 1440.0;
 
 /// The time of day [min, in [0, 1440)] of `t_min` (minutes from 00:00 of day 1, also
-/// negative, |t| < 1e18): `t_min.rem_euclid(1440)`, computed by a floor instead of libm's
+/// negative; exact while 1440·⌊t/1440⌋ is, |t| below about 2.9e17 min; NaN for a non-finite
+/// t): `t_min.rem_euclid(1440)`, computed by a floor instead of libm's
 /// software `fmod` (a tenth of a fit's time when the integrator's right-hand side called it),
 /// with the same value:
 /// the rest t − 1440·n is exact (Sterbenz), and when t/1440 rounds up to the next whole day the
@@ -58,10 +59,11 @@ impl Default for Circadian {
     }
 }
 
-/// ⌊q⌋ for |q| < 2^63 by the processor's truncating conversion (`f64::floor` is a library call
-/// on the baseline x86-64 target, without SSE4.1); NaN stays NaN.
+/// ⌊q⌋ by the processor's truncating conversion (`f64::floor` is a library call on the
+/// baseline x86-64 target, without SSE4.1); from 2^52 on every double is whole, and NaN and
+/// ±∞ stay as they are.
 fn floor(q: f64) -> f64 {
-    if q.is_nan() {
+    if q.is_nan() || q.abs() >= 4_503_599_627_370_496.0 {
         return q;
     }
     let t = q as i64 as f64;
@@ -133,7 +135,7 @@ mod tests {
     #[test]
     fn the_clock_is_the_euclidean_remainder_exactly() {
         let mut ts = vec![
-            0.0, -0.0, 1e-300, -1e-300, -1e-20, 1440.0, -1440.0, 1e7, -1e7,
+            0.0, -0.0, 1e-300, -1e-300, -1e-20, 1440.0, -1440.0, 1e7, -1e7, 1e17, -1e17,
         ];
         for k in [-3i32, -1, 0, 1, 2, 7, 365, 100_000] {
             let day = 1440.0 * f64::from(k);
@@ -153,6 +155,12 @@ mod tests {
             let q = t / DAY_MIN;
             assert_eq!(floor(q), q.floor(), "q = {q:e}");
             assert!((0.0..DAY_MIN).contains(&clock_min(t)), "t = {t:e}");
+        }
+        for q in [1e16, -1e16, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(floor(q), q.floor(), "q = {q:e}");
+        }
+        for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert!(clock_min(t).is_nan(), "t = {t}");
         }
     }
 

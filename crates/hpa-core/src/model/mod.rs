@@ -37,6 +37,13 @@ pub trait HpaModel: std::fmt::Debug + Send + Sync {
     fn jacobian(&self, x: &State, circadian: f64) -> Mat3;
     /// Parameter table with current values.
     fn specs(&self) -> Vec<ParamSpec>;
+    /// Every value the model's equations read, when [`Self::specs`] lists them all: the key
+    /// under which a thread keeps the model's equilibria
+    /// ([`crate::design::equilibrium::equilibrium_with_input`]). `None` (the default): its
+    /// equilibria are solved every time.
+    fn equilibrium_key(&self) -> Option<Vec<f64>> {
+        None
+    }
     /// Set a parameter by name; `Ok(false)` if the model has no such parameter.
     fn set(&mut self, key: &str, value: f64) -> Result<bool>;
     /// A starting point for Newton's method near the physiological equilibrium.

@@ -104,6 +104,11 @@ impl HpaModel for SeedModel {
         SeedModel::specs(self)
     }
 
+    fn equilibrium_key(&self) -> Option<Vec<f64>> {
+        // The parameter table is every value the equations read.
+        Some(self.specs().iter().map(|s| s.value).collect())
+    }
+
     fn set(&mut self, key: &str, value: f64) -> Result<bool> {
         SeedModel::set(self, key, value)
     }

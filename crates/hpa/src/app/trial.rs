@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use hpa_core::control::clinical::risk::allowed_low_draws;
 use hpa_core::control::clinical::stops::HardStop;
 use hpa_core::control::{ControllerPreset, ControllerSettings};
 use hpa_core::day_curve::{DEFAULT_ASSAY_CV, DEFAULT_LOQ_NMOL_L, DayCurvePlan};
@@ -245,6 +246,16 @@ fn posterior_risk(req: &TrialRequest) -> Result<()> {
             format!("{r}: a limit on draws of each patient's fit; it needs --information fitted"),
         ));
     }
+    if allowed_low_draws(PLANNING_DRAWS, r).is_none() {
+        return Err(Error::setting(
+            Field::MaxLowRisk,
+            format!(
+                "{r}: no plan can meet it on {PLANNING_DRAWS} draws (even with none of them low, \
+                 the one-sided 95 % bound on the share is above it); expected at least {}",
+                smallest_reachable_risk()
+            ),
+        ));
+    }
     if !req.policies.iter().any(|p| p.trim() == "clinical") {
         return Err(Error::setting(
             Field::MaxLowRisk,
@@ -255,6 +266,14 @@ fn posterior_risk(req: &TrialRequest) -> Result<()> {
         ));
     }
     Ok(())
+}
+
+/// The smallest limit a plan can meet on [`PLANNING_DRAWS`] draws, rounded up to 0.1 %.
+fn smallest_reachable_risk() -> f64 {
+    (1..=1000)
+        .map(|k| f64::from(k) / 1000.0)
+        .find(|r| allowed_low_draws(PLANNING_DRAWS, *r).is_some())
+        .unwrap_or(1.0)
 }
 
 /// The clinic's day curve of a `fitted` trial, with at least `free` + 1 samples.

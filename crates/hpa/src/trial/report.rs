@@ -128,10 +128,11 @@ pub fn information_text(m: &Manifest) -> String {
         .and_then(|d| d.posterior_draws.zip(d.max_low_risk))
     {
         Some((n, r)) => format!(
-            " The `clinical` policy kept its risk limit over {n} draws of each fit's posterior: \
-             at most {} % of the draws with waking cortisol below 3 µg/dL (one-sided 95 % \
-             bound, docs/clinical.md).",
-            r * 100.0
+            " The `clinical` policy planned over {n} draws of each fit's posterior: a plan whose \
+             one-sided 95 % bound on the share of draws with waking cortisol below 3 µg/dL is \
+             at most {} %, or the plan with the fewest such draws when none is \
+             (docs/clinical.md).",
+            (r * 1e4).round() / 1e2
         ),
         None => String::new(),
     };
