@@ -170,6 +170,7 @@ pub fn run_closed_loop_designed(
     draws: Option<&[Patient]>,
 ) -> Result<ClosedLoopResult> {
     let none = &mut TimedReadings::none();
+    let draws = draws.map(|draws| PlanningDraws { draws, check: true });
     run_closed_loop_reading(
         patient, design, settings, scenario, reference, sim, draws, none,
     )
@@ -259,6 +260,15 @@ pub(crate) fn drive(
     Ok(measurements)
 }
 
+/// Posterior draws the clinical design plans over (its risk limit), and whether the run's doses
+/// are then measured on each of them ([`ClosedLoopResult::posterior_risk`]: a simulation of the
+/// whole run per draw, which a caller that does not report it skips; the doses are the same).
+#[derive(Debug, Clone, Copy)]
+pub struct PlanningDraws<'a> {
+    pub draws: &'a [Patient],
+    pub check: bool,
+}
+
 /// [`run_closed_loop_designed`] with `readings` given to the controller beside the scenario's
 /// sensor.
 #[allow(clippy::too_many_arguments)]
@@ -269,13 +279,17 @@ pub fn run_closed_loop_reading(
     scenario: &Scenario,
     reference: &Reference,
     sim: SimOptions,
-    draws: Option<&[Patient]>,
+    draws: Option<PlanningDraws>,
     readings: &mut TimedReadings,
 ) -> Result<ClosedLoopResult> {
     settings.validate()?;
     scenario.validate(settings.ts_min)?;
-    let (mut ctl, feas) =
-        Controller::with_draws(design, settings.clone(), reference.clone(), draws)?;
+    let (mut ctl, feas) = Controller::with_draws(
+        design,
+        settings.clone(),
+        reference.clone(),
+        draws.map(|d| d.draws),
+    )?;
     let ts = settings.ts_min;
     let n_steps = scenario.days as usize * settings.samples_per_day();
     let t_end = n_steps as f64 * ts;
@@ -326,7 +340,8 @@ pub fn run_closed_loop_reading(
         let (slots, current) = c.current_regimen();
         (slots.to_vec(), current.to_vec())
     });
-    let posterior_risk = match (ctl.clinical(), draws) {
+    let checked = draws.filter(|d| d.check).map(|d| d.draws);
+    let posterior_risk = match (ctl.clinical(), checked) {
         (Some(c), Some(d)) => {
             let (slots, current) = c.current_regimen();
             let risk = draws_risk(d, settings, slots, current, &decisions, t_end)?;

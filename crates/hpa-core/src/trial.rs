@@ -5,7 +5,7 @@
 //!
 //! The closed loop is reached through [`closed_loop_run`] only.
 
-use crate::closed_loop::{TimedReadings, drive, run_closed_loop_reading};
+use crate::closed_loop::{PlanningDraws, TimedReadings, drive, run_closed_loop_reading};
 use crate::control::Measurement;
 use crate::control::clinical::stops::DayRules;
 use crate::control::reference::Reference;
@@ -410,7 +410,11 @@ fn closed_loop_run(
         &scenario,
         &setup.reference,
         setup.sim,
-        knows.draws,
+        // The trial reports no achieved risk: the run is not measured on every draw again.
+        knows.draws.map(|draws| PlanningDraws {
+            draws,
+            check: false,
+        }),
         &mut readings,
     )?
     .trajectory)

@@ -1,6 +1,7 @@
 //! `hpa trial --max-low-risk`: the `clinical` policy of a `fitted` trial keeps its risk limit
 //! over draws of each patient's fitted posterior. Checked against the clinical design run
-//! directly (the fit, its draws and the closed loop of `hpa_core`), against the same design with
+//! directly (the fit, its draws and the closed loop of `hpa_core`, measured on every draw after
+//! the run, which the trial skips: the doses are the same), against the same design with
 //! every plan allowed (the risk limit never raises the share of low draws), for any thread
 //! count, recorded and checked by merge, and refused where it cannot apply.
 
@@ -9,7 +10,7 @@ mod common;
 use std::path::Path;
 
 use common::{hpa, stderr};
-use hpa_core::closed_loop::{TimedReadings, run_closed_loop_reading};
+use hpa_core::closed_loop::{PlanningDraws, TimedReadings, run_closed_loop_reading};
 use hpa_core::control::Scenario;
 use hpa_core::control::reference::Reference;
 use hpa_core::day_curve::{DayCurvePlan, fit_day_curve, posterior_draws};
@@ -121,7 +122,10 @@ fn the_clinical_arm_plans_over_each_fits_posterior_draws() {
                 &scenario,
                 &reference,
                 trial_sim_options(),
-                Some(&draws),
+                Some(PlanningDraws {
+                    draws: &draws,
+                    check: true,
+                }),
                 &mut TimedReadings::none(),
             )
             .unwrap()
