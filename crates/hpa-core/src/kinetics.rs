@@ -333,6 +333,11 @@ impl BoundCortisol {
         bound_at(self.a, self.cbg_ug_dl, self.kd_ug_dl, x3)
     }
 
+    /// Free cortisol [µg/dL] at total `x3` alone (the equilibrium scan's need: no derivatives).
+    fn free(&self, x3: f64) -> f64 {
+        saturable_root(self.a, self.cbg_ug_dl, self.kd_ug_dl, x3.max(0.0))
+    }
+
     /// Inflow [µg/min]: secretion s = f3 + w3·C and input, in the volume V, plus r_endo.
     fn inflow_ug_min(&self, f3: f64, x3: f64, u: f64) -> f64 {
         self.v_dl * (f3 + self.w3 * x3 + u) + self.r_endo_ug_min
@@ -368,8 +373,7 @@ impl BoundCortisol {
     /// The input u' under which the model's own cortisol equation (f3 + u' = 0) balances where
     /// the bound one does with input u: u' = w3·C − (cl_free·F − r_endo)/V + u.
     pub fn equivalent_input(&self, x3: f64, u: f64) -> f64 {
-        let free = self.bound(x3).free;
-        self.w3 * x3 - (self.cl_dl_min * free - self.r_endo_ug_min) / self.v_dl + u
+        self.w3 * x3 - (self.cl_dl_min * self.free(x3) - self.r_endo_ug_min) / self.v_dl + u
     }
 }
 

@@ -12,14 +12,13 @@ use crate::params::{Domain, MAX_HILL_EXPONENT, param_struct};
 /// Length of the day [min].
 pub const DAY_MIN: f64 = 1440.0;
 
-/// The time of day [min, in [0, 1440)] of `t_min` (minutes from 00:00 of day 1, also
-/// negative; exact while 1440·⌊t/1440⌋ is, |t| below about 2.9e17 min; NaN for a non-finite
-/// t): `t_min.rem_euclid(1440)`, computed by a floor instead of libm's
-/// software `fmod` (a tenth of a fit's time when the integrator's right-hand side called it),
-/// with the same value:
-/// the rest t − 1440·n is exact (Sterbenz), and when t/1440 rounds up to the next whole day the
-/// tiny negative rest plus one day is the exact remainder. A remainder that rounds to 1440
-/// itself (t a hair below a midnight) is 0.
+/// The time of day [min, in [0, 1440)] of `t_min` [min from 00:00 of day 1, also negative]:
+/// `t_min.rem_euclid(1440)`, computed by a floor instead of libm's software `fmod` (a tenth of
+/// a fit's time when the integrator's right-hand side called it), with the same value while
+/// 1440·⌊t/1440⌋ is exact (|t| below about 2.9e17 min): the rest t − 1440·n is exact
+/// (Sterbenz), and when t/1440 rounds up to the next whole day the tiny negative rest plus one
+/// day is the exact remainder. A remainder that rounds to 1440 itself (t a hair below a
+/// midnight) is 0; a non-finite t gives NaN.
 pub fn clock_min(t_min: f64) -> f64 {
     let c = t_min - DAY_MIN * floor(t_min / DAY_MIN);
     if c < 0.0 {
