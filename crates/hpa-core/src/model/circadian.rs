@@ -89,8 +89,25 @@ impl Circadian {
     }
 
     /// The daily mean (1/T) ∫_0^T C(t) dt, by composite 8-point Gauss–Legendre quadrature over
-    /// 144 ten-minute panels in tm (C is smooth on [0, T]; the error is below 1e-14).
+    /// 144 ten-minute panels in tm (C is smooth on [0, T]; the error is below 1e-14). The last
+    /// drive's mean is kept per thread: every design of a patient asks for it again, and a
+    /// population shares one drive.
     pub fn daily_mean(&self) -> f64 {
+        thread_local! {
+            static LAST: std::cell::RefCell<Option<(Circadian, f64)>> =
+                const { std::cell::RefCell::new(None) };
+        }
+        LAST.with_borrow_mut(|last| match last {
+            Some((c, mean)) if c == self => *mean,
+            _ => {
+                let mean = self.quadrature_mean();
+                *last = Some((self.clone(), mean));
+                mean
+            }
+        })
+    }
+
+    fn quadrature_mean(&self) -> f64 {
         const PANELS: usize = 144;
         let h = DAY_MIN / PANELS as f64;
         let mut sum = 0.0;
@@ -243,5 +260,37 @@ mod tests {
             c.daily_mean(),
             trap
         );
+    }
+
+    #[test]
+    fn a_kept_mean_is_the_quadrature_of_the_drive_asked_for() {
+        // Every parameter changed in turn, back and forth: the kept mean never serves another drive.
+        let base = Circadian::default();
+        let changed = |k: usize| {
+            let mut c = base.clone();
+            match k {
+                0 => c.delta += 30.0,
+                1 => c.alpha1 *= 1.1,
+                2 => c.beta *= 0.9,
+                3 => c.k = 4.0,
+                4 => c.l = 7.0,
+                5 => c.epsilon = 0.02,
+                _ => c.Nc *= 1.5,
+            }
+            c
+        };
+        for k in 0..7 {
+            for c in [base.clone(), changed(k), changed(k), base.clone()] {
+                assert_eq!(
+                    c.daily_mean().to_bits(),
+                    c.quadrature_mean().to_bits(),
+                    "parameter {k}"
+                );
+            }
+            // A shift leaves the mean of a periodic drive as it is (to rounding).
+            if k > 0 {
+                assert_ne!(changed(k).daily_mean(), base.daily_mean(), "parameter {k}");
+            }
+        }
     }
 }
