@@ -269,27 +269,36 @@ pub struct PlanningDraws<'a> {
     pub check: bool,
 }
 
-/// [`run_closed_loop_designed`] with `readings` given to the controller beside the scenario's
-/// sensor.
+/// What a closed-loop run leaves before it is summarised: the controller after its last step,
+/// its design's feasibility, and the records of the run.
+struct LoopRun {
+    ctl: Controller,
+    feas: crate::design::feasibility::Feasibility,
+    trajectory: Trajectory,
+    decisions: Vec<DoseDecision>,
+    estimates: Vec<Estimate>,
+    events: Vec<Event>,
+    measurements: Vec<Measurement>,
+    t_end: f64,
+}
+
+/// The run itself: the controller designed on `design`, planning over `draws` if given, steps
+/// the plant `patient` over the scenario, reading the sensor and `readings`.
 #[allow(clippy::too_many_arguments)]
-pub fn run_closed_loop_reading(
+fn run_loop(
     patient: &Patient,
     design: &Patient,
     settings: &ControllerSettings,
     scenario: &Scenario,
     reference: &Reference,
     sim: SimOptions,
-    draws: Option<PlanningDraws>,
+    draws: Option<&[Patient]>,
     readings: &mut TimedReadings,
-) -> Result<ClosedLoopResult> {
+) -> Result<LoopRun> {
     settings.validate()?;
     scenario.validate(settings.ts_min)?;
-    let (mut ctl, feas) = Controller::with_draws(
-        design,
-        settings.clone(),
-        reference.clone(),
-        draws.map(|d| d.draws),
-    )?;
+    let (mut ctl, feas) =
+        Controller::with_draws(design, settings.clone(), reference.clone(), draws)?;
     let ts = settings.ts_min;
     let n_steps = scenario.days as usize * settings.samples_per_day();
     let t_end = n_steps as f64 * ts;
@@ -325,11 +334,67 @@ pub fn run_closed_loop_reading(
             Ok((step.dose_mg, ctl.next_t_min()))
         },
     )?;
+    Ok(LoopRun {
+        ctl,
+        feas,
+        trajectory: plant.finish(),
+        decisions,
+        estimates,
+        events,
+        measurements,
+        t_end,
+    })
+}
+
+/// The minute-sampled trajectory of [`run_closed_loop_reading`] alone, without the summary a
+/// caller that measures the run itself (a trial) does not read.
+#[allow(clippy::too_many_arguments)]
+pub fn closed_loop_trajectory(
+    patient: &Patient,
+    design: &Patient,
+    settings: &ControllerSettings,
+    scenario: &Scenario,
+    reference: &Reference,
+    sim: SimOptions,
+    draws: Option<&[Patient]>,
+    readings: &mut TimedReadings,
+) -> Result<Trajectory> {
+    let run = run_loop(
+        patient, design, settings, scenario, reference, sim, draws, readings,
+    )?;
+    Ok(run.trajectory)
+}
+
+/// [`run_closed_loop_designed`] with `readings` given to the controller beside the scenario's
+/// sensor.
+#[allow(clippy::too_many_arguments)]
+pub fn run_closed_loop_reading(
+    patient: &Patient,
+    design: &Patient,
+    settings: &ControllerSettings,
+    scenario: &Scenario,
+    reference: &Reference,
+    sim: SimOptions,
+    draws: Option<PlanningDraws>,
+    readings: &mut TimedReadings,
+) -> Result<ClosedLoopResult> {
+    let planning = draws.map(|d| d.draws);
+    let LoopRun {
+        ctl,
+        feas,
+        trajectory,
+        decisions,
+        estimates,
+        mut events,
+        measurements,
+        t_end,
+    } = run_loop(
+        patient, design, settings, scenario, reference, sim, planning, readings,
+    )?;
     let totals = ctl.daily_totals_mg();
     let continuous: Vec<(u32, f64)> = decisions.iter().map(|d| (d.day, d.continuous_mg)).collect();
     events.extend(Event::no_dose_days(totals, &continuous, &feas, settings));
     events.extend(Event::outside_guideline(totals));
-    let trajectory = plant.finish();
     let reference_ug_dl: Vec<f64> = trajectory
         .t_min
         .iter()

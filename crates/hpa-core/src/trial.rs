@@ -5,7 +5,7 @@
 //!
 //! The closed loop is reached through [`closed_loop_run`] only.
 
-use crate::closed_loop::{PlanningDraws, TimedReadings, drive, run_closed_loop_reading};
+use crate::closed_loop::{TimedReadings, closed_loop_trajectory, drive};
 use crate::control::Measurement;
 use crate::control::clinical::stops::DayRules;
 use crate::control::reference::Reference;
@@ -403,21 +403,17 @@ fn closed_loop_run(
         ..Scenario::paper(setup.days)
     };
     let mut readings = run_readings(patient, setup, knows)?;
-    Ok(run_closed_loop_reading(
+    // The trial measures the run itself (and reports no achieved risk over the draws).
+    closed_loop_trajectory(
         patient,
         knows.design,
         settings,
         &scenario,
         &setup.reference,
         setup.sim,
-        // The trial reports no achieved risk: the run is not measured on every draw again.
-        knows.draws.map(|draws| PlanningDraws {
-            draws,
-            check: false,
-        }),
+        knows.draws,
         &mut readings,
-    )?
-    .trajectory)
+    )
 }
 
 /// The clock times the sensor reads under `measure` (`None`: every sample).
