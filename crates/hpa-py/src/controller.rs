@@ -266,7 +266,7 @@ impl PyPlant {
     /// circadian, dose_mg`.
     fn trajectory<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let tr = self.inner.trajectory();
-        let d = convert::trajectory(py, tr, "circadian", tr.circadian.clone())?;
+        let d = convert::trajectory(py, tr, "circadian", tr.circadian(self.inner.patient()))?;
         d.set_item("gut_mg", tr.gut_mg.clone().into_pyarray(py))?;
         Ok(d)
     }

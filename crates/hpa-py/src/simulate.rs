@@ -62,7 +62,7 @@ pub fn simulate<'py>(
         .detach(|| run(&req, &Bounds::default()))
         .map_err(|e| src.error(e))?;
     let tr = &r.trajectory;
-    let d = convert::trajectory(py, tr, "circadian", tr.circadian.clone())?;
+    let d = convert::trajectory(py, tr, "circadian", tr.circadian(&r.patient))?;
     if let Some(free) = &r.cortisol_free_ug_dl {
         d.set_item("cortisol_free", free.clone().into_pyarray(py))?;
     }

@@ -7,6 +7,8 @@
 //! integration, and the adaptive step never straddles either; samples between events come from
 //! the method's dense output.
 
+use std::cell::Cell;
+
 use differential_equations::control::ControlFlag;
 use differential_equations::interpolate::Interpolation;
 use differential_equations::prelude::{
@@ -94,13 +96,16 @@ impl PlantState {
 const STEPS_PER_CANCEL_CHECK: u32 = 16;
 
 /// The output at the sample times, and a check of the current cancellation token every
-/// [`STEPS_PER_CANCEL_CHECK`] accepted steps that ends the integration when it is cancelled.
-struct CheckedOutput {
+/// [`STEPS_PER_CANCEL_CHECK`] accepted steps that ends the integration when it is cancelled;
+/// it keeps the length of the last accepted step that the end did not cut short.
+struct CheckedOutput<'a> {
     samples: TEvalSolout<f64>,
     steps: u32,
+    t_end: f64,
+    last_step_min: &'a Cell<f64>,
 }
 
-impl Solout<f64, [f64; 4]> for CheckedOutput {
+impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
     fn solout<I>(
         &mut self,
         t_curr: f64,
@@ -114,11 +119,46 @@ impl Solout<f64, [f64; 4]> for CheckedOutput {
         I: Interpolation<f64, [f64; 4]> + ?Sized,
     {
         self.steps += 1;
+        if t_curr < self.t_end || self.last_step_min.get() == 0.0 {
+            self.last_step_min.set(t_curr - t_prev);
+        }
         if self.steps.is_multiple_of(STEPS_PER_CANCEL_CHECK) && crate::cancel::is_cancelled() {
             return ControlFlag::Terminate;
         }
         self.samples
             .solout(t_curr, t_prev, y_curr, y_prev, interpolator, solution)
+    }
+}
+
+/// How the integrator takes its first step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// Estimated from the derivatives at the start (Hairer's rule; two right-hand sides).
+    Estimated,
+    /// A given length [min] (at most the interval): the last step of the integration before,
+    /// when one run is integrated piece by piece without a jump between the pieces.
+    Length(f64),
+}
+
+/// An integration over one interval.
+#[derive(Debug, Clone)]
+pub struct Advanced {
+    /// The states at the sample times.
+    pub states: Vec<PlantState>,
+    /// The state at the end.
+    pub end: PlantState,
+    /// The last accepted step the interval's end did not cut short [min] (`None` when the
+    /// integrator did not move).
+    pub last_step_min: Option<f64>,
+}
+
+impl Advanced {
+    fn unmoved(states: Vec<PlantState>, end: PlantState) -> Self {
+        Advanced {
+            states,
+            end,
+            last_step_min: None,
+        }
     }
 }
 
@@ -215,36 +255,72 @@ impl<'a> Plant<'a> {
         sample_times: &[f64],
         release_mg_per_min: f64,
     ) -> Result<(Vec<PlantState>, PlantState)> {
+        let first = Step::Estimated;
+        let run = self.advance_from(s0, t0_min, t1_min, sample_times, release_mg_per_min, first)?;
+        Ok((run.states, run.end))
+    }
+
+    /// As [`Plant::advance_released`], the integrator's first step chosen by `first`; the
+    /// result keeps the last step for the next integration ([`Advanced::last_step_min`]).
+    pub fn advance_from(
+        &self,
+        s0: PlantState,
+        t0_min: f64,
+        t1_min: f64,
+        sample_times: &[f64],
+        release_mg_per_min: f64,
+        first: Step,
+    ) -> Result<Advanced> {
         crate::cancel::check()?;
         if t1_min <= t0_min {
-            return Ok((sample_times.iter().map(|_| s0).collect(), s0));
+            let states = sample_times.iter().map(|_| s0).collect();
+            return Ok(Advanced::unmoved(states, s0));
         }
         let y0 = [s0.x[0], s0.x[1], s0.x[2], s0.gut_mg];
         let mut eval: Vec<f64> = sample_times.to_vec();
         eval.push(t1_min);
         let o = self.options;
+        let last_step_min = Cell::new(0.0);
         let output = CheckedOutput {
             samples: TEvalSolout::new(&eval, t0_min, t1_min),
             steps: 0,
+            t_end: t1_min,
+            last_step_min: &last_step_min,
         };
         let driven = Driven {
             plant: self,
             release_mg_per_min,
             patient: self.patient.prepared(),
         };
+        // 0 asks the integrator to estimate the first step itself.
+        let h0 = match first {
+            Step::Estimated => 0.0,
+            Step::Length(h) => h.min(t1_min - t0_min),
+        };
         let ivp = IVP::ode(&driven, t0_min, t1_min, y0).solout(output);
         let sol = match o.method {
             Method::Dopri5 => ivp
-                .method(ExplicitRungeKutta::dopri5().rtol(o.rtol).atol(o.atol))
+                .method(
+                    ExplicitRungeKutta::dopri5()
+                        .rtol(o.rtol)
+                        .atol(o.atol)
+                        .h0(h0),
+                )
                 .solve(),
             Method::Dop853 => ivp
-                .method(ExplicitRungeKutta::dop853().rtol(o.rtol).atol(o.atol))
+                .method(
+                    ExplicitRungeKutta::dop853()
+                        .rtol(o.rtol)
+                        .atol(o.atol)
+                        .h0(h0),
+                )
                 .solve(),
             Method::Kvaerno745 => ivp
                 .method(
                     DiagonallyImplicitRungeKutta::kvaerno745()
                         .rtol(o.rtol)
-                        .atol(o.atol),
+                        .atol(o.atol)
+                        .h0(h0),
                 )
                 .solve(),
         }
@@ -298,7 +374,11 @@ impl<'a> Plant<'a> {
                 ),
             ));
         }
-        Ok((states, end))
+        Ok(Advanced {
+            states,
+            end,
+            last_step_min: Some(last_step_min.get()).filter(|h| *h > 0.0),
+        })
     }
 }
 
@@ -424,8 +504,6 @@ pub struct Trajectory {
     pub x: Vec<State>,
     /// Gut content at each sample [mg].
     pub gut_mg: Vec<f64>,
-    /// C(t) at each sample.
-    pub circadian: Vec<f64>,
     /// Dose taken at the sample's instant [mg] (0 otherwise).
     pub dose_mg: Vec<f64>,
 }
@@ -456,12 +534,27 @@ impl Trajectory {
         self.t_min.iter().map(|&t| f(t)).collect()
     }
 
-    /// Append the sample at `t_min`: state `s`, C(t) of `patient` and the dose taken then [mg].
-    pub fn push(&mut self, patient: &Patient, t_min: f64, s: PlantState, dose_mg: f64) {
+    /// C(t) of `patient` at every sample time (seed eq. 4): a function of time, not of the
+    /// run, so it is computed where it is shown rather than at every integrated minute.
+    pub fn circadian(&self, patient: &Patient) -> Vec<f64> {
+        self.sample(|t| patient.circadian.value(t))
+    }
+
+    /// A trajectory with room for `samples` rows.
+    pub fn with_capacity(samples: usize) -> Self {
+        Trajectory {
+            t_min: Vec::with_capacity(samples),
+            x: Vec::with_capacity(samples),
+            gut_mg: Vec::with_capacity(samples),
+            dose_mg: Vec::with_capacity(samples),
+        }
+    }
+
+    /// Append the sample at `t_min`: state `s` and the dose taken then [mg].
+    pub fn push(&mut self, t_min: f64, s: PlantState, dose_mg: f64) {
         self.t_min.push(t_min);
         self.x.push(s.x);
         self.gut_mg.push(s.gut_mg);
-        self.circadian.push(patient.circadian.value(t_min));
         self.dose_mg.push(dose_mg);
     }
 }
@@ -526,7 +619,7 @@ pub fn simulate_input(
 ) -> Result<Trajectory> {
     let grid = sample_grid(t_end_min, sample_min)?;
     input.check(t_end_min, plant.dose_model)?;
-    let mut out = Trajectory::default();
+    let mut out = Trajectory::with_capacity(grid.len());
     let mut state = x0;
     let mut t = 0.0;
     let mut next_sample = 0usize;
@@ -548,7 +641,7 @@ pub fn simulate_input(
             } else {
                 0.0
             };
-            out.push(plant.patient, grid[next_sample], state, shown);
+            out.push(grid[next_sample], state, shown);
             next_sample += 1;
         }
         if next_sample == grid.len() {
@@ -568,7 +661,7 @@ pub fn simulate_input(
         let (states, end) =
             plant.advance_released(state, t, t_next, &inside, input.release_at(t))?;
         for (g, s) in inside.iter().zip(states) {
-            out.push(plant.patient, *g, s, 0.0);
+            out.push(*g, s, 0.0);
         }
         next_sample += inside.len();
         state = end;

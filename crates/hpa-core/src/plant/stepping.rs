@@ -8,7 +8,7 @@ use crate::dosing::{DoseModel, check_dose_mg};
 use crate::error::{HpaError, Result, num};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
-use crate::plant::simulate::{Plant, PlantState, SimOptions, Trajectory};
+use crate::plant::simulate::{Plant, PlantState, SimOptions, Step, Trajectory};
 
 /// A patient's state at a time, with the trajectory so far. It borrows its patient
 /// ([`SteppingPlant::new`]) or owns it ([`SteppingPlant::owned`], for front ends that keep a
@@ -21,6 +21,9 @@ pub struct SteppingPlant<'a> {
     state: PlantState,
     t_min: f64,
     trajectory: Trajectory,
+    /// The last step of the integration before and its release [mg/min]: the next one starts
+    /// with that step when nothing jumps between them (no dose, the same release).
+    carried: Option<(f64, f64)>,
 }
 
 impl<'a> SteppingPlant<'a> {
@@ -42,16 +45,7 @@ impl<'a> SteppingPlant<'a> {
         expected_minutes: usize,
     ) -> Result<Self> {
         check_plausible(&patient, "closed loop", 0.0, &x0, 0.0)?;
-        let mut trajectory = Trajectory::default();
-        for v in [
-            &mut trajectory.t_min,
-            &mut trajectory.gut_mg,
-            &mut trajectory.circadian,
-            &mut trajectory.dose_mg,
-        ] {
-            v.reserve(expected_minutes);
-        }
-        trajectory.x.reserve(expected_minutes);
+        let trajectory = Trajectory::with_capacity(expected_minutes);
         Ok(SteppingPlant {
             patient,
             dose_model,
@@ -59,6 +53,7 @@ impl<'a> SteppingPlant<'a> {
             state: PlantState::new(x0),
             t_min: 0.0,
             trajectory,
+            carried: None,
         })
     }
 
@@ -66,6 +61,11 @@ impl<'a> SteppingPlant<'a> {
     pub fn with_options(mut self, options: SimOptions) -> Self {
         self.options = options;
         self
+    }
+
+    /// The simulated patient.
+    pub fn patient(&self) -> &Patient {
+        &self.patient
     }
 
     /// Time now [min].
@@ -121,15 +121,29 @@ impl<'a> SteppingPlant<'a> {
         let mut plant = Plant::new(patient, self.dose_model);
         plant.options = self.options;
         plant.apply_dose(&mut self.state, dose_mg);
-        self.trajectory.push(patient, t, self.state, dose_mg);
+        self.trajectory.push(t, self.state, dose_mg);
         let inside: Vec<f64> = (1..(t_next_min - t) as usize)
             .map(|m| t + m as f64)
             .collect();
-        let (states, end) =
-            plant.advance_released(self.state, t, t_next_min, &inside, release_mg_per_min)?;
-        for (ti, s) in inside.iter().zip(states) {
+        let first = match self.carried {
+            Some((h, release)) if dose_mg == 0.0 && release == release_mg_per_min => {
+                Step::Length(h)
+            }
+            _ => Step::Estimated,
+        };
+        let run = plant.advance_from(
+            self.state,
+            t,
+            t_next_min,
+            &inside,
+            release_mg_per_min,
+            first,
+        )?;
+        self.carried = run.last_step_min.map(|h| (h, release_mg_per_min));
+        let end = run.end;
+        for (ti, s) in inside.iter().zip(run.states) {
             check_plausible(patient, "closed loop", *ti, &s.x, s.gut_mg)?;
-            self.trajectory.push(patient, *ti, s, 0.0);
+            self.trajectory.push(*ti, s, 0.0);
         }
         check_plausible(patient, "closed loop", t_next_min, &end.x, end.gut_mg)?;
         self.state = end;
@@ -139,8 +153,7 @@ impl<'a> SteppingPlant<'a> {
 
     /// The trajectory, closed with the state now (no dose).
     pub fn finish(mut self) -> Trajectory {
-        self.trajectory
-            .push(&self.patient, self.t_min, self.state, 0.0);
+        self.trajectory.push(self.t_min, self.state, 0.0);
         self.trajectory
     }
 
@@ -169,6 +182,8 @@ pub const PLAUSIBLE_MAX: [f64; 4] = [1e6, 1e6, 1e4, 1e4];
 
 /// Check that a state of `patient` at `t_min` is finite and not absurd; the error names the
 /// state, the time and the parameters most changed from the preset (their likely cause).
+/// Called at every integrated minute of a closed loop: the check itself is four comparisons.
+#[inline]
 pub fn check_plausible(
     patient: &Patient,
     what: &str,
@@ -176,9 +191,23 @@ pub fn check_plausible(
     x: &State,
     gut_mg: f64,
 ) -> Result<()> {
+    let values = [x[0], x[1], x[2], gut_mg];
+    // NaN fails every comparison, ±∞ the bound.
+    if values
+        .iter()
+        .zip(PLAUSIBLE_MAX)
+        .all(|(v, max)| v.abs() <= max)
+    {
+        return Ok(());
+    }
+    implausible(patient, what, t_min, values)
+}
+
+/// The error of [`check_plausible`] for the first implausible of `values`.
+#[cold]
+fn implausible(patient: &Patient, what: &str, t_min: f64, values: [f64; 4]) -> Result<()> {
     let names = ["CRH", "ACTH", "cortisol", "gut content"];
     let units = ["pg/mL", "pg/mL", "µg/dL", "mg"];
-    let values = [x[0], x[1], x[2], gut_mg];
     let Some(i) = (0..4).find(|&i| !(values[i].is_finite() && values[i].abs() <= PLAUSIBLE_MAX[i]))
     else {
         return Ok(());
@@ -204,4 +233,75 @@ pub fn check_plausible(
             units[i]
         ),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::equilibrium::equilibrium;
+    use crate::dosing::DoseEvent;
+    use crate::patient::Preset;
+    use crate::plant::simulate::{Method, simulate};
+
+    /// Largest error of `a` against `b` over every minute and hormone, relative (to 1e-3 at
+    /// least).
+    fn largest_error(a: &Trajectory, b: &Trajectory) -> f64 {
+        assert_eq!(a.t_min, b.t_min);
+        assert_eq!(a.dose_mg, b.dose_mg);
+        let rel = |x: &State, y: &State| {
+            (0..3).fold(0.0f64, |m, k| {
+                m.max((x[k] - y[k]).abs() / y[k].abs().max(1e-3))
+            })
+        };
+        a.x.iter().zip(&b.x).fold(0.0, |m, (x, y)| m.max(rel(x, y)))
+    }
+
+    /// Stepped hour by hour as a closed loop steps it (each dose-free hour starting with the
+    /// step the hour before ended on, each dose with an estimated one), against one tight
+    /// integration of the same doses: no less accurate than one integration at the same
+    /// tolerance (whose error, largest just after a dose, is the dense output's).
+    #[test]
+    fn hourly_pieces_with_carried_steps_are_as_accurate_as_one_integration() {
+        let patient = Patient::preset(Preset::PrimaryHc);
+        let x0 = equilibrium(&patient).unwrap().state;
+        let doses = [(480.0, 10.0), (840.0, 5.0), (1200.0, 5.0), (1920.0, 10.0)];
+        let dose_at = |t: f64| doses.iter().find(|d| d.0 == t).map_or(0.0, |d| d.1);
+        let events: Vec<DoseEvent> = doses
+            .iter()
+            .map(|&(t_min, dose_mg)| DoseEvent { t_min, dose_mg })
+            .collect();
+        let one = |options: SimOptions| {
+            let plant = Plant {
+                patient: &patient,
+                dose_model: DoseModel::Oral,
+                options,
+            };
+            simulate(&plant, PlantState::new(x0), &events, 2880.0, 1.0).unwrap()
+        };
+        let tight = one(SimOptions {
+            method: Method::Dop853,
+            rtol: 1e-12,
+            atol: 1e-14,
+        });
+        for rtol in [1e-5, 1e-8] {
+            let options = SimOptions {
+                rtol,
+                atol: rtol * 1e-3,
+                ..SimOptions::default()
+            };
+            let mut plant = SteppingPlant::new(&patient, DoseModel::Oral, x0, 2 * 1440 + 1)
+                .unwrap()
+                .with_options(options);
+            for hour in 0..48 {
+                let t = f64::from(hour) * 60.0;
+                plant.step(dose_at(t), t + 60.0).unwrap();
+            }
+            let stepped = largest_error(&plant.finish(), &tight);
+            let whole = largest_error(&one(options), &tight);
+            assert!(
+                stepped <= 1.5 * whole && stepped < 1e3 * rtol,
+                "rtol {rtol:e}: stepped {stepped:e}, one integration {whole:e}"
+            );
+        }
+    }
 }

@@ -126,7 +126,8 @@ pub fn run(a: Args) -> Result<()> {
     };
     let tr = &r.trajectory;
     let free = r.cortisol_free_ug_dl.as_deref();
-    let csv = trajectory_csv_with_free(tr, free, "circadian", &tr.circadian, None);
+    let circadian = tr.circadian(&r.patient);
+    let csv = trajectory_csv_with_free(tr, free, "circadian", &circadian, None);
     let mut staged = Staged::new();
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
     if let Some((path, bytes)) = figure {

@@ -202,13 +202,13 @@ mod tests {
             t_min: vec![0.0, 60.0],
             x: vec![[1e300, 2.5e-20, 7.5], [0.1, 12.25, 0.0]],
             gut_mg: vec![0.0, 0.0],
-            circadian: vec![0.005, 0.5],
             dose_mg: vec![0.0, (12.2f64 / 0.1).round() * 0.1],
         };
+        let circadian = [0.005, 0.5];
         let csv = trajectory_csv(
             &tr,
             "circadian",
-            &tr.circadian,
+            &circadian,
             Some(DoseDisplay::new(0.1, true)),
         );
         let lines: Vec<&str> = csv.lines().collect();
@@ -218,7 +218,7 @@ mod tests {
             assert!(l.split(',').all(|v| v.parse::<f64>().is_ok()), "{l}");
         }
         let with_free =
-            trajectory_csv_with_free(&tr, Some(&[0.25, 1e-9]), "circadian", &tr.circadian, None);
+            trajectory_csv_with_free(&tr, Some(&[0.25, 1e-9]), "circadian", &circadian, None);
         let lines: Vec<&str> = with_free.lines().collect();
         assert_eq!(
             lines[0],

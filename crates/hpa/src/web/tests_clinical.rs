@@ -132,7 +132,6 @@ fn trajectory(cortisol: impl Fn(f64) -> f64, days: u32) -> Trajectory {
         x: t_min.iter().map(|&t| [1.0, 1.0, cortisol(t)]).collect(),
         t_min,
         gut_mg: vec![0.0; n],
-        circadian: vec![0.0; n],
         dose_mg: vec![0.0; n],
     }
 }
