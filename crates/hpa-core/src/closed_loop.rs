@@ -170,7 +170,6 @@ pub fn run_closed_loop_designed(
     draws: Option<&[Patient]>,
 ) -> Result<ClosedLoopResult> {
     let none = &mut TimedReadings::none();
-    let draws = draws.map(|draws| PlanningDraws { draws, check: true });
     run_closed_loop_reading(
         patient, design, settings, scenario, reference, sim, draws, none,
     )
@@ -260,15 +259,6 @@ pub(crate) fn drive(
     Ok(measurements)
 }
 
-/// Posterior draws the clinical design plans over (its risk limit), and whether the run's doses
-/// are then measured on each of them ([`ClosedLoopResult::posterior_risk`]: a simulation of the
-/// whole run per draw, which a caller that does not report it skips; the doses are the same).
-#[derive(Debug, Clone, Copy)]
-pub struct PlanningDraws<'a> {
-    pub draws: &'a [Patient],
-    pub check: bool,
-}
-
 /// What a closed-loop run leaves before it is summarised: the controller after its last step,
 /// its design's feasibility, and the records of the run.
 struct LoopRun {
@@ -279,7 +269,8 @@ struct LoopRun {
     estimates: Vec<Estimate>,
     events: Vec<Event>,
     measurements: Vec<Measurement>,
-    t_end: f64,
+    /// End of the run [min].
+    t_end_min: f64,
 }
 
 /// The run itself: the controller designed on `design`, planning over `draws` if given, steps
@@ -342,7 +333,7 @@ fn run_loop(
         estimates,
         events,
         measurements,
-        t_end,
+        t_end_min: t_end,
     })
 }
 
@@ -375,10 +366,9 @@ pub fn run_closed_loop_reading(
     scenario: &Scenario,
     reference: &Reference,
     sim: SimOptions,
-    draws: Option<PlanningDraws>,
+    draws: Option<&[Patient]>,
     readings: &mut TimedReadings,
 ) -> Result<ClosedLoopResult> {
-    let planning = draws.map(|d| d.draws);
     let LoopRun {
         ctl,
         feas,
@@ -387,9 +377,9 @@ pub fn run_closed_loop_reading(
         estimates,
         mut events,
         measurements,
-        t_end,
+        t_end_min: t_end,
     } = run_loop(
-        patient, design, settings, scenario, reference, sim, planning, readings,
+        patient, design, settings, scenario, reference, sim, draws, readings,
     )?;
     let totals = ctl.daily_totals_mg();
     let continuous: Vec<(u32, f64)> = decisions.iter().map(|d| (d.day, d.continuous_mg)).collect();
@@ -405,8 +395,7 @@ pub fn run_closed_loop_reading(
         let (slots, current) = c.current_regimen();
         (slots.to_vec(), current.to_vec())
     });
-    let checked = draws.filter(|d| d.check).map(|d| d.draws);
-    let posterior_risk = match (ctl.clinical(), checked) {
+    let posterior_risk = match (ctl.clinical(), draws) {
         (Some(c), Some(d)) => {
             let (slots, current) = c.current_regimen();
             let risk = draws_risk(d, settings, slots, current, &decisions, t_end)?;

@@ -10,7 +10,7 @@ mod common;
 use std::path::Path;
 
 use common::{hpa, stderr};
-use hpa_core::closed_loop::{PlanningDraws, TimedReadings, run_closed_loop_reading};
+use hpa_core::closed_loop::{TimedReadings, run_closed_loop_reading};
 use hpa_core::control::Scenario;
 use hpa_core::control::reference::Reference;
 use hpa_core::day_curve::{DayCurvePlan, fit_day_curve, posterior_draws};
@@ -122,10 +122,7 @@ fn the_clinical_arm_plans_over_each_fits_posterior_draws() {
                 &scenario,
                 &reference,
                 trial_sim_options(),
-                Some(PlanningDraws {
-                    draws: &draws,
-                    check: true,
-                }),
+                Some(&draws),
                 &mut TimedReadings::none(),
             )
             .unwrap()

@@ -85,7 +85,7 @@ fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
             .balance_at_cortisol(x3, c_mean, u)
             .map(|[x1, x2]| [x1, x2, x3])
     };
-    // The CRH equation, which the kinetics never change (they replace the cortisol one).
+    // The CRH equation, which neither the kinetics nor the input touch.
     let g = |x3: f64| point(x3).map(|x| patient.model.rhs(&x, c_mean)[0]);
     const N: usize = 4000;
     // The grid is the same for every call: computed once (the `powf`s were a tenth of a trial).

@@ -264,7 +264,8 @@ mod tests {
 
     #[test]
     fn a_kept_mean_is_the_quadrature_of_the_drive_asked_for() {
-        // Every parameter changed in turn, back and forth: the kept mean never serves another drive.
+        // Every parameter changed in turn, back and forth: the kept mean never serves another
+        // drive.
         let base = Circadian::default();
         let changed = |k: usize| {
             let mut c = base.clone();

@@ -7,14 +7,12 @@
 //! integration, and the adaptive step never straddles either; samples between events come from
 //! the method's dense output.
 
-use std::cell::Cell;
-
 use differential_equations::control::ControlFlag;
 use differential_equations::interpolate::Interpolation;
 use differential_equations::prelude::{
     DiagonallyImplicitRungeKutta, ExplicitRungeKutta, IVP, Matrix, ODE,
 };
-use differential_equations::solout::{Solout, TEvalSolout};
+use differential_equations::solout::Solout;
 use differential_equations::solution::Solution;
 use differential_equations::status::Status;
 
@@ -95,14 +93,24 @@ impl PlantState {
 /// ([`crate::cancel`]): a check reads the clock, a step of this model costs about as much.
 const STEPS_PER_CANCEL_CHECK: u32 = 16;
 
-/// The output at the sample times, and a check of the current cancellation token every
-/// [`STEPS_PER_CANCEL_CHECK`] accepted steps that ends the integration when it is cancelled;
-/// it keeps the length of the last accepted step that the end did not cut short.
+/// What an integration recorded: the states at the sample times so far, the last state
+/// reached and its time [min], and the length of the last accepted step that the interval's
+/// end did not cut short [min] (0 while there is none).
+struct Recorded {
+    states: Vec<PlantState>,
+    reached: (f64, [f64; 4]),
+    full_step_min: f64,
+}
+
+/// The output at the sample times (ascending, inside the interval), written straight into
+/// [`Recorded`] from the method's dense output (the solver's own solution stays empty), and a
+/// check of the current cancellation token every [`STEPS_PER_CANCEL_CHECK`] accepted steps
+/// that ends the integration when it is cancelled.
 struct CheckedOutput<'a> {
-    samples: TEvalSolout<f64>,
+    times_min: &'a [f64],
+    recorded: &'a mut Recorded,
     steps: u32,
-    t_end: f64,
-    last_step_min: &'a Cell<f64>,
+    t_end_min: f64,
 }
 
 impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
@@ -111,55 +119,69 @@ impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
         t_curr: f64,
         t_prev: f64,
         y_curr: &[f64; 4],
-        y_prev: &[f64; 4],
+        _y_prev: &[f64; 4],
         interpolator: &mut I,
-        solution: &mut Solution<f64, [f64; 4]>,
+        _solution: &mut Solution<f64, [f64; 4]>,
     ) -> ControlFlag<f64, [f64; 4]>
     where
         I: Interpolation<f64, [f64; 4]> + ?Sized,
     {
         self.steps += 1;
-        if t_curr < self.t_end || self.last_step_min.get() == 0.0 {
-            self.last_step_min.set(t_curr - t_prev);
+        let rec = &mut *self.recorded;
+        rec.reached = (t_curr, *y_curr);
+        if t_prev < t_curr && t_curr < self.t_end_min {
+            rec.full_step_min = t_curr - t_prev;
         }
         if self.steps.is_multiple_of(STEPS_PER_CANCEL_CHECK) && crate::cancel::is_cancelled() {
             return ControlFlag::Terminate;
         }
-        self.samples
-            .solout(t_curr, t_prev, y_curr, y_prev, interpolator, solution)
+        // The first call is at the start (t_prev = t_curr = t0), then one per accepted step.
+        while let Some(&t) = self.times_min.get(rec.states.len())
+            && t <= t_curr
+        {
+            let y = if t == t_curr {
+                *y_curr
+            } else {
+                match interpolator.interpolate(t) {
+                    Ok(y) => y,
+                    // Ends the integration short of its samples: an error below.
+                    Err(_) => return ControlFlag::Terminate,
+                }
+            };
+            rec.states.push(plant_state(&y));
+        }
+        ControlFlag::Continue
+    }
+}
+
+fn plant_state(y: &[f64; 4]) -> PlantState {
+    PlantState {
+        x: [y[0], y[1], y[2]],
+        gut_mg: y[3],
     }
 }
 
 /// How the integrator takes its first step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Step {
+pub(crate) enum FirstStep {
     /// Estimated from the derivatives at the start (Hairer's rule; two right-hand sides).
     Estimated,
-    /// A given length [min] (at most the interval): the last step of the integration before,
-    /// when one run is integrated piece by piece without a jump between the pieces.
+    /// The last full step of the integration before [min] (cut to the interval; a length that
+    /// is not finite and positive is estimated instead), when one run is integrated piece by
+    /// piece without a jump between the pieces.
     Length(f64),
 }
 
 /// An integration over one interval.
 #[derive(Debug, Clone)]
-pub struct Advanced {
+pub(crate) struct Advanced {
     /// The states at the sample times.
     pub states: Vec<PlantState>,
     /// The state at the end.
     pub end: PlantState,
-    /// The last accepted step the interval's end did not cut short [min] (`None` when the
-    /// integrator did not move).
-    pub last_step_min: Option<f64>,
-}
-
-impl Advanced {
-    fn unmoved(states: Vec<PlantState>, end: PlantState) -> Self {
-        Advanced {
-            states,
-            end,
-            last_step_min: None,
-        }
-    }
+    /// The last accepted step the interval's end did not cut short [min]; when every step was
+    /// cut short (an interval shorter than the step), the step it started with.
+    pub full_step_min: Option<f64>,
 }
 
 /// A patient with a dose model: what the simulator integrates.
@@ -255,109 +277,73 @@ impl<'a> Plant<'a> {
         sample_times: &[f64],
         release_mg_per_min: f64,
     ) -> Result<(Vec<PlantState>, PlantState)> {
-        let first = Step::Estimated;
+        let first = FirstStep::Estimated;
         let run = self.advance_from(s0, t0_min, t1_min, sample_times, release_mg_per_min, first)?;
         Ok((run.states, run.end))
     }
 
     /// As [`Plant::advance_released`], the integrator's first step chosen by `first`; the
-    /// result keeps the last step for the next integration ([`Advanced::last_step_min`]).
-    pub fn advance_from(
+    /// result keeps the last full step for the next integration ([`Advanced::full_step_min`]).
+    pub(crate) fn advance_from(
         &self,
         s0: PlantState,
         t0_min: f64,
         t1_min: f64,
         sample_times: &[f64],
         release_mg_per_min: f64,
-        first: Step,
+        first: FirstStep,
     ) -> Result<Advanced> {
         crate::cancel::check()?;
         if t1_min <= t0_min {
+            check_sample_times(sample_times, t0_min, t0_min)?;
             let states = sample_times.iter().map(|_| s0).collect();
-            return Ok(Advanced::unmoved(states, s0));
+            return Ok(Advanced {
+                states,
+                end: s0,
+                full_step_min: None,
+            });
         }
+        check_sample_times(sample_times, t0_min, t1_min)?;
         let y0 = [s0.x[0], s0.x[1], s0.x[2], s0.gut_mg];
-        let mut eval: Vec<f64> = sample_times.to_vec();
-        eval.push(t1_min);
-        let o = self.options;
-        let last_step_min = Cell::new(0.0);
-        let output = CheckedOutput {
-            samples: TEvalSolout::new(&eval, t0_min, t1_min),
-            steps: 0,
-            t_end: t1_min,
-            last_step_min: &last_step_min,
-        };
-        let driven = Driven {
-            plant: self,
-            release_mg_per_min,
-            patient: self.patient.prepared(),
+        let mut recorded = Recorded {
+            states: Vec::with_capacity(sample_times.len()),
+            reached: (t0_min, y0),
+            full_step_min: 0.0,
         };
         // 0 asks the integrator to estimate the first step itself.
         let h0 = match first {
-            Step::Estimated => 0.0,
-            Step::Length(h) => h.min(t1_min - t0_min),
+            FirstStep::Length(h) if h.is_finite() && h > 0.0 => h.min(t1_min - t0_min),
+            _ => 0.0,
         };
-        let ivp = IVP::ode(&driven, t0_min, t1_min, y0).solout(output);
-        let sol = match o.method {
-            Method::Dopri5 => ivp
-                .method(
-                    ExplicitRungeKutta::dopri5()
-                        .rtol(o.rtol)
-                        .atol(o.atol)
-                        .h0(h0),
-                )
-                .solve(),
-            Method::Dop853 => ivp
-                .method(
-                    ExplicitRungeKutta::dop853()
-                        .rtol(o.rtol)
-                        .atol(o.atol)
-                        .h0(h0),
-                )
-                .solve(),
-            Method::Kvaerno745 => ivp
-                .method(
-                    DiagonallyImplicitRungeKutta::kvaerno745()
-                        .rtol(o.rtol)
-                        .atol(o.atol)
-                        .h0(h0),
-                )
-                .solve(),
-        }
-        .map_err(|e| integration_error(&e, t0_min, t1_min, &s0))?;
-        if matches!(sol.status, Status::Interrupted) {
+        let output = CheckedOutput {
+            times_min: sample_times,
+            recorded: &mut recorded,
+            steps: 0,
+            t_end_min: t1_min,
+        };
+        let status = self.integrate(output, s0, t0_min, t1_min, release_mg_per_min, h0)?;
+        if matches!(status, Status::Interrupted) {
             crate::cancel::check()?;
         }
-        if sol.y.len() != eval.len() {
-            return Err(HpaError::numerical(
-                "ODE integration",
-                format!(
-                    "expected {} output points on [{t0_min}, {t1_min}] min, got {}",
-                    eval.len(),
-                    sol.y.len()
-                ),
-            ));
-        }
-        if let Some((i, t)) = sol
-            .t
-            .iter()
-            .enumerate()
-            .find(|(i, t)| (**t - eval[*i]).abs() > 1e-9 * eval[*i].abs().max(1.0))
+        let Recorded {
+            states,
+            reached: (t_reached, y_end),
+            full_step_min,
+        } = recorded;
+        if states.len() != sample_times.len()
+            || (t_reached - t1_min).abs() > 1e-9 * t1_min.abs().max(1.0)
         {
             return Err(HpaError::numerical(
                 "ODE integration",
                 format!(
-                    "output point {i} came at t = {t} min instead of {} min",
-                    eval[i]
+                    "expected {} output points on [{t0_min}, {t1_min}] min and its end, got {} \
+                     and the end at t = {t_reached} min",
+                    sample_times.len(),
+                    states.len()
                 ),
             ));
         }
-        let to_state = |y: &[f64; 4]| PlantState {
-            x: [y[0], y[1], y[2]],
-            gut_mg: y[3],
-        };
-        let mut states: Vec<PlantState> = sol.y.iter().map(to_state).collect();
-        let end = states.pop().expect("at least the end point");
+        let end = plant_state(&y_end);
         if states
             .iter()
             .chain(std::iter::once(&end))
@@ -374,12 +360,83 @@ impl<'a> Plant<'a> {
                 ),
             ));
         }
+        let started = match first {
+            FirstStep::Length(h) if h.is_finite() && h > 0.0 => Some(h),
+            _ => None,
+        };
         Ok(Advanced {
             states,
             end,
-            last_step_min: Some(last_step_min.get()).filter(|h| *h > 0.0),
+            full_step_min: Some(full_step_min).filter(|h| *h > 0.0).or(started),
         })
     }
+
+    /// One run of the configured method over `[t0_min, t1_min]` from `s0`, first step `h0_min`
+    /// (0: estimated), its output to `output`; the solver's status.
+    fn integrate(
+        &self,
+        output: CheckedOutput,
+        s0: PlantState,
+        t0_min: f64,
+        t1_min: f64,
+        release_mg_per_min: f64,
+        h0_min: f64,
+    ) -> Result<Status<f64, [f64; 4]>> {
+        let y0 = [s0.x[0], s0.x[1], s0.x[2], s0.gut_mg];
+        let o = self.options;
+        let driven = Driven {
+            plant: self,
+            release_mg_per_min,
+            patient: self.patient.prepared(),
+        };
+        let ivp = IVP::ode(&driven, t0_min, t1_min, y0).solout(output);
+        let sol = match o.method {
+            Method::Dopri5 => ivp
+                .method(
+                    ExplicitRungeKutta::dopri5()
+                        .rtol(o.rtol)
+                        .atol(o.atol)
+                        .h0(h0_min),
+                )
+                .solve(),
+            Method::Dop853 => ivp
+                .method(
+                    ExplicitRungeKutta::dop853()
+                        .rtol(o.rtol)
+                        .atol(o.atol)
+                        .h0(h0_min),
+                )
+                .solve(),
+            Method::Kvaerno745 => ivp
+                .method(
+                    DiagonallyImplicitRungeKutta::kvaerno745()
+                        .rtol(o.rtol)
+                        .atol(o.atol)
+                        .h0(h0_min),
+                )
+                .solve(),
+        }
+        .map_err(|e| integration_error(&e, t0_min, t1_min, &s0))?;
+        Ok(sol.status)
+    }
+}
+
+/// Sample times of an integration over `[t0_min, t1_min]`: ascending and inside it (the output
+/// is written in order from the dense output, which holds only inside the interval).
+fn check_sample_times(times: &[f64], t0_min: f64, t1_min: f64) -> Result<()> {
+    let inside = times.iter().all(|t| (t0_min..=t1_min).contains(t));
+    if inside && times.is_sorted() {
+        return Ok(());
+    }
+    Err(HpaError::input(
+        "sample times",
+        format!(
+            "{} times; expected ascending times within [{}, {}] min",
+            times.len(),
+            num(t0_min),
+            num(t1_min)
+        ),
+    ))
 }
 
 /// The states of `plant` from `x0` at t = 0 at the instants `times_min` (any order, each in
@@ -668,4 +725,84 @@ pub fn simulate_input(
         t = t_next;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::patient::Preset;
+
+    /// Samples at the start, inside, twice at one time and at the end come back at their times
+    /// (against the same integration sampled by its end points alone); unordered samples or
+    /// samples outside the interval are refused, naming what was expected.
+    #[test]
+    fn samples_are_the_states_at_their_times_and_bad_ones_are_refused() {
+        let patient = Patient::preset(Preset::PrimaryHc);
+        let plant = Plant::new(&patient, DoseModel::Oral);
+        let s0 = PlantState {
+            x: [20.0, 30.0, 8.0],
+            gut_mg: 5.0,
+        };
+        let times = [100.0, 100.0, 130.0, 130.0, 175.5, 220.0];
+        let (states, end) = plant.advance(s0, 100.0, 220.0, &times).unwrap();
+        assert_eq!(states.len(), times.len());
+        assert_eq!((states[0], states[1]), (s0, s0));
+        assert_eq!(states[2], states[3]);
+        assert_eq!(states[5], end);
+        for (i, &t) in times.iter().enumerate().skip(1) {
+            // Integrated to t alone, then on to the end: the dense output's sample agrees.
+            let (_, at) = plant.advance(s0, 100.0, t, &[]).unwrap();
+            for k in 0..3 {
+                let rel = (states[i].x[k] - at.x[k]).abs() / at.x[k].abs();
+                assert!(
+                    rel < 1e-8,
+                    "t {t}, state {k}: {} vs {}",
+                    states[i].x[k],
+                    at.x[k]
+                );
+            }
+        }
+        for bad in [&[130.0, 120.0][..], &[99.0], &[221.0], &[f64::NAN]] {
+            let e = plant
+                .advance(s0, 100.0, 220.0, bad)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("sample times") && e.contains("ascending"),
+                "{bad:?}: {e}"
+            );
+        }
+    }
+
+    /// The next piece starts from the last full step; an interval shorter than any step hands
+    /// on the step it was given, and a length that is not a step is estimated instead.
+    #[test]
+    fn the_last_full_step_is_handed_on_and_a_short_interval_keeps_the_one_given() {
+        let patient = Patient::preset(Preset::PrimaryHc);
+        let plant = Plant::new(&patient, DoseModel::Oral);
+        let s0 = PlantState {
+            x: [20.0, 30.0, 8.0],
+            gut_mg: 5.0,
+        };
+        let run =
+            |t1: f64, first: FirstStep| plant.advance_from(s0, 0.0, t1, &[], 0.0, first).unwrap();
+        let long = run(600.0, FirstStep::Estimated).full_step_min.unwrap();
+        assert!(long > 0.0 && long < 600.0, "{long}");
+        // From the handed-on step the same interval ends where the estimated start ended.
+        let again = run(600.0, FirstStep::Length(long));
+        let fresh = run(600.0, FirstStep::Estimated);
+        for k in 0..3 {
+            let rel = (again.end.x[k] - fresh.end.x[k]).abs() / fresh.end.x[k];
+            assert!(rel < 1e-8, "state {k}: {rel:e}");
+        }
+        let short = run(1e-3, FirstStep::Length(long));
+        assert_eq!(short.full_step_min, Some(long));
+        for bad in [f64::NAN, 0.0, -5.0, f64::INFINITY] {
+            let r = run(60.0, FirstStep::Length(bad));
+            assert!(
+                r.full_step_min.is_some_and(|h| h.is_finite() && h > 0.0),
+                "{bad}"
+            );
+        }
+    }
 }

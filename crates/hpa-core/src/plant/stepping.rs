@@ -8,7 +8,7 @@ use crate::dosing::{DoseModel, check_dose_mg};
 use crate::error::{HpaError, Result, num};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
-use crate::plant::simulate::{Plant, PlantState, SimOptions, Step, Trajectory};
+use crate::plant::simulate::{FirstStep, Plant, PlantState, SimOptions, Trajectory};
 
 /// A patient's state at a time, with the trajectory so far. It borrows its patient
 /// ([`SteppingPlant::new`]) or owns it ([`SteppingPlant::owned`], for front ends that keep a
@@ -21,9 +21,26 @@ pub struct SteppingPlant<'a> {
     state: PlantState,
     t_min: f64,
     trajectory: Trajectory,
-    /// The last step of the integration before and its release [mg/min]: the next one starts
-    /// with that step when nothing jumps between them (no dose, the same release).
-    carried: Option<(f64, f64)>,
+    /// The last full step of the integration before, for the next one.
+    carried: Option<Carried>,
+}
+
+/// The last full step of an integration [min] and the release it ran under [mg/min].
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Carried {
+    step_min: f64,
+    release_mg_per_min: f64,
+}
+
+/// How the next integration starts: with the step the one before ended on when nothing jumps
+/// between them (no dose, the same release), else with an estimated step.
+fn first_step(carried: Option<Carried>, dose_mg: f64, release_mg_per_min: f64) -> FirstStep {
+    match carried {
+        Some(c) if dose_mg == 0.0 && c.release_mg_per_min == release_mg_per_min => {
+            FirstStep::Length(c.step_min)
+        }
+        _ => FirstStep::Estimated,
+    }
 }
 
 impl<'a> SteppingPlant<'a> {
@@ -125,12 +142,7 @@ impl<'a> SteppingPlant<'a> {
         let inside: Vec<f64> = (1..(t_next_min - t) as usize)
             .map(|m| t + m as f64)
             .collect();
-        let first = match self.carried {
-            Some((h, release)) if dose_mg == 0.0 && release == release_mg_per_min => {
-                Step::Length(h)
-            }
-            _ => Step::Estimated,
-        };
+        let first = first_step(self.carried, dose_mg, release_mg_per_min);
         let run = plant.advance_from(
             self.state,
             t,
@@ -139,7 +151,10 @@ impl<'a> SteppingPlant<'a> {
             release_mg_per_min,
             first,
         )?;
-        self.carried = run.last_step_min.map(|h| (h, release_mg_per_min));
+        self.carried = run.full_step_min.map(|step_min| Carried {
+            step_min,
+            release_mg_per_min,
+        });
         let end = run.end;
         for (ti, s) in inside.iter().zip(run.states) {
             check_plausible(patient, "closed loop", *ti, &s.x, s.gut_mg)?;
@@ -192,26 +207,23 @@ pub fn check_plausible(
     gut_mg: f64,
 ) -> Result<()> {
     let values = [x[0], x[1], x[2], gut_mg];
-    // NaN fails every comparison, ±∞ the bound.
-    if values
-        .iter()
-        .zip(PLAUSIBLE_MAX)
-        .all(|(v, max)| v.abs() <= max)
-    {
-        return Ok(());
+    match (0..4).find(|&i| !plausible(values[i], PLAUSIBLE_MAX[i])) {
+        None => Ok(()),
+        Some(i) => implausible(patient, what, t_min, i, values[i]),
     }
-    implausible(patient, what, t_min, values)
 }
 
-/// The error of [`check_plausible`] for the first implausible of `values`.
+/// |v| within `max` (NaN fails the comparison, ±∞ the bound).
+#[inline]
+fn plausible(v: f64, max: f64) -> bool {
+    v.abs() <= max
+}
+
+/// The error of [`check_plausible`] for state `i` at `value`.
 #[cold]
-fn implausible(patient: &Patient, what: &str, t_min: f64, values: [f64; 4]) -> Result<()> {
+fn implausible(patient: &Patient, what: &str, t_min: f64, i: usize, value: f64) -> Result<()> {
     let names = ["CRH", "ACTH", "cortisol", "gut content"];
     let units = ["pg/mL", "pg/mL", "µg/dL", "mg"];
-    let Some(i) = (0..4).find(|&i| !(values[i].is_finite() && values[i].abs() <= PLAUSIBLE_MAX[i]))
-    else {
-        return Ok(());
-    };
     let changed = patient.changed_from_preset(3);
     let cause = if changed.is_empty() {
         format!("the {} preset itself", patient.preset.name())
@@ -227,7 +239,7 @@ fn implausible(patient: &Patient, what: &str, t_min: f64, values: [f64; 4]) -> R
         format!(
             "{} reached {} {} at t = {t_min} min (above {} {}, outside any physiology); check {cause}",
             names[i],
-            num(values[i]),
+            num(value),
             units[i],
             num(PLAUSIBLE_MAX[i]),
             units[i]
@@ -242,6 +254,18 @@ mod tests {
     use crate::dosing::DoseEvent;
     use crate::patient::Preset;
     use crate::plant::simulate::{Method, simulate};
+
+    #[test]
+    fn a_step_is_carried_only_when_nothing_jumps() {
+        let c = Some(Carried {
+            step_min: 7.5,
+            release_mg_per_min: 0.01,
+        });
+        assert_eq!(first_step(c, 0.0, 0.01), FirstStep::Length(7.5));
+        assert_eq!(first_step(c, 2.5, 0.01), FirstStep::Estimated);
+        assert_eq!(first_step(c, 0.0, 0.02), FirstStep::Estimated);
+        assert_eq!(first_step(None, 0.0, 0.01), FirstStep::Estimated);
+    }
 
     /// Largest error of `a` against `b` over every minute and hormone, relative (to 1e-3 at
     /// least).
