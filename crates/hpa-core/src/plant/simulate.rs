@@ -424,8 +424,9 @@ impl<'a> Plant<'a> {
 /// Sample times of an integration over `[t0_min, t1_min]`: ascending and inside it (the output
 /// is written in order from the dense output, which holds only inside the interval).
 fn check_sample_times(times: &[f64], t0_min: f64, t1_min: f64) -> Result<()> {
-    let inside = times.iter().all(|t| (t0_min..=t1_min).contains(t));
-    if inside && times.is_sorted() {
+    // Ascending (NaN is not), so inside when the first and the last are.
+    let inside = |t: Option<&f64>| t.is_none_or(|t| (t0_min..=t1_min).contains(t));
+    if times.is_sorted() && inside(times.first()) && inside(times.last()) {
         return Ok(());
     }
     Err(HpaError::input(
