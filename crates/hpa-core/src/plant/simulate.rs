@@ -733,6 +733,12 @@ mod tests {
     use super::*;
     use crate::patient::Preset;
 
+    /// A treated state with hydrocortisone still in the gut.
+    const START: PlantState = PlantState {
+        x: [20.0, 30.0, 8.0],
+        gut_mg: 5.0,
+    };
+
     /// Samples at the start, inside, twice at one time and at the end come back at their times
     /// (against the same integration sampled by its end points alone); unordered samples or
     /// samples outside the interval are refused, naming what was expected.
@@ -740,10 +746,7 @@ mod tests {
     fn samples_are_the_states_at_their_times_and_bad_ones_are_refused() {
         let patient = Patient::preset(Preset::PrimaryHc);
         let plant = Plant::new(&patient, DoseModel::Oral);
-        let s0 = PlantState {
-            x: [20.0, 30.0, 8.0],
-            gut_mg: 5.0,
-        };
+        let s0 = START;
         let times = [100.0, 100.0, 130.0, 130.0, 175.5, 220.0];
         let (states, end) = plant.advance(s0, 100.0, 220.0, &times).unwrap();
         assert_eq!(states.len(), times.len());
@@ -781,10 +784,7 @@ mod tests {
     fn the_last_full_step_is_handed_on_and_a_short_interval_keeps_the_one_given() {
         let patient = Patient::preset(Preset::PrimaryHc);
         let plant = Plant::new(&patient, DoseModel::Oral);
-        let s0 = PlantState {
-            x: [20.0, 30.0, 8.0],
-            gut_mg: 5.0,
-        };
+        let s0 = START;
         let run =
             |t1: f64, first: FirstStep| plant.advance_from(s0, 0.0, t1, &[], 0.0, first).unwrap();
         let long = run(600.0, FirstStep::Estimated).full_step_min.unwrap();
