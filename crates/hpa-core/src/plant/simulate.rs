@@ -154,11 +154,16 @@ impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
     }
 }
 
+/// The integrator's state vector `[CRH, ACTH, cortisol, gut]` as a plant state, and back.
 fn plant_state(y: &[f64; 4]) -> PlantState {
     PlantState {
         x: [y[0], y[1], y[2]],
         gut_mg: y[3],
     }
+}
+
+fn packed(s: &PlantState) -> [f64; 4] {
+    [s.x[0], s.x[1], s.x[2], s.gut_mg]
 }
 
 /// How the integrator takes its first step.
@@ -304,17 +309,17 @@ impl<'a> Plant<'a> {
             });
         }
         check_sample_times(sample_times, t0_min, t1_min)?;
-        let y0 = [s0.x[0], s0.x[1], s0.x[2], s0.gut_mg];
         let mut recorded = Recorded {
             states: Vec::with_capacity(sample_times.len()),
-            reached: (t0_min, y0),
+            reached: (t0_min, packed(&s0)),
             full_step_min: 0.0,
         };
-        // 0 asks the integrator to estimate the first step itself.
-        let h0 = match first {
-            FirstStep::Length(h) if h.is_finite() && h > 0.0 => h.min(t1_min - t0_min),
-            _ => 0.0,
+        let given = match first {
+            FirstStep::Length(h) if h.is_finite() && h > 0.0 => Some(h),
+            _ => None,
         };
+        // 0 asks the integrator to estimate the first step itself.
+        let h0 = given.map_or(0.0, |h| h.min(t1_min - t0_min));
         let output = CheckedOutput {
             times_min: sample_times,
             recorded: &mut recorded,
@@ -360,14 +365,10 @@ impl<'a> Plant<'a> {
                 ),
             ));
         }
-        let started = match first {
-            FirstStep::Length(h) if h.is_finite() && h > 0.0 => Some(h),
-            _ => None,
-        };
         Ok(Advanced {
             states,
             end,
-            full_step_min: Some(full_step_min).filter(|h| *h > 0.0).or(started),
+            full_step_min: Some(full_step_min).filter(|h| *h > 0.0).or(given),
         })
     }
 
@@ -382,7 +383,7 @@ impl<'a> Plant<'a> {
         release_mg_per_min: f64,
         h0_min: f64,
     ) -> Result<Status<f64, [f64; 4]>> {
-        let y0 = [s0.x[0], s0.x[1], s0.x[2], s0.gut_mg];
+        let y0 = packed(&s0);
         let o = self.options;
         let driven = Driven {
             plant: self,
