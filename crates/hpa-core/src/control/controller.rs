@@ -89,6 +89,8 @@ pub struct SolverStats {
     pub solves: usize,
     /// QPs that failed (status not solved).
     pub failures: usize,
+    /// QPs whose unconstrained minimiser met every constraint (the optimum without Clarabel).
+    pub unconstrained: usize,
     /// QPs solved only at Clarabel's reduced tolerances (constraints verified).
     pub almost_solved: usize,
     /// QPs solved on the second attempt (with Clarabel's equilibration).
@@ -682,6 +684,7 @@ fn decide(
         }
     };
     stats.iterations += u64::from(sol.iterations);
+    stats.unconstrained += usize::from(sol.unconstrained());
     stats.solve_time_s += sol.solve_time_s;
     stats.almost_solved += usize::from(sol.status == QpStatus::AlmostSolved);
     stats.retries += usize::from(sol.attempts > 1);

@@ -1,10 +1,12 @@
 //! Dense convex QPs `min ½ vᵀHv + gᵀv  s.t.  A v ≤ b`, solved by Clarabel (an interior-point
 //! conic solver). The status is always checked; a solution is returned only when Clarabel says
-//! `Solved` (or `AlmostSolved` with the constraints verified to 1e-7).
+//! `Solved` (or `AlmostSolved` with the constraints verified to 1e-7). When H is positive
+//! definite and the unconstrained minimiser −H⁻¹g already satisfies every constraint, that is
+//! the optimum (the KKT conditions hold with λ = 0) and Clarabel is not asked.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Cholesky, DMatrix, DVector};
 
 use crate::error::{HpaError, Result};
 
@@ -46,12 +48,19 @@ pub struct QpSolution {
     pub v: DVector<f64>,
     /// Multipliers of `A v ≤ b` (≥ 0).
     pub dual: DVector<f64>,
-    /// Interior-point iterations, summed over the attempts.
+    /// Interior-point iterations, summed over the attempts (0: the unconstrained minimiser).
     pub iterations: u32,
     pub solve_time_s: f64,
     pub status: QpStatus,
     /// Attempts it took: 1, or 2 when the first setting failed (see [`Qp::solve`]).
     pub attempts: u8,
+}
+
+impl QpSolution {
+    /// Whether the optimum is the unconstrained minimiser (no constraint binds, no Clarabel).
+    pub fn unconstrained(&self) -> bool {
+        self.iterations == 0 && self.dual.iter().all(|l| *l == 0.0)
+    }
 }
 
 /// Gap and feasibility tolerance of the scaled problem (Clarabel's default is 1e-8; the scaled
@@ -133,13 +142,9 @@ impl Qp {
         (stat, self.max_violation(v), comp, neg)
     }
 
-    /// Solve with Clarabel, scaled: each variable by its upper bound (doses in units of the
-    /// per-dose maximum), each constraint row to a largest coefficient of 1 and the cost to a
-    /// largest coefficient of 1, so that the units, the weights and the horizon do not reach
-    /// the solver. First without Clarabel's own equilibration (on these small, already scaled
-    /// problems its Ruiz iterations made the interior-point method cycle at its iteration limit,
-    /// e.g. primary AI, paper preset, doses at 16:00/18:00/22:00, Np 46), then, if that fails,
-    /// with it and a higher iteration limit. Gap and feasibility tolerances 1e-10.
+    /// The optimum: the unconstrained minimiser when it is feasible
+    /// ([`Qp::unconstrained_if_feasible`]), else [`Qp::solve_constrained`]. Non-finite data is
+    /// an error.
     pub fn solve(&self) -> Result<QpSolution> {
         if !self
             .h
@@ -154,6 +159,42 @@ impl Qp {
                 "non-finite problem data",
             ));
         }
+        match self.unconstrained_if_feasible() {
+            Some(sol) => Ok(sol),
+            None => self.solve_constrained(),
+        }
+    }
+
+    /// −H⁻¹g (by Cholesky of the symmetric part of H) when H is positive definite and the point
+    /// satisfies A v ≤ b exactly as computed: then ∇ = Hv + g = 0 with λ = 0 meets the KKT
+    /// conditions, which for a convex QP make it the optimum (the unique one). `None` otherwise.
+    pub fn unconstrained_if_feasible(&self) -> Option<QpSolution> {
+        let sym = (&self.h + self.h.transpose()) * 0.5;
+        let v = Cholesky::new(sym)?.solve(&(-&self.g));
+        let feasible = v.iter().all(|x| x.is_finite())
+            && (&self.a * &v)
+                .iter()
+                .zip(self.b.iter())
+                .all(|(av, b)| av <= b);
+        feasible.then(|| QpSolution {
+            v,
+            dual: DVector::zeros(self.b.len()),
+            iterations: 0,
+            solve_time_s: 0.0,
+            status: QpStatus::Solved,
+            attempts: 1,
+        })
+    }
+
+    /// Solve with Clarabel, scaled: each variable by its upper bound (doses in units of the
+    /// per-dose maximum), each constraint row to a largest coefficient of 1 and the cost to a
+    /// largest coefficient of 1, so that the units, the weights and the horizon do not reach
+    /// the solver. First without Clarabel's own equilibration (on these small, already scaled
+    /// problems its Ruiz iterations made the interior-point method cycle at its iteration limit,
+    /// e.g. primary AI, paper preset, doses at 16:00/18:00/22:00, Np 46), then, if that fails,
+    /// with it and a higher iteration limit. Gap and feasibility tolerances 1e-10. The data must
+    /// be finite ([`Qp::solve`] checks).
+    pub fn solve_constrained(&self) -> Result<QpSolution> {
         let fixed = self.fixed_at_zero();
         if fixed.iter().any(|f| *f) {
             return self.solve_reduced(&fixed);
@@ -356,9 +397,19 @@ mod tests {
     #[test]
     fn qp_optimum_satisfies_kkt_conditions() {
         let mut worst = [0.0f64; 4];
-        for seed in 0..20 {
-            let qp = sample_qp(seed);
-            let s = qp.solve().unwrap();
+        let mut paths = [0; 2];
+        for (seed, clarabel) in (0..20).flat_map(|s| [(s, false), (s, true)]) {
+            // Odd seeds with loose bounds, so that some optima are interior.
+            let mut qp = sample_qp(seed);
+            if seed % 2 == 1 {
+                qp.b.iter_mut().for_each(|b| *b += 40.0);
+            }
+            let s = if clarabel {
+                qp.solve_constrained().unwrap()
+            } else {
+                qp.solve().unwrap()
+            };
+            paths[usize::from(s.unconstrained())] += 1;
             let e = qp.kkt_errors(&s.v, &s.dual);
             for (w, x) in worst.iter_mut().zip([e.0, e.1, e.2, e.3]) {
                 *w = w.max(x);
@@ -378,6 +429,55 @@ mod tests {
             worst[0] < 1e-6 && worst[1] < 1e-7 && worst[2] < 1e-6 && worst[3] < 1e-9,
             "KKT errors {worst:?}"
         );
+        // Both ways were taken: some optima bind a constraint, some are interior.
+        assert!(paths[0] > 20 && paths[1] > 0, "{paths:?}");
+    }
+
+    /// `sample_qp` with bounds so wide that nothing binds (10 times the minimiser's largest
+    /// entry), then one row moved to cut off the unconstrained minimiser by `cut` (relative).
+    fn interior_qp(seed: u64, cut: f64) -> (Qp, DVector<f64>) {
+        let mut qp = sample_qp(seed);
+        let exact = qp.h.clone().lu().solve(&(-&qp.g)).unwrap();
+        let wide = 10.0 * exact.amax();
+        qp.b.iter_mut().for_each(|b| *b = wide);
+        // Row 4 is v0 ≤ b.
+        qp.b[4] = exact[0] - cut * exact[0].abs();
+        (qp, exact)
+    }
+
+    #[test]
+    fn an_interior_optimum_is_the_unconstrained_minimiser_and_a_binding_row_goes_to_clarabel() {
+        for seed in 0..10 {
+            // Row 4 just clear of the minimiser: the minimiser, exactly; Clarabel agrees.
+            let (qp, exact) = interior_qp(seed, -1e-9);
+            let s = qp.solve().unwrap();
+            assert!(s.unconstrained() && s.status == QpStatus::Solved, "{s:?}");
+            assert!(
+                (&s.v - &exact).amax() < 1e-12 * exact.amax(),
+                "{} {exact}",
+                s.v
+            );
+            // Clarabel, to its tolerances, is near it and no better.
+            let c = qp.solve_constrained().unwrap();
+            let near = (&c.v - &exact).amax() < 1e-4 * qp.b.amax();
+            assert!(c.iterations > 0 && near, "{} {exact}", c.v);
+            let (fs, fc) = (qp.objective(&s.v), qp.objective(&c.v));
+            assert!(
+                fs <= fc + 1e-12 * fs.abs() && fc - fs < 1e-6 * fs.abs(),
+                "{fs} {fc}"
+            );
+            // Row 4 cutting the minimiser by 1e-12: not taken; Clarabel's answer binds it.
+            let (qp, _) = interior_qp(seed, 1e-12);
+            let s = qp.solve().unwrap();
+            assert!(s.iterations > 0 && !s.unconstrained());
+            assert!(qp.max_violation(&s.v) < 1e-9, "{}", qp.max_violation(&s.v));
+        }
+        // A singular H (a dose the cost does not see) has no unique minimiser: Clarabel.
+        let (mut qp, _) = interior_qp(3, -0.5);
+        qp.h.row_mut(3).fill(0.0);
+        qp.h.column_mut(3).fill(0.0);
+        assert!(qp.unconstrained_if_feasible().is_none());
+        assert!(qp.solve().unwrap().iterations > 0);
     }
 
     #[test]
@@ -423,9 +523,11 @@ mod tests {
         (a[(8, 0)], a[(8, 1)], b[8]) = (1.0, 1.0, 20.0);
         (a[(9, 2)], a[(9, 3)], b[9]) = (1.0, 2.0, 30.0);
         let qp = Qp { h, g, a, b };
-        let s = qp.solve().unwrap();
-        let exact = qp.h.clone().cholesky().unwrap().solve(&(-&qp.g));
+        let exact = qp.h.clone().lu().solve(&(-&qp.g)).unwrap();
         assert!(qp.max_violation(&exact) < 0.0 || qp.max_violation(&exact) == 0.0);
+        assert!(qp.solve().unwrap().unconstrained());
+        // Clarabel itself, as set here, finds it too.
+        let s = qp.solve_constrained().unwrap();
         assert!((&s.v - &exact).amax() < 1e-6, "{} vs {}", s.v, exact);
         assert_eq!((s.status, s.attempts), (QpStatus::Solved, 1));
         // Clarabel's own default settings on the unscaled problem still fail on it.

@@ -281,6 +281,7 @@ fn solver_json(r: &ClosedLoopResult) -> Value {
         "qp_solver": "clarabel",
         "solves": s.solves,
         "failures": s.failures,
+        "unconstrained": s.unconstrained,
         "almost_solved": s.almost_solved,
         "retries": s.retries,
         "fallbacks": s.fallbacks,
