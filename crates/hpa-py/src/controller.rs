@@ -199,7 +199,7 @@ impl PyController {
         let d = PyDict::new(py);
         d.set_item("solves", s.solves)?;
         d.set_item("failures", s.failures)?;
-        d.set_item("unconstrained", s.unconstrained)?;
+        d.set_item("active_set_solves", s.active_set_solves)?;
         d.set_item("fallbacks", s.fallbacks)?;
         d.set_item("iterations", s.iterations)?;
         d.set_item("solve_time_s", s.solve_time_s)?;

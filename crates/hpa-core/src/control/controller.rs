@@ -89,8 +89,9 @@ pub struct SolverStats {
     pub solves: usize,
     /// QPs that failed (status not solved).
     pub failures: usize,
-    /// QPs whose unconstrained minimiser met every constraint (the optimum without Clarabel).
-    pub unconstrained: usize,
+    /// QPs solved on the active set guessed from the unconstrained minimiser, confirmed by the
+    /// KKT conditions (without Clarabel).
+    pub active_set_solves: usize,
     /// QPs solved only at Clarabel's reduced tolerances (constraints verified).
     pub almost_solved: usize,
     /// QPs solved on the second attempt (with Clarabel's equilibration).
@@ -684,7 +685,7 @@ fn decide(
         }
     };
     stats.iterations += u64::from(sol.iterations);
-    stats.unconstrained += usize::from(sol.unconstrained());
+    stats.active_set_solves += usize::from(sol.without_clarabel());
     stats.solve_time_s += sol.solve_time_s;
     stats.almost_solved += usize::from(sol.status == QpStatus::AlmostSolved);
     stats.retries += usize::from(sol.attempts > 1);

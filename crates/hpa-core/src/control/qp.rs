@@ -1,8 +1,9 @@
 //! Dense convex QPs `min ½ vᵀHv + gᵀv  s.t.  A v ≤ b`, solved by Clarabel (an interior-point
 //! conic solver). The status is always checked; a solution is returned only when Clarabel says
-//! `Solved` (or `AlmostSolved` with the constraints verified to 1e-7). When H is positive
-//! definite and the unconstrained minimiser −H⁻¹g already satisfies every constraint, that is
-//! the optimum (the KKT conditions hold with λ = 0) and Clarabel is not asked.
+//! `Solved` (or `AlmostSolved` with the constraints verified to 1e-7). Before that, when H is
+//! positive definite, the constraints the unconstrained minimiser −H⁻¹g breaks are taken as the
+//! active set and the equality-constrained optimum on it is returned if the KKT conditions
+//! confirm it (most of the MPC's decisions: no limit, or one, binds); Clarabel is not asked.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
@@ -48,7 +49,7 @@ pub struct QpSolution {
     pub v: DVector<f64>,
     /// Multipliers of `A v ≤ b` (≥ 0).
     pub dual: DVector<f64>,
-    /// Interior-point iterations, summed over the attempts (0: the unconstrained minimiser).
+    /// Interior-point iterations, summed over the attempts (0: no interior-point solve).
     pub iterations: u32,
     pub solve_time_s: f64,
     pub status: QpStatus,
@@ -57,15 +58,19 @@ pub struct QpSolution {
 }
 
 impl QpSolution {
-    /// Whether the optimum is the unconstrained minimiser (no constraint binds, no Clarabel).
-    pub fn unconstrained(&self) -> bool {
-        self.iterations == 0 && self.dual.iter().all(|l| *l == 0.0)
+    /// Whether the optimum was found without an interior-point solve.
+    pub fn without_clarabel(&self) -> bool {
+        self.iterations == 0
     }
 }
 
 /// Gap and feasibility tolerance of the scaled problem (Clarabel's default is 1e-8; the scaled
 /// variables are fractions of the per-dose maximum, so 1e-10 keeps doses to about 1e-8 mg).
 const TOL: f64 = 1e-10;
+
+/// How far a row of the guessed active set may miss its bound by rounding (relative to
+/// 1 + |bᵢ|): Clarabel's own tolerance on these problems.
+const ACTIVE_TOL: f64 = 1e-10;
 
 /// Diagonal scaling of a QP: v = D·x, rows multiplied by R, the cost by c.
 struct Scaling {
@@ -142,9 +147,10 @@ impl Qp {
         (stat, self.max_violation(v), comp, neg)
     }
 
-    /// The optimum: the unconstrained minimiser when it is feasible
-    /// ([`Qp::unconstrained_if_feasible`]), else [`Qp::solve_constrained`]. Non-finite data is
-    /// an error.
+    /// The optimum: on the active set guessed from the unconstrained minimiser when the KKT
+    /// conditions confirm it ([`Qp::solve_on_guessed_active_set`]), else by Clarabel
+    /// ([`Qp::solve_constrained`]); doses a used-up allowance forces to 0 are fixed first.
+    /// Non-finite data is an error.
     pub fn solve(&self) -> Result<QpSolution> {
         if !self
             .h
@@ -159,26 +165,51 @@ impl Qp {
                 "non-finite problem data",
             ));
         }
-        match self.unconstrained_if_feasible() {
+        let fixed = self.fixed_at_zero();
+        if fixed.iter().any(|f| *f) {
+            return self.solve_reduced(&fixed, Qp::solve);
+        }
+        match self.solve_on_guessed_active_set() {
             Some(sol) => Ok(sol),
-            None => self.solve_constrained(),
+            None => self.solve_interior_point(),
         }
     }
 
-    /// −H⁻¹g (by Cholesky of the symmetric part of H) when H is positive definite and the point
-    /// satisfies A v ≤ b exactly as computed: then ∇ = Hv + g = 0 with λ = 0 meets the KKT
-    /// conditions, which for a convex QP make it the optimum (the unique one). `None` otherwise.
-    pub fn unconstrained_if_feasible(&self) -> Option<QpSolution> {
-        let sym = (&self.h + self.h.transpose()) * 0.5;
-        let v = Cholesky::new(sym)?.solve(&(-&self.g));
-        let feasible = v.iter().all(|x| x.is_finite())
-            && (&self.a * &v)
-                .iter()
-                .zip(self.b.iter())
-                .all(|(av, b)| av <= b);
-        feasible.then(|| QpSolution {
+    /// The optimum when the constraints that bind are exactly those the unconstrained minimiser
+    /// v₀ = −H⁻¹g breaks (none when v₀ is feasible), H positive definite. On that set W the
+    /// equality-constrained optimum is v = v₀ − H⁻¹A_Wᵀλ with (A_W H⁻¹A_Wᵀ)λ = A_W v₀ − b_W
+    /// (both by Cholesky). It is returned only when the KKT conditions hold: λ ≥ 0, every other
+    /// row met exactly as computed, the rows of W to [`ACTIVE_TOL`]; for a convex QP that makes
+    /// it the optimum. `None` otherwise (then the interior-point solve decides).
+    pub fn solve_on_guessed_active_set(&self) -> Option<QpSolution> {
+        let chol = Cholesky::new((&self.h + self.h.transpose()) * 0.5)?;
+        let v0 = chol.solve(&(-&self.g));
+        let av0 = &self.a * &v0;
+        let w: Vec<usize> = (0..self.b.len()).filter(|&i| av0[i] > self.b[i]).collect();
+        let mut dual = DVector::zeros(self.b.len());
+        let v = if w.is_empty() {
+            v0
+        } else {
+            let aw = self.a.select_rows(&w);
+            let hinv_awt = chol.solve(&aw.transpose());
+            let excess = DVector::from_fn(w.len(), |k, _| av0[w[k]] - self.b[w[k]]);
+            let lambda = Cholesky::new(&aw * &hinv_awt)?.solve(&excess);
+            if !lambda.iter().all(|l| *l >= 0.0) {
+                return None;
+            }
+            for (k, &i) in w.iter().enumerate() {
+                dual[i] = lambda[k];
+            }
+            v0 - hinv_awt * lambda
+        };
+        let av = &self.a * &v;
+        let meets = |i: usize| match w.contains(&i) {
+            false => av[i] <= self.b[i],
+            true => (av[i] - self.b[i]).abs() <= ACTIVE_TOL * (1.0 + self.b[i].abs()),
+        };
+        (v.iter().all(|x| x.is_finite()) && (0..self.b.len()).all(meets)).then_some(QpSolution {
             v,
-            dual: DVector::zeros(self.b.len()),
+            dual,
             iterations: 0,
             solve_time_s: 0.0,
             status: QpStatus::Solved,
@@ -197,8 +228,13 @@ impl Qp {
     pub fn solve_constrained(&self) -> Result<QpSolution> {
         let fixed = self.fixed_at_zero();
         if fixed.iter().any(|f| *f) {
-            return self.solve_reduced(&fixed);
+            return self.solve_reduced(&fixed, Qp::solve_constrained);
         }
+        self.solve_interior_point()
+    }
+
+    /// The two Clarabel attempts of [`Qp::solve_constrained`] on a problem without fixed doses.
+    fn solve_interior_point(&self) -> Result<QpSolution> {
         let sc = Scaling::new(self);
         let first = DefaultSettings::<f64> {
             verbose: false,
@@ -272,9 +308,13 @@ impl Qp {
         fixed
     }
 
-    /// Solve over the variables not fixed at 0 (they are 0 in the answer; the multipliers of
+    /// Solve over the variables not fixed at 0 by `solve` (they are 0 in the answer; the multipliers of
     /// the rows that only held fixed variables are reported as 0).
-    fn solve_reduced(&self, fixed: &[bool]) -> Result<QpSolution> {
+    fn solve_reduced(
+        &self,
+        fixed: &[bool],
+        solve: fn(&Qp) -> Result<QpSolution>,
+    ) -> Result<QpSolution> {
         let free: Vec<usize> = (0..fixed.len()).filter(|&j| !fixed[j]).collect();
         let rows: Vec<usize> = (0..self.b.len())
             .filter(|&i| free.iter().any(|&j| self.a[(i, j)] != 0.0))
@@ -297,7 +337,7 @@ impl Qp {
             a: DMatrix::from_fn(rows.len(), free.len(), |r, c| self.a[(rows[r], free[c])]),
             b: DVector::from_fn(rows.len(), |r, _| self.b[rows[r]]),
         };
-        let sol = reduced.solve()?;
+        let sol = solve(&reduced)?;
         for (k, &j) in free.iter().enumerate() {
             v[j] = sol.v[k];
         }
@@ -409,7 +449,7 @@ mod tests {
             } else {
                 qp.solve().unwrap()
             };
-            paths[usize::from(s.unconstrained())] += 1;
+            paths[usize::from(s.without_clarabel())] += 1;
             let e = qp.kkt_errors(&s.v, &s.dual);
             for (w, x) in worst.iter_mut().zip([e.0, e.1, e.2, e.3]) {
                 *w = w.max(x);
@@ -429,8 +469,8 @@ mod tests {
             worst[0] < 1e-6 && worst[1] < 1e-7 && worst[2] < 1e-6 && worst[3] < 1e-9,
             "KKT errors {worst:?}"
         );
-        // Both ways were taken: some optima bind a constraint, some are interior.
-        assert!(paths[0] > 20 && paths[1] > 0, "{paths:?}");
+        // Both ways were taken.
+        assert!(paths[0] >= 20 && paths[1] > 0, "{paths:?}");
     }
 
     /// `sample_qp` with bounds so wide that nothing binds (10 times the minimiser's largest
@@ -446,37 +486,67 @@ mod tests {
     }
 
     #[test]
-    fn an_interior_optimum_is_the_unconstrained_minimiser_and_a_binding_row_goes_to_clarabel() {
+    fn an_optimum_on_the_guessed_active_set_is_clarabels_and_a_wrong_guess_goes_to_clarabel() {
+        let mut bound = 0;
         for seed in 0..10 {
             // Row 4 just clear of the minimiser: the minimiser, exactly; Clarabel agrees.
             let (qp, exact) = interior_qp(seed, -1e-9);
             let s = qp.solve().unwrap();
-            assert!(s.unconstrained() && s.status == QpStatus::Solved, "{s:?}");
             assert!(
-                (&s.v - &exact).amax() < 1e-12 * exact.amax(),
-                "{} {exact}",
+                s.without_clarabel() && s.status == QpStatus::Solved,
+                "{s:?}"
+            );
+            let off = (&s.v - &exact).amax();
+            assert!(off < 1e-12 * exact.amax(), "{} {exact}", s.v);
+            // Row 4 cutting the minimiser by 1e-12, then by 30 %: whichever way it is solved,
+            // it is Clarabel's optimum, no worse, and the KKT conditions hold.
+            for cut in [1e-12, 0.3] {
+                let (qp, _) = interior_qp(seed, cut);
+                let s = qp.solve().unwrap();
+                let c = qp.solve_constrained().unwrap();
+                assert!(c.iterations > 0 && qp.max_violation(&s.v) < 1e-9);
+                let (fs, fc) = (qp.objective(&s.v), qp.objective(&c.v));
+                assert!(fs <= fc + 1e-12 * fs.abs(), "{fs} {fc}");
+                assert!(fc - fs < 1e-6 * fs.abs() && (&s.v - &c.v).amax() < 1e-4 * qp.b.amax());
+                let (stat, _, comp, neg) = qp.kkt_errors(&s.v, &s.dual);
+                assert!(
+                    stat < 1e-6 && comp < 1e-6 && neg <= 0.0,
+                    "{stat} {comp} {neg}"
+                );
+                bound += usize::from(s.without_clarabel() && s.dual[4] > 0.0);
+            }
+        }
+        assert!(
+            bound >= 10,
+            "{bound} of 20 cut optima solved on the guessed set"
+        );
+        // min ½|v − (3, 3)|²: both rows v0 + v1 ≤ 2 and v0 ≤ 2.9 are broken at (3, 3), but only
+        // the first binds (λ of the second would be −3.8); then v0 ≤ 1 alone is broken, and
+        // v1 − v0 ≤ 1.5 binds too at the optimum (1, 2.5). Both guesses are refused.
+        let circle = |a: &[f64], b: &[f64]| Qp {
+            h: DMatrix::identity(2, 2),
+            g: DVector::from_column_slice(&[-3.0, -3.0]),
+            a: DMatrix::from_row_slice(b.len(), 2, a),
+            b: DVector::from_column_slice(b),
+        };
+        for (qp, optimum) in [
+            (circle(&[1.0, 1.0, 1.0, 0.0], &[2.0, 2.9]), [1.0, 1.0]),
+            (circle(&[1.0, 0.0, -1.0, 1.0], &[1.0, 1.5]), [1.0, 2.5]),
+        ] {
+            assert!(qp.solve_on_guessed_active_set().is_none());
+            let s = qp.solve().unwrap();
+            assert!(
+                s.iterations > 0 && (s.v[0] - optimum[0]).abs() < 1e-8,
+                "{}",
                 s.v
             );
-            // Clarabel, to its tolerances, is near it and no better.
-            let c = qp.solve_constrained().unwrap();
-            let near = (&c.v - &exact).amax() < 1e-4 * qp.b.amax();
-            assert!(c.iterations > 0 && near, "{} {exact}", c.v);
-            let (fs, fc) = (qp.objective(&s.v), qp.objective(&c.v));
-            assert!(
-                fs <= fc + 1e-12 * fs.abs() && fc - fs < 1e-6 * fs.abs(),
-                "{fs} {fc}"
-            );
-            // Row 4 cutting the minimiser by 1e-12: not taken; Clarabel's answer binds it.
-            let (qp, _) = interior_qp(seed, 1e-12);
-            let s = qp.solve().unwrap();
-            assert!(s.iterations > 0 && !s.unconstrained());
-            assert!(qp.max_violation(&s.v) < 1e-9, "{}", qp.max_violation(&s.v));
+            assert!((s.v[1] - optimum[1]).abs() < 1e-8, "{}", s.v);
         }
         // A singular H (a dose the cost does not see) has no unique minimiser: Clarabel.
         let (mut qp, _) = interior_qp(3, -0.5);
         qp.h.row_mut(3).fill(0.0);
         qp.h.column_mut(3).fill(0.0);
-        assert!(qp.unconstrained_if_feasible().is_none());
+        assert!(qp.solve_on_guessed_active_set().is_none());
         assert!(qp.solve().unwrap().iterations > 0);
     }
 
@@ -525,7 +595,7 @@ mod tests {
         let qp = Qp { h, g, a, b };
         let exact = qp.h.clone().lu().solve(&(-&qp.g)).unwrap();
         assert!(qp.max_violation(&exact) < 0.0 || qp.max_violation(&exact) == 0.0);
-        assert!(qp.solve().unwrap().unconstrained());
+        assert!(qp.solve().unwrap().without_clarabel());
         // Clarabel itself, as set here, finds it too.
         let s = qp.solve_constrained().unwrap();
         assert!((&s.v - &exact).amax() < 1e-6, "{} vs {}", s.v, exact);

@@ -281,7 +281,7 @@ fn solver_json(r: &ClosedLoopResult) -> Value {
         "qp_solver": "clarabel",
         "solves": s.solves,
         "failures": s.failures,
-        "unconstrained": s.unconstrained,
+        "active_set_solves": s.active_set_solves,
         "almost_solved": s.almost_solved,
         "retries": s.retries,
         "fallbacks": s.fallbacks,
