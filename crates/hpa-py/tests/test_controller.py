@@ -85,9 +85,11 @@ def test_decision_estimate_and_events():
     assert d["clock"] == "08:00" and d["day"] == 1 and d["dose_mg"] == 15.0
     # The paper's controller rounds the QP's optimum to the nearest 5 mg (then the guard).
     assert abs(d["continuous_mg"] - d["dose_mg"]) <= 2.5 and not d["fallback"]
-    assert d["qp_status"] == "solved" and d["qp_iterations"] > 0
+    assert d["qp_status"] == "solved" and d["qp_iterations"] >= 0
     assert ctl.next_t_min == 540.0 and ctl.is_dosing_time(840.0) and not ctl.is_dosing_time(900.0)
+    # Solved on its guessed active set (no interior-point iterations) or by Clarabel.
     assert ctl.stats["solves"] == 1
+    assert ctl.stats["active_set_solves"] == int(d["qp_iterations"] == 0)
 
 
 def test_stepping_out_of_order_or_a_bad_dose_is_an_error():

@@ -23,7 +23,7 @@ use super::clinical::engine::{ClinicalController, ClinicalDecision};
 use super::estimator::Kalman;
 use super::events::Event;
 use super::mpc::{HorizonData, MpcProblem, build_problem};
-use super::qp::{QpSolution, QpStatus};
+use super::qp::{QpMethod, QpSolution, QpStatus};
 use super::quantize::{Quantize, ceil_to_step, exact_search, floor_to_step, round_dose};
 use super::reference::Reference;
 use super::settings::{ControllerSettings, OperatingPointChoice};
@@ -685,7 +685,7 @@ fn decide(
         }
     };
     stats.iterations += u64::from(sol.iterations);
-    stats.active_set_solves += usize::from(sol.without_clarabel());
+    stats.active_set_solves += usize::from(sol.method == QpMethod::ActiveSet);
     stats.solve_time_s += sol.solve_time_s;
     stats.almost_solved += usize::from(sol.status == QpStatus::AlmostSolved);
     stats.retries += usize::from(sol.attempts > 1);

@@ -55,13 +55,20 @@ pub struct QpSolution {
     pub status: QpStatus,
     /// Attempts it took: 1, or 2 when the first setting failed (see [`Qp::solve`]).
     pub attempts: u8,
+    /// How it was found.
+    pub method: QpMethod,
 }
 
-impl QpSolution {
-    /// Whether the optimum was found without an interior-point solve.
-    pub fn without_clarabel(&self) -> bool {
-        self.iterations == 0
-    }
+/// How a QP's optimum was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpMethod {
+    /// On the active set the unconstrained minimiser suggests, confirmed by the KKT conditions
+    /// ([`Qp::solve_on_guessed_active_set`]).
+    ActiveSet,
+    /// Every dose fixed at 0 by a used-up allowance: nothing left to solve.
+    AllFixed,
+    /// By Clarabel.
+    InteriorPoint,
 }
 
 /// Gap and feasibility tolerance of the scaled problem (Clarabel's default is 1e-8; the scaled
@@ -71,6 +78,11 @@ const TOL: f64 = 1e-10;
 /// How far a row of the guessed active set may miss its bound by rounding (relative to
 /// 1 + |bᵢ|): Clarabel's own tolerance on these problems.
 const ACTIVE_TOL: f64 = 1e-10;
+
+/// Largest stationarity residual ‖Hv + g + Aᵀλ‖∞ of an accepted active-set point, relative to
+/// ‖g‖∞ + ‖H‖∞‖v‖∞ + ‖Aᵀλ‖∞: an ill-conditioned H can make v = v₀ − H⁻¹A_Wᵀλ lose its digits
+/// to cancellation while the signs and the rows still look right.
+const STATIONARITY_TOL: f64 = 1e-9;
 
 /// Diagonal scaling of a QP: v = D·x, rows multiplied by R, the cost by c.
 struct Scaling {
@@ -182,7 +194,8 @@ impl Qp {
     /// row met exactly as computed, the rows of W to [`ACTIVE_TOL`]; for a convex QP that makes
     /// it the optimum. `None` otherwise (then the interior-point solve decides).
     pub fn solve_on_guessed_active_set(&self) -> Option<QpSolution> {
-        let chol = Cholesky::new((&self.h + self.h.transpose()) * 0.5)?;
+        let sym = (&self.h + self.h.transpose()) * 0.5;
+        let chol = Cholesky::new(sym.clone())?;
         let v0 = chol.solve(&(-&self.g));
         let av0 = &self.a * &v0;
         let w: Vec<usize> = (0..self.b.len()).filter(|&i| av0[i] > self.b[i]).collect();
@@ -202,19 +215,42 @@ impl Qp {
             }
             v0 - hinv_awt * lambda
         };
-        let av = &self.a * &v;
-        let meets = |i: usize| match w.contains(&i) {
-            false => av[i] <= self.b[i],
-            true => (av[i] - self.b[i]).abs() <= ACTIVE_TOL * (1.0 + self.b[i].abs()),
-        };
-        (v.iter().all(|x| x.is_finite()) && (0..self.b.len()).all(meets)).then_some(QpSolution {
+        let accepted = v.iter().all(|x| x.is_finite())
+            && self.rows_hold(&v, &w)
+            && self.stationary(&sym, &v, &dual);
+        accepted.then_some(QpSolution {
             v,
             dual,
             iterations: 0,
             solve_time_s: 0.0,
             status: QpStatus::Solved,
             attempts: 1,
+            method: QpMethod::ActiveSet,
         })
+    }
+
+    /// Every row not in `w` met exactly as computed; each row of `w` met to [`ACTIVE_TOL`]
+    /// relative to |bᵢ| + Σⱼ|aᵢⱼvⱼ| (so that a row's scale does not matter).
+    fn rows_hold(&self, v: &DVector<f64>, w: &[usize]) -> bool {
+        let av = &self.a * v;
+        (0..self.b.len()).all(|i| {
+            if !w.contains(&i) {
+                return av[i] <= self.b[i];
+            }
+            let size: f64 = (0..v.len()).map(|j| (self.a[(i, j)] * v[j]).abs()).sum();
+            (av[i] - self.b[i]).abs() <= ACTIVE_TOL * (self.b[i].abs() + size)
+        })
+    }
+
+    /// ‖Hv + g + Aᵀλ‖∞ within [`STATIONARITY_TOL`] of the terms' size.
+    fn stationary(&self, sym: &DMatrix<f64>, v: &DVector<f64>, dual: &DVector<f64>) -> bool {
+        let at_dual = self.a.transpose() * dual;
+        let residual = (sym * v + &self.g + &at_dual).amax();
+        let h_norm = (0..sym.nrows())
+            .map(|i| sym.row(i).iter().map(|x| x.abs()).sum::<f64>())
+            .fold(0.0, f64::max);
+        let size = self.g.amax() + h_norm * v.amax() + at_dual.amax();
+        residual <= STATIONARITY_TOL * size
     }
 
     /// Solve with Clarabel, scaled: each variable by its upper bound (doses in units of the
@@ -329,6 +365,7 @@ impl Qp {
                 solve_time_s: 0.0,
                 status: QpStatus::Solved,
                 attempts: 1,
+                method: QpMethod::AllFixed,
             });
         }
         let reduced = Qp {
@@ -397,6 +434,7 @@ impl Qp {
             solve_time_s: sol.solve_time,
             status,
             attempts: 1,
+            method: QpMethod::InteriorPoint,
         })
     }
 }
@@ -449,7 +487,7 @@ mod tests {
             } else {
                 qp.solve().unwrap()
             };
-            paths[usize::from(s.without_clarabel())] += 1;
+            paths[usize::from(s.method == QpMethod::ActiveSet)] += 1;
             let e = qp.kkt_errors(&s.v, &s.dual);
             for (w, x) in worst.iter_mut().zip([e.0, e.1, e.2, e.3]) {
                 *w = w.max(x);
@@ -493,7 +531,7 @@ mod tests {
             let (qp, exact) = interior_qp(seed, -1e-9);
             let s = qp.solve().unwrap();
             assert!(
-                s.without_clarabel() && s.status == QpStatus::Solved,
+                (s.method == QpMethod::ActiveSet) && s.status == QpStatus::Solved,
                 "{s:?}"
             );
             let off = (&s.v - &exact).amax();
@@ -513,7 +551,7 @@ mod tests {
                     stat < 1e-6 && comp < 1e-6 && neg <= 0.0,
                     "{stat} {comp} {neg}"
                 );
-                bound += usize::from(s.without_clarabel() && s.dual[4] > 0.0);
+                bound += usize::from((s.method == QpMethod::ActiveSet) && s.dual[4] > 0.0);
             }
         }
         assert!(
@@ -548,6 +586,56 @@ mod tests {
         qp.h.column_mut(3).fill(0.0);
         assert!(qp.solve_on_guessed_active_set().is_none());
         assert!(qp.solve().unwrap().iterations > 0);
+    }
+
+    #[test]
+    fn an_ill_conditioned_hessian_whose_guess_loses_its_digits_goes_to_clarabel() {
+        // Positive definite (det 2.25e-13; eigenvalues 50 and 2.9e-15), so Cholesky succeeds,
+        // but v = v₀ − H⁻¹A_Wᵀλ cancels to (0, 0) with λ ≥ 0 and every row met; the gradient
+        // there is g, so stationarity fails by 200 and the optimum is (0, 2.75), f = −91.9.
+        let h = DMatrix::from_row_slice(
+            2,
+            2,
+            &[
+                25.7326333082906,
+                -24.98926266290352,
+                -24.98926266290352,
+                24.26736669170944,
+            ],
+        );
+        let g = DVector::from_column_slice(&[238.5250171230969, -66.79218193846847]);
+        let a = DMatrix::from_row_slice(5, 2, &[-1., 0., 0., -1., 1., 0., 0., 1., 1., 1.]);
+        let b = DVector::from_column_slice(&[0.0, 0.0, 15.0, 15.0, 12.546832326551817]);
+        let qp = Qp { h, g, a, b };
+        assert!(qp.solve_on_guessed_active_set().is_none());
+        let s = qp.solve().unwrap();
+        assert_eq!(s.method, QpMethod::InteriorPoint);
+        assert!(
+            qp.objective(&s.v) < -91.0 && (s.v[1] - 2.7523).abs() < 1e-3,
+            "{}",
+            s.v
+        );
+    }
+
+    #[test]
+    fn a_row_scaled_by_1e_minus_12_is_held_as_well_as_at_its_own_scale() {
+        // The cut optima of `interior_qp` with every row multiplied by 1e-12: whatever is
+        // accepted meets its rows to 1e-9 in the units of the variables, and is Clarabel's.
+        for seed in 0..10 {
+            let (mut qp, _) = interior_qp(seed, 0.3);
+            let unscaled = qp.clone();
+            qp.a *= 1e-12;
+            qp.b *= 1e-12;
+            let s = qp.solve().unwrap();
+            assert!(unscaled.max_violation(&s.v) < 1e-9 * unscaled.b.amax());
+            let c = unscaled.solve().unwrap();
+            assert!(
+                (&s.v - &c.v).amax() < 1e-6 * unscaled.b.amax(),
+                "{} {}",
+                s.v,
+                c.v
+            );
+        }
     }
 
     #[test]
@@ -595,7 +683,7 @@ mod tests {
         let qp = Qp { h, g, a, b };
         let exact = qp.h.clone().lu().solve(&(-&qp.g)).unwrap();
         assert!(qp.max_violation(&exact) < 0.0 || qp.max_violation(&exact) == 0.0);
-        assert!(qp.solve().unwrap().without_clarabel());
+        assert!(qp.solve().unwrap().method == QpMethod::ActiveSet);
         // Clarabel itself, as set here, finds it too.
         let s = qp.solve_constrained().unwrap();
         assert!((&s.v - &exact).amax() < 1e-6, "{} vs {}", s.v, exact);
