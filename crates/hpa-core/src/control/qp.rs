@@ -1,9 +1,10 @@
 //! Dense convex QPs `min ½ vᵀHv + gᵀv  s.t.  A v ≤ b`, solved by Clarabel (an interior-point
 //! conic solver). The status is always checked; a solution is returned only when Clarabel says
-//! `Solved` (or `AlmostSolved` with the constraints verified to 1e-7). Before that, when H is
-//! positive definite, the constraints the unconstrained minimiser −H⁻¹g breaks are taken as the
-//! active set and the equality-constrained optimum on it is returned if the KKT conditions
-//! confirm it (most of the MPC's decisions: no limit, or one, binds); Clarabel is not asked.
+//! `Solved` (or `AlmostSolved` with the constraints verified to 1e-7). Before that, when H has a
+//! Cholesky factor, the constraints the unconstrained minimiser −H⁻¹g breaks are taken as the
+//! active set and the equality-constrained optimum on it is returned if the KKT conditions hold
+//! on the computed point (most of the MPC's decisions: no limit, or one, binds); Clarabel is
+//! not asked.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
@@ -75,8 +76,8 @@ pub enum QpMethod {
 /// variables are fractions of the per-dose maximum, so 1e-10 keeps doses to about 1e-8 mg).
 const TOL: f64 = 1e-10;
 
-/// How far a row of the guessed active set may miss its bound by rounding (relative to
-/// 1 + |bᵢ|): Clarabel's own tolerance on these problems.
+/// How far a row of the guessed active set may miss its bound by rounding, relative to
+/// |bᵢ| + Σⱼ|aᵢⱼvⱼ| (the size of the row's terms).
 const ACTIVE_TOL: f64 = 1e-10;
 
 /// Largest stationarity residual ‖Hv + g + Aᵀλ‖∞ of an accepted active-set point, relative to
@@ -147,9 +148,11 @@ impl Qp {
             .fold(0.0f64, |m, x| m.max(*x))
     }
 
-    /// KKT errors at (v, λ): (‖Hv + g + Aᵀλ‖∞, max violation, max|λᵢ·(bᵢ − Aᵢv)|, max(−λ)).
+    /// KKT errors at (v, λ): (‖Hv + g + Aᵀλ‖∞, max violation, max|λᵢ·(bᵢ − Aᵢv)|, max(−λ)),
+    /// with H's symmetric part (the gradient of ½vᵀHv).
     pub fn kkt_errors(&self, v: &DVector<f64>, lambda: &DVector<f64>) -> (f64, f64, f64, f64) {
-        let stat = (&self.h * v + &self.g + self.a.transpose() * lambda).amax();
+        let sym = (&self.h + self.h.transpose()) * 0.5;
+        let stat = (sym * v + &self.g + self.a.transpose() * lambda).amax();
         let slack = &self.b - &self.a * v;
         let comp = lambda
             .iter()
@@ -188,14 +191,14 @@ impl Qp {
     }
 
     /// The optimum when the constraints that bind are exactly those the unconstrained minimiser
-    /// v₀ = −H⁻¹g breaks (none when v₀ is feasible), H positive definite. On that set W the
-    /// equality-constrained optimum is v = v₀ − H⁻¹A_Wᵀλ with (A_W H⁻¹A_Wᵀ)λ = A_W v₀ − b_W
-    /// (both by Cholesky). It is returned only when the KKT conditions hold: λ ≥ 0, every other
-    /// row met exactly as computed, the rows of W to [`ACTIVE_TOL`]; for a convex QP that makes
-    /// it the optimum. `None` otherwise (then the interior-point solve decides).
+    /// v₀ = −H⁻¹g breaks (none when v₀ is feasible), if the symmetric part of H has a Cholesky
+    /// factor. On that set W the equality-constrained optimum is v = v₀ − H⁻¹A_Wᵀλ with
+    /// (A_W H⁻¹A_Wᵀ)λ = A_W v₀ − b_W (both by Cholesky). It is returned only when the KKT
+    /// conditions hold on the computed point: λ ≥ 0, every other row met exactly as computed,
+    /// the rows of W to [`ACTIVE_TOL`], stationarity to [`STATIONARITY_TOL`]; for a convex QP
+    /// that makes it the optimum. `None` otherwise (then the interior-point solve decides).
     pub fn solve_on_guessed_active_set(&self) -> Option<QpSolution> {
-        let sym = (&self.h + self.h.transpose()) * 0.5;
-        let chol = Cholesky::new(sym.clone())?;
+        let chol = Cholesky::new((&self.h + self.h.transpose()) * 0.5)?;
         let v0 = chol.solve(&(-&self.g));
         let av0 = &self.a * &v0;
         let w: Vec<usize> = (0..self.b.len()).filter(|&i| av0[i] > self.b[i]).collect();
@@ -215,9 +218,8 @@ impl Qp {
             }
             v0 - hinv_awt * lambda
         };
-        let accepted = v.iter().all(|x| x.is_finite())
-            && self.rows_hold(&v, &w)
-            && self.stationary(&sym, &v, &dual);
+        let accepted =
+            v.iter().all(|x| x.is_finite()) && self.rows_hold(&v, &w) && self.stationary(&v, &dual);
         accepted.then_some(QpSolution {
             v,
             dual,
@@ -242,14 +244,14 @@ impl Qp {
         })
     }
 
-    /// ‖Hv + g + Aᵀλ‖∞ within [`STATIONARITY_TOL`] of the terms' size.
-    fn stationary(&self, sym: &DMatrix<f64>, v: &DVector<f64>, dual: &DVector<f64>) -> bool {
-        let at_dual = self.a.transpose() * dual;
-        let residual = (sym * v + &self.g + &at_dual).amax();
-        let h_norm = (0..sym.nrows())
-            .map(|i| sym.row(i).iter().map(|x| x.abs()).sum::<f64>())
+    /// The stationarity error of [`Qp::kkt_errors`] within [`STATIONARITY_TOL`] of the size of
+    /// its terms, ‖g‖∞ + ‖H‖∞‖v‖∞ + ‖Aᵀλ‖∞.
+    fn stationary(&self, v: &DVector<f64>, dual: &DVector<f64>) -> bool {
+        let (residual, ..) = self.kkt_errors(v, dual);
+        let h_norm = (0..self.h.nrows())
+            .map(|i| self.h.row(i).iter().map(|x| x.abs()).sum::<f64>())
             .fold(0.0, f64::max);
-        let size = self.g.amax() + h_norm * v.amax() + at_dual.amax();
+        let size = self.g.amax() + h_norm * v.amax() + (self.a.transpose() * dual).amax();
         residual <= STATIONARITY_TOL * size
     }
 
@@ -344,8 +346,8 @@ impl Qp {
         fixed
     }
 
-    /// Solve over the variables not fixed at 0 by `solve` (they are 0 in the answer; the multipliers of
-    /// the rows that only held fixed variables are reported as 0).
+    /// Solve over the variables not fixed at 0, by `solve` (they are 0 in the answer; the
+    /// multipliers of the rows that only held fixed variables are reported as 0).
     fn solve_reduced(
         &self,
         fixed: &[bool],
