@@ -28,7 +28,7 @@ CARGO_TARGET_DIR="$PWD/target/bench-base" cargo build --release -p hpa --locked 
   --manifest-path "$tree/Cargo.toml"
 cp target/release/hpa "$work/hpa-a"
 cp target/bench-base/release/hpa "$work/hpa-b"
-one() { # one run of binary $1 (a or b), number $2: prints "wall cpu"
+one() { # one run of binary $1 (a or b): prints "wall_s cpu_s"
   rm -rf "$work/out"
   /usr/bin/time -f '%e %U %S' -o "$work/time" "$work/hpa-$1" trial --population primary-hc \
     --patients "$n" --seed 1 --policy hc20 --policy recommended --days 6 \
@@ -39,8 +39,8 @@ median() { sort -g | awk '{ v[NR] = $1 } END { print (NR % 2) ? v[(NR + 1) / 2] 
 : >"$work/a"; : >"$work/b"; : >"$work/ratio"
 printf '%4s %12s %12s %12s %12s\n' run A_wall_s A_cpu_s B_wall_s B_cpu_s
 for i in $(seq "$runs"); do
-  read -r aw ac < <(one a "$i")
-  read -r bw bc < <(one b "$i")
+  read -r aw ac < <(one a)
+  read -r bw bc < <(one b)
   echo "$aw $ac" >>"$work/a"; echo "$bw $bc" >>"$work/b"
   awk -v a="$aw" -v b="$bw" 'BEGIN { printf "%.4f\n", a / b }' >>"$work/ratio"
   printf '%4d %12s %12s %12s %12s\n' "$i" "$aw" "$ac" "$bw" "$bc"

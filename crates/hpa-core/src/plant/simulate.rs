@@ -154,7 +154,7 @@ impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
     }
 }
 
-/// The integrator's state vector `[CRH, ACTH, cortisol, gut]` as a plant state, and back.
+/// The integrator's state vector `[CRH, ACTH, cortisol, gut]` as a plant state.
 fn plant_state(y: &[f64; 4]) -> PlantState {
     PlantState {
         x: [y[0], y[1], y[2]],
@@ -162,6 +162,7 @@ fn plant_state(y: &[f64; 4]) -> PlantState {
     }
 }
 
+/// A plant state as the integrator's state vector `[CRH, ACTH, cortisol, gut]`.
 fn packed(s: &PlantState) -> [f64; 4] {
     [s.x[0], s.x[1], s.x[2], s.gut_mg]
 }
