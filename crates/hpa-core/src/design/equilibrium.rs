@@ -75,10 +75,21 @@ fn newton(patient: &Patient, x0: State, c_mean: f64, u: f64) -> Option<State> {
     None
 }
 
+/// Points of the log grid of cortisol the reduced equation is scanned on (1e-6 to 1e4 µg/dL,
+/// 400 a decade: neighbours 0.58 % apart).
+const SCAN_POINTS: usize = 4000;
+/// Every how many grid points the scan looks first ([`scan_roots`]): 40 a decade.
+const SCAN_STRIDE: usize = 10;
+
 /// Positive cortisol roots of the reduced equation g(x3) = f1(CRH(x3), ACTH(x3), x3), where
 /// CRH and ACTH balance the other two equations ([`Patient::balance_at_cortisol`]): sign changes
 /// on a log grid of cortisol from 1e-6 to 1e4 µg/dL, refined by bisection.
 fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
+    reduced_roots_scanned(patient, c_mean, u, SCAN_STRIDE)
+}
+
+/// [`reduced_roots`] with the scan looking at every `stride`-th point first ([`scan_roots`]).
+fn reduced_roots_scanned(patient: &Patient, c_mean: f64, u: f64, stride: usize) -> Vec<State> {
     let prepared = patient.prepared();
     let point = |x3: f64| {
         prepared
@@ -87,42 +98,87 @@ fn reduced_roots(patient: &Patient, c_mean: f64, u: f64) -> Vec<State> {
     };
     // The CRH equation, which neither the kinetics nor the input touch.
     let g = |x3: f64| point(x3).map(|x| patient.model.rhs(&x, c_mean)[0]);
-    const N: usize = 4000;
-    // The grid is the same for every call: computed once (the `powf`s were a tenth of a trial).
+    scan_roots(&g, stride)
+        .into_iter()
+        .filter_map(point)
+        .collect()
+}
+
+/// The log grid of [`SCAN_POINTS`] + 1 cortisol values [µg/dL], the same for every call:
+/// computed once (the `powf`s were a tenth of a trial).
+fn scan_grid() -> &'static [f64] {
     static GRID: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
-    let table = GRID.get_or_init(|| {
-        (0..=N)
-            .map(|i| 1e-6 * 1e10f64.powf(i as f64 / N as f64))
+    GRID.get_or_init(|| {
+        (0..=SCAN_POINTS)
+            .map(|i| 1e-6 * 1e10f64.powf(i as f64 / SCAN_POINTS as f64))
             .collect()
-    });
-    let grid = |i: usize| table[i];
-    let mut roots = Vec::new();
-    let mut prev: Option<(f64, f64)> = None;
-    let mut last_invalid: Option<f64> = None;
-    for i in 0..=N {
-        let x = grid(i);
-        let Some(gx) = g(x) else {
-            prev = None;
-            last_invalid = Some(x);
-            continue;
+    })
+}
+
+/// The roots of `g` (undefined where `None`) at its sign changes between neighbours of
+/// [`scan_grid`], each refined by bisection; where `g` enters its domain, from the domain's
+/// edge. Looks at every `stride`-th point first and at the points between two of them only
+/// when `g` is undefined at one, zero at one, or changes sign between them: the roots of the
+/// scan of every point (`stride` 1) unless `g` changes sign twice between two looked-at points
+/// (two roots within 6 % of each other at `stride` 10; the full scan misses those within
+/// 0.58 %).
+fn scan_roots(g: &impl Fn(f64) -> Option<f64>, stride: usize) -> Vec<f64> {
+    let grid = scan_grid();
+    let mut scan = Scan::default();
+    scan.visit(g, grid[0], g(grid[0]));
+    let mut coarse = (0, g(grid[0]));
+    while coarse.0 < SCAN_POINTS {
+        let i = (coarse.0 + stride).min(SCAN_POINTS);
+        let gi = g(grid[i]);
+        let plain = |v: Option<f64>| v.filter(|v| *v != 0.0).map(f64::signum);
+        if plain(coarse.1).is_some() && plain(coarse.1) == plain(gi) {
+            // One sign at both ends, as it would be at every point between them.
+            scan.prev = Some((grid[i], gi.expect("g is defined at i")));
+        } else {
+            for j in coarse.0 + 1..i {
+                scan.visit(g, grid[j], g(grid[j]));
+            }
+            scan.visit(g, grid[i], gi);
+        }
+        coarse = (i, gi);
+    }
+    scan.roots
+}
+
+/// The state of [`scan_roots`] along the grid.
+#[derive(Default)]
+struct Scan {
+    /// The last point where `g` was defined, if the point after it was too.
+    prev: Option<(f64, f64)>,
+    /// The last point where `g` was undefined.
+    last_invalid: Option<f64>,
+    roots: Vec<f64>,
+}
+
+impl Scan {
+    /// The scan's step to `x`, where `g` is `gx`.
+    fn visit(&mut self, g: &impl Fn(f64) -> Option<f64>, x: f64, gx: Option<f64>) {
+        let Some(gx) = gx else {
+            self.prev = None;
+            self.last_invalid = Some(x);
+            return;
         };
         // Entering the domain (e.g. cortisol > u/w3 with an input): start from its edge, where
         // a root can sit closer than one grid step (primary AI at 30 mg/day).
-        if prev.is_none()
-            && let Some(xi) = last_invalid
+        if self.prev.is_none()
+            && let Some(xi) = self.last_invalid
         {
-            let edge = domain_edge(&g, xi, x);
-            prev = g(edge).map(|ge| (edge, ge));
+            let edge = domain_edge(g, xi, x);
+            self.prev = g(edge).map(|ge| (edge, ge));
         }
-        if let Some((xp, gp)) = prev
+        if let Some((xp, gp)) = self.prev
             && (gx == 0.0 || gp.signum() != gx.signum())
-            && let Some(root) = bisect(&g, xp, x, gp).and_then(point)
+            && let Some(root) = bisect(g, xp, x, gp)
         {
-            roots.push(root);
+            self.roots.push(root);
         }
-        prev = Some((x, gx));
+        self.prev = Some((x, gx));
     }
-    roots
 }
 
 /// The smallest point of `(invalid, valid]` where `g` is defined, to rounding.
@@ -146,6 +202,10 @@ fn domain_edge(g: &impl Fn(f64) -> Option<f64>, mut invalid: f64, mut valid: f64
 fn bisect(g: &impl Fn(f64) -> Option<f64>, mut a: f64, mut b: f64, ga: f64) -> Option<f64> {
     for _ in 0..200 {
         let mid = 0.5 * (a + b);
+        if mid <= a || mid >= b {
+            // Neighbouring doubles: every further halving leaves the midpoint where it is.
+            break;
+        }
         if g(mid)?.signum() == ga.signum() {
             a = mid;
         } else {
@@ -306,4 +366,86 @@ pub fn eigenvalues(j: &Mat3) -> Result<Vec<(f64, f64)>> {
         .collect();
     ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
     Ok(ev)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dosing::DoseModel;
+    use crate::population::Population;
+
+    #[test]
+    fn the_strided_scan_finds_the_roots_of_the_scan_of_every_point() {
+        // Drawn patients of every built-in population, untreated and with constant inputs up
+        // to 40 mg/day (bolus-equivalent, kappa = 1), where the domain edge moves up.
+        let mut compared = 0;
+        for name in Population::BUILTIN {
+            let pop = Population::builtin(name, DoseModel::Bolus).unwrap();
+            for i in 1..=25 {
+                let (p, _) = pop.draw(3, i).unwrap();
+                let c_mean = p.circadian.daily_mean();
+                for mg_day in [0.0, 5.0, 20.0, 40.0] {
+                    let u = mg_day / 1440.0;
+                    let strided = reduced_roots_scanned(&p, c_mean, u, SCAN_STRIDE);
+                    let every = reduced_roots_scanned(&p, c_mean, u, 1);
+                    assert_eq!(strided, every, "{name} patient {i}, {mg_day} mg/day");
+                    compared += usize::from(!every.is_empty());
+                }
+            }
+        }
+        assert!(compared > 100, "{compared}");
+    }
+
+    #[test]
+    fn roots_more_than_a_stride_apart_and_at_a_domain_edge_are_found_as_by_every_point() {
+        // Three roots 10 % and 5x apart; undefined below 0.5, a root 1e-5 above that edge.
+        let cubic = |x: f64| Some((x - 1.0) * (x - 1.1) * (x - 5.0));
+        let edged = |x: f64| (x > 0.5).then(|| (x - 0.500_01) * (x - 2.0));
+        for (g, roots) in [
+            (&cubic as &dyn Fn(f64) -> Option<f64>, vec![1.0, 1.1, 5.0]),
+            (&edged, vec![0.500_01, 2.0]),
+        ] {
+            let g = |x: f64| g(x);
+            let strided = scan_roots(&g, SCAN_STRIDE);
+            assert_eq!(strided, scan_roots(&g, 1));
+            assert_eq!(strided.len(), roots.len(), "{strided:?}");
+            for (r, want) in strided.iter().zip(&roots) {
+                assert!((r - want).abs() <= 1e-12 * want, "{strided:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn bisection_ends_on_neighbouring_doubles_where_two_hundred_halvings_end() {
+        // The same end as the plain 200 halvings, for signs that reach either side, and for a
+        // root exactly at b (0.5 − x on [0, 0.5]: g(b) = +0 has the sign of g(a)).
+        let plain = |g: &dyn Fn(f64) -> f64, mut a: f64, mut b: f64| {
+            let ga = g(a);
+            for _ in 0..200 {
+                let mid = 0.5 * (a + b);
+                if g(mid).signum() == ga.signum() {
+                    a = mid;
+                } else {
+                    b = mid;
+                }
+            }
+            0.5 * (a + b)
+        };
+        let gs: [&dyn Fn(f64) -> f64; 4] =
+            [&|x| x - 0.3, &|x| 0.3 - x, &|x| x * x - 2.0, &|x| 0.5 - x];
+        for g in gs {
+            for (a, b) in [
+                (0.0, 1.0),
+                (0.1, 0.300_000_000_000_000_04),
+                (1.0, 2.0),
+                (0.0, 0.5),
+            ] {
+                if g(a).signum() == g(b).signum() {
+                    continue;
+                }
+                let got = bisect(&|x| Some(g(x)), a, b, g(a)).unwrap();
+                assert_eq!(got, plain(g, a, b), "[{a}, {b}]");
+            }
+        }
+    }
 }
