@@ -343,11 +343,16 @@ impl BoundCortisol {
         self.v_dl * (f3 + self.w3 * x3 + u) + self.r_endo_ug_min
     }
 
-    /// dC/dt [µg/dL/min] from the model's f3 at x.
+    /// dC/dt [µg/dL/min] from the model's f3 at x: (inflow − cl·F)/A′(C). With s = Kd + F and
+    /// q = a·s² + CBG·Kd, F′ = s²/q ([`bound_at`]), so A′ = (vp·q + (vf − vp)·s²)/q and the rate
+    /// takes one division instead of three (the integrator's right-hand side).
     pub fn rate(&self, f3: f64, x3: f64, u: f64) -> f64 {
-        let b = self.bound(x3);
-        let (cap, _) = capacity_at(self.vp_dl, self.vf_dl, &b);
-        (self.inflow_ug_min(f3, x3, u) - self.cl_dl_min * b.free) / cap
+        let free = self.free(x3);
+        let s = self.kd_ug_dl + free;
+        let s2 = s * s;
+        let q = self.a * s2 + self.cbg_ug_dl * self.kd_ug_dl;
+        (self.inflow_ug_min(f3, x3, u) - self.cl_dl_min * free) * q
+            / (self.vp_dl * q + (self.vf_dl - self.vp_dl) * s2)
     }
 
     /// The cortisol row of the Jacobian from the model's row `j3` (∂f3/∂x) and f3 at x.
@@ -427,6 +432,25 @@ mod tests {
             assert!((cap - fda).abs() < 1e-7 * fda, "{c}");
             let a = b.amount_ug(c);
             assert!((b.total_from_amount_ug(a) - c).abs() < 1e-12 * c);
+        }
+    }
+
+    #[test]
+    fn the_rate_is_the_mass_balance_over_the_amount_s_slope() {
+        // dC/dt = (inflow − cl·F)/(dA/dC), the slope of the body's amount by finite differences.
+        let p = params();
+        let bc = BoundCortisol::new(&p, 0.0058, 400.0);
+        for c in [0.01, 1.0, 8.0, 25.0, 60.0, 300.0] {
+            for (f3, u) in [(0.01, 0.0), (-0.2, 0.05)] {
+                let h = 1e-5 * c;
+                let slope = (p.amount_ug(c + h) - p.amount_ug(c - h)) / (2.0 * h);
+                let want = (bc.inflow_ug_min(f3, c, u) - bc.cl_dl_min * p.free_ug_dl(c)) / slope;
+                let got = bc.rate(f3, c, u);
+                assert!(
+                    (got - want).abs() <= 1e-8 * want.abs(),
+                    "{c}: {got} vs {want}"
+                );
+            }
         }
     }
 
