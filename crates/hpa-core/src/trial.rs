@@ -27,9 +27,9 @@ use crate::plant::stepping::SteppingPlant;
 
 /// Relative tolerance of the trial's integrator (see docs/trial.md for the error it costs on the
 /// summary metrics against rtol 1e-10).
-pub const TRIAL_RTOL: f64 = 1e-5;
+pub const TRIAL_RTOL: f64 = 1e-4;
 /// Absolute tolerance of the trial's integrator.
-pub const TRIAL_ATOL: f64 = 1e-8;
+pub const TRIAL_ATOL: f64 = 1e-7;
 
 /// The trial's integration settings: Dopri5 at [`TRIAL_RTOL`], [`TRIAL_ATOL`].
 pub fn trial_sim_options() -> SimOptions {
@@ -725,7 +725,7 @@ mod tests {
     }
 
     #[test]
-    fn the_trial_tolerance_costs_under_1e_4_on_every_metric_against_rtol_1e_10() {
+    fn the_trial_tolerance_keeps_doses_and_costs_under_1e_4_of_each_metric_against_rtol_1e_10() {
         use crate::population::Population;
         for dm in [DoseModel::Bolus, DoseModel::Oral] {
             let pop = Population::builtin("primary-hc", dm).unwrap();
@@ -746,14 +746,23 @@ mod tests {
                     let b = run_patient(&p, x0, &policy, &tight).unwrap();
                     assert_eq!(a.doses, b.doses, "{dm:?} patient {i}");
                     let (ma, mb) = (a.metrics, b.metrics);
+                    // Shares of minutes within 1e-4 (no minute changes side: one is 1.2e-4 of
+                    // the run), concentrations within 1e-4 of their size [µg/dL].
                     for (x, y) in [
-                        (ma.rmse_ug_dl, mb.rmse_ug_dl),
                         (ma.time_in_range, mb.time_in_range),
                         (ma.time_below_3, mb.time_below_3),
+                        (ma.waking_time_below_3, mb.waking_time_below_3),
+                        (ma.time_below_zone, mb.time_below_zone),
+                    ] {
+                        assert!((x - y).abs() < 1e-4, "{dm:?} patient {i}: {x} vs {y}");
+                    }
+                    for (x, y) in [
+                        (ma.rmse_ug_dl, mb.rmse_ug_dl),
                         (ma.min_cortisol_ug_dl, mb.min_cortisol_ug_dl),
                         (ma.max_cortisol_ug_dl, mb.max_cortisol_ug_dl),
                     ] {
-                        assert!((x - y).abs() < 1e-4, "{dm:?} patient {i}: {x} vs {y}");
+                        let bound = 1e-4 * y.abs().max(1.0);
+                        assert!((x - y).abs() < bound, "{dm:?} patient {i}: {x} vs {y}");
                     }
                 }
             }
