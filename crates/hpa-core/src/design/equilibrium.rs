@@ -400,7 +400,7 @@ mod tests {
     fn roots_more_than_a_stride_apart_and_at_a_domain_edge_are_found_as_by_every_point() {
         // Three roots 10 % and 5x apart; undefined below 0.5, a root 1e-5 above that edge.
         let cubic = |x: f64| Some((x - 1.0) * (x - 1.1) * (x - 5.0));
-        let edged = |x: f64| (x > 0.5).then(|| (x - 0.500_01) * (x - 2.0));
+        let edged = |x: f64| (x > 0.5).then_some((x - 0.500_01) * (x - 2.0));
         for (g, roots) in [
             (&cubic as &dyn Fn(f64) -> Option<f64>, vec![1.0, 1.1, 5.0]),
             (&edged, vec![0.500_01, 2.0]),
