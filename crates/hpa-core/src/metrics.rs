@@ -120,6 +120,18 @@ impl ClinicalMetrics {
 /// The clinical measures of `traj` (with its `dose_mg` column) against `zone`, over `days`
 /// calendar days.
 pub fn clinical_metrics(traj: &Trajectory, zone: &Zone, days: u32) -> ClinicalMetrics {
+    clinical_metrics_with(traj, zone, days, |_, _| {})
+}
+
+/// [`clinical_metrics`], handing `each` the cortisol and the reference [µg/dL] of every sample
+/// it measures (t ≥ [`METRICS_FROM_MIN`], in order): what a caller's own measures of the same
+/// samples read, without a second pass or a second evaluation of the reference.
+pub fn clinical_metrics_with(
+    traj: &Trajectory,
+    zone: &Zone,
+    days: u32,
+    mut each: impl FnMut(f64, f64),
+) -> ClinicalMetrics {
     let from = if traj.t_min.last().is_some_and(|&t| t > METRICS_FROM_MIN) {
         METRICS_FROM_MIN
     } else {
@@ -144,11 +156,12 @@ pub fn clinical_metrics(traj: &Trajectory, zone: &Zone, days: u32) -> ClinicalMe
             continue;
         }
         let c = x[crate::model::CORTISOL];
-        let (lo, hi) = zone.bounds(t);
+        let z = zone.at(t);
+        each(c, z.reference_ug_dl);
         n += 1;
-        below += usize::from(c < lo);
-        above += usize::from(c > hi);
-        if zone.waking.contains(t) {
+        below += usize::from(c < z.lower_ug_dl);
+        above += usize::from(c > z.upper_ug_dl);
+        if z.waking {
             waking += 1;
             low += usize::from(c < LOW_UG_DL);
             min_waking = min_waking.min(c);
@@ -167,6 +180,31 @@ mod tests {
     use super::*;
     use crate::control::reference::Reference;
     use crate::control::zone::ClockWindow;
+
+    #[test]
+    fn the_pass_hands_on_each_measured_sample_with_its_reference() {
+        // Two days at 30-minute steps on the healthy reference: the samples from 24:00 on, in
+        // order, each with the reference's own value at its time.
+        let mut tr = Trajectory::default();
+        for i in 0..=96 {
+            let t = f64::from(i) * 30.0;
+            tr.push(
+                t,
+                crate::plant::simulate::PlantState::new([0.0, 0.0, 0.1 * t]),
+                0.0,
+            );
+        }
+        let r = Reference::healthy();
+        let z = Zone::new(r.clone(), ClockWindow::WAKING);
+        let mut seen = Vec::new();
+        let m = clinical_metrics_with(&tr, &z, 2, |c, rv| seen.push((c, rv)));
+        let want: Vec<(f64, f64)> = (48..=96)
+            .map(|i| f64::from(i) * 30.0)
+            .map(|t| (0.1 * t, r.value(t)))
+            .collect();
+        assert_eq!(seen, want);
+        assert_eq!(m, clinical_metrics(&tr, &z, 2));
+    }
 
     #[test]
     fn clinical_measures_match_a_hand_count() {

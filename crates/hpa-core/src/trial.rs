@@ -17,7 +17,7 @@ use crate::dosing::{DoseEvent, check_dose_mg};
 use crate::dosing::{DoseModel, Regimen};
 use crate::error::{HpaError, Result};
 use crate::formulation_trial::{self, Delivery};
-use crate::metrics::{METRICS_FROM_MIN, NORMAL_RANGE_UG_DL, clinical_metrics};
+use crate::metrics::{NORMAL_RANGE_UG_DL, clinical_metrics_with};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
@@ -529,29 +529,23 @@ fn reduce(
 ) -> PatientRun {
     let days = setup.days;
     let t_end = f64::from(days) * DAY_MIN;
-    let from = if t_end > METRICS_FROM_MIN {
-        METRICS_FROM_MIN
-    } else {
-        f64::NEG_INFINITY
-    };
+    let doses: Vec<GivenDose> = traj
+        .t_min
+        .iter()
+        .zip(&traj.dose_mg)
+        .filter(|&(&t, &d)| d > 0.0 && t < t_end)
+        .map(|(&t, &d)| GivenDose {
+            day: (t / DAY_MIN) as u32 + 1,
+            clock_min: t % DAY_MIN,
+            dose_mg: d,
+        })
+        .collect();
+    // The tracking measures in the clinical measures' pass, against the zone's reference.
     let (mut se, mut n, mut inr, mut lo, mut hi) = (0.0, 0usize, 0usize, 0usize, 0usize);
     let (mut cmin, mut cmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    let mut doses = Vec::new();
-    let at = |t: f64| (t.round() as usize).min(traj.t_min.len() - 1);
-    for (i, (&t, x)) in traj.t_min.iter().zip(&traj.x).enumerate() {
-        let d = traj.dose_mg[i];
-        if d > 0.0 && t < t_end {
-            doses.push(GivenDose {
-                day: (t / DAY_MIN) as u32 + 1,
-                clock_min: t % DAY_MIN,
-                dose_mg: d,
-            });
-        }
-        if t < from {
-            continue;
-        }
-        let c = x[CORTISOL];
-        let e = c - setup.reference.value(t);
+    let zone = Zone::new(setup.reference.clone(), setup.clinical.waking);
+    let cm = clinical_metrics_with(traj, &zone, days, |c, r| {
+        let e = c - r;
         se += e * e;
         n += 1;
         cmin = cmin.min(c);
@@ -563,7 +557,8 @@ fn reduce(
         } else {
             hi += 1;
         }
-    }
+    });
+    let at = |t: f64| (t.round() as usize).min(traj.t_min.len() - 1);
     let nf = n.max(1) as f64;
     let pre_dose = |i: usize| {
         let c = traj.x[i][CORTISOL];
@@ -590,8 +585,6 @@ fn reduce(
         .map(|&c| traj.x[at(last + c)][CORTISOL])
         .collect();
     let total: f64 = doses.iter().map(|d| d.dose_mg).sum();
-    let zone = Zone::new(setup.reference.clone(), setup.clinical.waking);
-    let cm = clinical_metrics(traj, &zone, days);
     let (fewest, most) = cm.doses_per_day_range();
     PatientRun {
         metrics: PatientMetrics {

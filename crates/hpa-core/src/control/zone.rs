@@ -106,14 +106,31 @@ impl Zone {
 
     /// (lower, upper) band at `t_min` [µg/dL]; the lower band is 0 outside the waking window.
     pub fn bounds(&self, t_min: f64) -> (f64, f64) {
-        let r = self.reference.value(t_min);
-        let lower = if self.waking.contains(t_min) {
-            ZONE_LOW_FACTOR * r
-        } else {
-            0.0
-        };
-        (lower, ZONE_HIGH_FACTOR * r)
+        let z = self.at(t_min);
+        (z.lower_ug_dl, z.upper_ug_dl)
     }
+
+    /// The reference, the bands and the waking window at `t_min`, each evaluated once.
+    pub fn at(&self, t_min: f64) -> ZoneAt {
+        let r = self.reference.value(t_min);
+        let waking = self.waking.contains(t_min);
+        ZoneAt {
+            reference_ug_dl: r,
+            lower_ug_dl: if waking { ZONE_LOW_FACTOR * r } else { 0.0 },
+            upper_ug_dl: ZONE_HIGH_FACTOR * r,
+            waking,
+        }
+    }
+}
+
+/// The zone at one time ([`Zone::at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ZoneAt {
+    pub reference_ug_dl: f64,
+    /// The lower band (0 outside the waking window) and the upper band [µg/dL].
+    pub lower_ug_dl: f64,
+    pub upper_ug_dl: f64,
+    pub waking: bool,
 }
 
 #[cfg(test)]
