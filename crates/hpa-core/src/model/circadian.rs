@@ -18,7 +18,8 @@ pub const DAY_MIN: f64 = 1440.0;
 /// 1440·⌊t/1440⌋ is exact (|t| below about 2.9e17 min): the rest t − 1440·n is exact
 /// (Sterbenz), and when t/1440 rounds up to the next whole day the tiny negative rest plus one
 /// day is the exact remainder. A remainder that rounds to 1440 itself (t a hair below a
-/// midnight) is 0; a non-finite t gives NaN.
+/// midnight) is 0; a non-finite t gives NaN. A test checks it against `rem_euclid` on 600,000
+/// times next to midnights up to 1e12 min.
 pub fn clock_min(t_min: f64) -> f64 {
     let c = t_min - DAY_MIN * floor(t_min / DAY_MIN);
     if c < 0.0 {
@@ -171,6 +172,26 @@ mod tests {
             let q = t / DAY_MIN;
             assert_eq!(floor(q), q.floor(), "q = {q:e}");
             assert!((0.0..DAY_MIN).contains(&clock_min(t)), "t = {t:e}");
+        }
+        // Times a few doubles from a midnight and a few hundred doubles into the day, for days
+        // up to 1e12 / 1440 (a simple LCG picks the day).
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..50_000 {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            let day = 1440.0
+                * ((seed >> 24) % 700_000_000) as f64
+                * if seed & 1 == 0 { 1.0 } else { -1.0 };
+            for steps in [-300i64, -3, -1, 1, 2, 300] {
+                for base in [day, day + 1.0] {
+                    let t = f64::from_bits((base.to_bits() as i64 + steps) as u64);
+                    if !t.is_finite() {
+                        continue;
+                    }
+                    let r = t.rem_euclid(DAY_MIN);
+                    let expected = if r >= DAY_MIN { 0.0 } else { r };
+                    assert_eq!(clock_min(t), expected, "t = {t:e}");
+                }
+            }
         }
         for q in [1e16, -1e16, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY] {
             assert_eq!(floor(q), q.floor(), "q = {q:e}");
