@@ -345,7 +345,9 @@ impl BoundCortisol {
 
     /// dC/dt [µg/dL/min] from the model's f3 at x: (inflow − cl·F)/A′(C). With s = Kd + F and
     /// q = a·s² + CBG·Kd, F′ = s²/q ([`bound_at`]), so A′ = (vp·q + (vf − vp)·s²)/q and the rate
-    /// takes one division instead of three (the integrator's right-hand side).
+    /// takes one division instead of three (the integrator's right-hand side). The product
+    /// (inflow − cl·F)·q overflows for total cortisol above about 1e100 µg/dL, where the
+    /// integrator then reports a non-finite state.
     pub fn rate(&self, f3: f64, x3: f64, u: f64) -> f64 {
         let free = self.free(x3);
         let s = self.kd_ug_dl + free;

@@ -118,10 +118,12 @@ fn scan_grid() -> &'static [f64] {
 /// The roots of `g` (undefined where `None`) at its sign changes between neighbours of
 /// [`scan_grid`], each refined by bisection; where `g` enters its domain, from the domain's
 /// edge. Looks at every `stride`-th point first and at the points between two of them only
-/// when `g` is undefined at one, zero at one, or changes sign between them: the roots of the
-/// scan of every point (`stride` 1) unless `g` changes sign twice between two looked-at points
-/// (two roots within 6 % of each other at `stride` 10; the full scan misses those within
-/// 0.58 %).
+/// when `g` is defined at one and not the other, zero at one, or changes sign between them:
+/// the roots of the scan of every point (`stride` 1) unless, strictly between two looked-at
+/// points, `g` changes sign twice (two roots within 6 % of each other at `stride` 10; the full
+/// scan misses those within 0.58 %), touches zero, is NaN, or has a hole in its domain (or a
+/// piece of it inside an undefined stretch). The built-in models' domain is one interval
+/// (cortisol above u/w3 under an input).
 fn scan_roots(g: &impl Fn(f64) -> Option<f64>, stride: usize) -> Vec<f64> {
     let grid = scan_grid();
     let mut scan = Scan::default();
@@ -134,6 +136,10 @@ fn scan_roots(g: &impl Fn(f64) -> Option<f64>, stride: usize) -> Vec<f64> {
         if plain(coarse.1).is_some() && plain(coarse.1) == plain(gi) {
             // One sign at both ends, as it would be at every point between them.
             scan.prev = Some((grid[i], gi.expect("g is defined at i")));
+        } else if coarse.1.is_none() && gi.is_none() {
+            // Undefined at both ends, as it would be at every point between them.
+            scan.prev = None;
+            scan.last_invalid = Some(grid[i]);
         } else {
             for j in coarse.0 + 1..i {
                 scan.visit(g, grid[j], g(grid[j]));
@@ -405,13 +411,25 @@ mod tests {
             (&cubic as &dyn Fn(f64) -> Option<f64>, vec![1.0, 1.1, 5.0]),
             (&edged, vec![0.500_01, 2.0]),
         ] {
-            let g = |x: f64| g(x);
+            let calls = std::cell::Cell::new(0usize);
+            let g = |x: f64| {
+                calls.set(calls.get() + 1);
+                g(x)
+            };
             let strided = scan_roots(&g, SCAN_STRIDE);
+            let strided_calls = calls.replace(0);
             assert_eq!(strided, scan_roots(&g, 1));
             assert_eq!(strided.len(), roots.len(), "{strided:?}");
             for (r, want) in strided.iter().zip(&roots) {
                 assert!((r - want).abs() <= 1e-12 * want, "{strided:?}");
             }
+            // Blocks of one sign and undefined blocks are passed over: under a fifth of the
+            // full scan's evaluations (with its bisections).
+            assert!(
+                5 * strided_calls < calls.get(),
+                "{strided_calls} of {}",
+                calls.get()
+            );
         }
     }
 

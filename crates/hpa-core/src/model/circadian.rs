@@ -16,10 +16,11 @@ pub const DAY_MIN: f64 = 1440.0;
 /// `t_min.rem_euclid(1440)`, computed by a floor instead of libm's software `fmod` (a tenth of
 /// a fit's time when the integrator's right-hand side called it), with the same value while
 /// 1440·⌊t/1440⌋ is exact (|t| below about 2.9e17 min): the rest t − 1440·n is exact
-/// (Sterbenz), and when t/1440 rounds up to the next whole day the tiny negative rest plus one
-/// day is the exact remainder. A remainder that rounds to 1440 itself (t a hair below a
-/// midnight) is 0; a non-finite t gives NaN. A test checks it against `rem_euclid` on 600,000
-/// times next to midnights up to 1e12 min.
+/// (Sterbenz). Below that bound t/1440 never rounds up to the next whole day (an ulp of t over
+/// 1440 is more than half an ulp of the quotient); the branch for a negative rest, which adds
+/// the day back exactly, guards larger times. A remainder that rounds to 1440 itself (a tiny
+/// negative t) is 0; a non-finite t gives NaN. A test checks it against `rem_euclid` on
+/// 600,000 times a few doubles from midnights and from 00:01, up to 1e12 min.
 pub fn clock_min(t_min: f64) -> f64 {
     let c = t_min - DAY_MIN * floor(t_min / DAY_MIN);
     if c < 0.0 {
@@ -173,8 +174,8 @@ mod tests {
             assert_eq!(floor(q), q.floor(), "q = {q:e}");
             assert!((0.0..DAY_MIN).contains(&clock_min(t)), "t = {t:e}");
         }
-        // Times a few doubles from a midnight and a few hundred doubles into the day, for days
-        // up to 1e12 / 1440 (a simple LCG picks the day).
+        // Times a few doubles and a few hundred doubles from a midnight and from the 00:01
+        // after it, for days up to 1e12 / 1440 (a simple LCG picks the day).
         let mut seed = 0x2545_f491_4f6c_dd1du64;
         for _ in 0..50_000 {
             seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
