@@ -33,7 +33,7 @@ fn setup(dose_model: DoseModel, rtol: f64, atol: f64) -> TrialSetup {
     }
 }
 
-fn fields(m: &PatientMetrics) -> [f64; 6] {
+fn fields(m: &PatientMetrics) -> [f64; 8] {
     [
         m.rmse_ug_dl,
         m.time_in_range,
@@ -41,6 +41,8 @@ fn fields(m: &PatientMetrics) -> [f64; 6] {
         m.mean_daily_mg,
         m.waking_time_below_3,
         m.time_below_zone,
+        m.time_above_zone,
+        m.time_above_25,
     ]
 }
 
@@ -72,7 +74,7 @@ fn study(n: u64, dm: DoseModel) {
         (1e-4, 1e-7),
     ];
     for (name, policy) in &policies {
-        let mut runs: Vec<Vec<[f64; 6]>> = Vec::new();
+        let mut runs: Vec<Vec<[f64; 8]>> = Vec::new();
         let mut doses_differ = vec![0usize; tols.len()];
         let mut reference_doses = Vec::new();
         for (j, (rtol, atol)) in tols.iter().enumerate() {
@@ -92,22 +94,24 @@ fn study(n: u64, dm: DoseModel) {
             }
             let ms = start.elapsed().as_secs_f64() * 1e3 / n as f64;
             let reference = runs.first().unwrap_or(&v);
-            let mut max_d = [0.0f64; 6];
-            let mut mean_d = [0.0f64; 6];
+            let mut max_d = [0.0f64; 8];
+            let mut mean_d = [0.0f64; 8];
             for (a, b) in v.iter().zip(reference) {
-                for k in 0..6 {
+                for k in 0..8 {
                     max_d[k] = max_d[k].max((a[k] - b[k]).abs());
                     mean_d[k] += (a[k] - b[k]) / n as f64;
                 }
             }
             println!(
-                "{name:12} rtol {rtol:.0e}: {ms:6.2} ms/patient; max |d| rmse {:.1e} µg/dL, TIR {:.1e}, below-3 {:.1e}, daily {:.1e} mg, waking below-3 {:.1e}, below zone {:.1e}; |d mean| rmse {:.1e}, TIR {:.1e}; dose schedules differing {}/{n}",
+                "{name:12} rtol {rtol:.0e}: {ms:6.2} ms/patient; max |d| rmse {:.1e} µg/dL, TIR {:.1e}, below-3 {:.1e}, daily {:.1e} mg, waking below-3 {:.1e}, below zone {:.1e}, above zone {:.1e}, above 25 {:.1e}; |d mean| rmse {:.1e}, TIR {:.1e}; dose schedules differing {}/{n}",
                 max_d[0],
                 max_d[1],
                 max_d[2],
                 max_d[3],
                 max_d[4],
                 max_d[5],
+                max_d[6],
+                max_d[7],
                 mean_d[0].abs(),
                 mean_d[1].abs(),
                 doses_differ[j]

@@ -540,7 +540,9 @@ fn reduce(
             dose_mg: d,
         })
         .collect();
-    // The tracking measures in the clinical measures' pass, against the zone's reference.
+    // The tracking measures in the clinical measures' pass, against the zone's reference: from
+    // day 2 when the record reaches past day 1, which every run's record does, to its end.
+    debug_assert_eq!(traj.t_min.last(), Some(&t_end));
     let (mut se, mut n, mut inr, mut lo, mut hi) = (0.0, 0usize, 0usize, 0usize, 0usize);
     let (mut cmin, mut cmax) = (f64::INFINITY, f64::NEG_INFINITY);
     let zone = Zone::new(setup.reference.clone(), setup.clinical.waking);
@@ -739,13 +741,17 @@ mod tests {
                     let b = run_patient(&p, x0, &policy, &tight).unwrap();
                     assert_eq!(a.doses, b.doses, "{dm:?} patient {i}");
                     let (ma, mb) = (a.metrics, b.metrics);
-                    // Shares of minutes within 1e-4 (no minute changes side: one is 1.2e-4 of
-                    // the run), concentrations within 1e-4 of their size [µg/dL].
+                    // Shares of minutes within 1e-4 (no minute changes side: one is 3.5e-4 of
+                    // the measured two days), concentrations within 1e-4 of their size
+                    // [µg/dL]. A guard against a gross loosening (rtol 1e-2 fails it);
+                    // docs/trial.md has the 200-patient study.
                     for (x, y) in [
                         (ma.time_in_range, mb.time_in_range),
                         (ma.time_below_3, mb.time_below_3),
+                        (ma.time_above_25, mb.time_above_25),
                         (ma.waking_time_below_3, mb.waking_time_below_3),
                         (ma.time_below_zone, mb.time_below_zone),
+                        (ma.time_above_zone, mb.time_above_zone),
                     ] {
                         assert!((x - y).abs() < 1e-4, "{dm:?} patient {i}: {x} vs {y}");
                     }
