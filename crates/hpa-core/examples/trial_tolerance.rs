@@ -1,5 +1,6 @@
 //! The error the trial's integrator tolerance costs: every patient of a population run under
-//! hc20, the recommended MPC and the clinical design at candidate tolerances and at rtol 1e-10 (the reference); the
+//! hc20, the recommended MPC and the clinical design by Dopri5 at candidate tolerances and by
+//! Dop853 at rtol 1e-12 (the reference); the
 //! largest per-patient difference of each metric, the difference of the cohort means, and the
 //! time per run. `cargo run --release -p hpa-core --example trial_tolerance [N]`
 
@@ -8,11 +9,11 @@ use std::time::Instant;
 use hpa_core::control::ControllerSettings;
 use hpa_core::control::reference::Reference;
 use hpa_core::dosing::{DoseModel, Regimen};
-use hpa_core::plant::simulate::SimOptions;
+use hpa_core::plant::simulate::{Method, SimOptions};
 use hpa_core::population::Population;
 use hpa_core::trial::{Limits, PatientMetrics, Policy, TrialSetup, run_patient, untreated_state};
 
-fn setup(dose_model: DoseModel, rtol: f64, atol: f64) -> TrialSetup {
+fn setup(dose_model: DoseModel, method: Method, rtol: f64, atol: f64) -> TrialSetup {
     TrialSetup {
         days: 6,
         reference: Reference::constant(10.0).unwrap(),
@@ -24,11 +25,7 @@ fn setup(dose_model: DoseModel, rtol: f64, atol: f64) -> TrialSetup {
         },
         sample_clock_min: vec![],
         profile_clock_min: vec![],
-        sim: SimOptions {
-            rtol,
-            atol,
-            ..SimOptions::default()
-        },
+        sim: SimOptions { method, rtol, atol },
         clinical: Default::default(),
     }
 }
@@ -66,19 +63,21 @@ fn study(n: u64, dm: DoseModel) {
         ("recommended", Policy::Mpc(Box::new(mpc))),
         ("clinical", Policy::clinical(dm, Regimen::hc20())),
     ];
+    // The reference first: Dop853 at rtol 1e-12, then Dopri5 (the trial's method).
     let tols = [
-        (1e-10, 1e-12),
-        (1e-8, 1e-10),
-        (1e-6, 1e-9),
-        (1e-5, 1e-8),
-        (1e-4, 1e-7),
+        (Method::Dop853, 1e-12, 1e-14),
+        (Method::Dopri5, 1e-10, 1e-12),
+        (Method::Dopri5, 1e-8, 1e-10),
+        (Method::Dopri5, 1e-6, 1e-9),
+        (Method::Dopri5, 1e-5, 1e-8),
+        (Method::Dopri5, 1e-4, 1e-7),
     ];
     for (name, policy) in &policies {
         let mut runs: Vec<Vec<[f64; 8]>> = Vec::new();
         let mut doses_differ = vec![0usize; tols.len()];
         let mut reference_doses = Vec::new();
-        for (j, (rtol, atol)) in tols.iter().enumerate() {
-            let s = setup(dm, *rtol, *atol);
+        for (j, (method, rtol, atol)) in tols.iter().enumerate() {
+            let s = setup(dm, *method, *rtol, *atol);
             let start = Instant::now();
             let mut v = Vec::new();
             for i in 1..=n {
@@ -103,7 +102,7 @@ fn study(n: u64, dm: DoseModel) {
                 }
             }
             println!(
-                "{name:12} rtol {rtol:.0e}: {ms:6.2} ms/patient; max |d| rmse {:.1e} µg/dL, TIR {:.1e}, below-3 {:.1e}, daily {:.1e} mg, waking below-3 {:.1e}, below zone {:.1e}, above zone {:.1e}, above 25 {:.1e}; |d mean| rmse {:.1e}, TIR {:.1e}; dose schedules differing {}/{n}",
+                "{name:12} {method:?} rtol {rtol:.0e}: {ms:6.2} ms/patient; max |d| rmse {:.1e} µg/dL, TIR {:.1e}, below-3 {:.1e}, daily {:.1e} mg, waking below-3 {:.1e}, below zone {:.1e}, above zone {:.1e}, above 25 {:.1e}; |d mean| rmse {:.1e}, TIR {:.1e}; dose schedules differing {}/{n}",
                 max_d[0],
                 max_d[1],
                 max_d[2],

@@ -5,6 +5,7 @@
 //! ([`interstitial`]), and the periodic steady state of a daily regimen
 //! ([`steady_state`]).
 
+pub(crate) mod dopri5;
 pub mod interstitial;
 pub mod noise;
 pub mod sensor;

@@ -22,11 +22,13 @@ use crate::formulation::DepotInput;
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::{Patient, Prepared};
+use crate::plant::dopri5;
 
 /// Integration method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Method {
-    /// Dormand–Prince 5(4), the ode45 method, with 4th-order dense output.
+    /// Dormand–Prince 5(4), the ode45 method, with 4th-order dense output (hpa's own,
+    /// `plant/dopri5.rs`).
     #[default]
     Dopri5,
     /// Dormand–Prince 8(5,3) with 7th-order dense output (used for reference solutions).
@@ -113,6 +115,45 @@ struct CheckedOutput<'a> {
     t_end_min: f64,
 }
 
+impl CheckedOutput<'_> {
+    /// At the start (`t_prev == t_curr`, the start) and after each accepted step to `t_curr`
+    /// ending at `y_curr`: the samples up to `t_curr` from `interpolate` (the step's dense
+    /// output), and every [`STEPS_PER_CANCEL_CHECK`] calls a check of the cancellation token.
+    /// False ends the integration (cancelled, or the dense output refused a time).
+    fn record(
+        &mut self,
+        t_prev: f64,
+        t_curr: f64,
+        y_curr: &[f64; 4],
+        mut interpolate: impl FnMut(f64) -> Option<[f64; 4]>,
+    ) -> bool {
+        self.steps += 1;
+        let rec = &mut *self.recorded;
+        rec.reached = (t_curr, *y_curr);
+        if t_prev < t_curr && t_curr < self.t_end_min {
+            rec.full_step_min = t_curr - t_prev;
+        }
+        if self.steps.is_multiple_of(STEPS_PER_CANCEL_CHECK) && crate::cancel::is_cancelled() {
+            return false;
+        }
+        while let Some(&t) = self.times_min.get(rec.states.len())
+            && t <= t_curr
+        {
+            let y = if t == t_curr {
+                *y_curr
+            } else {
+                match interpolate(t) {
+                    Some(y) => y,
+                    // Ends the integration short of its samples: an error below.
+                    None => return false,
+                }
+            };
+            rec.states.push(plant_state(&y));
+        }
+        true
+    }
+}
+
 impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
     fn solout<I>(
         &mut self,
@@ -126,31 +167,11 @@ impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
     where
         I: Interpolation<f64, [f64; 4]> + ?Sized,
     {
-        self.steps += 1;
-        let rec = &mut *self.recorded;
-        rec.reached = (t_curr, *y_curr);
-        if t_prev < t_curr && t_curr < self.t_end_min {
-            rec.full_step_min = t_curr - t_prev;
+        if self.record(t_prev, t_curr, y_curr, |t| interpolator.interpolate(t).ok()) {
+            ControlFlag::Continue
+        } else {
+            ControlFlag::Terminate
         }
-        if self.steps.is_multiple_of(STEPS_PER_CANCEL_CHECK) && crate::cancel::is_cancelled() {
-            return ControlFlag::Terminate;
-        }
-        // The first call is at the start (t_prev = t_curr = t0), then one per accepted step.
-        while let Some(&t) = self.times_min.get(rec.states.len())
-            && t <= t_curr
-        {
-            let y = if t == t_curr {
-                *y_curr
-            } else {
-                match interpolator.interpolate(t) {
-                    Ok(y) => y,
-                    // Ends the integration short of its samples: an error below.
-                    Err(_) => return ControlFlag::Terminate,
-                }
-            };
-            rec.states.push(plant_state(&y));
-        }
-        ControlFlag::Continue
     }
 }
 
@@ -208,14 +229,21 @@ struct Driven<'p, 'a> {
     patient: Prepared<'a>,
 }
 
-impl ODE<f64, [f64; 4]> for Driven<'_, '_> {
-    fn diff(&self, t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) {
+impl Driven<'_, '_> {
+    /// d/dt of `[CRH, ACTH, cortisol, gut]` at `t` [min].
+    fn rate(&self, t: f64, y: &[f64; 4]) -> [f64; 4] {
         let plant = self.plant;
         let dose = &plant.patient.dose;
         let u = plant.dose_model.input_rate(dose, y[3]);
         let f = self.patient.rhs(t, &[y[0], y[1], y[2]], u);
         let released = dose.F * self.release_mg_per_min;
-        *dydt = [f[0], f[1], f[2], released - dose.ka * y[3]];
+        [f[0], f[1], f[2], released - dose.ka * y[3]]
+    }
+}
+
+impl ODE<f64, [f64; 4]> for Driven<'_, '_> {
+    fn diff(&self, t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) {
+        *dydt = self.rate(t, y);
     }
 
     fn jacobian(&self, t: f64, y: &[f64; 4], j: &mut Matrix<f64>) {
@@ -327,8 +355,8 @@ impl<'a> Plant<'a> {
             steps: 0,
             t_end_min: t1_min,
         };
-        let status = self.integrate(output, s0, t0_min, t1_min, release_mg_per_min, h0)?;
-        if matches!(status, Status::Interrupted) {
+        let interrupted = self.integrate(output, s0, t0_min, t1_min, release_mg_per_min, h0)?;
+        if interrupted {
             crate::cancel::check()?;
         }
         let Recorded {
@@ -355,16 +383,7 @@ impl<'a> Plant<'a> {
             .chain(std::iter::once(&end))
             .any(|s| !s.x.iter().all(|v| v.is_finite()))
         {
-            return Err(HpaError::numerical(
-                "ODE integration",
-                format!(
-                    "the state became non-finite between t = {} and {} min: a parameter is \
-                     probably far outside its physiological range — check the patient's \
-                     parameter values",
-                    num(t0_min),
-                    num(t1_min)
-                ),
-            ));
+            return Err(non_finite(t0_min, t1_min));
         }
         Ok(Advanced {
             states,
@@ -374,16 +393,16 @@ impl<'a> Plant<'a> {
     }
 
     /// One run of the configured method over `[t0_min, t1_min]` from `s0`, first step `h0_min`
-    /// (0: estimated), its output to `output`; the solver's status.
+    /// (0: estimated), its output to `output`; true when the output ended it early.
     fn integrate(
         &self,
-        output: CheckedOutput,
+        mut output: CheckedOutput,
         s0: PlantState,
         t0_min: f64,
         t1_min: f64,
         release_mg_per_min: f64,
         h0_min: f64,
-    ) -> Result<Status<f64, [f64; 4]>> {
+    ) -> Result<bool> {
         let y0 = packed(&s0);
         let o = self.options;
         let driven = Driven {
@@ -391,17 +410,28 @@ impl<'a> Plant<'a> {
             release_mg_per_min,
             patient: self.patient.prepared(),
         };
-        let ivp = IVP::ode(&driven, t0_min, t1_min, y0).solout(output);
-        let sol = match o.method {
-            Method::Dopri5 => ivp
-                .method(
-                    ExplicitRungeKutta::dopri5()
-                        .rtol(o.rtol)
-                        .atol(o.atol)
-                        .h0(h0_min),
-                )
-                .solve(),
-            Method::Dop853 => ivp
+        let failed = |f: Failed| integration_error(f, t0_min, t1_min, &s0);
+        let solution = match o.method {
+            Method::Dopri5 => {
+                let tol = dopri5::Tolerances {
+                    rtol: o.rtol,
+                    atol: o.atol,
+                };
+                let flow = |s: &dopri5::Accepted<4>| {
+                    if output.record(s.t_prev, s.t, &s.y, |t| Some(s.at(t))) {
+                        dopri5::Flow::Continue
+                    } else {
+                        dopri5::Flow::Stop
+                    }
+                };
+                let rate = |t: f64, y: &[f64; 4]| driven.rate(t, y);
+                let ended = dopri5::integrate(rate, t0_min, t1_min, y0, h0_min, tol, flow);
+                return ended
+                    .map(|e| e == dopri5::Ended::Stopped)
+                    .map_err(|f| failed(f.into()));
+            }
+            Method::Dop853 => IVP::ode(&driven, t0_min, t1_min, y0)
+                .solout(output)
                 .method(
                     ExplicitRungeKutta::dop853()
                         .rtol(o.rtol)
@@ -409,7 +439,8 @@ impl<'a> Plant<'a> {
                         .h0(h0_min),
                 )
                 .solve(),
-            Method::Kvaerno745 => ivp
+            Method::Kvaerno745 => IVP::ode(&driven, t0_min, t1_min, y0)
+                .solout(output)
                 .method(
                     DiagonallyImplicitRungeKutta::kvaerno745()
                         .rtol(o.rtol)
@@ -417,9 +448,9 @@ impl<'a> Plant<'a> {
                         .h0(h0_min),
                 )
                 .solve(),
-        }
-        .map_err(|e| integration_error(&e, t0_min, t1_min, &s0))?;
-        Ok(sol.status)
+        };
+        let solution = solution.map_err(|e| failed((&e).into()))?;
+        Ok(matches!(solution.status, Status::Interrupted))
     }
 }
 
@@ -512,19 +543,65 @@ pub fn states_at(
     Ok(result)
 }
 
+/// The state left the finite numbers on `[t0_min, t1_min]`.
+fn non_finite(t0_min: f64, t1_min: f64) -> HpaError {
+    HpaError::numerical(
+        "ODE integration",
+        format!(
+            "the state became non-finite between t = {} and {} min: a parameter is probably far \
+             outside its physiological range — check the patient's parameter values",
+            num(t0_min),
+            num(t1_min)
+        ),
+    )
+}
+
+/// Why an integration failed, whichever integrator ran it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Failed {
+    /// No first step could be taken.
+    Start,
+    /// The step budget ran out near `t` [min].
+    MaxSteps { t: f64 },
+    /// The step size collapsed (or stiffness was detected) near `t` [min].
+    StepSize { t: f64 },
+    /// The state became non-finite.
+    NonFinite,
+    /// Anything else.
+    Other,
+}
+
+impl From<dopri5::Failure> for Failed {
+    fn from(f: dopri5::Failure) -> Self {
+        match f {
+            dopri5::Failure::MaxSteps { t } => Failed::MaxSteps { t },
+            dopri5::Failure::StepCollapsed { t } => Failed::StepSize { t },
+            dopri5::Failure::NonFinite { .. } => Failed::NonFinite,
+        }
+    }
+}
+
+impl<Y> From<&differential_equations::error::Error<f64, Y>> for Failed
+where
+    Y: differential_equations::traits::State<f64>,
+{
+    fn from(e: &differential_equations::error::Error<f64, Y>) -> Self {
+        use differential_equations::error::Error as E;
+        match e {
+            E::BadInput { .. } => Failed::Start,
+            E::MaxSteps { t, .. } => Failed::MaxSteps { t: *t },
+            E::StepSize { t, .. } | E::Stiffness { t, .. } => Failed::StepSize { t: *t },
+            _ => Failed::Other,
+        }
+    }
+}
+
 /// The integrator's failure in the patient's terms: where it failed, the likely cause and what to
 /// change, instead of the solver's own advice (its options are not hpa's).
-fn integration_error<T, Y>(
-    e: &differential_equations::error::Error<T, Y>,
-    t0_min: f64,
-    t1_min: f64,
-    s0: &PlantState,
-) -> HpaError
-where
-    T: differential_equations::traits::Real + std::fmt::Debug,
-    Y: differential_equations::traits::State<T>,
-{
-    use differential_equations::error::Error as E;
+fn integration_error(e: Failed, t0_min: f64, t1_min: f64, s0: &PlantState) -> HpaError {
+    if e == Failed::NonFinite {
+        return non_finite(t0_min, t1_min);
+    }
     let span = format!("between t = {} and {} min", num(t0_min), num(t1_min));
     let state = format!(
         "CRH {} pg/mL, ACTH {} pg/mL, cortisol {} µg/dL",
@@ -533,22 +610,22 @@ where
         num4(s0.x[2])
     );
     let detail = match e {
-        E::BadInput { .. } => format!(
+        Failed::Start => format!(
             "the rates of change are too large to take a first step {span} (state {state}); a \
              rate or gain parameter (k0, k1, k2, w1–w3, a0–a5, Nc, kappa, ka) is probably far \
              outside its physiological range — check the patient's parameter values"
         ),
-        E::MaxSteps { t, .. } => format!(
+        Failed::MaxSteps { t } => format!(
             "more than 10 000 steps {span} without reaching its end (stopped near t = {t:?} min): \
              the equations change too fast at these parameters; try the stiff method \
              (kvaerno745), or bring rate parameters closer to their presets"
         ),
-        E::StepSize { t, .. } | E::Stiffness { t, .. } => format!(
+        Failed::StepSize { t } => format!(
             "the step size collapsed near t = {t:?} min ({span}): the equations are stiff at \
              these parameters; try the stiff method (kvaerno745), or bring rate parameters \
              closer to their presets"
         ),
-        _ => format!(
+        Failed::NonFinite | Failed::Other => format!(
             "the integrator stopped {span} (state {state}); check the patient's parameter values"
         ),
     };
