@@ -32,6 +32,13 @@ pub fn clock_min(t_min: f64) -> f64 {
     }
 }
 
+/// `t_min − start_min` where it lies in [0, 1440): then [`clock_min`] of `t_min` bit for bit
+/// when `start_min` is a whole number of days, being the same expression as the clock's rest
+/// with the same whole days (Sterbenz makes it exact wherever the clock's is).
+fn rest_in_day(t_min: f64, start_min: f64) -> Option<f64> {
+    Some(t_min - start_min).filter(|c| (0.0..DAY_MIN).contains(c))
+}
+
 param_struct! {
     /// Parameters of the circadian drive (seed Table 1).
     pub struct Circadian {
@@ -88,6 +95,24 @@ impl Circadian {
     /// C(t) at absolute time `t_min` (minutes from 00:00 of day 1), seed eq. 4.
     pub fn value(&self, t_min: f64) -> f64 {
         self.of_shifted(self.shifted_time_min(t_min))
+    }
+
+    /// The start [min] of the drive's day (in shifted time t − delta) that holds `t_min`: the
+    /// `start` of [`Self::value_from`] for an integration that starts at `t_min`.
+    pub fn day_start(&self, t_min: f64) -> f64 {
+        DAY_MIN * floor((t_min - self.delta) / DAY_MIN)
+    }
+
+    /// [`Self::value`] bit for bit, for `t_min` in the drive's day that begins at `start_min`
+    /// ([`Self::day_start`]) or in the day after, without the clock's division
+    /// ([`rest_in_day`]); other times take the clock. An integration of at most a day
+    /// evaluates the drive this way (the division was a tenth of a trial's time).
+    pub fn value_from(&self, start_min: f64, t_min: f64) -> f64 {
+        let shifted = t_min - self.delta;
+        let tm = rest_in_day(shifted, start_min)
+            .or_else(|| rest_in_day(shifted, start_min + DAY_MIN))
+            .unwrap_or_else(|| clock_min(shifted));
+        self.of_shifted(tm)
     }
 
     /// The daily mean (1/T) ∫_0^T C(t) dt, by composite 8-point Gauss–Legendre quadrature over
@@ -199,6 +224,46 @@ mod tests {
         }
         for t in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             assert!(clock_min(t).is_nan(), "t = {t}");
+        }
+    }
+
+    #[test]
+    fn the_drive_from_its_day_start_is_the_drive_bit_for_bit() {
+        // Integrations starting anywhere (near midnights and the shifted day's start, negative
+        // and far times), evaluated over the day and a half after their start and just before
+        // it, against the clock's value.
+        let c = Circadian::default();
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut starts = vec![
+            0.0,
+            c.delta,
+            -c.delta,
+            1440.0,
+            1440.0 + c.delta,
+            8640.0,
+            1e9,
+        ];
+        for _ in 0..2000 {
+            starts.push((next() - 0.2) * 20.0 * DAY_MIN);
+        }
+        for t0 in starts {
+            let start = c.day_start(t0);
+            let mut ts = vec![t0, start + c.delta, start + c.delta + DAY_MIN];
+            ts.extend((0..200).map(|_| t0 - 5.0 + next() * 2200.0));
+            for t in ts {
+                for t in [
+                    t,
+                    f64::from_bits(t.to_bits() + 1),
+                    f64::from_bits(t.to_bits() - 1),
+                ] {
+                    let (a, b) = (c.value_from(start, t), c.value(t));
+                    assert_eq!(a.to_bits(), b.to_bits(), "t0 {t0}, t {t}: {a} vs {b}");
+                }
+            }
         }
     }
 

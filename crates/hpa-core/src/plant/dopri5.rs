@@ -10,7 +10,7 @@
 //! The simulator's default method. It is written here rather than taken from
 //! differential-equations 0.7.0, whose Dop853 and Kvaerno745 the simulator still uses, because
 //! that crate's Dormand–Prince evaluates the right-hand side at the step's end a second time
-//! (seven a step, not six: the same step sequence costs 14 % more evaluations on the trial's
+//! (seven a step, not six: as many accepted steps cost 14 % more evaluations on the trial's
 //! patients) and estimates the first step with one evaluation more, and a trial integrates
 //! every hour. Checked against exact solutions and against that crate's Dop853 at tight
 //! tolerance (tests below and in [`super::simulate`]).
@@ -120,6 +120,8 @@ pub(crate) enum Failure {
     StepCollapsed { t: f64 },
     /// A stage or the error estimate was not finite.
     NonFinite { t: f64 },
+    /// The rates at the start are too large for a first step (its estimate is not positive).
+    NoFirstStep,
 }
 
 /// Integrate y′ = f(t, y) from `(t0, y0)` to `t1 > t0`, first step `h0` (0 or not finite:
@@ -134,6 +136,7 @@ pub(crate) fn integrate<const N: usize>(
     tol: Tolerances,
     mut observe: impl FnMut(&Accepted<N>) -> Flow,
 ) -> Result<Ended, Failure> {
+    debug_assert!(t1 > t0, "an interval [{t0}, {t1}] that is not ascending");
     let mut step = Accepted {
         t_prev: t0,
         t: t0,
@@ -151,16 +154,20 @@ pub(crate) fn integrate<const N: usize>(
     } else {
         initial_step(&f, t0, &y0, &k1, span, tol)
     };
+    if h.is_nan() || h <= 0.0 {
+        return Err(Failure::NoFirstStep);
+    }
     let mut rejected = false;
     for _ in 0..MAX_STEPS {
         let t = step.t;
-        if 0.1 * h.abs() <= t.abs() * f64::EPSILON {
-            return Err(Failure::StepCollapsed { t });
-        }
-        // Stretch the last step by up to 1 % rather than leave a sliver (Hairer's rule).
+        // Stretch the last step by up to 1 % rather than leave a sliver (Hairer's rule). The
+        // last step is taken however short (an interval of a few ulps of t); another step below
+        // the resolution of t means the step size collapsed.
         let last = t + 1.01 * h >= t1;
         if last {
             h = t1 - t;
+        } else if 0.1 * h <= t.abs() * f64::EPSILON {
+            return Err(Failure::StepCollapsed { t });
         }
         let (y1, k, err) = attempt(&f, t, &step.y, &k1, h, tol);
         if !err.is_finite() {
@@ -334,6 +341,42 @@ mod tests {
     }
 
     #[test]
+    fn a_time_dependent_equation_is_integrated_at_its_stage_times() {
+        // y1' = cos t, y2' = −2t·y2: y = (sin t, e^{−t²}); a wrong node c_i shows here.
+        let f = |t: f64, y: &[f64; 2]| [t.cos(), -2.0 * t * y[1]];
+        let s = steps(f, 3.0, [0.0, 1.0], TIGHT);
+        for st in &s {
+            let want = [st.t.sin(), (-st.t * st.t).exp()];
+            for i in 0..2 {
+                assert!((st.y[i] - want[i]).abs() < 1e-9, "t {} i {i}", st.t);
+            }
+        }
+    }
+
+    #[test]
+    fn an_interval_of_a_few_ulps_is_taken_in_one_step() {
+        for (t0, span) in [(480.0, 1e-13), (1e5, 1e-10), (0.0, 1e-300)] {
+            let mut last = None;
+            let ended = integrate(
+                oscillator,
+                t0,
+                t0 + span,
+                [1.0, 0.0, 1.0],
+                0.0,
+                TIGHT,
+                |s| {
+                    last = Some((s.t, s.y));
+                    Flow::Continue
+                },
+            );
+            assert_eq!(ended, Ok(Ended::Reached), "{t0} + {span}");
+            let (t, y) = last.unwrap();
+            assert_eq!(t, t0 + span);
+            assert!((y[0] - 1.0).abs() < 1e-9, "{y:?}");
+        }
+    }
+
+    #[test]
     fn the_global_error_follows_the_tolerance() {
         // At each tolerance the error at the end is within a small multiple of it, and it falls
         // with the tolerance (a method of the wrong order or a wrong tableau does not).
@@ -458,6 +501,16 @@ mod tests {
             |_| Flow::Continue,
         );
         assert!(matches!(nan, Err(Failure::NonFinite { t }) if t > 0.5 && t <= 1.0));
+        let huge = integrate(
+            |_, y: &[f64; 1]| [1e300 * y[0]],
+            0.0,
+            1.0,
+            [1e10],
+            0.0,
+            TIGHT,
+            |_| Flow::Continue,
+        );
+        assert_eq!(huge, Err(Failure::NoFirstStep));
         // A very stiff decay: the explicit method's step is held near 3.3e-6 by stability.
         let stiff = integrate(
             |_, y: &[f64; 1]| [-1e6 * (y[0] - 1.0)],

@@ -95,11 +95,63 @@ impl PlantState {
 /// ([`crate::cancel`]): a check reads the clock, a step of this model costs about as much.
 const STEPS_PER_CANCEL_CHECK: u32 = 16;
 
-/// What an integration recorded: the states at the sample times so far, the last state
-/// reached and its time [min], and the length of the last accepted step that the interval's
-/// end did not cut short [min] (0 while there is none).
-struct Recorded {
+/// The sample times of an integration (ascending, inside its interval) and where it writes
+/// its states at them, in order.
+pub(crate) trait Samples {
+    fn times_min(&self) -> &[f64];
+    fn push(&mut self, s: PlantState);
+}
+
+/// The states at `times_min`, as a list.
+struct States<'a> {
+    times_min: &'a [f64],
     states: Vec<PlantState>,
+}
+
+impl Samples for States<'_> {
+    fn times_min(&self) -> &[f64] {
+        self.times_min
+    }
+    fn push(&mut self, s: PlantState) {
+        self.states.push(s);
+    }
+}
+
+/// Rows of a trajectory at `times_min` (no dose), written as they are integrated: a minute
+/// record without a copy through a list of states.
+pub(crate) struct Rows<'a> {
+    trajectory: &'a mut Trajectory,
+    times_min: &'a [f64],
+    next: usize,
+}
+
+impl<'a> Rows<'a> {
+    pub(crate) fn new(trajectory: &'a mut Trajectory, times_min: &'a [f64]) -> Self {
+        Rows {
+            trajectory,
+            times_min,
+            next: 0,
+        }
+    }
+}
+
+impl Samples for Rows<'_> {
+    fn times_min(&self) -> &[f64] {
+        self.times_min
+    }
+    fn push(&mut self, s: PlantState) {
+        self.trajectory.push(self.times_min[self.next], s, 0.0);
+        self.next += 1;
+    }
+}
+
+/// What an integration recorded: how many states it wrote to `samples` and whether all were
+/// finite, the last state reached and its time [min], and the length of the last accepted
+/// step that the interval's end did not cut short [min] (0 while there is none).
+struct Recorded<'s, S> {
+    samples: &'s mut S,
+    written: usize,
+    finite: bool,
     reached: (f64, [f64; 4]),
     full_step_min: f64,
 }
@@ -108,14 +160,13 @@ struct Recorded {
 /// [`Recorded`] from the method's dense output (the solver's own solution stays empty), and a
 /// check of the current cancellation token every [`STEPS_PER_CANCEL_CHECK`] accepted steps
 /// that ends the integration when it is cancelled.
-struct CheckedOutput<'a> {
-    times_min: &'a [f64],
-    recorded: &'a mut Recorded,
+struct CheckedOutput<'a, 's, S> {
+    recorded: &'a mut Recorded<'s, S>,
     steps: u32,
     t_end_min: f64,
 }
 
-impl CheckedOutput<'_> {
+impl<S: Samples> CheckedOutput<'_, '_, S> {
     /// At the start (`t_prev == t_curr`, the start) and after each accepted step to `t_curr`
     /// ending at `y_curr`: the samples up to `t_curr` from `interpolate` (the step's dense
     /// output), and every [`STEPS_PER_CANCEL_CHECK`] calls a check of the cancellation token.
@@ -136,7 +187,7 @@ impl CheckedOutput<'_> {
         if self.steps.is_multiple_of(STEPS_PER_CANCEL_CHECK) && crate::cancel::is_cancelled() {
             return false;
         }
-        while let Some(&t) = self.times_min.get(rec.states.len())
+        while let Some(&t) = rec.samples.times_min().get(rec.written)
             && t <= t_curr
         {
             let y = if t == t_curr {
@@ -148,13 +199,15 @@ impl CheckedOutput<'_> {
                     None => return false,
                 }
             };
-            rec.states.push(plant_state(&y));
+            rec.finite &= y[..3].iter().all(|v| v.is_finite());
+            rec.samples.push(plant_state(&y));
+            rec.written += 1;
         }
         true
     }
 }
 
-impl Solout<f64, [f64; 4]> for CheckedOutput<'_> {
+impl<S: Samples> Solout<f64, [f64; 4]> for CheckedOutput<'_, '_, S> {
     fn solout<I>(
         &mut self,
         t_curr: f64,
@@ -199,18 +252,6 @@ pub(crate) enum FirstStep {
     Length(f64),
 }
 
-/// An integration over one interval.
-#[derive(Debug, Clone)]
-pub(crate) struct Advanced {
-    /// The states at the sample times.
-    pub states: Vec<PlantState>,
-    /// The state at the end.
-    pub end: PlantState,
-    /// The last accepted step the interval's end did not cut short [min]; when every step was
-    /// cut short (an interval shorter than the step), the step it started with.
-    pub full_step_min: Option<f64>,
-}
-
 /// A patient with a dose model: what the simulator integrates.
 #[derive(Debug, Clone)]
 pub struct Plant<'a> {
@@ -227,6 +268,9 @@ struct Driven<'p, 'a> {
     release_mg_per_min: f64,
     /// The patient with its binding equation derived once per integration.
     patient: Prepared<'a>,
+    /// The start of the drive's day at the integration's start
+    /// ([`crate::model::circadian::Circadian::day_start`]).
+    day_start_min: f64,
 }
 
 impl Driven<'_, '_> {
@@ -235,7 +279,8 @@ impl Driven<'_, '_> {
         let plant = self.plant;
         let dose = &plant.patient.dose;
         let u = plant.dose_model.input_rate(dose, y[3]);
-        let f = self.patient.rhs(t, &[y[0], y[1], y[2]], u);
+        let drive = plant.patient.circadian.value_from(self.day_start_min, t);
+        let f = self.patient.rhs_at(&[y[0], y[1], y[2]], drive, u);
         let released = dose.F * self.release_mg_per_min;
         [f[0], f[1], f[2], released - dose.ka * y[3]]
     }
@@ -311,35 +356,44 @@ impl<'a> Plant<'a> {
         sample_times: &[f64],
         release_mg_per_min: f64,
     ) -> Result<(Vec<PlantState>, PlantState)> {
+        let mut states = States {
+            times_min: sample_times,
+            states: Vec::with_capacity(sample_times.len()),
+        };
         let first = FirstStep::Estimated;
-        let run = self.advance_from(s0, t0_min, t1_min, sample_times, release_mg_per_min, first)?;
-        Ok((run.states, run.end))
+        let (end, _) =
+            self.advance_into(s0, t0_min, t1_min, &mut states, release_mg_per_min, first)?;
+        Ok((states.states, end))
     }
 
-    /// As [`Plant::advance_released`], the integrator's first step chosen by `first`; the
-    /// result keeps the last full step for the next integration ([`Advanced::full_step_min`]).
-    pub(crate) fn advance_from(
+    /// As [`Plant::advance_released`], the integrator's first step chosen by `first`, and the
+    /// states at the sample times written to `samples` as they are integrated (all of them, or
+    /// an error); the state at the end, and the last accepted step the interval's end did not
+    /// cut short [min] (when every step was cut short, the step it started with), for the next
+    /// integration.
+    pub(crate) fn advance_into<S: Samples>(
         &self,
         s0: PlantState,
         t0_min: f64,
         t1_min: f64,
-        sample_times: &[f64],
+        samples: &mut S,
         release_mg_per_min: f64,
         first: FirstStep,
-    ) -> Result<Advanced> {
+    ) -> Result<(PlantState, Option<f64>)> {
         crate::cancel::check()?;
+        let n_samples = samples.times_min().len();
         if t1_min <= t0_min {
-            check_sample_times(sample_times, t0_min, t0_min)?;
-            let states = sample_times.iter().map(|_| s0).collect();
-            return Ok(Advanced {
-                states,
-                end: s0,
-                full_step_min: None,
-            });
+            check_sample_times(samples.times_min(), t0_min, t0_min)?;
+            for _ in 0..n_samples {
+                samples.push(s0);
+            }
+            return Ok((s0, None));
         }
-        check_sample_times(sample_times, t0_min, t1_min)?;
+        check_sample_times(samples.times_min(), t0_min, t1_min)?;
         let mut recorded = Recorded {
-            states: Vec::with_capacity(sample_times.len()),
+            samples,
+            written: 0,
+            finite: true,
             reached: (t0_min, packed(&s0)),
             full_step_min: 0.0,
         };
@@ -350,7 +404,6 @@ impl<'a> Plant<'a> {
         // 0 asks the integrator to estimate the first step itself.
         let h0 = given.map_or(0.0, |h| h.min(t1_min - t0_min));
         let output = CheckedOutput {
-            times_min: sample_times,
             recorded: &mut recorded,
             steps: 0,
             t_end_min: t1_min,
@@ -360,43 +413,33 @@ impl<'a> Plant<'a> {
             crate::cancel::check()?;
         }
         let Recorded {
-            states,
+            written,
+            finite,
             reached: (t_reached, y_end),
             full_step_min,
+            ..
         } = recorded;
-        if states.len() != sample_times.len()
-            || (t_reached - t1_min).abs() > 1e-9 * t1_min.abs().max(1.0)
-        {
+        if written != n_samples || (t_reached - t1_min).abs() > 1e-9 * t1_min.abs().max(1.0) {
             return Err(HpaError::numerical(
                 "ODE integration",
                 format!(
-                    "expected {} output points on [{t0_min}, {t1_min}] min and its end, got {} \
-                     and the end at t = {t_reached} min",
-                    sample_times.len(),
-                    states.len()
+                    "expected {n_samples} output points on [{t0_min}, {t1_min}] min and its end, \
+                     got {written} and the end at t = {t_reached} min",
                 ),
             ));
         }
         let end = plant_state(&y_end);
-        if states
-            .iter()
-            .chain(std::iter::once(&end))
-            .any(|s| !s.x.iter().all(|v| v.is_finite()))
-        {
+        if !(finite && end.x.iter().all(|v| v.is_finite())) {
             return Err(non_finite(t0_min, t1_min));
         }
-        Ok(Advanced {
-            states,
-            end,
-            full_step_min: Some(full_step_min).filter(|h| *h > 0.0).or(given),
-        })
+        Ok((end, Some(full_step_min).filter(|h| *h > 0.0).or(given)))
     }
 
     /// One run of the configured method over `[t0_min, t1_min]` from `s0`, first step `h0_min`
     /// (0: estimated), its output to `output`; true when the output ended it early.
-    fn integrate(
+    fn integrate<S: Samples>(
         &self,
-        mut output: CheckedOutput,
+        mut output: CheckedOutput<'_, '_, S>,
         s0: PlantState,
         t0_min: f64,
         t1_min: f64,
@@ -409,6 +452,7 @@ impl<'a> Plant<'a> {
             plant: self,
             release_mg_per_min,
             patient: self.patient.prepared(),
+            day_start_min: self.patient.circadian.day_start(t0_min),
         };
         let failed = |f: Failed| integration_error(f, t0_min, t1_min, &s0);
         let solution = match o.method {
@@ -577,6 +621,7 @@ impl From<dopri5::Failure> for Failed {
             dopri5::Failure::MaxSteps { t } => Failed::MaxSteps { t },
             dopri5::Failure::StepCollapsed { t } => Failed::StepSize { t },
             dopri5::Failure::NonFinite { .. } => Failed::NonFinite,
+            dopri5::Failure::NoFirstStep => Failed::Start,
         }
     }
 }
@@ -687,6 +732,14 @@ impl Trajectory {
         }
     }
 
+    /// Keep the first `rows` samples.
+    pub(crate) fn truncate(&mut self, rows: usize) {
+        self.t_min.truncate(rows);
+        self.x.truncate(rows);
+        self.gut_mg.truncate(rows);
+        self.dose_mg.truncate(rows);
+    }
+
     /// Append the sample at `t_min`: state `s` and the dose taken then [mg].
     pub fn push(&mut self, t_min: f64, s: PlantState, dose_mg: f64) {
         self.t_min.push(t_min);
@@ -790,17 +843,12 @@ pub fn simulate_input(
             .next_breakpoint_after(t)
             .map_or(t_end_min, |b| b.min(t_end_min))
             .min(t + DAY_MIN);
-        let inside: Vec<f64> = grid[next_sample..]
-            .iter()
-            .copied()
-            .take_while(|&g| g < t_next)
-            .collect();
-        let (states, end) =
-            plant.advance_released(state, t, t_next, &inside, input.release_at(t))?;
-        for (g, s) in inside.iter().zip(states) {
-            out.push(*g, s, 0.0);
-        }
-        next_sample += inside.len();
+        let inside = grid[next_sample..].partition_point(|&g| g < t_next);
+        let release = input.release_at(t);
+        let first = FirstStep::Estimated;
+        let mut rows = Rows::new(&mut out, &grid[next_sample..next_sample + inside]);
+        let (end, _) = plant.advance_into(state, t, t_next, &mut rows, release, first)?;
+        next_sample += inside;
         state = end;
         t = t_next;
     }
@@ -864,25 +912,29 @@ mod tests {
         let patient = Patient::preset(Preset::PrimaryHc);
         let plant = Plant::new(&patient, DoseModel::Oral);
         let s0 = START;
-        let run =
-            |t1: f64, first: FirstStep| plant.advance_from(s0, 0.0, t1, &[], 0.0, first).unwrap();
-        let long = run(600.0, FirstStep::Estimated).full_step_min.unwrap();
+        let run = |t1: f64, first: FirstStep| {
+            let mut none = States {
+                times_min: &[],
+                states: Vec::new(),
+            };
+            plant
+                .advance_into(s0, 0.0, t1, &mut none, 0.0, first)
+                .unwrap()
+        };
+        let long = run(600.0, FirstStep::Estimated).1.unwrap();
         assert!(long > 0.0 && long < 600.0, "{long}");
         // From the handed-on step the same interval ends where the estimated start ended.
         let again = run(600.0, FirstStep::Length(long));
         let fresh = run(600.0, FirstStep::Estimated);
         for k in 0..3 {
-            let rel = (again.end.x[k] - fresh.end.x[k]).abs() / fresh.end.x[k];
+            let rel = (again.0.x[k] - fresh.0.x[k]).abs() / fresh.0.x[k];
             assert!(rel < 1e-8, "state {k}: {rel:e}");
         }
         let short = run(1e-3, FirstStep::Length(long));
-        assert_eq!(short.full_step_min, Some(long));
+        assert_eq!(short.1, Some(long));
         for bad in [f64::NAN, 0.0, -5.0, f64::INFINITY] {
             let r = run(60.0, FirstStep::Length(bad));
-            assert!(
-                r.full_step_min.is_some_and(|h| h.is_finite() && h > 0.0),
-                "{bad}"
-            );
+            assert!(r.1.is_some_and(|h| h.is_finite() && h > 0.0), "{bad}");
         }
     }
 }

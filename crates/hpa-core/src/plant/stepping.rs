@@ -8,7 +8,7 @@ use crate::dosing::{DoseModel, check_dose_mg};
 use crate::error::{HpaError, Result, num};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
-use crate::plant::simulate::{FirstStep, Plant, PlantState, SimOptions, Trajectory};
+use crate::plant::simulate::{FirstStep, Plant, PlantState, Rows, SimOptions, Trajectory};
 
 /// A patient's state at a time, with the trajectory so far. It borrows its patient
 /// ([`SteppingPlant::new`]) or owns it ([`SteppingPlant::owned`], for front ends that keep a
@@ -21,6 +21,8 @@ pub struct SteppingPlant<'a> {
     state: PlantState,
     t_min: f64,
     trajectory: Trajectory,
+    /// The minutes recorded inside the step being integrated (kept between steps).
+    minutes: Vec<f64>,
     /// The last full step of the integration before, for the next one.
     carried: Option<Carried>,
 }
@@ -70,6 +72,7 @@ impl<'a> SteppingPlant<'a> {
             state: PlantState::new(x0),
             t_min: 0.0,
             trajectory,
+            minutes: Vec::new(),
             carried: None,
         })
     }
@@ -139,26 +142,32 @@ impl<'a> SteppingPlant<'a> {
         plant.options = self.options;
         plant.apply_dose(&mut self.state, dose_mg);
         self.trajectory.push(t, self.state, dose_mg);
-        let inside: Vec<f64> = (1..(t_next_min - t) as usize)
-            .map(|m| t + m as f64)
-            .collect();
+        self.minutes.clear();
+        self.minutes
+            .extend((1..(t_next_min - t) as usize).map(|m| t + m as f64));
         let first = first_step(self.carried, dose_mg, release_mg_per_min);
-        let run = plant.advance_from(
+        let start = self.trajectory.t_min.len();
+        let mut rows = Rows::new(&mut self.trajectory, &self.minutes);
+        let (end, full_step_min) = plant.advance_into(
             self.state,
             t,
             t_next_min,
-            &inside,
+            &mut rows,
             release_mg_per_min,
             first,
         )?;
-        self.carried = run.full_step_min.map(|step_min| Carried {
+        self.carried = full_step_min.map(|step_min| Carried {
             step_min,
             release_mg_per_min,
         });
-        let end = run.end;
-        for (ti, s) in inside.iter().zip(run.states) {
-            check_plausible(patient, "closed loop", *ti, &s.x, s.gut_mg)?;
-            self.trajectory.push(*ti, s, 0.0);
+        let tr = &mut self.trajectory;
+        for i in start..tr.t_min.len() {
+            if let Err(e) =
+                check_plausible(patient, "closed loop", tr.t_min[i], &tr.x[i], tr.gut_mg[i])
+            {
+                tr.truncate(i);
+                return Err(e);
+            }
         }
         check_plausible(patient, "closed loop", t_next_min, &end.x, end.gut_mg)?;
         self.state = end;

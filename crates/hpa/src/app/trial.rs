@@ -720,7 +720,7 @@ pub struct TrialRecord {
 /// record comes back.
 pub fn run_in_memory(
     req: &TrialRequest,
-    mut each: impl FnMut(&Manifest, &[PatientResult]),
+    mut each: impl FnMut(&Manifest, &[PatientResult]) + Send,
 ) -> anyhow::Result<TrialRecord> {
     let spec = spec(req)?;
     let manifest = Manifest::of(&spec);

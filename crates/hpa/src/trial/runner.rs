@@ -258,12 +258,13 @@ fn row_metrics(run: &PatientRun) -> RowMetrics {
 }
 
 /// Run patients `first..end` of `spec` on `threads` workers (default: the machine's cores), a
-/// chunk at a time, and hand each chunk to `each` in patient order.
+/// chunk at a time, and hand each chunk to `each` in patient order, while the next chunk is
+/// computed (so that writing the files does not idle the workers).
 pub fn for_each_chunk(
     spec: &TrialSpec,
     (first, end): (u64, u64),
     threads: Option<usize>,
-    mut each: impl FnMut(&[PatientResult]) -> Result<()>,
+    mut each: impl FnMut(&[PatientResult]) -> Result<()> + Send,
 ) -> Result<()> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(t) = threads {
@@ -276,19 +277,27 @@ pub fn for_each_chunk(
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
     let result = (|| -> Result<()> {
+        let mut done: Option<Vec<PatientResult>> = None;
         let mut start = first;
-        while start < end {
+        loop {
             let stop = (start + CHUNK).min(end);
-            let chunk: Vec<PatientResult> = pool.install(|| {
-                (start..stop)
-                    .into_par_iter()
-                    .map(|i| run_one(spec, &arms, i, &setup))
-                    .collect()
-            });
-            each(&chunk)?;
+            let compute = || {
+                (start < end).then(|| {
+                    (start..stop)
+                        .into_par_iter()
+                        .map(|i| run_one(spec, &arms, i, &setup))
+                        .collect::<Vec<_>>()
+                })
+            };
+            let hand_on = || done.take().map_or(Ok(()), |chunk| each(&chunk));
+            let (next, handed) = pool.install(|| rayon::join(compute, hand_on));
+            handed?;
+            match next {
+                Some(chunk) => done = Some(chunk),
+                None => return Ok(()),
+            }
             start = stop;
         }
-        Ok(())
     })();
     std::panic::set_hook(hook);
     result

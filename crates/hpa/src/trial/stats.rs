@@ -7,6 +7,7 @@
 //! recomputes the same numbers bit for bit.
 
 use hpa_core::plant::noise::{SplitMix64, stream_seed};
+use rayon::prelude::*;
 
 /// Mean and 5th, 50th, 95th percentiles.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,20 +168,25 @@ pub fn bootstrap_means<const K: usize>(rows: &[[f64; K]], seed: u64) -> [Option<
     if n < 2 {
         return [None; K];
     }
-    let mut means: Vec<Vec<f64>> = vec![Vec::with_capacity(RESAMPLES); K];
-    for r in 0..RESAMPLES {
-        let mut rng = SplitMix64::new(stream_seed(seed, r as u64));
-        let mut sums = [0.0; K];
-        for _ in 0..n {
-            let row = &rows[rng.below(n as u64) as usize];
-            for (s, x) in sums.iter_mut().zip(row) {
-                *s += x;
+    // The resamples on the worker threads, each from its own stream: the same means in the
+    // same order for any number of threads.
+    let resampled: Vec<[f64; K]> = (0..RESAMPLES)
+        .into_par_iter()
+        .map(|r| {
+            let mut rng = SplitMix64::new(stream_seed(seed, r as u64));
+            let mut sums = [0.0; K];
+            for _ in 0..n {
+                let row = &rows[rng.below(n as u64) as usize];
+                for (s, x) in sums.iter_mut().zip(row) {
+                    *s += x;
+                }
             }
-        }
-        for (m, s) in means.iter_mut().zip(sums) {
-            m.push(s / n as f64);
-        }
-    }
+            sums.map(|s| s / n as f64)
+        })
+        .collect();
+    let means: Vec<Vec<f64>> = (0..K)
+        .map(|k| resampled.iter().map(|m| m[k]).collect())
+        .collect();
     let mut out = [None; K];
     for (k, (o, mut m)) in out.iter_mut().zip(means).enumerate() {
         m.sort_by(f64::total_cmp);
