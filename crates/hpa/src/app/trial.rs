@@ -733,14 +733,11 @@ pub fn run_in_memory(
         }
         Ok(())
     })?;
+    let comparisons = runner::workers(req.threads)?
+        .install(|| crate::trial::compare::comparisons(&manifest, &agg));
     Ok(TrialRecord {
         // No files were written: summary.json's `files` is empty.
-        summary: report::summary(
-            &manifest,
-            &agg,
-            &crate::trial::compare::comparisons(&manifest, &agg),
-            &[],
-        ),
+        summary: report::summary(&manifest, &agg, &comparisons, &[]),
         profile_counts: profile_counts(&manifest, &agg),
         manifest,
     })

@@ -199,7 +199,7 @@ pub fn run(spec: &TrialSpec, out: &Path, threads: Option<usize>) -> Result<()> {
     let manifest = manifest::Manifest::of(spec);
     with_staging(out, |dir| {
         let (agg, files) = runner::run(spec, &manifest, dir, threads)?;
-        report::finish(&manifest, &agg, &files, dir)
+        runner::workers(threads)?.install(|| report::finish(&manifest, &agg, &files, dir))
     })
 }
 

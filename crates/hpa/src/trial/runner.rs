@@ -257,6 +257,16 @@ fn row_metrics(run: &PatientRun) -> RowMetrics {
     }
 }
 
+/// A pool of `threads` workers (default: the machine's cores): the runs' and the summary's
+/// statistics', so that `--threads` bounds both.
+pub fn workers(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        builder = builder.num_threads(t);
+    }
+    builder.build().context("cannot start the worker threads")
+}
+
 /// Run patients `first..end` of `spec` on `threads` workers (default: the machine's cores), a
 /// chunk at a time, and hand each chunk to `each` in patient order, while the next chunk is
 /// computed (so that writing the files does not idle the workers).
@@ -266,11 +276,7 @@ pub fn for_each_chunk(
     threads: Option<usize>,
     mut each: impl FnMut(&[PatientResult]) -> Result<()> + Send,
 ) -> Result<()> {
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = threads {
-        builder = builder.num_threads(t);
-    }
-    let pool = builder.build().context("cannot start the worker threads")?;
+    let pool = workers(threads)?;
     let setup = setup(spec);
     let arms = Arms::of(spec)?;
     // A panicking model is recorded in patients.csv; keep the default hook from printing it.
