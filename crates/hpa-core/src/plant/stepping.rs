@@ -148,14 +148,16 @@ impl<'a> SteppingPlant<'a> {
         let first = first_step(self.carried, dose_mg, release_mg_per_min);
         let start = self.trajectory.t_min.len();
         let mut rows = Rows::new(&mut self.trajectory, &self.minutes);
-        let (end, full_step_min) = plant.advance_into(
+        let run = plant.advance_into(
             self.state,
             t,
             t_next_min,
             &mut rows,
             release_mg_per_min,
             first,
-        )?;
+        );
+        // A failed integration leaves no rows of its own behind.
+        let (end, full_step_min) = run.inspect_err(|_| self.trajectory.truncate(start))?;
         self.carried = full_step_min.map(|step_min| Carried {
             step_min,
             release_mg_per_min,
