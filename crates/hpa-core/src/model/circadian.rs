@@ -106,7 +106,7 @@ impl Circadian {
     /// [`Self::value`] bit for bit, for `t_min` in the drive's day that begins at `start_min`
     /// ([`Self::day_start`]) or in the day after, without the clock's division
     /// ([`rest_in_day`]); other times take the clock. An integration of at most a day
-    /// evaluates the drive this way (the division was a tenth of a trial's time).
+    /// evaluates the drive this way, without a division at every right-hand side.
     pub fn value_from(&self, start_min: f64, t_min: f64) -> f64 {
         let shifted = t_min - self.delta;
         let tm = rest_in_day(shifted, start_min)

@@ -12,8 +12,8 @@
 //! that crate's Dormand–Prince evaluates the right-hand side at the step's end a second time
 //! (seven a step, not six: as many accepted steps cost 14 % more evaluations on the trial's
 //! patients) and estimates the first step with one evaluation more, and a trial integrates
-//! every hour. Checked against exact solutions and against that crate's Dop853 at tight
-//! tolerance (tests below and in [`super::simulate`]).
+//! every hour. Checked against exact solutions (tests below) and against that crate's Dop853
+//! at rtol 1e-13 over six days of every preset (`tests/simulation.rs`).
 
 /// Largest number of step attempts (accepted or rejected) in one integration.
 pub(crate) const MAX_STEPS: u32 = 10_000;
