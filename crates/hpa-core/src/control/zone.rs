@@ -9,6 +9,9 @@
 //! the waking window: a low night is healthy (the nadir is "below 2 µg/dL"), while a high night
 //! is over-replacement, so the upper band holds all day.
 
+use std::cell::RefCell;
+use std::sync::Arc;
+
 use crate::dosing::{format_clock, parse_clock};
 use crate::error::{HpaError, Result, Setting};
 use crate::model::circadian::{DAY_MIN, clock_min};
@@ -112,14 +115,69 @@ impl Zone {
 
     /// The reference, the bands and the waking window at `t_min`, each evaluated once.
     pub fn at(&self, t_min: f64) -> ZoneAt {
-        let r = self.reference.value(t_min);
-        let waking = self.waking.contains(t_min);
-        ZoneAt {
-            reference_ug_dl: r,
-            lower_ug_dl: if waking { ZONE_LOW_FACTOR * r } else { 0.0 },
-            upper_ug_dl: ZONE_HIGH_FACTOR * r,
-            waking,
+        ZoneAt::around(self.reference.value(t_min), self.waking.contains(t_min))
+    }
+}
+
+/// The reference [µg/dL] and whether in the waking window, at minutes 0–1439 of a day.
+type DayTable = Arc<[(f64, bool)]>;
+
+/// Whole minutes below which [`MinuteZone`] reads its table (2^40 min, two million years): there
+/// `clock_min` of a whole minute is its rest of 1440 exactly.
+const TABLE_BELOW_MIN: i64 = 1 << 40;
+
+/// [`Zone::at`] read from a table of one day's whole minutes, for the passes over minute
+/// records (every run's metrics): at a whole minute t ≥ 0 the table and constant references and
+/// the waking window read only `clock_min(t)`, exactly t mod 1440, so minute m of any day has
+/// the zone of minute m — bit for bit. Other times, and the sinusoidal reference (whose cosine
+/// reads t itself), evaluate [`Zone::at`].
+pub struct MinuteZone<'a> {
+    zone: &'a Zone,
+    day: Option<DayTable>,
+}
+
+impl MinuteZone<'_> {
+    /// The zone at `t_min`, as [`Zone::at`].
+    #[inline]
+    pub fn at(&self, t_min: f64) -> ZoneAt {
+        // The whole-number test by a round trip through an integer: `fract` would call the
+        // library's `trunc` on the baseline x86-64 target, at every minute.
+        let m = t_min as i64;
+        match &self.day {
+            Some(day) if m as f64 == t_min && (0..TABLE_BELOW_MIN).contains(&m) => {
+                let (r, waking) = day[(m % DAY_MIN as i64) as usize];
+                ZoneAt::around(r, waking)
+            }
+            _ => self.zone.at(t_min),
         }
+    }
+}
+
+impl Zone {
+    /// This zone with [`MinuteZone`]'s table. The last zone's table is kept per thread: a
+    /// trial's runs share one zone.
+    pub fn minutes(&self) -> MinuteZone<'_> {
+        thread_local! {
+            static LAST: RefCell<Option<(Zone, DayTable)>> =
+                const { RefCell::new(None) };
+        }
+        let day = match self.reference {
+            Reference::Sin => None,
+            Reference::Constant(_) | Reference::Table(_) => {
+                Some(LAST.with_borrow_mut(|last| match last {
+                    Some((z, day)) if z == self => day.clone(),
+                    _ => {
+                        let day: DayTable = (0..DAY_MIN as u32)
+                            .map(f64::from)
+                            .map(|t| (self.reference.value(t), self.waking.contains(t)))
+                            .collect();
+                        *last = Some((self.clone(), day.clone()));
+                        day
+                    }
+                }))
+            }
+        };
+        MinuteZone { zone: self, day }
     }
 }
 
@@ -133,10 +191,73 @@ pub struct ZoneAt {
     pub waking: bool,
 }
 
+impl ZoneAt {
+    /// The zone around reference `r` [µg/dL], in or out of the waking window.
+    #[inline]
+    fn around(r: f64, waking: bool) -> Self {
+        ZoneAt {
+            reference_ug_dl: r,
+            lower_ug_dl: if waking { ZONE_LOW_FACTOR * r } else { 0.0 },
+            upper_ug_dl: ZONE_HIGH_FACTOR * r,
+            waking,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::control::reference::{HEALTHY_NADIR, HEALTHY_PEAK};
+
+    #[test]
+    fn the_minute_table_is_the_zone_bit_for_bit() {
+        // Every whole minute of nine days, times between minutes, before 0 and far out; the
+        // table, constant and sinusoidal references; a window that ends at midnight.
+        let table = Reference::table(vec![(0.0, 2.0), (450.0, 16.0), (1000.0, 7.5)]).unwrap();
+        let windows = [
+            ClockWindow::WAKING,
+            ClockWindow::new(300.0, DAY_MIN).unwrap(),
+        ];
+        let mut times: Vec<f64> = (0..9 * 1440).map(f64::from).collect();
+        times.extend([
+            -1.0,
+            -0.0,
+            -1439.5,
+            0.25,
+            539.999,
+            1199.5,
+            4.4e6 + 0.5,
+            1e13,
+            2e15,
+        ]);
+        for reference in [
+            table,
+            Reference::healthy(),
+            Reference::constant(10.0).unwrap(),
+        ] {
+            for waking in windows {
+                let zone = Zone::new(reference.clone(), waking);
+                let minutes = zone.minutes();
+                assert!(minutes.day.is_some());
+                for &t in &times {
+                    assert_eq!(minutes.at(t), zone.at(t), "{t} min");
+                }
+            }
+        }
+        let sin = Zone::new(Reference::Sin, ClockWindow::WAKING);
+        assert!(sin.minutes().day.is_none());
+        assert_eq!(sin.minutes().at(1441.0), sin.at(1441.0));
+    }
+
+    #[test]
+    fn the_minute_table_follows_a_new_zone_on_the_same_thread() {
+        // The kept table belongs to the last zone asked for: a second zone gets its own.
+        let a = Zone::new(Reference::constant(10.0).unwrap(), ClockWindow::WAKING);
+        let b = Zone::new(Reference::constant(4.0).unwrap(), ClockWindow::WAKING);
+        assert_eq!(a.minutes().at(600.0).reference_ug_dl, 10.0);
+        assert_eq!(b.minutes().at(600.0).reference_ug_dl, 4.0);
+        assert_eq!(a.minutes().at(2040.0).reference_ug_dl, 10.0);
+    }
 
     #[test]
     fn the_healthy_zone_is_debonos_range_at_the_peak_and_near_the_nadir() {

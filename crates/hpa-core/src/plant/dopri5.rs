@@ -82,6 +82,7 @@ pub(crate) struct Accepted<const N: usize> {
 
 impl<const N: usize> Accepted<N> {
     /// The dense output at `t` in `[t_prev, t]` (4th order; exact at both ends to rounding).
+    #[inline]
     pub fn at(&self, t: f64) -> [f64; N] {
         if self.h == 0.0 {
             return self.y;

@@ -741,6 +741,7 @@ impl Trajectory {
     }
 
     /// Append the sample at `t_min`: state `s` and the dose taken then [mg].
+    #[inline]
     pub fn push(&mut self, t_min: f64, s: PlantState, dose_mg: f64) {
         self.t_min.push(t_min);
         self.x.push(s.x);
