@@ -36,41 +36,96 @@ pub struct Metrics {
 /// Metrics of `traj` against `reference_ug_dl` (one value per sample), from t ≥ 1440 min; if the
 /// run ends by 24:00 of day 1 (a one-day run), over all samples.
 pub fn metrics(traj: &Trajectory, reference_ug_dl: &[f64]) -> Metrics {
-    let from = if traj.t_min.last().is_some_and(|&t| t > METRICS_FROM_MIN) {
+    let from = measured_from(traj);
+    let mut sums = Tracking::default();
+    for ((t, x), r) in traj.t_min.iter().zip(&traj.x).zip(reference_ug_dl) {
+        if *t >= from {
+            sums.add(x[crate::model::CORTISOL], *r);
+        }
+    }
+    sums.metrics()
+}
+
+/// The first time measured: [`METRICS_FROM_MIN`] when the record reaches past it, else the
+/// record's start (a one-day run).
+fn measured_from(traj: &Trajectory) -> f64 {
+    if traj.t_min.last().is_some_and(|&t| t > METRICS_FROM_MIN) {
         METRICS_FROM_MIN
     } else {
         f64::NEG_INFINITY
-    };
-    let mut m = Metrics {
-        min_cortisol_ug_dl: f64::INFINITY,
-        max_cortisol_ug_dl: f64::NEG_INFINITY,
-        ..Default::default()
-    };
-    let (mut se, mut sum, mut inr) = (0.0, 0.0, 0usize);
-    for ((t, x), r) in traj.t_min.iter().zip(&traj.x).zip(reference_ug_dl) {
-        if *t < from {
-            continue;
-        }
-        let c = x[crate::model::CORTISOL];
-        se += (c - r) * (c - r);
-        sum += c;
-        m.min_cortisol_ug_dl = m.min_cortisol_ug_dl.min(c);
-        m.max_cortisol_ug_dl = m.max_cortisol_ug_dl.max(c);
-        if (NORMAL_RANGE_UG_DL.0..=NORMAL_RANGE_UG_DL.1).contains(&c) {
-            inr += 1;
-        }
-        m.samples += 1;
     }
-    if m.samples > 0 {
-        let n = m.samples as f64;
-        m.rmse_ug_dl = (se / n).sqrt();
-        m.mean_cortisol_ug_dl = sum / n;
-        m.time_in_range = inr as f64 / n;
-    } else {
-        m.min_cortisol_ug_dl = f64::NAN;
-        m.max_cortisol_ug_dl = f64::NAN;
+}
+
+/// Running sums of cortisol against a reference over the measured samples, one sample at a
+/// time: the tracking measures of [`Metrics`] and of the trial. A plain value, so that a pass
+/// keeps it in registers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tracking {
+    /// Σ (cortisol − reference)² [(µg/dL)²] and Σ cortisol [µg/dL].
+    pub squared_error: f64,
+    pub sum_ug_dl: f64,
+    /// Samples added; those within 3–25 µg/dL and below 3 ([`NORMAL_RANGE_UG_DL`]; the rest,
+    /// NaN included, count as above).
+    pub samples: usize,
+    pub in_range: usize,
+    pub below_range: usize,
+    /// Lowest and highest cortisol [µg/dL] (±∞ before the first sample).
+    pub min_ug_dl: f64,
+    pub max_ug_dl: f64,
+}
+
+impl Default for Tracking {
+    fn default() -> Self {
+        Tracking {
+            squared_error: 0.0,
+            sum_ug_dl: 0.0,
+            samples: 0,
+            in_range: 0,
+            below_range: 0,
+            min_ug_dl: f64::INFINITY,
+            max_ug_dl: f64::NEG_INFINITY,
+        }
     }
-    m
+}
+
+impl Tracking {
+    /// Add a sample of cortisol `c` against reference `r` [µg/dL].
+    #[inline]
+    pub fn add(&mut self, c: f64, r: f64) {
+        let e = c - r;
+        self.squared_error += e * e;
+        self.sum_ug_dl += c;
+        self.samples += 1;
+        self.min_ug_dl = self.min_ug_dl.min(c);
+        self.max_ug_dl = self.max_ug_dl.max(c);
+        self.in_range += usize::from((NORMAL_RANGE_UG_DL.0..=NORMAL_RANGE_UG_DL.1).contains(&c));
+        self.below_range += usize::from(c < NORMAL_RANGE_UG_DL.0);
+    }
+
+    /// Samples above the normal range (or NaN).
+    pub fn above_range(&self) -> usize {
+        self.samples - self.in_range - self.below_range
+    }
+
+    /// The [`Metrics`] of the samples added (NaN extremes without one).
+    pub fn metrics(&self) -> Metrics {
+        let mut m = Metrics {
+            min_cortisol_ug_dl: self.min_ug_dl,
+            max_cortisol_ug_dl: self.max_ug_dl,
+            samples: self.samples,
+            ..Default::default()
+        };
+        if self.samples > 0 {
+            let n = self.samples as f64;
+            m.rmse_ug_dl = (self.squared_error / n).sqrt();
+            m.mean_cortisol_ug_dl = self.sum_ug_dl / n;
+            m.time_in_range = self.in_range as f64 / n;
+        } else {
+            m.min_cortisol_ug_dl = f64::NAN;
+            m.max_cortisol_ug_dl = f64::NAN;
+        }
+        m
+    }
 }
 
 /// The clinical outcome measures of a run (from t ≥ 1440 min, as [`metrics`]).
@@ -120,25 +175,19 @@ impl ClinicalMetrics {
 /// The clinical measures of `traj` (with its `dose_mg` column) against `zone`, over `days`
 /// calendar days.
 pub fn clinical_metrics(traj: &Trajectory, zone: &Zone, days: u32) -> ClinicalMetrics {
-    clinical_metrics_with(traj, zone, days, |_, _| {})
+    clinical_and_tracking(traj, zone, days).0
 }
 
-/// [`clinical_metrics`], handing `each` the cortisol and the reference [µg/dL] of every sample
-/// it measures (t ≥ [`METRICS_FROM_MIN`], in order): what a caller's own measures of the same
-/// samples read, without a second pass or a second evaluation of the reference.
-pub fn clinical_metrics_with(
+/// [`clinical_metrics`] and, in the same pass over the same samples, the [`Tracking`] sums of
+/// cortisol against the zone's reference.
+pub fn clinical_and_tracking(
     traj: &Trajectory,
     zone: &Zone,
     days: u32,
-    mut each: impl FnMut(f64, f64),
-) -> ClinicalMetrics {
-    let from = if traj.t_min.last().is_some_and(|&t| t > METRICS_FROM_MIN) {
-        METRICS_FROM_MIN
-    } else {
-        f64::NEG_INFINITY
-    };
-    let (mut n, mut waking, mut low, mut below, mut above) =
-        (0usize, 0usize, 0usize, 0usize, 0usize);
+) -> (ClinicalMetrics, Tracking) {
+    let from = measured_from(traj);
+    let mut tracking = Tracking::default();
+    let (mut waking, mut low, mut below, mut above) = (0usize, 0usize, 0usize, 0usize);
     let mut min_waking = f64::INFINITY;
     let mut m = ClinicalMetrics {
         daily_mg: vec![0.0; days as usize],
@@ -158,8 +207,7 @@ pub fn clinical_metrics_with(
         }
         let c = x[crate::model::CORTISOL];
         let z = zone.at(t);
-        each(c, z.reference_ug_dl);
-        n += 1;
+        tracking.add(c, z.reference_ug_dl);
         below += usize::from(c < z.lower_ug_dl);
         above += usize::from(c > z.upper_ug_dl);
         if z.waking {
@@ -168,12 +216,13 @@ pub fn clinical_metrics_with(
             min_waking = min_waking.min(c);
         }
     }
+    let n = tracking.samples;
     let frac = |a: usize, b: usize| if b > 0 { a as f64 / b as f64 } else { 0.0 };
     m.waking_time_below_3 = frac(low, waking);
     m.time_below_zone = frac(below, n);
     m.time_above_zone = frac(above, n);
     m.min_waking_cortisol_ug_dl = if waking > 0 { min_waking } else { f64::NAN };
-    m
+    (m, tracking)
 }
 
 #[cfg(test)]
@@ -183,27 +232,34 @@ mod tests {
     use crate::control::zone::ClockWindow;
 
     #[test]
-    fn the_pass_hands_on_each_measured_sample_with_its_reference() {
-        // Two days at 30-minute steps on the healthy reference: the samples from 24:00 on, in
-        // order, each with the reference's own value at its time.
+    fn the_pass_sums_each_measured_sample_against_its_reference() {
+        // Two days at 30-minute steps on the healthy reference: the samples from 24:00 on, each
+        // against the reference's own value at its time, summed by hand.
         let mut tr = Trajectory::default();
         for i in 0..=96 {
             let t = f64::from(i) * 30.0;
             tr.push(
                 t,
-                crate::plant::simulate::PlantState::new([0.0, 0.0, 0.1 * t]),
+                crate::plant::simulate::PlantState::new([0.0, 0.0, 0.01 * t]),
                 0.0,
             );
         }
         let r = Reference::healthy();
         let z = Zone::new(r.clone(), ClockWindow::WAKING);
-        let mut seen = Vec::new();
-        let m = clinical_metrics_with(&tr, &z, 2, |c, rv| seen.push((c, rv)));
-        let want: Vec<(f64, f64)> = (48..=96)
+        let (m, sums) = clinical_and_tracking(&tr, &z, 2);
+        let measured: Vec<(f64, f64)> = (48..=96)
             .map(|i| f64::from(i) * 30.0)
-            .map(|t| (0.1 * t, r.value(t)))
+            .map(|t| (0.01 * t, r.value(t)))
             .collect();
-        assert_eq!(seen, want);
+        let se: f64 = measured.iter().map(|(c, rv)| (c - rv) * (c - rv)).sum();
+        assert_eq!(sums.samples, 49);
+        assert!((sums.squared_error - se).abs() <= 1e-12 * se);
+        assert_eq!((sums.min_ug_dl, sums.max_ug_dl), (14.4, 28.8));
+        // 14.4–25 µg/dL in range (t ≤ 2500 min: samples 48–83), none below, 26–28.8 above.
+        assert_eq!(
+            (sums.in_range, sums.below_range, sums.above_range()),
+            (36, 0, 13)
+        );
         assert_eq!(m, clinical_metrics(&tr, &z, 2));
     }
 

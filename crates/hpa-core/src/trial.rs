@@ -17,7 +17,7 @@ use crate::dosing::{DoseEvent, check_dose_mg};
 use crate::dosing::{DoseModel, Regimen};
 use crate::error::{HpaError, Result};
 use crate::formulation_trial::{self, Delivery};
-use crate::metrics::{NORMAL_RANGE_UG_DL, clinical_metrics_with};
+use crate::metrics::{NORMAL_RANGE_UG_DL, clinical_and_tracking};
 use crate::model::circadian::DAY_MIN;
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
@@ -543,25 +543,10 @@ fn reduce(
     // The tracking measures in the clinical measures' pass, against the zone's reference: from
     // day 2 when the record reaches past day 1, which every run's record does, to its end.
     debug_assert_eq!(traj.t_min.last(), Some(&t_end));
-    let (mut se, mut n, mut inr, mut lo, mut hi) = (0.0, 0usize, 0usize, 0usize, 0usize);
-    let (mut cmin, mut cmax) = (f64::INFINITY, f64::NEG_INFINITY);
     let zone = Zone::new(setup.reference.clone(), setup.clinical.waking);
-    let cm = clinical_metrics_with(traj, &zone, days, |c, r| {
-        let e = c - r;
-        se += e * e;
-        n += 1;
-        cmin = cmin.min(c);
-        cmax = cmax.max(c);
-        if (NORMAL_RANGE_UG_DL.0..=NORMAL_RANGE_UG_DL.1).contains(&c) {
-            inr += 1;
-        } else if c < NORMAL_RANGE_UG_DL.0 {
-            lo += 1;
-        } else {
-            hi += 1;
-        }
-    });
+    let (cm, sums) = clinical_and_tracking(traj, &zone, days);
     let at = |t: f64| (t.round() as usize).min(traj.t_min.len() - 1);
-    let nf = n.max(1) as f64;
+    let nf = sums.samples.max(1) as f64;
     let pre_dose = |i: usize| {
         let c = traj.x[i][CORTISOL];
         match setup.dose_model {
@@ -590,12 +575,12 @@ fn reduce(
     let (fewest, most) = cm.doses_per_day_range();
     PatientRun {
         metrics: PatientMetrics {
-            rmse_ug_dl: (se / nf).sqrt(),
-            time_in_range: inr as f64 / nf,
-            time_below_3: lo as f64 / nf,
-            time_above_25: hi as f64 / nf,
-            min_cortisol_ug_dl: cmin,
-            max_cortisol_ug_dl: cmax,
+            rmse_ug_dl: (sums.squared_error / nf).sqrt(),
+            time_in_range: sums.in_range as f64 / nf,
+            time_below_3: sums.below_range as f64 / nf,
+            time_above_25: sums.above_range() as f64 / nf,
+            min_cortisol_ug_dl: sums.min_ug_dl,
+            max_cortisol_ug_dl: sums.max_ug_dl,
             mean_daily_mg: total / f64::from(days),
             limit_violations: violations(&doses, days, limits, check_step),
             waking_time_below_3: cm.waking_time_below_3,
