@@ -145,14 +145,15 @@ pub fn render(fig: &Figure, format: Format) -> Result<Vec<u8>> {
     }
 }
 
-/// Encode an RGB8 buffer as PNG.
+/// Encode an RGB8 buffer as PNG, at the encoder's default compression: the best one made files
+/// 3–5 % smaller and took 0.14 s more for a trial's four figures.
 fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>> {
     let mut out = Vec::new();
     {
         let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        enc.set_compression(png::Compression::Best);
+        enc.set_compression(png::Compression::Default);
         let mut writer = enc
             .write_header()
             .map_err(|e| anyhow!("PNG encoding failed: {e}"))?;
