@@ -14,12 +14,14 @@
 //! C(t) − C̄ on the CRH equation (averaged over the interval). The paper linearizes at the
 //! untreated equilibrium, where f(x_op, C̄) = 0, and ignores C(t) − C̄: w(k) = 0.
 
+use std::cell::RefCell;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::design::equilibrium::equilibrium_with_input;
 use crate::dosing::DoseModel;
 use crate::error::{HpaError, Result, Setting};
-use crate::model::circadian::DAY_MIN;
+use crate::model::circadian::{Circadian, DAY_MIN};
 use crate::model::{CORTISOL, CRH, State};
 use crate::patient::Patient;
 
@@ -70,12 +72,43 @@ impl DesignModel {
             v += &self.f_op;
         }
         if circadian {
-            v[CRH] += interval_mean(|t| patient.circadian.value(t), t0_min, self.ts_min)
-                - self.circadian_mean;
+            v[CRH] +=
+                circadian_mean_over(&patient.circadian, t0_min, self.ts_min) - self.circadian_mean;
         }
         &self.gamma * v
     }
 }
+
+/// Mean of the drive `c` over `[t0, t0 + len]` [min] ([`interval_mean`]). The means of the
+/// last drive and length are kept per thread by their start, up to [`KEPT_MEANS`] of them: a
+/// population shares one drive, and every controller designed on it asks for the same hours.
+fn circadian_mean_over(c: &Circadian, t0_min: f64, len_min: f64) -> f64 {
+    type Kept = Option<(Circadian, u64, Vec<(u64, f64)>)>;
+    thread_local! {
+        static KEPT: RefCell<Kept> = const { RefCell::new(None) };
+    }
+    let mean = || interval_mean(|t| c.value(t), t0_min, len_min);
+    let (len, t0) = (len_min.to_bits(), t0_min.to_bits());
+    KEPT.with_borrow_mut(|kept| {
+        let means = match kept {
+            Some((kc, kl, means)) if kc == c && *kl == len => means,
+            _ => &mut kept.insert((c.clone(), len, Vec::new())).2,
+        };
+        if let Some(&(_, m)) = means.iter().find(|(t, _)| *t == t0) {
+            return m;
+        }
+        let m = mean();
+        if means.len() == KEPT_MEANS {
+            means.clear();
+        }
+        means.push((t0, m));
+        m
+    })
+}
+
+/// The most interval means of the drive [`circadian_mean_over`] keeps (a day of 5-minute
+/// samples).
+const KEPT_MEANS: usize = 288;
 
 /// Mean of `f` over `[t0, t0 + len]` by composite Simpson with about one node per minute.
 pub(crate) fn interval_mean(f: impl Fn(f64) -> f64, t0: f64, len: f64) -> f64 {
@@ -287,6 +320,29 @@ pub fn treated_operating_point(
 mod tests {
     use super::*;
     use crate::patient::Preset;
+
+    #[test]
+    fn the_kept_drive_means_are_the_quadrature_bit_for_bit() {
+        // Two drives and two lengths in turn, each hour asked twice, and more starts than are
+        // kept: every answer is the quadrature's own, and a changed drive is not served another's.
+        let a = Circadian::default();
+        let mut b = Circadian::default();
+        b.set("delta", 120.0).unwrap();
+        for round in 0..2 {
+            for (c, len) in [(&a, 60.0), (&b, 60.0), (&a, 30.0)] {
+                for i in 0..(KEPT_MEANS + 10) {
+                    let t0 = 7.5 * i as f64 + f64::from(round);
+                    let want = interval_mean(|t| c.value(t), t0, len);
+                    assert_eq!(circadian_mean_over(c, t0, len).to_bits(), want.to_bits());
+                    assert_eq!(circadian_mean_over(c, t0, len).to_bits(), want.to_bits());
+                }
+            }
+        }
+        assert_ne!(
+            circadian_mean_over(&a, 0.0, 60.0),
+            circadian_mean_over(&b, 0.0, 60.0)
+        );
+    }
 
     /// e^{A t} v by classical RK4 with many tiny steps: independent of Padé and series.
     fn rk4_expm_apply(a: &DMatrix<f64>, v: &DVector<f64>, t: f64, steps: usize) -> DVector<f64> {
