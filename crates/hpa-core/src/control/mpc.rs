@@ -49,21 +49,22 @@ pub struct HorizonData<'a> {
 /// Build the QP for the estimate in `kal` and the horizon data `h`.
 pub fn build_problem(kal: &Kalman, cfg: &ControllerSettings, h: &HorizonData) -> MpcProblem {
     let np = h.r_dev.len();
-    // Free response.
-    let mut z = kal.z.clone();
+    // Free response, and the Markov parameters c A^l b: each product into the other of two
+    // vectors, without a new one per step of the horizon.
+    let (mut z, mut next) = (kal.z.clone(), kal.z.clone());
     let mut free = DVector::zeros(np);
     for j in 0..np {
-        let mut zn = &kal.a * &z;
-        zn.rows_mut(0, h.known[j].len()).add_assign(h.known[j]);
-        z = zn;
+        kal.a.mul_to(&z, &mut next);
+        std::mem::swap(&mut z, &mut next);
+        z.rows_mut(0, h.known[j].len()).add_assign(h.known[j]);
         free[j] = kal.c.dot(&z);
     }
-    // Markov parameters c A^l b.
     let mut markov = vec![0.0; np];
-    let mut v = kal.b.clone();
+    let (mut v, mut next) = (kal.b.clone(), kal.b.clone());
     for m in markov.iter_mut() {
         *m = kal.c.dot(&v);
-        v = &kal.a * v;
+        kal.a.mul_to(&v, &mut next);
+        std::mem::swap(&mut v, &mut next);
     }
     let n_opp = h.opportunity_offsets.len();
     let nv = n_opp.min(cfg.control_horizon).max(1);
