@@ -139,6 +139,7 @@ impl Samples for Rows<'_> {
     fn times_min(&self) -> &[f64] {
         self.times_min
     }
+    #[inline]
     fn push(&mut self, s: PlantState) {
         self.trajectory.push(self.times_min[self.next], s, 0.0);
         self.next += 1;
@@ -199,7 +200,8 @@ impl<S: Samples> CheckedOutput<'_, '_, S> {
                     None => return false,
                 }
             };
-            rec.finite &= y[..3].iter().all(|v| v.is_finite());
+            // Without a branch per hormone.
+            rec.finite &= y[0].is_finite() & y[1].is_finite() & y[2].is_finite();
             rec.samples.push(plant_state(&y));
             rec.written += 1;
         }
