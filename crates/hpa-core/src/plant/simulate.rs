@@ -139,7 +139,7 @@ impl Samples for Rows<'_> {
     fn times_min(&self) -> &[f64] {
         self.times_min
     }
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, s: PlantState) {
         self.trajectory.push(self.times_min[self.next], s, 0.0);
         self.next += 1;
