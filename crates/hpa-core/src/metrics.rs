@@ -195,7 +195,7 @@ pub fn clinical_and_tracking(
         ..Default::default()
     };
     let t_end = f64::from(days) * DAY_MIN;
-    let zone = zone.minutes();
+    let mut zone = zone.minutes();
     for ((&t, x), &d) in traj.t_min.iter().zip(&traj.x).zip(&traj.dose_mg) {
         if d > 0.0 && t < t_end {
             let day = (t / DAY_MIN) as usize;

@@ -119,8 +119,8 @@ impl Zone {
     }
 }
 
-/// The reference [µg/dL] and whether in the waking window, at minutes 0–1439 of a day.
-type DayTable = Arc<[(f64, bool)]>;
+/// The zone at minutes 0–1439 of a day.
+type DayTable = Arc<[ZoneAt]>;
 
 /// Whole minutes below which [`MinuteZone`] reads its table (2^40 min, two million years): there
 /// `clock_min` of a whole minute is its rest of 1440 exactly.
@@ -130,26 +130,37 @@ const TABLE_BELOW_MIN: i64 = 1 << 40;
 /// records (every run's metrics): at a whole minute t ≥ 0 the table and constant references and
 /// the waking window read only `clock_min(t)`, exactly t mod 1440, so minute m of any day has
 /// the zone of minute m — bit for bit. Other times, and the sinusoidal reference (whose cosine
-/// reads t itself), evaluate [`Zone::at`].
+/// reads t itself), evaluate [`Zone::at`]. It remembers the minute after the last one read, so
+/// that a pass over consecutive minutes finds each in the table without a division.
 pub struct MinuteZone<'a> {
     zone: &'a Zone,
     day: Option<DayTable>,
+    /// The minute after the last one read from the table (NaN before) and its row.
+    next_min: f64,
+    next_row: usize,
 }
 
 impl MinuteZone<'_> {
     /// The zone at `t_min`, as [`Zone::at`].
     #[inline]
-    pub fn at(&self, t_min: f64) -> ZoneAt {
-        // The whole-number test by a round trip through an integer: `fract` would call the
-        // library's `trunc` on the baseline x86-64 target, at every minute.
-        let m = t_min as i64;
-        match &self.day {
-            Some(day) if m as f64 == t_min && (0..TABLE_BELOW_MIN).contains(&m) => {
-                let (r, waking) = day[(m % DAY_MIN as i64) as usize];
-                ZoneAt::around(r, waking)
+    pub fn at(&mut self, t_min: f64) -> ZoneAt {
+        let Some(day) = &self.day else {
+            return self.zone.at(t_min);
+        };
+        let row = if t_min == self.next_min {
+            self.next_row
+        } else {
+            // The whole-number test by a round trip through an integer: `fract` would call
+            // the library's `trunc` on the baseline x86-64 target.
+            let m = t_min as i64;
+            if !(m as f64 == t_min && (0..TABLE_BELOW_MIN).contains(&m)) {
+                return self.zone.at(t_min);
             }
-            _ => self.zone.at(t_min),
-        }
+            (m % DAY_MIN as i64) as usize
+        };
+        self.next_min = t_min + 1.0;
+        self.next_row = if row + 1 == day.len() { 0 } else { row + 1 };
+        day[row]
     }
 }
 
@@ -167,17 +178,20 @@ impl Zone {
                 Some(LAST.with_borrow_mut(|last| match last {
                     Some((z, day)) if z == self => day.clone(),
                     _ => {
-                        let day: DayTable = (0..DAY_MIN as u32)
-                            .map(f64::from)
-                            .map(|t| (self.reference.value(t), self.waking.contains(t)))
-                            .collect();
+                        let day: DayTable =
+                            (0..DAY_MIN as u32).map(|m| self.at(f64::from(m))).collect();
                         *last = Some((self.clone(), day.clone()));
                         day
                     }
                 }))
             }
         };
-        MinuteZone { zone: self, day }
+        MinuteZone {
+            zone: self,
+            day,
+            next_min: f64::NAN,
+            next_row: 0,
+        }
     }
 }
 
@@ -211,8 +225,9 @@ mod tests {
 
     #[test]
     fn the_minute_table_is_the_zone_bit_for_bit() {
-        // Every whole minute of nine days, times between minutes, before 0 and far out; the
-        // table, constant and sinusoidal references; a window that ends at midnight.
+        // Every whole minute of nine days in turn, times between minutes, before 0 and far out,
+        // then back in time; the table, constant and sinusoidal references; a window that ends
+        // at midnight.
         let table = Reference::table(vec![(0.0, 2.0), (450.0, 16.0), (1000.0, 7.5)]).unwrap();
         let windows = [
             ClockWindow::WAKING,
@@ -229,6 +244,12 @@ mod tests {
             4.4e6 + 0.5,
             1e13,
             2e15,
+            1439.0,
+            1440.0,
+            1441.0,
+            700.0,
+            701.0,
+            700.0,
         ]);
         for reference in [
             table,
@@ -237,7 +258,7 @@ mod tests {
         ] {
             for waking in windows {
                 let zone = Zone::new(reference.clone(), waking);
-                let minutes = zone.minutes();
+                let mut minutes = zone.minutes();
                 assert!(minutes.day.is_some());
                 for &t in &times {
                     assert_eq!(minutes.at(t), zone.at(t), "{t} min");
