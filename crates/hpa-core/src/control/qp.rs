@@ -138,7 +138,13 @@ impl Scaling {
 impl Qp {
     /// ½ vᵀHv + gᵀv.
     pub fn objective(&self, v: &DVector<f64>) -> f64 {
-        0.5 * v.dot(&(&self.h * v)) + self.g.dot(v)
+        self.objective_into(v, &mut DVector::zeros(v.len()))
+    }
+
+    /// [`Self::objective`] with H·v in `hv` (of v's length): no allocation.
+    pub fn objective_into(&self, v: &DVector<f64>, hv: &mut DVector<f64>) -> f64 {
+        self.h.mul_to(v, hv);
+        0.5 * v.dot(hv) + self.g.dot(v)
     }
 
     /// Largest violation max(0, A v − b).

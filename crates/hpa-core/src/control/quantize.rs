@@ -115,13 +115,20 @@ impl SuffixBounds {
         SuffixBounds { blocks }
     }
 
-    /// (lower bound, relaxed optimum of v_j) with v[..j] fixed.
-    fn bound(&self, qp: &Qp, v: &DVector<f64>, j: usize) -> (f64, f64) {
+    /// (lower bound, relaxed optimum of v_j) with v[..j] fixed; `scratch` (of v's length) holds
+    /// the products, so that a node allocates nothing.
+    fn bound(&self, qp: &Qp, v: &DVector<f64>, j: usize, scratch: &mut DVector<f64>) -> (f64, f64) {
         let n = v.len();
         let vf = v.rows(0, j);
         let hff = qp.h.view((0, 0), (j, j));
-        let fixed = 0.5 * vf.dot(&(hff * vf)) + qp.g.rows(0, j).dot(&vf);
-        let b = qp.g.rows(j, n - j) + qp.h.view((j, 0), (n - j, j)) * vf;
+        let fixed = {
+            let mut hv = scratch.rows_mut(0, j);
+            hff.mul_to(&vf, &mut hv);
+            0.5 * vf.dot(&hv) + qp.g.rows(0, j).dot(&vf)
+        };
+        let mut b = scratch.rows_mut(0, n - j);
+        qp.h.view((j, 0), (n - j, j)).mul_to(&vf, &mut b);
+        b += qp.g.rows(j, n - j);
         let (lam, vecs) = &self.blocks[j];
         let lmax = lam.iter().fold(0.0f64, |m, l| m.max(l.abs()));
         let bnorm = b.amax();
@@ -271,6 +278,7 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
         tail_min: Vec<Vec<f64>>,
         bounds: SuffixBounds,
         v: DVector<f64>,
+        scratch: DVector<f64>,
         row_val: Vec<f64>,
         best: Option<(f64, DVector<f64>)>,
         nodes: usize,
@@ -285,13 +293,13 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
             }
             let n = self.v.len();
             if j == n {
-                let f = self.qp.objective(&self.v);
+                let f = self.qp.objective_into(&self.v, &mut self.scratch);
                 if self.best.as_ref().is_none_or(|(bf, _)| f < *bf) {
                     self.best = Some((f, self.v.clone()));
                 }
                 return true;
             }
-            let (lb, x0) = self.bounds.bound(self.qp, &self.v, j);
+            let (lb, x0) = self.bounds.bound(self.qp, &self.v, j, &mut self.scratch);
             if let Some((bf, _)) = &self.best
                 && lb > *bf + 1e-9 * (1.0 + bf.abs())
             {
@@ -355,6 +363,7 @@ pub fn exact_search(qp: &Qp, q: f64, upper: &[f64], max_nodes: usize) -> Option<
         tail_min,
         bounds: SuffixBounds::new(&qp.h),
         v: DVector::zeros(n),
+        scratch: DVector::zeros(n),
         row_val: vec![0.0; m],
         best: None,
         nodes: 0,
