@@ -101,8 +101,25 @@ pub(crate) fn hill_ratio(x: f64, c: f64, n: f64) -> f64 {
 }
 
 /// q^n by repeated squaring, inline (`powi` calls a library routine; this is the integrator's
-/// innermost loop). The same products as `powi`'s, to rounding.
+/// innermost loop). The same products as `powi`'s, to rounding. The exponents up to 6 (all of
+/// the seed's and Table 1's) are the squaring's own product trees, written out: bit for bit
+/// the loop's, without its branches.
 fn int_pow(q: f64, n: u32) -> f64 {
+    let q2 = q * q;
+    match n {
+        0 => 1.0,
+        1 => q,
+        2 => q2,
+        3 => q * q2,
+        4 => q2 * q2,
+        5 => q * (q2 * q2),
+        6 => q2 * (q2 * q2),
+        _ => squaring(q, n),
+    }
+}
+
+/// q^n by the squaring loop.
+fn squaring(q: f64, n: u32) -> f64 {
     let (mut acc, mut base, mut e) = (1.0, q, n);
     while e > 0 {
         if e & 1 == 1 {
@@ -116,7 +133,16 @@ fn int_pow(q: f64, n: u32) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::{hill_and_derivative, int_pow};
+    use super::{hill_and_derivative, int_pow, squaring};
+
+    #[test]
+    fn the_written_out_powers_are_the_squaring_loops_bit_for_bit() {
+        for n in 0..=8u32 {
+            for q in [1e-3, 0.37, 1.0, 1.42, 3.9, 250.0, 1.0 / 3.0, 7.77e40] {
+                assert_eq!(int_pow(q, n).to_bits(), squaring(q, n).to_bits(), "{q}^{n}");
+            }
+        }
+    }
 
     #[test]
     fn the_inline_integer_power_is_powf_to_rounding() {
