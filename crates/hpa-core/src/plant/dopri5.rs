@@ -69,13 +69,15 @@ pub(crate) struct Tolerances {
     pub atol: f64,
 }
 
-/// An accepted step from `t_prev` to `t` ending at `y`, with its dense output; at the start of
-/// an integration, the start itself (`t_prev == t`, no dense output needed).
+/// An accepted step from `t_prev` to `t` ending at `y`, with its dense output and f(t, y) (the
+/// step's last stage); at the start of an integration, the start itself (`t_prev == t`, no
+/// dense output needed).
 #[derive(Debug, Clone)]
 pub(crate) struct Accepted<const N: usize> {
     pub t_prev: f64,
     pub t: f64,
     pub y: [f64; N],
+    pub rate: [f64; N],
     h: f64,
     cont: [[f64; N]; 5],
 }
@@ -126,26 +128,30 @@ pub(crate) enum Failure {
 }
 
 /// Integrate y′ = f(t, y) from `(t0, y0)` to `t1 > t0`, first step `h0` (0 or not finite:
-/// estimated), steps held to `tol`. `observe` sees the start, then every accepted step in
-/// order, and may stop the integration.
+/// estimated), steps held to `tol`; `f0` is f(t0, y0) when the caller has it (the last stage
+/// of the integration that ended there), else it is evaluated. `observe` sees the start, then
+/// every accepted step in order, and may stop the integration.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn integrate<const N: usize>(
     f: impl Fn(f64, &[f64; N]) -> [f64; N],
     t0: f64,
     t1: f64,
     y0: [f64; N],
+    f0: Option<[f64; N]>,
     h0: f64,
     tol: Tolerances,
     mut observe: impl FnMut(&Accepted<N>) -> Flow,
 ) -> Result<Ended, Failure> {
     debug_assert!(t1 > t0, "an interval [{t0}, {t1}] that is not ascending");
+    let mut k1 = f0.unwrap_or_else(|| f(t0, &y0));
     let mut step = Accepted {
         t_prev: t0,
         t: t0,
         y: y0,
+        rate: k1,
         h: 0.0,
         cont: [[0.0; N]; 5],
     };
-    let mut k1 = f(t0, &y0);
     if observe(&step) == Flow::Stop {
         return Ok(Ended::Stopped);
     }
@@ -185,6 +191,7 @@ pub(crate) fn integrate<const N: usize>(
             step.y = y1;
             step.h = h;
             k1 = k[6];
+            step.rate = k1;
             if observe(&step) == Flow::Stop {
                 return Ok(Ended::Stopped);
             }
@@ -304,7 +311,7 @@ mod tests {
         tol: Tolerances,
     ) -> Vec<Accepted<N>> {
         let mut out = Vec::new();
-        let ended = integrate(f, 0.0, t1, y0, 0.0, tol, |s| {
+        let ended = integrate(f, 0.0, t1, y0, None, 0.0, tol, |s| {
             out.push(s.clone());
             Flow::Continue
         });
@@ -363,6 +370,7 @@ mod tests {
                 t0,
                 t0 + span,
                 [1.0, 0.0, 1.0],
+                None,
                 0.0,
                 TIGHT,
                 |s| {
@@ -414,6 +422,7 @@ mod tests {
                 0.0,
                 h,
                 [1.0],
+                None,
                 h,
                 loose,
                 |s| {
@@ -453,7 +462,7 @@ mod tests {
             calls.set(calls.get() + 1);
             oscillator(t, y)
         };
-        integrate(f, 0.0, 20.0, [1.0, 0.0, 1.0], 0.0, TIGHT, |s| {
+        integrate(f, 0.0, 20.0, [1.0, 0.0, 1.0], None, 0.0, TIGHT, |s| {
             accepted += u32::from(s.t > s.t_prev);
             Flow::Continue
         })
@@ -470,20 +479,56 @@ mod tests {
     }
 
     #[test]
+    fn given_rates_at_the_start_save_one_evaluation_and_change_nothing() {
+        let calls = Cell::new(0u32);
+        let f = |t: f64, y: &[f64; 3]| {
+            calls.set(calls.get() + 1);
+            oscillator(t, y)
+        };
+        let run = |f0: Option<[f64; 3]>| {
+            calls.set(0);
+            let mut seen = Vec::new();
+            let ended = integrate(f, 0.0, 20.0, [1.0, 0.0, 1.0], f0, 0.5, TIGHT, |s| {
+                seen.push((s.t, s.y, s.rate));
+                Flow::Continue
+            });
+            assert_eq!(ended, Ok(Ended::Reached));
+            (seen, calls.get())
+        };
+        let (own, own_calls) = run(None);
+        let (given, given_calls) = run(Some(oscillator(0.0, &[1.0, 0.0, 1.0])));
+        assert_eq!(given, own);
+        assert_eq!(given_calls + 1, own_calls);
+        // Each step's rates are f at its end.
+        for (t, y, rate) in &own {
+            assert_eq!(*rate, oscillator(*t, y));
+        }
+    }
+
+    #[test]
     fn a_given_first_step_is_taken_and_the_observer_can_stop() {
         let mut seen = Vec::new();
         let tol = Tolerances {
             rtol: 1e-3,
             atol: 1e-6,
         };
-        let ended = integrate(oscillator, 0.0, 20.0, [1.0, 0.0, 1.0], 0.25, tol, |s| {
-            seen.push((s.t_prev, s.t));
-            if seen.len() == 3 {
-                Flow::Stop
-            } else {
-                Flow::Continue
-            }
-        });
+        let ended = integrate(
+            oscillator,
+            0.0,
+            20.0,
+            [1.0, 0.0, 1.0],
+            None,
+            0.25,
+            tol,
+            |s| {
+                seen.push((s.t_prev, s.t));
+                if seen.len() == 3 {
+                    Flow::Stop
+                } else {
+                    Flow::Continue
+                }
+            },
+        );
         assert_eq!(ended, Ok(Ended::Stopped));
         assert_eq!(seen[0], (0.0, 0.0), "the start is shown first");
         assert_eq!(seen[1], (0.0, 0.25));
@@ -497,6 +542,7 @@ mod tests {
             0.0,
             5.0,
             [1.0],
+            None,
             0.0,
             TIGHT,
             |_| Flow::Continue,
@@ -507,6 +553,7 @@ mod tests {
             0.0,
             1.0,
             [1e10],
+            None,
             0.0,
             TIGHT,
             |_| Flow::Continue,
@@ -518,6 +565,7 @@ mod tests {
             0.0,
             1.0,
             [0.0],
+            None,
             0.0,
             TIGHT,
             |_| Flow::Continue,
@@ -530,6 +578,7 @@ mod tests {
             0.0,
             2.0,
             [1.0],
+            None,
             0.0,
             TIGHT,
             |_| Flow::Continue,

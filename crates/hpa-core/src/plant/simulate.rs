@@ -155,6 +155,8 @@ struct Recorded<'s, S> {
     finite: bool,
     reached: (f64, [f64; 4]),
     full_step_min: f64,
+    /// The rates of change at `reached`, when the method hands them on.
+    rate_end: Option<[f64; 4]>,
 }
 
 /// The output at the sample times (ascending, inside the interval), written straight into
@@ -252,6 +254,19 @@ pub(crate) enum FirstStep {
     /// is not finite and positive is estimated instead), when one run is integrated piece by
     /// piece without a jump between the pieces.
     Length(f64),
+    /// [`Self::Length`], with the rates of change at the start: the last stage of the
+    /// integration before, when the start is its end bit for bit under the same right-hand side
+    /// (Dopri5 then does not evaluate it again; the other methods do).
+    Continued { step_min: f64, rate: [f64; 4] },
+}
+
+/// What the next piece of a run takes from an integration: its last accepted step that the
+/// interval's end did not cut short [min] (when every step was cut short, the step it started
+/// with) and, from Dopri5, the rates of change at its end (its last stage).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Continuation {
+    pub step_min: f64,
+    pub rate: Option<[f64; 4]>,
 }
 
 /// A patient with a dose model: what the simulator integrates.
@@ -370,9 +385,8 @@ impl<'a> Plant<'a> {
 
     /// As [`Plant::advance_released`], the integrator's first step chosen by `first`, and the
     /// states at the sample times written to `samples` as they are integrated (all of them, or
-    /// an error); the state at the end, and the last accepted step the interval's end did not
-    /// cut short [min] (when every step was cut short, the step it started with), for the next
-    /// integration.
+    /// an error); the state at the end, and what the next integration of the run can continue
+    /// with.
     pub(crate) fn advance_into<S: Samples>(
         &self,
         s0: PlantState,
@@ -381,7 +395,7 @@ impl<'a> Plant<'a> {
         samples: &mut S,
         release_mg_per_min: f64,
         first: FirstStep,
-    ) -> Result<(PlantState, Option<f64>)> {
+    ) -> Result<(PlantState, Option<Continuation>)> {
         crate::cancel::check()?;
         let n_samples = samples.times_min().len();
         if t1_min <= t0_min {
@@ -398,11 +412,14 @@ impl<'a> Plant<'a> {
             finite: true,
             reached: (t0_min, packed(&s0)),
             full_step_min: 0.0,
+            rate_end: None,
         };
-        let given = match first {
-            FirstStep::Length(h) if h.is_finite() && h > 0.0 => Some(h),
-            _ => None,
+        let (given, rate0) = match first {
+            FirstStep::Estimated => (None, None),
+            FirstStep::Length(h) => (Some(h), None),
+            FirstStep::Continued { step_min, rate } => (Some(step_min), Some(rate)),
         };
+        let given = given.filter(|h| h.is_finite() && *h > 0.0);
         // 0 asks the integrator to estimate the first step itself.
         let h0 = given.map_or(0.0, |h| h.min(t1_min - t0_min));
         let output = CheckedOutput {
@@ -410,7 +427,8 @@ impl<'a> Plant<'a> {
             steps: 0,
             t_end_min: t1_min,
         };
-        let interrupted = self.integrate(output, s0, t0_min, t1_min, release_mg_per_min, h0)?;
+        let interrupted =
+            self.integrate(output, s0, t0_min, t1_min, release_mg_per_min, h0, rate0)?;
         if interrupted {
             crate::cancel::check()?;
         }
@@ -419,6 +437,7 @@ impl<'a> Plant<'a> {
             finite,
             reached: (t_reached, y_end),
             full_step_min,
+            rate_end,
             ..
         } = recorded;
         if written != n_samples || (t_reached - t1_min).abs() > 1e-9 * t1_min.abs().max(1.0) {
@@ -434,11 +453,18 @@ impl<'a> Plant<'a> {
         if !(finite && end.x.iter().all(|v| v.is_finite())) {
             return Err(non_finite(t0_min, t1_min));
         }
-        Ok((end, Some(full_step_min).filter(|h| *h > 0.0).or(given)))
+        let step_min = Some(full_step_min).filter(|h| *h > 0.0).or(given);
+        let next = step_min.map(|step_min| Continuation {
+            step_min,
+            rate: rate_end,
+        });
+        Ok((end, next))
     }
 
     /// One run of the configured method over `[t0_min, t1_min]` from `s0`, first step `h0_min`
-    /// (0: estimated), its output to `output`; true when the output ended it early.
+    /// (0: estimated), the rates of change at the start `rate0` when known; its output to
+    /// `output`; true when the output ended it early.
+    #[allow(clippy::too_many_arguments)]
     fn integrate<S: Samples>(
         &self,
         mut output: CheckedOutput<'_, '_, S>,
@@ -447,6 +473,7 @@ impl<'a> Plant<'a> {
         t1_min: f64,
         release_mg_per_min: f64,
         h0_min: f64,
+        rate0: Option<[f64; 4]>,
     ) -> Result<bool> {
         let y0 = packed(&s0);
         let o = self.options;
@@ -464,6 +491,7 @@ impl<'a> Plant<'a> {
                     atol: o.atol,
                 };
                 let flow = |s: &dopri5::Accepted<4>| {
+                    output.recorded.rate_end = Some(s.rate);
                     if output.record(s.t_prev, s.t, &s.y, |t| Some(s.at(t))) {
                         dopri5::Flow::Continue
                     } else {
@@ -471,7 +499,7 @@ impl<'a> Plant<'a> {
                     }
                 };
                 let rate = |t: f64, y: &[f64; 4]| driven.rate(t, y);
-                let ended = dopri5::integrate(rate, t0_min, t1_min, y0, h0_min, tol, flow);
+                let ended = dopri5::integrate(rate, t0_min, t1_min, y0, rate0, h0_min, tol, flow);
                 return ended
                     .map(|e| e == dopri5::Ended::Stopped)
                     .map_err(|f| failed(f.into()));
@@ -924,7 +952,7 @@ mod tests {
                 .advance_into(s0, 0.0, t1, &mut none, 0.0, first)
                 .unwrap()
         };
-        let long = run(600.0, FirstStep::Estimated).1.unwrap();
+        let long = run(600.0, FirstStep::Estimated).1.unwrap().step_min;
         assert!(long > 0.0 && long < 600.0, "{long}");
         // From the handed-on step the same interval ends where the estimated start ended.
         let again = run(600.0, FirstStep::Length(long));
@@ -934,10 +962,55 @@ mod tests {
             assert!(rel < 1e-8, "state {k}: {rel:e}");
         }
         let short = run(1e-3, FirstStep::Length(long));
-        assert_eq!(short.1, Some(long));
+        assert_eq!(short.1.map(|c| c.step_min), Some(long));
         for bad in [f64::NAN, 0.0, -5.0, f64::INFINITY] {
             let r = run(60.0, FirstStep::Length(bad));
-            assert!(r.1.is_some_and(|h| h.is_finite() && h > 0.0), "{bad}");
+            let step = r.1.map(|c| c.step_min);
+            assert!(step.is_some_and(|h| h.is_finite() && h > 0.0), "{bad}");
         }
+    }
+
+    /// The rates handed on are the right-hand side at the end, bit for bit, and a piece that
+    /// starts with them ends exactly where one that evaluates them itself does.
+    #[test]
+    fn a_piece_continued_with_the_rates_handed_on_is_the_same_piece() {
+        let patient = Patient::preset(Preset::PrimaryHc);
+        let plant = Plant::new(&patient, DoseModel::Oral);
+        let minutes: Vec<f64> = (61..120).map(f64::from).collect();
+        let run = |s0: PlantState, t0: f64, t1: f64, times: &[f64], first: FirstStep| {
+            let mut states = States {
+                times_min: times,
+                states: Vec::new(),
+            };
+            let (end, next) = plant
+                .advance_into(s0, t0, t1, &mut states, 0.0, first)
+                .unwrap();
+            (end, next.unwrap(), states.states)
+        };
+        let (mid, c, _) = run(START, 0.0, 60.0, &[], FirstStep::Estimated);
+        let driven = Driven {
+            plant: &plant,
+            release_mg_per_min: 0.0,
+            patient: patient.prepared(),
+            day_start_min: patient.circadian.day_start(60.0),
+        };
+        let rate = c.rate.expect("Dopri5 hands on its last stage");
+        assert_eq!(
+            rate.map(f64::to_bits),
+            driven.rate(60.0, &packed(&mid)).map(f64::to_bits)
+        );
+        let length = run(mid, 60.0, 120.0, &minutes, FirstStep::Length(c.step_min));
+        let continued = run(
+            mid,
+            60.0,
+            120.0,
+            &minutes,
+            FirstStep::Continued {
+                step_min: c.step_min,
+                rate,
+            },
+        );
+        assert_eq!(continued, length);
+        assert_eq!(continued.2.len(), minutes.len());
     }
 }

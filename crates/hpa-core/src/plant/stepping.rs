@@ -8,7 +8,9 @@ use crate::dosing::{DoseModel, check_dose_mg};
 use crate::error::{HpaError, Result, num};
 use crate::model::{CORTISOL, State};
 use crate::patient::Patient;
-use crate::plant::simulate::{FirstStep, Plant, PlantState, Rows, SimOptions, Trajectory};
+use crate::plant::simulate::{
+    Continuation, FirstStep, Plant, PlantState, Rows, SimOptions, Trajectory,
+};
 
 /// A patient's state at a time, with the trajectory so far. It borrows its patient
 /// ([`SteppingPlant::new`]) or owns it ([`SteppingPlant::owned`], for front ends that keep a
@@ -27,19 +29,34 @@ pub struct SteppingPlant<'a> {
     carried: Option<Carried>,
 }
 
-/// The last full step of an integration [min] and the release it ran under [mg/min].
+/// What an integration hands on ([`Continuation`]), the release it ran under [mg/min] and the
+/// state it ended in.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Carried {
-    step_min: f64,
+    next: Continuation,
     release_mg_per_min: f64,
+    end: PlantState,
 }
 
-/// How the next integration starts: with the step the one before ended on when nothing jumps
-/// between them (no dose, the same release), else with an estimated step.
-fn first_step(carried: Option<Carried>, dose_mg: f64, release_mg_per_min: f64) -> FirstStep {
+/// How the next integration starts from `state`: with the step the one before ended on when
+/// nothing jumps between them (no dose, the same release), and with its rates of change at the
+/// end as well when the state is that end bit for bit; else with an estimated step.
+fn first_step(
+    carried: Option<Carried>,
+    dose_mg: f64,
+    release_mg_per_min: f64,
+    state: &PlantState,
+) -> FirstStep {
+    let bits = |s: &PlantState| [s.x[0], s.x[1], s.x[2], s.gut_mg].map(f64::to_bits);
     match carried {
         Some(c) if dose_mg == 0.0 && c.release_mg_per_min == release_mg_per_min => {
-            FirstStep::Length(c.step_min)
+            match c.next.rate {
+                Some(rate) if bits(&c.end) == bits(state) => FirstStep::Continued {
+                    step_min: c.next.step_min,
+                    rate,
+                },
+                _ => FirstStep::Length(c.next.step_min),
+            }
         }
         _ => FirstStep::Estimated,
     }
@@ -145,7 +162,7 @@ impl<'a> SteppingPlant<'a> {
         self.minutes.clear();
         self.minutes
             .extend((1..(t_next_min - t) as usize).map(|m| t + m as f64));
-        let first = first_step(self.carried, dose_mg, release_mg_per_min);
+        let first = first_step(self.carried, dose_mg, release_mg_per_min, &self.state);
         let start = self.trajectory.t_min.len();
         let mut rows = Rows::new(&mut self.trajectory, &self.minutes);
         let run = plant.advance_into(
@@ -157,10 +174,11 @@ impl<'a> SteppingPlant<'a> {
             first,
         );
         // A failed integration leaves no rows of its own behind.
-        let (end, full_step_min) = run.inspect_err(|_| self.trajectory.truncate(start))?;
-        self.carried = full_step_min.map(|step_min| Carried {
-            step_min,
+        let (end, next) = run.inspect_err(|_| self.trajectory.truncate(start))?;
+        self.carried = next.map(|next| Carried {
+            next,
             release_mg_per_min,
+            end,
         });
         let tr = &mut self.trajectory;
         for i in start..tr.t_min.len() {
@@ -267,15 +285,52 @@ mod tests {
     use crate::plant::simulate::{Method, simulate};
 
     #[test]
-    fn a_step_is_carried_only_when_nothing_jumps() {
-        let c = Some(Carried {
+    fn a_step_is_carried_only_when_nothing_jumps_and_its_rates_only_from_its_end() {
+        let end = PlantState {
+            x: [1.0, 2.0, 3.0],
+            gut_mg: 0.0,
+        };
+        let rate = [0.5; 4];
+        let c = |rate| {
+            Some(Carried {
+                next: Continuation {
+                    step_min: 7.5,
+                    rate,
+                },
+                release_mg_per_min: 0.01,
+                end,
+            })
+        };
+        let continued = FirstStep::Continued {
             step_min: 7.5,
-            release_mg_per_min: 0.01,
-        });
-        assert_eq!(first_step(c, 0.0, 0.01), FirstStep::Length(7.5));
-        assert_eq!(first_step(c, 2.5, 0.01), FirstStep::Estimated);
-        assert_eq!(first_step(c, 0.0, 0.02), FirstStep::Estimated);
-        assert_eq!(first_step(None, 0.0, 0.01), FirstStep::Estimated);
+            rate,
+        };
+        assert_eq!(first_step(c(Some(rate)), 0.0, 0.01, &end), continued);
+        assert_eq!(first_step(c(None), 0.0, 0.01, &end), FirstStep::Length(7.5));
+        // Another state, even by the sign of a zero: the step only.
+        let signed = PlantState {
+            gut_mg: -0.0,
+            ..end
+        };
+        let moved = PlantState {
+            x: [1.0, 2.0, 3.0 + 1e-15],
+            ..end
+        };
+        for state in [signed, moved] {
+            assert_eq!(
+                first_step(c(Some(rate)), 0.0, 0.01, &state),
+                FirstStep::Length(7.5)
+            );
+        }
+        assert_eq!(
+            first_step(c(Some(rate)), 2.5, 0.01, &end),
+            FirstStep::Estimated
+        );
+        assert_eq!(
+            first_step(c(Some(rate)), 0.0, 0.02, &end),
+            FirstStep::Estimated
+        );
+        assert_eq!(first_step(None, 0.0, 0.01, &end), FirstStep::Estimated);
     }
 
     /// Largest error of `a` against `b` over every minute and hormone, relative (to 1e-3 at
