@@ -117,6 +117,35 @@ impl Zone {
     pub fn at(&self, t_min: f64) -> ZoneAt {
         ZoneAt::around(self.reference.value(t_min), self.waking.contains(t_min))
     }
+
+    /// This zone with [`MinuteZone`]'s table. The last zone's table is kept per thread: a
+    /// trial's runs share one zone.
+    pub fn minutes(&self) -> MinuteZone<'_> {
+        thread_local! {
+            static LAST: RefCell<Option<(Zone, DayTable)>> =
+                const { RefCell::new(None) };
+        }
+        let day = match self.reference {
+            Reference::Sin => None,
+            Reference::Constant(_) | Reference::Table(_) => {
+                Some(LAST.with_borrow_mut(|last| match last {
+                    Some((z, day)) if z == self => day.clone(),
+                    _ => {
+                        let day: DayTable =
+                            (0..DAY_MIN as u32).map(|m| self.at(f64::from(m))).collect();
+                        *last = Some((self.clone(), day.clone()));
+                        day
+                    }
+                }))
+            }
+        };
+        MinuteZone {
+            zone: self,
+            day,
+            next_min: f64::NAN,
+            next_row: 0,
+        }
+    }
 }
 
 /// The zone at minutes 0–1439 of a day.
@@ -161,37 +190,6 @@ impl MinuteZone<'_> {
         self.next_min = t_min + 1.0;
         self.next_row = if row + 1 == day.len() { 0 } else { row + 1 };
         day[row]
-    }
-}
-
-impl Zone {
-    /// This zone with [`MinuteZone`]'s table. The last zone's table is kept per thread: a
-    /// trial's runs share one zone.
-    pub fn minutes(&self) -> MinuteZone<'_> {
-        thread_local! {
-            static LAST: RefCell<Option<(Zone, DayTable)>> =
-                const { RefCell::new(None) };
-        }
-        let day = match self.reference {
-            Reference::Sin => None,
-            Reference::Constant(_) | Reference::Table(_) => {
-                Some(LAST.with_borrow_mut(|last| match last {
-                    Some((z, day)) if z == self => day.clone(),
-                    _ => {
-                        let day: DayTable =
-                            (0..DAY_MIN as u32).map(|m| self.at(f64::from(m))).collect();
-                        *last = Some((self.clone(), day.clone()));
-                        day
-                    }
-                }))
-            }
-        };
-        MinuteZone {
-            zone: self,
-            day,
-            next_min: f64::NAN,
-            next_row: 0,
-        }
     }
 }
 

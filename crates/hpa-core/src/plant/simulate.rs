@@ -266,6 +266,7 @@ pub(crate) enum FirstStep {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Continuation {
     pub step_min: f64,
+    /// d/dt of `[CRH, ACTH, cortisol, gut]` [pg/mL/min, pg/mL/min, µg/dL/min, mg/min].
     pub rate: Option<[f64; 4]>,
 }
 
