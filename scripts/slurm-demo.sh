@@ -124,8 +124,11 @@ fi
 cat "$work/submit.out" "$work/submit.err"
 grep -q "failed shards: 3 " "$work/submit.err"
 array_id=$(sed -n 's/^shards: job \([0-9]*\).*/\1/p' "$work/submit.out")
-scontrol show job "$array_id" | grep -q "ArrayTaskThrottle=2" ||
-  { echo "slurm-demo: FAILED: the array is not throttled to 2" >&2; exit 1; }
+# Read the whole record before matching: `scontrol … | grep -q` under pipefail fails when grep
+# stops reading at the first match and scontrol's next write gets SIGPIPE.
+array_record="$(scontrol show job "$array_id")"
+grep -q "ArrayTaskThrottle=2" <<<"$array_record" ||
+  { echo "slurm-demo: FAILED: the array is not throttled to 2:" >&2; echo "$array_record" >&2; exit 1; }
 [ ! -e "$work/slurm/shards/3" ] && [ ! -e "$work/slurm/merged" ]
 
 echo "== resubmit shard 3 alone; its merge follows"

@@ -11,7 +11,8 @@ cargo --version
 # toolchain's own packaging must provide them.
 if command -v rustup >/dev/null 2>&1; then
   for c in rustfmt clippy; do
-    rustup component list --installed 2>/dev/null | grep -q "^$c" || rustup component add "$c"
+    installed="$(rustup component list --installed 2>/dev/null || true)"
+    grep -q "^$c" <<<"$installed" || rustup component add "$c"
   done
 fi
 
