@@ -253,7 +253,7 @@ mod tests {
             .collect();
         let se: f64 = measured.iter().map(|(c, rv)| (c - rv) * (c - rv)).sum();
         assert_eq!(sums.samples, 49);
-        assert!((sums.squared_error - se).abs() <= 1e-12 * se);
+        assert_eq!(sums.squared_error.to_bits(), se.to_bits());
         assert_eq!((sums.min_ug_dl, sums.max_ug_dl), (14.4, 28.8));
         // 14.4–25 µg/dL in range (t ≤ 2500 min: samples 48–83), none below, 26–28.8 above.
         assert_eq!(

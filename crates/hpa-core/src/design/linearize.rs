@@ -15,6 +15,7 @@
 //! untreated equilibrium, where f(x_op, C̄) = 0, and ignores C(t) − C̄: w(k) = 0.
 
 use std::cell::RefCell;
+use std::collections::HashMap;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -83,32 +84,31 @@ impl DesignModel {
 /// last drive and length are kept per thread by their start, up to [`KEPT_MEANS`] of them: a
 /// population shares one drive, and every controller designed on it asks for the same hours.
 fn circadian_mean_over(c: &Circadian, t0_min: f64, len_min: f64) -> f64 {
-    type Kept = Option<(Circadian, u64, Vec<(u64, f64)>)>;
+    type Kept = Option<(Circadian, u64, HashMap<u64, f64>)>;
     thread_local! {
         static KEPT: RefCell<Kept> = const { RefCell::new(None) };
     }
-    let mean = || interval_mean(|t| c.value(t), t0_min, len_min);
     let (len, t0) = (len_min.to_bits(), t0_min.to_bits());
     KEPT.with_borrow_mut(|kept| {
         let means = match kept {
             Some((kc, kl, means)) if kc == c && *kl == len => means,
-            _ => &mut kept.insert((c.clone(), len, Vec::new())).2,
+            _ => &mut kept.insert((c.clone(), len, HashMap::new())).2,
         };
-        if let Some(&(_, m)) = means.iter().find(|(t, _)| *t == t0) {
+        if let Some(&m) = means.get(&t0) {
             return m;
         }
-        let m = mean();
+        let m = interval_mean(|t| c.value(t), t0_min, len_min);
         if means.len() == KEPT_MEANS {
             means.clear();
         }
-        means.push((t0, m));
+        means.insert(t0, m);
         m
     })
 }
 
-/// The most interval means of the drive [`circadian_mean_over`] keeps (a day of 5-minute
-/// samples).
-const KEPT_MEANS: usize = 288;
+/// The most interval means of the drive [`circadian_mean_over`] keeps: two days of 1-minute
+/// samples, so that a design at any sample time asks only for means it has kept.
+const KEPT_MEANS: usize = 2 * DAY_MIN as usize;
 
 /// Mean of `f` over `[t0, t0 + len]` by composite Simpson with about one node per minute.
 pub(crate) fn interval_mean(f: impl Fn(f64) -> f64, t0: f64, len: f64) -> f64 {
