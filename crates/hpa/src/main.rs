@@ -98,7 +98,7 @@ fn report(result: anyhow::Result<()>) -> ExitCode {
             ExitCode::from(cli::fit::EXIT_WARNINGS)
         }
         Err(e) => {
-            eprintln!("hpa: error: {e:#}");
+            hpa::note!("hpa: error: {e:#}");
             ExitCode::FAILURE
         }
     }

@@ -1,6 +1,8 @@
-//! An interrupted trial leaves nothing behind: stopped by `--time-limit`, SIGINT or SIGTERM
-//! while its patients run, `hpa trial` removes its staging folder `.OUT.tmp-PID/` and exits
-//! with an error (1, 130, 143); the output folder is never created.
+//! An interrupted trial leaves nothing behind: stopped by `--time-limit`, SIGHUP, SIGINT, SIGQUIT
+//! or SIGTERM while its patients run, `hpa trial` removes its staging folder `.OUT.tmp-PID-K/`
+//! and exits with an error (1, 129, 130, 131, 143); the output folder is never created. A staging
+//! folder left by a killed run does not block the next, a closed stderr does not stop a trial,
+//! and an `--out` the final move could not replace is refused before the work.
 
 mod common;
 
@@ -89,8 +91,8 @@ fn signal(child: &Child, name: &str) {
 }
 
 #[test]
-fn sigint_and_sigterm_remove_the_staging_folder() {
-    for (name, code) in [("INT", 130), ("TERM", 143)] {
+fn stopping_signals_remove_the_staging_folder() {
+    for (name, code) in [("INT", 130), ("TERM", 143), ("HUP", 129), ("QUIT", 131)] {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("t");
         let mut child = start(&out, &[]);
@@ -116,4 +118,95 @@ fn the_time_limit_removes_the_staging_folder() {
     assert_eq!(status, Some(1), "{e}");
     assert!(e.contains("--time-limit 3"), "{e}");
     assert!(names(dir.path()).is_empty(), "left {:?}", names(dir.path()));
+}
+
+/// A short trial into `out`: the command, ready to run.
+fn short(out: &Path) -> Command {
+    let mut c = common::command();
+    c.args([
+        "trial",
+        "--population",
+        "primary-hc",
+        "--patients",
+        "4",
+        "--seed",
+        "1",
+        "--days",
+        "2",
+        "--policy",
+        "hc20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    c
+}
+
+#[test]
+fn a_staging_folder_left_by_a_killed_run_does_not_block_the_next() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    let mut child = start(&out, &[]);
+    wait_for_staging(dir.path(), &mut child);
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let left = names(dir.path());
+    assert_eq!(left.len(), 1, "{left:?}");
+    let o = short(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("summary.json").exists());
+    // The stale folder stays, untouched: hpa removes only what it made. (A run with the stale
+    // folder's own PID takes the next free name: `io::output`'s tests.)
+    let mut now = names(dir.path());
+    now.retain(|n| n != "t");
+    assert_eq!(now, left);
+}
+
+#[test]
+fn a_closed_stderr_does_not_stop_a_trial() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    let mut child = short(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take()); // the reader goes away: every message meets a broken pipe
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("the trial hung with a closed stderr");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(child.wait().unwrap().success());
+    assert!(out.join("summary.json").exists());
+    assert_eq!(names(dir.path()), ["t"]);
+}
+
+#[cfg(unix)]
+#[test]
+fn an_out_that_is_a_link_is_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("empty");
+    std::fs::create_dir(&target).unwrap();
+    for (name, to) in [
+        ("link", target.as_path()),
+        ("dangling", Path::new("nowhere")),
+    ] {
+        let link = dir.path().join(name);
+        std::os::unix::fs::symlink(to, &link).unwrap();
+        let o = short(&link).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(e.contains("is a symbolic link"), "{e}");
+        assert!(
+            !e.contains("patients in"),
+            "the trial ran before the refusal: {e}"
+        );
+    }
+    assert!(names(&target).is_empty());
+    let mut left = names(dir.path());
+    left.sort();
+    assert_eq!(left, ["dangling", "empty", "link"]);
 }

@@ -187,7 +187,7 @@ pub fn run(a: Args) -> Result<bool> {
     }
     written?;
     for w in &r.result.warnings {
-        eprintln!("hpa: warning: {w}");
+        crate::note!("hpa: warning: {w}");
     }
     Ok(!r.result.warnings.is_empty())
 }

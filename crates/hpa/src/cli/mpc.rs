@@ -285,7 +285,7 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     for n in r.run.notes() {
-        eprintln!("hpa: note: {n}");
+        crate::note!("hpa: note: {n}");
     }
     Ok(())
 }
@@ -448,7 +448,7 @@ fn run_pump_loop(a: &Args, f: Formulation, out: Option<&Path>) -> Result<()> {
         .iter()
         .filter(|e| matches!(e, hpa_core::pump_loop::PumpLoopEvent::ProgramClipped { .. }))
     {
-        eprintln!("hpa: note: {e}");
+        crate::note!("hpa: note: {e}");
     }
     Ok(())
 }

@@ -82,7 +82,7 @@ pub fn run(a: Args) -> Result<()> {
     staged.add(a.out.as_deref().unwrap_or(Path::new("-")), csv.as_bytes())?;
     staged.commit()?;
     for e in &r.events {
-        eprintln!("hpa: note: {e}");
+        crate::note!("hpa: note: {e}");
     }
     Ok(())
 }

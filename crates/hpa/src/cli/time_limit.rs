@@ -1,8 +1,9 @@
-//! `--time-limit SECONDS`, SIGINT and SIGTERM: a command runs on its own thread while the main
-//! thread waits for it, for the time limit and for a signal. Past the limit, or on a signal, the
-//! command's unfinished outputs are removed ([`crate::io::output::abandon`], which first lets a
-//! commit in progress finish) and hpa exits with an error: status 1 past the limit, 130 on
-//! SIGINT, 143 on SIGTERM. Every numerical method of hpa is bounded on its own; this is the
+//! `--time-limit SECONDS` and the stopping signals: a command runs on its own thread while the
+//! main thread waits for it, for the time limit and for a signal. Past the limit, on a signal or
+//! if the command panics, its unfinished outputs are removed ([`crate::io::output::abandon`],
+//! which first lets a commit in progress finish) and hpa exits with an error: status 1 past the
+//! limit, 128 + the signal's number on SIGHUP (129), SIGINT (130), SIGQUIT (131) or SIGTERM
+//! (143), 101 on a panic. Every numerical method of hpa is bounded on its own; this is the
 //! bound on the whole run.
 
 use std::sync::mpsc;
@@ -27,13 +28,15 @@ pub fn check(seconds: f64) -> Result<Duration> {
 /// What ended the wait for a command.
 enum Event {
     Done(Result<()>),
+    /// The command panicked (a bug in hpa; the panic's message is already on stderr).
+    Panicked,
     /// A signal's name and the exit status it gives.
     Signal(&'static str, i32),
 }
 
-/// Run `f` with at most `seconds` of wall time (`None`: no limit), stopped by SIGINT or
-/// SIGTERM. On time-out or a signal this removes the pending outputs and exits the process
-/// (the command's thread cannot be stopped otherwise).
+/// Run `f` with at most `seconds` of wall time (`None`: no limit), stopped by SIGHUP, SIGINT,
+/// SIGQUIT or SIGTERM. On time-out, a signal or a panic this removes the pending outputs and
+/// exits the process (the command's thread cannot be stopped otherwise).
 pub fn run_within(
     seconds: Option<f64>,
     f: impl FnOnce() -> Result<()> + Send + 'static,
@@ -45,7 +48,11 @@ pub fn run_within(
         .name("hpa-command".into())
         .stack_size(8 << 20)
         .spawn(move || {
-            let _ = tx.send(Event::Done(f()));
+            let event = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
+                Ok(result) => Event::Done(result),
+                Err(_) => Event::Panicked,
+            };
+            let _ = tx.send(event);
         })
         .context("cannot start the command's thread")?;
     let event = match limit {
@@ -65,24 +72,30 @@ pub fn run_within(
             seconds.unwrap_or_default()
         ),
         Ok(Event::Signal(name, _)) => format!("the command was stopped by {name}"),
+        Ok(Event::Panicked) => "internal error: the command panicked (a bug in hpa)".into(),
     };
-    crate::io::output::abandon();
-    eprintln!(
-        "hpa: error: {why}; its unfinished outputs were removed and nothing was written{}",
-        if matches!(event, Err(true)) {
-            ". Ask for fewer days or coarser samples, or raise --time-limit"
-        } else {
-            ""
-        }
-    );
+    if crate::io::output::abandon() {
+        crate::note!("hpa: error: {why} after it had written its outputs");
+    } else {
+        crate::note!(
+            "hpa: error: {why}; its unfinished outputs were removed and nothing was written{}",
+            if matches!(event, Err(true)) {
+                ". Ask for fewer days or coarser samples, or raise --time-limit"
+            } else {
+                ""
+            }
+        );
+    }
     std::process::exit(match event {
         Ok(Event::Signal(_, status)) => status,
+        Ok(Event::Panicked) => 101,
         _ => 1,
     });
 }
 
-/// Send an [`Event::Signal`] on SIGINT or SIGTERM (Ctrl-C elsewhere). Returns once the handlers
-/// are installed, so that a signal sent as soon as the command starts is caught.
+/// Send an [`Event::Signal`] on SIGHUP (a closed terminal or session), SIGINT, SIGQUIT or
+/// SIGTERM (Ctrl-C elsewhere). Returns once the handlers are installed, so that a signal sent as
+/// soon as the command starts is caught.
 fn stop_on_signals(tx: mpsc::Sender<Event>) -> Result<()> {
     let (ready_tx, ready_rx) = mpsc::channel::<std::io::Result<()>>();
     std::thread::Builder::new()
@@ -102,9 +115,15 @@ fn stop_on_signals(tx: mpsc::Sender<Event>) -> Result<()> {
                 #[cfg(unix)]
                 {
                     use tokio::signal::unix::{SignalKind, signal};
-                    let handlers = signal(SignalKind::interrupt())
-                        .and_then(|i| Ok((i, signal(SignalKind::terminate())?)));
-                    let (mut int, mut term) = match handlers {
+                    let handlers = (|| {
+                        Ok::<_, std::io::Error>((
+                            signal(SignalKind::hangup())?,
+                            signal(SignalKind::interrupt())?,
+                            signal(SignalKind::quit())?,
+                            signal(SignalKind::terminate())?,
+                        ))
+                    })();
+                    let (mut hup, mut int, mut quit, mut term) = match handlers {
                         Ok(h) => h,
                         Err(e) => {
                             let _ = ready_tx.send(Err(e));
@@ -113,7 +132,9 @@ fn stop_on_signals(tx: mpsc::Sender<Event>) -> Result<()> {
                     };
                     let _ = ready_tx.send(Ok(()));
                     let event = tokio::select! {
+                        _ = hup.recv() => Event::Signal("SIGHUP", 129),
                         _ = int.recv() => Event::Signal("SIGINT", 130),
+                        _ = quit.recv() => Event::Signal("SIGQUIT", 131),
                         _ = term.recv() => Event::Signal("SIGTERM", 143),
                     };
                     let _ = tx.send(event);
@@ -131,5 +152,5 @@ fn stop_on_signals(tx: mpsc::Sender<Event>) -> Result<()> {
     ready_rx
         .recv()
         .context("the signal thread stopped")?
-        .context("cannot install the SIGINT and SIGTERM handlers")
+        .context("cannot install the SIGHUP, SIGINT, SIGQUIT and SIGTERM handlers")
 }

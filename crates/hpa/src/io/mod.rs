@@ -14,3 +14,14 @@ pub mod pump;
 pub mod reference;
 pub mod table;
 pub mod trace;
+
+/// Write one line to standard error, ignoring a closed or failing stream (`eprintln!` would
+/// panic): a message that cannot be shown must neither stop a command nor leave its outputs
+/// half made.
+#[macro_export]
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}

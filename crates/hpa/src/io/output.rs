@@ -39,19 +39,18 @@ fn trees() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
 /// Set by [`abandon`]: no temporary folder is created after it.
 static ABANDONED: AtomicBool = AtomicBool::new(false);
 
-/// Register a temporary folder that [`abandon`] removes with its content.
-pub fn register_temp_tree(dir: &Path) {
-    trees().push(dir.to_path_buf());
-}
+/// Set once a commit has put outputs in place, so that [`abandon`] can tell a command stopped
+/// after it wrote them from one stopped before.
+static COMMITTED: AtomicBool = AtomicBool::new(false);
 
 /// Create the temporary folder `dir` and register it for [`abandon`], both under its lock, so
 /// that a command being abandoned can neither miss the folder nor create it afterwards.
-pub fn create_temp_tree(dir: &Path) -> Result<()> {
+fn create_temp_tree(dir: &Path) -> Result<()> {
     let mut t = trees();
     if ABANDONED.load(Ordering::SeqCst) {
         bail!("the command is being stopped");
     }
-    fs::create_dir(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    fs::create_dir(dir)?;
     t.push(dir.to_path_buf());
     Ok(())
 }
@@ -68,21 +67,26 @@ fn remove_tree(dir: &Path) {
     }
 }
 
-/// Forget a temporary folder registered with [`register_temp_tree`].
+/// Forget a temporary folder made by [`create_staging_folder`].
 pub fn forget_temp_tree(dir: &Path) {
     trees().retain(|p| p != dir);
 }
 
 /// Run `f` (a sequence of renames that must not be interrupted) holding the commit lock, so
-/// that [`abandon`] waits for it.
-pub fn while_committing<R>(f: impl FnOnce() -> R) -> R {
+/// that [`abandon`] waits for it; its success counts as a commit.
+pub fn while_committing<R>(f: impl FnOnce() -> Result<R>) -> Result<R> {
     let _guard = pending();
-    f()
+    let result = f();
+    if result.is_ok() {
+        COMMITTED.store(true, Ordering::SeqCst);
+    }
+    result
 }
 
 /// Remove every temporary file or created folder of the running command. Called when the
-/// command is stopped by its time limit or a signal; waits for a commit in progress to finish.
-pub fn abandon() {
+/// command is stopped by its time limit, a signal or a panic; waits for a commit in progress to
+/// finish. Returns whether a commit had already put the command's outputs in place.
+pub fn abandon() -> bool {
     let mut p = pending();
     let mut t = trees();
     ABANDONED.store(true, Ordering::SeqCst);
@@ -97,6 +101,7 @@ pub fn abandon() {
             let _ = fs::remove_file(&path);
         }
     }
+    COMMITTED.load(Ordering::SeqCst)
 }
 
 /// The folder an output file goes into (`.` for a bare file name).
@@ -253,6 +258,106 @@ pub fn check_output_path(path: &Path, to_be_created: Option<&Path>) -> Result<()
     );
 }
 
+/// Refuse a result folder `out` (named by `flag`) that the final rename of a staging folder
+/// could not replace: a symbolic link, or a mount point (an empty volume mounted for the
+/// results). Checked before the work, so that a long run does not end in "cannot move".
+pub fn check_result_folder(out: &Path, flag: &str) -> Result<()> {
+    let Ok(meta) = fs::symlink_metadata(out) else {
+        return Ok(());
+    };
+    if meta.file_type().is_symlink() {
+        bail!(
+            "{flag} {}: is a symbolic link; hpa writes its results into a real folder, not \
+             through a link — give the folder itself or a new name",
+            out.display()
+        );
+    }
+    if meta.is_dir() && is_mount_point(out, &meta) {
+        bail!(
+            "{flag} {}: is a mount point, which a finished result folder cannot be moved onto — \
+             give a new folder inside it, such as {}",
+            out.display(),
+            out.join("results").display()
+        );
+    }
+    Ok(())
+}
+
+/// Whether the folder `dir` is a mount point: on another device than its parent, or listed
+/// in /proc/self/mountinfo (a bind mount on the same device).
+fn is_mount_point(dir: &Path, meta: &fs::Metadata) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        let Ok(canonical) = fs::canonicalize(dir) else {
+            return false;
+        };
+        let parent = canonical.parent().unwrap_or(&canonical);
+        if fs::metadata(parent).is_ok_and(|p| p.dev() != meta.dev()) {
+            return true;
+        }
+        let Ok(mounts) = fs::read_to_string("/proc/self/mountinfo") else {
+            return false;
+        };
+        let target = canonical.to_string_lossy();
+        mounts
+            .lines()
+            .filter_map(|line| line.split(' ').nth(4))
+            .any(|mount| mount == target)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (dir, meta);
+        false
+    }
+}
+
+/// Create a fresh hidden staging folder next to the result folder `out` (named by `flag`),
+/// registered for [`abandon`]: `.NAME.tmp-PID-K` with the first free K, so that a folder left by
+/// a killed run (SIGKILL cannot be caught) never blocks a new one, even one with the same PID
+/// in a container. NAME is cut to 64 bytes' worth of characters, to stay within a file name's
+/// limit.
+pub fn create_staging_folder(out: &Path, flag: &str) -> Result<PathBuf> {
+    let name: String = out
+        .file_name()
+        .with_context(|| format!("{flag} {}: has no folder name", out.display()))?
+        .to_string_lossy()
+        .chars()
+        .scan(0, |bytes, c| {
+            *bytes += c.len_utf8();
+            (*bytes <= 64).then_some(c)
+        })
+        .collect();
+    let parent = parent_folder(out);
+    for k in 0..1000 {
+        let tmp = parent.join(format!(".{name}.tmp-{}-{k}", std::process::id()));
+        match create_temp_tree(&tmp) {
+            Err(e)
+                if e.downcast_ref::<std::io::Error>()
+                    .is_some_and(|e| e.kind() == std::io::ErrorKind::AlreadyExists) =>
+            {
+                continue;
+            }
+            created => {
+                return created.map(|()| tmp).with_context(|| {
+                    format!(
+                        "{flag} {}: cannot create the staging folder in {} (the results are \
+                         assembled beside {flag} and moved into place at the end)",
+                        out.display(),
+                        parent.display()
+                    )
+                });
+            }
+        }
+    }
+    bail!(
+        "{flag} {}: a thousand staging folders .{name}.tmp-{}-K are left in {}; remove them",
+        out.display(),
+        std::process::id(),
+        parent.display()
+    )
+}
+
 /// Outputs staged in temporary siblings, waiting to be committed together.
 #[derive(Debug, Default)]
 pub struct Staged {
@@ -288,6 +393,9 @@ impl Staged {
         let mut guard = pending();
         let files = std::mem::take(&mut self.files);
         let result = commit_files(&files, &mut guard);
+        if result.is_ok() && !files.is_empty() {
+            COMMITTED.store(true, Ordering::SeqCst);
+        }
         for (tmp, _) in &files {
             let _ = fs::remove_file(tmp);
             guard.retain(|p| p != tmp);
@@ -431,4 +539,51 @@ pub fn remove_created(created: &[PathBuf]) {
 /// Forget folders made by [`create_folder`] once the outputs are in them.
 pub fn keep_created(created: &[PathBuf]) {
     pending().retain(|p| !created.contains(p));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_staging_folder_takes_the_first_free_name_and_a_short_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let pid = std::process::id();
+        // Left by a killed run with this PID (a container's hpa is PID 1 every time).
+        fs::create_dir(dir.path().join(format!(".t.tmp-{pid}-0"))).unwrap();
+        let tmp = create_staging_folder(&dir.path().join("t"), "--out").unwrap();
+        forget_temp_tree(&tmp);
+        assert_eq!(tmp, dir.path().join(format!(".t.tmp-{pid}-1")));
+        assert!(tmp.is_dir());
+        // A 250-byte name (with a 3-byte character astride the cut) stays within 255 bytes.
+        let long = format!("{}€{}", "a".repeat(63), "b".repeat(184));
+        let tmp = create_staging_folder(&dir.path().join(&long), "--out").unwrap();
+        forget_temp_tree(&tmp);
+        let name = tmp.file_name().unwrap().to_str().unwrap().to_string();
+        assert_eq!(name, format!(".{}.tmp-{pid}-0", "a".repeat(63)));
+    }
+
+    #[test]
+    fn a_missing_parent_is_named_with_the_flag() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = create_staging_folder(&dir.path().join("no/t"), "--out").unwrap_err();
+        let e = format!("{e:#}");
+        assert!(e.starts_with("--out "), "{e}");
+        assert!(e.contains("cannot create the staging folder"), "{e}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn links_are_refused_as_result_folders_and_plain_folders_are_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let real = dir.path().join("real");
+        fs::create_dir(&real).unwrap();
+        let link = dir.path().join("link");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        let e = format!("{:#}", check_result_folder(&link, "--out").unwrap_err());
+        assert!(e.contains("--out") && e.contains("symbolic link"), "{e}");
+        check_result_folder(&real, "--out").unwrap();
+        check_result_folder(&dir.path().join("new"), "--out").unwrap();
+        assert!(!is_mount_point(&real, &fs::metadata(&real).unwrap()));
+    }
 }

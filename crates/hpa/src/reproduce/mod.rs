@@ -21,7 +21,7 @@ use hpa_core::dosing::Regimen;
 use hpa_core::model::circadian::DAY_MIN;
 use hpa_core::patient::{Patient, Preset};
 
-use crate::io::output::{forget_temp_tree, register_temp_tree, while_committing};
+use crate::io::output::{create_staging_folder, forget_temp_tree, while_committing};
 use crate::plot::figures::{
     RunView, circadian_figure, comparison_figure, dose_and_noise_text, dose_figure, run_figure,
 };
@@ -108,7 +108,7 @@ impl Progress {
 
     pub fn say(&self, msg: &str) {
         if !self.quiet {
-            eprintln!("[{:6.2} s] {msg}", self.start.elapsed().as_secs_f64());
+            crate::note!("[{:6.2} s] {msg}", self.start.elapsed().as_secs_f64());
         }
     }
 
@@ -561,13 +561,7 @@ fn check_out(out: &Path) -> Result<()> {
             out.display()
         );
     }
-    if fs::symlink_metadata(out).is_ok_and(|m| m.file_type().is_symlink()) {
-        bail!(
-            "--out {}: is a symbolic link; hpa reproduce writes into a real folder, not through \
-             a link — choose another --out",
-            out.display()
-        );
-    }
+    crate::io::output::check_result_folder(out, "--out")?;
     if out.exists() {
         if !out.is_dir() {
             bail!(
@@ -626,24 +620,13 @@ fn check_only_ours(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
 
 /// Write `files` into a temporary sibling of `out`, then move it into place.
 fn write_tree(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
+    let parent = crate::io::output::parent_folder(out);
     fs::create_dir_all(&parent)
         .with_context(|| format!("cannot create folder {}", parent.display()))?;
-    let name = out
-        .file_name()
-        .with_context(|| format!("--out {} has no folder name", out.display()))?
-        .to_string_lossy()
-        .to_string();
-    let pid = std::process::id();
-    let tmp = parent.join(format!(".{name}.tmp-{pid}"));
-    let old = parent.join(format!(".{name}.old-{pid}"));
     check_only_ours(out, files)?;
-    register_temp_tree(&tmp);
+    let tmp = create_staging_folder(out, "--out")?;
+    let old = PathBuf::from(format!("{}.old", tmp.display()));
     let result = (|| -> Result<()> {
-        fs::create_dir(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
         for (rel, bytes) in files {
             let path = tmp.join(rel);
             fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;

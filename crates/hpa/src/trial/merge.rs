@@ -328,7 +328,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
             write_profile_counts(tmp, &m, &agg)?,
         ));
         report::finish(&m, &agg, &files, tmp)?;
-        eprintln!(
+        crate::note!(
             "hpa trial merge: {} shards, {} patients",
             shards.len(),
             m.patients

@@ -15,7 +15,7 @@ pub mod report;
 pub mod runner;
 pub mod stats;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use hpa_core::control::reference::Reference;
@@ -136,8 +136,9 @@ pub fn baseline_index(policies: &[NamedPolicy], baseline: Option<&str>) -> Resul
 }
 
 /// Refuse an output folder that exists and is not empty (a command never overwrites what it did
-/// not write); the files go to a temporary sibling renamed into place at the end.
-pub fn staging_dir(out: &Path) -> Result<PathBuf> {
+/// not write), a link or a mount point, and one whose parent folder is missing.
+pub fn check_out(out: &Path) -> Result<()> {
+    crate::io::output::check_result_folder(out, "--out")?;
     if out.exists() {
         let empty = out.is_dir()
             && std::fs::read_dir(out)
@@ -159,14 +160,7 @@ pub fn staging_dir(out: &Path) -> Result<PathBuf> {
             parent.display()
         );
     }
-    let name = out
-        .file_name()
-        .with_context(|| format!("--out {}: has no folder name", out.display()))?;
-    Ok(parent.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    )))
+    Ok(())
 }
 
 /// Run `f` writing into a fresh staging folder for `out`, then move it into place; on error the
@@ -174,9 +168,9 @@ pub fn staging_dir(out: &Path) -> Result<PathBuf> {
 /// [`crate::io::output::abandon`], so a time limit or a signal that stops the command removes
 /// it too.
 pub fn with_staging(out: &Path, f: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    use crate::io::output::{create_temp_tree, forget_temp_tree, while_committing};
-    let tmp = staging_dir(out)?;
-    create_temp_tree(&tmp)?;
+    use crate::io::output::{create_staging_folder, forget_temp_tree, while_committing};
+    check_out(out)?;
+    let tmp = create_staging_folder(out, "--out")?;
     let result = f(&tmp).and_then(|()| {
         while_committing(|| {
             let moved = std::fs::rename(&tmp, out)

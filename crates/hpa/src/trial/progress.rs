@@ -48,7 +48,7 @@ impl Progress {
             None => {
                 if self.last_line.elapsed() >= LINE_EVERY {
                     self.last_line = Instant::now();
-                    eprintln!("{}", self.line());
+                    crate::note!("{}", self.line());
                 }
             }
         }
@@ -72,7 +72,7 @@ impl Progress {
             b.finish_and_clear();
         }
         let s = self.start.elapsed().as_secs_f64();
-        eprintln!(
+        crate::note!(
             "hpa trial: {} patients in {s:.1} s ({:.1} patients/s)",
             self.done,
             self.done as f64 / s.max(1e-9)

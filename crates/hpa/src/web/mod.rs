@@ -663,15 +663,19 @@ pub fn run(a: Args) -> Result<()> {
             stop.cancel(); // every running computation ends within an integrator step
         };
         if !is_loopback(a.bind) {
-            eprintln!(
+            crate::note!(
                 "hpa: warning: listening on {} (not loopback): anyone who can reach this \
                  machine can use the assistant",
                 a.bind
             );
         }
-        println!("hpa: serving the assistant on http://{local}/ (Ctrl-C to stop)");
         use std::io::Write;
-        std::io::stdout().flush().ok();
+        let mut stdout = std::io::stdout();
+        let _ = writeln!(
+            stdout,
+            "hpa: serving the assistant on http://{local}/ (Ctrl-C to stop)"
+        );
+        stdout.flush().ok();
         serve_bounded(listener, app_with(a.bind, state), shutdown).await
     });
     // A computation that does not check its token (none should remain) is not waited for.
