@@ -141,18 +141,34 @@ pub fn continuous_jacobian(patient: &Patient, x_op: &State, dose_model: DoseMode
 }
 
 /// Exact zero-order-hold discretization: `expm([A I; 0 0]·Ts) = [Ad Γ; 0 I]`, returns (Ad, Γ).
-pub fn zoh(a: &DMatrix<f64>, ts_min: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+/// Refuses an `A·Ts` whose 1-norm exceeds [`MAX_ZOH_NORM`]: the matrix exponential's scaling
+/// and squaring would take about log2 of it squarings, without end once its powers overflow.
+pub fn zoh(a: &DMatrix<f64>, ts_min: f64) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
     let n = a.nrows();
     let mut m = DMatrix::zeros(2 * n, 2 * n);
     m.view_mut((0, 0), (n, n)).copy_from(&(a * ts_min));
     m.view_mut((0, n), (n, n))
         .copy_from(&(DMatrix::identity(n, n) * ts_min));
+    let norm = m.column_iter().map(|c| c.abs().sum()).fold(0.0, f64::max);
+    if !(norm <= MAX_ZOH_NORM && m.iter().all(|v| v.is_finite())) {
+        return Err(HpaError::numerical(
+            "ZOH discretization",
+            format!(
+                "the rates times Ts = {ts_min} min reach {norm:e} (at most {MAX_ZOH_NORM:e}): the \
+                 patient's parameters are outside the range the model can be linearized in"
+            ),
+        ));
+    }
     let e = m.exp();
-    (
+    Ok((
         e.view((0, 0), (n, n)).into_owned(),
         e.view((0, n), (n, n)).into_owned(),
-    )
+    ))
 }
+
+/// Largest 1-norm of `[A I; 0 0]·Ts` [`zoh`] takes: rates of 10^12 per sample, some 40
+/// squarings, far beyond any patient's (the fastest, CRH's decay, is 0.127 /min).
+pub const MAX_ZOH_NORM: f64 = 1e12;
 
 /// Check a sample time: it must divide the day so that sample k falls at the same clock every day.
 pub fn check_ts(ts_min: f64) -> Result<f64> {
@@ -199,7 +215,7 @@ pub fn linearize_at(
             ),
         ));
     }
-    let (ad, gamma) = zoh(&a, ts_min);
+    let (ad, gamma) = zoh(&a, ts_min)?;
     let n = a.nrows();
     let mut b_imp = DVector::zeros(n);
     if dose_model.has_gut() {
@@ -342,6 +358,20 @@ mod tests {
             circadian_mean_over(&a, 0.0, 60.0),
             circadian_mean_over(&b, 0.0, 60.0)
         );
+    }
+
+    #[test]
+    fn rates_too_fast_to_discretize_are_an_error_not_an_endless_squaring() {
+        // Powers of A overflow: the exponential's scaling would ask for 2^64 squarings.
+        let huge = DMatrix::from_diagonal_element(3, 3, -1e300);
+        let e = zoh(&huge, 60.0).unwrap_err().to_string();
+        assert!(e.contains("outside the range"), "{e}");
+        assert!(zoh(&DMatrix::from_element(3, 3, f64::NAN), 60.0).is_err());
+        // Just inside the bound: a fast decay is discretized, to e^{-a·Ts} = 0 and Γ = 1/a.
+        let a = -1e12 / 60.0 + 1.0;
+        let (ad, gamma) = zoh(&DMatrix::from_diagonal_element(1, 1, a), 60.0).unwrap();
+        assert_eq!(ad[(0, 0)], 0.0);
+        assert!((gamma[(0, 0)] * -a - 1.0).abs() < 1e-9, "{}", gamma[(0, 0)]);
     }
 
     /// e^{A t} v by classical RK4 with many tiny steps: independent of Padé and series.
