@@ -465,6 +465,15 @@ fn limits_below_the_dose_step_are_input_errors() {
             "{extra:?}: {e}"
         );
     }
+    // A step too fine to be a dose (it gave 0 mg a day at 1e-308, its levels underflowing).
+    for step in ["1e-308", "5e-324", "0.009"] {
+        let (ok, e, _) = mpc_run(&["--dose-step-mg", step]);
+        assert!(
+            !ok && e.contains("--dose-step-mg")
+                && e.contains("expected a step from 0.01 to 500 mg"),
+            "{step}: {e}"
+        );
+    }
     // Without quantization any positive limit can dose.
     let (ok, e, s) = mpc_run(&["--max-dose-mg", "1", "--quantize", "none"]);
     assert!(ok, "{e}");

@@ -22,6 +22,10 @@ pub const MAX_WEIGHT: f64 = 1e6;
 /// Longest prediction horizon accepted [min] (7 days).
 pub const MAX_HORIZON_MIN: f64 = 7.0 * 1440.0;
 
+/// Smallest dose step [mg] (10 µg): finer than any tablet, granule or pump step, so a smaller
+/// one is a slip of the keyboard; near 1e-308 the quantizer's levels would underflow to 0 mg.
+pub const MIN_DOSE_STEP_MG: f64 = 0.01;
+
 /// Where the design model is linearized.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OperatingPointChoice {
@@ -383,14 +387,13 @@ impl ControllerSettings {
 
     fn validate_limits(&self) -> Result<()> {
         if !(self.dose_step_mg.is_finite()
-            && self.dose_step_mg > 0.0
-            && self.dose_step_mg <= MAX_INPUT_DOSE_MG)
+            && (MIN_DOSE_STEP_MG..=MAX_INPUT_DOSE_MG).contains(&self.dose_step_mg))
         {
             return Err(HpaError::setting(
                 Setting::DoseStepMg,
                 format!(
-                    "{} mg; expected a step > 0 and at most {MAX_INPUT_DOSE_MG} mg",
-                    self.dose_step_mg
+                    "{} mg; expected a step from {MIN_DOSE_STEP_MG} to {MAX_INPUT_DOSE_MG} mg",
+                    num(self.dose_step_mg)
                 ),
             ));
         }
