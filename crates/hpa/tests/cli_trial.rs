@@ -397,3 +397,34 @@ fn bad_arguments_are_clear_errors_that_write_nothing() {
     assert!(stderr(&r).contains("not an empty folder"), "{}", stderr(&r));
     assert_eq!(files(&out).len(), 1);
 }
+
+#[test]
+fn the_report_names_the_days_its_metrics_are_over() {
+    // Day 1 is left out as the start, except in a one-day run, which has only day 1.
+    let dir = tempfile::tempdir().unwrap();
+    for (days, over) in [
+        ("1", "Metrics are over day 1 "),
+        ("3", "Metrics are over day 2 to the end "),
+    ] {
+        let out = dir.path().join(days);
+        let o = hpa(&[
+            "trial",
+            "--population",
+            "primary-hc",
+            "--patients",
+            "2",
+            "--seed",
+            "1",
+            "--policy",
+            "hc20",
+            "--days",
+            days,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(report.contains(over), "--days {days}: {report}");
+        assert!(!report.contains("from day 2"), "--days {days}: {report}");
+    }
+}

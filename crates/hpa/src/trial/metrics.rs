@@ -156,7 +156,7 @@ pub const METRICS: [Metric; 18] = [
     },
     Metric {
         key: "zero_dose_days",
-        label: "days without a dose (from day 2)",
+        label: "days without a dose",
         unit: "days",
         scale: 1.0,
         decimals: 2,
@@ -165,7 +165,7 @@ pub const METRICS: [Metric; 18] = [
     },
     Metric {
         key: "once_daily_days",
-        label: "days with one dose (from day 2)",
+        label: "days with one dose",
         unit: "days",
         scale: 1.0,
         decimals: 2,
@@ -174,7 +174,7 @@ pub const METRICS: [Metric; 18] = [
     },
     Metric {
         key: "min_doses_per_day",
-        label: "fewest doses on a day (from day 2)",
+        label: "fewest doses on a day",
         unit: "doses",
         scale: 1.0,
         decimals: 2,
@@ -183,7 +183,7 @@ pub const METRICS: [Metric; 18] = [
     },
     Metric {
         key: "max_doses_per_day",
-        label: "most doses on a day (from day 2)",
+        label: "most doses on a day",
         unit: "doses",
         scale: 1.0,
         decimals: 2,
@@ -201,7 +201,7 @@ pub const METRICS: [Metric; 18] = [
     },
     Metric {
         key: "below_3_at_0700",
-        label: "days below 3 µg/dL at 07:00 (from day 2)",
+        label: "days below 3 µg/dL at 07:00",
         unit: "%",
         scale: 100.0,
         decimals: 1,

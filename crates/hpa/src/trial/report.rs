@@ -228,15 +228,25 @@ fn trim(s: &str) -> String {
     format!("{t}{dash}")
 }
 
+/// The days the metrics are over: from day 2 (day 1 is the start), or day 1 of a one-day run.
+fn measured_days(days: u32) -> &'static str {
+    if days > 1 {
+        "day 2 to the end"
+    } else {
+        "day 1 (a one-day run has no day to leave out for the start)"
+    }
+}
+
 fn subtitle(m: &Manifest) -> String {
     format!(
-        "population {}, {} patients, seed {}, {} days, reference {}, {} doses; metrics from day 2",
+        "population {}, {} patients, seed {}, {} days, reference {}, {} doses; metrics over {}",
         m.population,
         m.end_patient - m.first_patient,
         m.seed,
         m.days,
         m.reference,
-        m.dose_model
+        m.dose_model,
+        measured_days(m.days)
     )
 }
 
@@ -487,7 +497,7 @@ pub fn report(m: &Manifest, agg: &Aggregate, c: &Comparisons) -> String {
     let _ = writeln!(r, "# In-silico trial\n");
     let _ = writeln!(
         r,
-        "Population `{}` (preset `{}`), {n} patients, seed {}, {} days, reference `{}`, `{}` doses; limits of the fixed regimens and the QP presets {} mg per dose, {} mg per day, dose step {} mg (the `clinical` policy keeps its guideline limits unless they are set: 20 mg per dose, 15–25 mg per day, 2.5-mg steps). Metrics are over day 2 to the end (minute samples); the last-day band is over the patients whose run succeeded.\n",
+        "Population `{}` (preset `{}`), {n} patients, seed {}, {} days, reference `{}`, `{}` doses; limits of the fixed regimens and the QP presets {} mg per dose, {} mg per day, dose step {} mg (the `clinical` policy keeps its guideline limits unless they are set: 20 mg per dose, 15–25 mg per day, 2.5-mg steps). Metrics are over {} (minute samples); the last-day band is over the patients whose run succeeded.\n",
         m.population,
         m.base_preset,
         m.seed,
@@ -496,7 +506,8 @@ pub fn report(m: &Manifest, agg: &Aggregate, c: &Comparisons) -> String {
         m.dose_model,
         m.max_dose_mg,
         m.daily_max_mg,
-        m.dose_step_mg
+        m.dose_step_mg,
+        measured_days(m.days)
     );
     let _ = writeln!(r, "{}\n", information_text(m));
     let _ = writeln!(r, "Made by hpa {} with\n", m.hpa_version);
