@@ -7,7 +7,8 @@
 //! A token reaches the numerics as the *current* token of the thread that runs them: wrap the
 //! work in [`Cancel::run`] and every check inside it (at any depth of calls) sees that token, so
 //! the signatures of the science stay as they are. Work handed to other threads inside `run`
-//! (none in hpa-core does this) must install the token there too. Outside any `run` nothing is
+//! (none in hpa-core does this; the trial's workers do) must install the token there too
+//! ([`current`]). Outside any `run` nothing is
 //! ever cancelled and a check costs one thread-local read.
 
 use std::cell::RefCell;
@@ -97,6 +98,12 @@ impl Cancel {
 
 thread_local! {
     static CURRENT: RefCell<Option<Cancel>> = const { RefCell::new(None) };
+}
+
+/// The current thread's token (see [`Cancel::run`]), for work handed to other threads to run
+/// under.
+pub fn current() -> Option<Cancel> {
+    CURRENT.with(|c| c.borrow().clone())
 }
 
 /// `Err(HpaError::Cancelled)` if the current thread's token (see [`Cancel::run`]) is cancelled.

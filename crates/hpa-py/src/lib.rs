@@ -3,13 +3,14 @@
 //! workflow's request from its keywords (named as the web API's JSON fields and the CLI's flags
 //! with underscores), so defaults and checks are the application layer's; errors name the
 //! keyword (`days=0: …`, `doses[2]: …`). Results are numpy arrays and dicts with the keys of the
-//! CLI's files. Long calls release the GIL.
+//! CLI's files. Long calls release the GIL; a trial stops on Ctrl-C (`interrupt`).
 
 mod compare;
 mod controller;
 mod convert;
 mod error;
 mod fit;
+mod interrupt;
 mod next;
 mod patient;
 mod plan;

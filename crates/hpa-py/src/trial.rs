@@ -25,6 +25,7 @@ use pyo3::types::PyDict;
 
 use crate::convert;
 use crate::error::{Sources, app_err, file_err};
+use crate::interrupt::interruptible;
 use crate::simulate::frame;
 use crate::values;
 
@@ -411,8 +412,9 @@ pub fn trial<'py>(
     req.assay_loq_nmol_l = assay_loq_nmol_l;
     req.max_low_risk = max_low_risk;
     let mut t = Tables::default();
-    let record =
-        py.detach(|| run_in_memory(&req, |m, chunk| chunk.iter().for_each(|r| t.add(m, r))));
+    let record = interruptible(py, || {
+        run_in_memory(&req, |m, chunk| chunk.iter().for_each(|r| t.add(m, r)))
+    })?;
     // A callable's exception or bad dose is the trial's error.
     if let Some(e) = failed.lock().unwrap_or_else(|e| e.into_inner()).take() {
         return Err(e);

@@ -279,6 +279,9 @@ pub fn for_each_chunk(
     let pool = workers(threads)?;
     let setup = setup(spec);
     let arms = Arms::of(spec)?;
+    // The caller's cancellation token (Ctrl-C from Python), for every worker's patients: once
+    // cancelled, the patients under way stop within an integrator step and the run ends.
+    let token = hpa_core::cancel::current();
     // A panicking model is recorded in patients.csv; keep the default hook from printing it.
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
@@ -291,13 +294,19 @@ pub fn for_each_chunk(
                 (start < end).then(|| {
                     (start..stop)
                         .into_par_iter()
-                        .map(|i| run_one(spec, &arms, i, &setup))
+                        .map(|i| match &token {
+                            Some(t) => t.run(|| run_one(spec, &arms, i, &setup)),
+                            None => run_one(spec, &arms, i, &setup),
+                        })
                         .collect::<Vec<_>>()
                 })
             };
             let hand_on = || done.take().map_or(Ok(()), |chunk| each(&chunk));
             let (next, handed) = pool.install(|| rayon::join(compute, hand_on));
             handed?;
+            if let Some(t) = &token {
+                t.check()?;
+            }
             match next {
                 Some(chunk) => done = Some(chunk),
                 None => return Ok(()),
