@@ -194,6 +194,16 @@ impl Regimen {
                 )
             })?;
             let mg = check_dose_mg(&format!("regimen item `{part}`"), mg)?;
+            // Like every other list of clock times: a time twice is a slip, not a sum.
+            if items.iter().any(|&(u, _)| u == t) {
+                return Err(HpaError::input(
+                    "regimen",
+                    format!(
+                        "item `{part}`: {} is listed twice; give each time once, with its whole dose",
+                        format_clock(t)
+                    ),
+                ));
+            }
             items.push((t, mg));
         }
         items.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -269,6 +279,7 @@ mod tests {
             ("08:00=abc", "abc"),
             ("08:00=1e9", "1000000000"),
             ("8h=4", "8h"),
+            ("08:00=5,14:00=2,8:00=5", "08:00 is listed twice"),
         ] {
             let e = Regimen::parse(spec).unwrap_err().to_string();
             assert!(e.contains(needle) && e.contains("regimen"), "{spec}: {e}");

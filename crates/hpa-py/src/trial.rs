@@ -28,6 +28,7 @@ use crate::error::{Sources, app_err, file_err};
 use crate::interrupt::interruptible;
 use crate::simulate::frame;
 use crate::values;
+use crate::values::whole;
 
 /// The rows of patients.csv, column by column.
 #[derive(Default)]
@@ -271,14 +272,20 @@ impl StepPolicy for PyPolicy {
 type NamedStepped = (String, SteppedPolicy);
 
 /// The `policies` list: names as `hpa trial --policy` takes them, and callables, each named
-/// `python:` and its `__name__`.
+/// `python:` and its `__name__`. A lone name or callable is a list of one (a str is not read
+/// letter by letter).
 fn policy_list(
     policies: &Bound<'_, PyAny>,
     error: &Arc<Mutex<Option<PyErr>>>,
 ) -> PyResult<(Vec<String>, Vec<NamedStepped>)> {
     let (mut names, mut stepped) = (vec![], vec![]);
-    for (i, p) in policies.try_iter()?.enumerate() {
-        let p = p?;
+    let items: Vec<Bound<'_, PyAny>> =
+        if policies.is_instance_of::<pyo3::types::PyString>() || policies.is_callable() {
+            vec![policies.clone()]
+        } else {
+            policies.try_iter()?.collect::<PyResult<_>>()?
+        };
+    for (i, p) in items.into_iter().enumerate() {
         if let Ok(name) = p.extract::<String>() {
             names.push(name);
         } else if p.is_callable() {
@@ -356,8 +363,8 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
 pub fn trial<'py>(
     py: Python<'py>,
     population: &Bound<'py, PyAny>,
-    patients: u64,
-    seed: u64,
+    patients: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
     policies: &Bound<'py, PyAny>,
     baseline: Option<String>,
     days: u32,
@@ -369,8 +376,8 @@ pub fn trial<'py>(
     dose_step_mg: Option<f64>,
     dose_times: Option<&Bound<'py, PyAny>>,
     sample_clock: Option<&Bound<'py, PyAny>>,
-    threads: Option<usize>,
-    shard: Option<(u64, u64)>,
+    threads: Option<&Bound<'py, PyAny>>,
+    shard: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
     information: &str,
     measure: Option<&str>,
     start_regimen: &str,
@@ -383,6 +390,7 @@ pub fn trial<'py>(
     let mut src = Sources::default();
     let failed: Arc<Mutex<Option<PyErr>>> = Arc::default();
     let (policies, stepped) = policy_list(policies, &failed)?;
+    let (patients, seed) = (whole("patients", patients)?, whole("seed", seed)?);
     let mut req = TrialRequest::new(self::population(population)?, patients, seed, policies);
     req.stepped = stepped;
     req.days = days;
@@ -401,9 +409,9 @@ pub fn trial<'py>(
     req.dose_times_min = values::sorted_clocks(Field::DoseTimes, dose_times)?;
     req.sample_clock_min = values::sorted_clocks(Field::SampleClock, sample_clock)?;
     if let Some((k, n)) = shard {
-        req.shard = shard_of(k, n).map_err(app_err)?;
+        req.shard = shard_of(whole("shard[0]", &k)?, whole("shard[1]", &n)?).map_err(app_err)?;
     }
-    req.threads = threads;
+    req.threads = threads.map(|t| whole("threads", t)).transpose()?;
     req.information = parse_information(information).map_err(app_err)?;
     req.measure = values::text(measure, parse_measure)?;
     req.start_regimen = start_regimen.to_string();

@@ -35,6 +35,26 @@ fn type_error(field: Field, expected: &str) -> PyErr {
     PyTypeError::new_err(format!("{}: expected {expected}", keyword(field)))
 }
 
+/// The whole-number keyword `name` (a Python int in `T`'s range): a `ValueError` that names it
+/// for a negative or too large value and a `TypeError` for another type, where PyO3's own
+/// conversion raises an `OverflowError` that names nothing.
+pub fn whole<T: TryFrom<i128>>(name: &str, v: &Bound<'_, PyAny>) -> PyResult<T> {
+    if v.is_instance_of::<pyo3::types::PyBool>() || !v.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(PyTypeError::new_err(format!(
+            "{name}={}: expected a whole number (int)",
+            v.repr()?
+        )));
+    }
+    let out_of_range = || {
+        PyValueError::new_err(match v.lt(0) {
+            Ok(true) => format!("{name}={v}: is negative; expected a whole number"),
+            _ => format!("{name}={v}: is far too large"),
+        })
+    };
+    let wide: i128 = v.extract().map_err(|_| out_of_range())?;
+    T::try_from(wide).map_err(|_| out_of_range())
+}
+
 /// A text keyword parsed by the application's parser.
 pub fn text<T>(v: Option<&str>, f: fn(&str) -> hpa::app::Result<T>) -> PyResult<Option<T>> {
     v.map(f).transpose().map_err(app_err)

@@ -47,6 +47,11 @@ DAY_CURVE = ROOT / "docs" / "examples" / "fit-day-curve.csv"
         (lambda p: hpa.trial("primary", patients=2, seed=1, policies=["hc20"], shard=(3, 2)), "shard=3/2: expected K/N"),
         (lambda p: hpa.trial("primary", patients=2, seed=1, policies=["hc30"]), "policies[0]: `hc30`: expected hc20, hc25"),
         (lambda p: hpa.trial("tertiary", patients=2, seed=1, policies=["hc20"]), "population=`tertiary`: expected one of"),
+        (lambda p: hpa.trial("primary", patients=-1, seed=1, policies=["hc20"]), "patients=-1: is negative"),
+        (lambda p: hpa.trial("primary", patients=2**70, seed=1, policies=["hc20"]), "patients=1180591620717411303424: is far too large"),
+        (lambda p: hpa.trial("primary", patients=2, seed=-1, policies=["hc20"]), "seed=-1: is negative"),
+        (lambda p: hpa.trial("primary", patients=2, seed=1, policies=["hc20"], threads=-1), "threads=-1: is negative"),
+        (lambda p: hpa.trial("primary", patients=2, seed=1, policies=["hc20"], shard=(-1, 2)), "shard[0]=-1: is negative"),
     ],
 )
 def test_errors_name_the_keyword(call, message):
@@ -85,6 +90,12 @@ def test_bad_patient_and_parameters(tmp_path):
 def test_a_numerical_failure_names_the_changed_parameter():
     with pytest.raises(RuntimeError, match=r"`k0` = 1e300 \(preset 0.12885\) is furthest"):
         hpa.simulate(hpa.Patient("secondary", k0=1e300, kappa=0.9), regimen="hc20", days=1, sample_min=60)
+
+
+def test_a_count_of_another_type_is_a_type_error_naming_it():
+    for bad in (2.5, "3", True):
+        with pytest.raises(TypeError, match="patients=.*: expected a whole number"):
+            hpa.trial("primary", patients=bad, seed=1, policies=["hc20"])
 
 
 def test_keywords_that_do_not_exist_are_type_errors():

@@ -251,7 +251,7 @@ def trial(
     *,
     patients: int,
     seed: int,
-    policies: Sequence[str | Callable[[dict[str, Any]], float]],
+    policies: str | Callable[[dict[str, Any]], float] | Sequence[str | Callable[[dict[str, Any]], float]],
     baseline: str | None = None,
     days: int = 6,
     reference: Reference | None = None,
@@ -285,7 +285,7 @@ def trial(
     a new day curve at day_curve, assay_cv, assay_loq_nmol_l on days N, 2N, …); default hourly
     under oracle, none otherwise. max_low_risk (fitted): the clinical policy keeps this largest
     share of 100 draws of each fit's posterior with waking cortisol below 3 µg/dL (default
-    off). A callable in policies is a policy of its own (named
+    off). A lone name or callable is a list of one. A callable in policies is a policy of its own (named
     python:<its __name__>): called every hour of each patient's run with the step's state, a dict
     of patient, step, t_min, day, clock ("HH:MM"), clock_min, measured_t_min and measured_ug_dl
     (the cortisol it was given so far under measure, this step's last), doses_t_min and doses_mg

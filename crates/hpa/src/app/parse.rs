@@ -16,12 +16,17 @@ use hpa_core::{HpaError, num};
 
 use super::error::{Error, Field, Result, core_detail};
 
-/// A whole number in text, with a message of its own for a negative value (for the command
-/// line's numeric flags, which read `-1` as a value).
+/// A whole number in text, with messages of their own for a negative value (the command line's
+/// numeric flags read `-1` as a value) and for one too large to hold; the flag's own check
+/// states its range.
 pub fn whole<T: std::str::FromStr>(s: &str) -> std::result::Result<T, String> {
-    s.trim().parse::<T>().map_err(|_| {
-        if s.trim().starts_with('-') {
-            format!("`{s}` is negative; expected a whole number >= 0")
+    let t = s.trim();
+    t.parse::<T>().map_err(|_| {
+        let digits = |d: &str| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit());
+        if t.strip_prefix('-').is_some_and(digits) {
+            format!("`{s}` is negative; expected a whole number")
+        } else if digits(t) {
+            format!("`{s}` is far too large")
         } else {
             format!("`{s}` is not a whole number")
         }
@@ -246,6 +251,23 @@ pub fn day_clock(field: Field, text: &str, max_days: u32) -> Result<f64> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn whole_numbers_say_what_is_wrong_with_them() {
+        assert_eq!(whole::<u64>(" 42 "), Ok(42));
+        for (s, says) in [
+            ("-1", "`-1` is negative; expected a whole number"),
+            (
+                "99999999999999999999",
+                "`99999999999999999999` is far too large",
+            ),
+            ("1.5", "`1.5` is not a whole number"),
+            ("-x", "`-x` is not a whole number"),
+            ("", "`` is not a whole number"),
+        ] {
+            assert_eq!(whole::<u64>(s).unwrap_err(), says);
+        }
+    }
+
     use super::*;
 
     fn field_of(e: Error) -> Field {
