@@ -57,12 +57,21 @@ impl ReferenceSpec {
             "sin" => Ok(ReferenceSpec::Sin),
             "healthy" => Ok(ReferenceSpec::Healthy),
             t => t.parse::<f64>().map(ReferenceSpec::Level).map_err(|_| {
+                // Text that names a file is read by the edge; here it names none.
+                let file = t.contains(['/', '\\']) || t.to_ascii_lowercase().ends_with(".csv");
                 Error::setting(
                     Field::Reference,
-                    format!(
-                        "`{text}`: expected a level in µg/dL (e.g. 10), `sin`, `healthy` or a \
-                         table of (t_min, cortisol) points"
-                    ),
+                    if file {
+                        format!(
+                            "`{text}`: no such file; expected a CSV file `t_min,cortisol`, a \
+                             level in µg/dL (e.g. 10), `sin` or `healthy`"
+                        )
+                    } else {
+                        format!(
+                            "`{text}`: expected a level in µg/dL (e.g. 10), `sin`, `healthy` or a \
+                             table of (t_min, cortisol) points"
+                        )
+                    },
                 )
             }),
         }
@@ -159,6 +168,12 @@ mod tests {
             ));
         }
         assert!(ReferenceSpec::parse("high").is_err());
+        for missing in ["goal.csv", "runs/GOAL.CSV", "runs/goal"] {
+            let e = ReferenceSpec::parse(missing).unwrap_err().to_string();
+            assert!(e.contains(&format!("`{missing}`: no such file")), "{e}");
+        }
+        let e = ReferenceSpec::parse("high").unwrap_err().to_string();
+        assert!(!e.contains("no such file"), "{e}");
         let t = ReferenceSpec::Table {
             source: "r.csv".into(),
             points: vec![(600.0, 5.0), (300.0, 6.0)],
