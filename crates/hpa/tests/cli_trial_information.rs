@@ -540,3 +540,65 @@ fn a_fit_that_fails_is_the_status_of_the_controller_rows_only() {
     assert_eq!(s["policies"]["paper"]["failures"], 3);
     assert_eq!(s["policies"]["hc20"]["failures"], 0);
 }
+
+#[test]
+fn day_curve_settings_without_a_fit_are_refused_by_name() {
+    // Under oracle or population no arm draws or fits the day curve: a setting of it would be
+    // silently ignored.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t");
+    for (info, flag, value) in [
+        ("oracle", "--day-curve", "08:00"),
+        ("oracle", "--start-regimen", "hc25"),
+        ("population", "--assay-cv", "0.5"),
+        ("population", "--assay-loq-nmol-l", "5"),
+    ] {
+        let o = hpa(&[
+            "trial",
+            "--population",
+            "primary-hc",
+            "--patients",
+            "2",
+            "--seed",
+            "1",
+            "--policy",
+            "hc20",
+            "--days",
+            "2",
+            "--information",
+            info,
+            flag,
+            value,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(
+            e.contains(&format!("{flag} ")) && e.contains(&format!("under `{info}`")),
+            "{e}"
+        );
+        assert!(!out.exists());
+    }
+    // The same settings with the fit run.
+    let o = hpa(&[
+        "trial",
+        "--population",
+        "primary-hc",
+        "--patients",
+        "2",
+        "--seed",
+        "1",
+        "--policy",
+        "hc20",
+        "--days",
+        "2",
+        "--information",
+        "fitted",
+        "--assay-cv",
+        "0.2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

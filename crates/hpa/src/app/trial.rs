@@ -219,6 +219,9 @@ fn information(req: &TrialRequest, free: usize) -> Result<(Information, TrialMea
             ));
         }
     }
+    if req.information != InformationKind::Fitted {
+        day_curve_unused(req)?;
+    }
     let info = match req.information {
         InformationKind::Oracle => Information::Oracle,
         InformationKind::Population => Information::Population,
@@ -232,6 +235,54 @@ fn information(req: &TrialRequest, free: usize) -> Result<(Information, TrialMea
         },
     };
     Ok((info, measure))
+}
+
+/// Refuse a setting of the clinic's day curve when no arm fits one: silently ignored, it would
+/// read as though the controllers had learned the patient from it.
+fn day_curve_unused(req: &TrialRequest) -> Result<()> {
+    let set = [
+        (
+            Field::StartRegimen,
+            (req.start_regimen.trim() != DEFAULT_START_REGIMEN)
+                .then(|| format!("`{}`", req.start_regimen.trim())),
+        ),
+        (
+            Field::DayCurve,
+            req.day_curve_min.as_ref().map(|c| {
+                c.iter()
+                    .map(|&t| format_clock(t))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            }),
+        ),
+        (
+            Field::AssayCv,
+            (req.assay_cv != DEFAULT_ASSAY_CV).then(|| hpa_core::num(req.assay_cv)),
+        ),
+        (
+            Field::AssayLoqNmolL,
+            (req.assay_loq_nmol_l != DEFAULT_LOQ_NMOL_L)
+                .then(|| hpa_core::num(req.assay_loq_nmol_l)),
+        ),
+    ];
+    match set
+        .into_iter()
+        .find_map(|(field, value)| value.map(|v| (field, v)))
+    {
+        Some((field, value)) => Err(Error::setting(
+            field,
+            format!(
+                "{value}: the clinic's day curve is drawn and fitted only when the information \
+                 is `fitted`; under `{}` no arm reads it — leave it out, or choose fitted",
+                match req.information {
+                    InformationKind::Oracle => "oracle",
+                    InformationKind::Population => "population",
+                    InformationKind::Fitted => "fitted",
+                }
+            ),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// A risk limit over each fit's posterior needs the fit (`fitted`) and the policy that keeps it
