@@ -389,9 +389,50 @@ pub fn trial<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut src = Sources::default();
     let failed: Arc<Mutex<Option<PyErr>>> = Arc::default();
+    // The call as trial.json's `command_line` records it: the keywords given, callables by name,
+    // without `threads` and `shard` (as the command line leaves out --threads and --shard).
+    let mut call = vec!["hpa.trial".to_string(), population.repr()?.to_string()];
+    let given = [
+        ("patients", Some(patients)),
+        ("seed", Some(seed)),
+        ("reference", reference),
+        ("dose_times", dose_times),
+        ("sample_clock", sample_clock),
+        ("day_curve", day_curve),
+    ];
     let (policies, stepped) = policy_list(policies, &failed)?;
+    for (name, v) in given {
+        if let Some(v) = v.filter(|v| !v.is_none()) {
+            call.push(format!("{name}={}", v.repr()?));
+        }
+    }
+    call.push(format!("policies={policies:?}"));
+    let text = [
+        ("baseline", baseline.clone()),
+        ("dose_model", dose_model.map(String::from)),
+        ("kinetics", kinetics.map(String::from)),
+        ("measure", measure.map(String::from)),
+    ];
+    for (name, v) in text.into_iter().filter_map(|(n, v)| v.map(|v| (n, v))) {
+        call.push(format!("{name}={v:?}"));
+    }
+    let numbers = [
+        ("max_dose_mg", max_dose_mg),
+        ("daily_max_mg", daily_max_mg),
+        ("dose_step_mg", dose_step_mg),
+        ("max_low_risk", max_low_risk),
+    ];
+    for (name, v) in numbers.into_iter().filter_map(|(n, v)| v.map(|v| (n, v))) {
+        call.push(format!("{name}={v}"));
+    }
+    call.push(format!("days={days}"));
+    call.push(format!("information={information:?}"));
+    call.push(format!("start_regimen={start_regimen:?}"));
+    call.push(format!("assay_cv={assay_cv}"));
+    call.push(format!("assay_loq_nmol_l={assay_loq_nmol_l}"));
     let (patients, seed) = (whole("patients", patients)?, whole("seed", seed)?);
     let mut req = TrialRequest::new(self::population(population)?, patients, seed, policies);
+    req.command_line = call;
     req.stepped = stepped;
     req.days = days;
     req.baseline = baseline;

@@ -176,6 +176,10 @@ def test_trial_as_frame_and_bad_input(hpa_bin, tmp_path):
         hpa.trial("primary", patients=2, seed=1, policies=["hc20"], days=1, shard=(3, 2))
     with pytest.raises(TypeError, match="out"):
         hpa.trial("primary", patients=1, seed=1, policies=["hc20"], out="x")
+    # The call is recorded as the CLI records its command line.
+    call = f["manifest"]["command_line"]
+    assert call[:2] == ["hpa.trial", "'primary'"] and "patients=2" in call and "days=1" in call, call
+    assert call == f["summary"]["command_line"]
     # A lone policy name is a list of one, not of its letters.
     lone = hpa.trial("primary", patients=2, seed=1, policies="hc20", days=1)
     assert list(lone["patients"]["policy"]) == ["hc20", "hc20"]

@@ -632,10 +632,12 @@ def check_trial(hpa_bin, server, tmp, opts):
                 want = [float(x) if x else math.nan for x in want]
                 assert np.array_equal(np.asarray(col, dtype=float), np.asarray(want), equal_nan=True), (table, c)
     # Provenance differs by edge: the command records its command line and the files it wrote;
-    # a Python call records neither.
+    # a Python call records the call and no files.
     provenance = ("command_line", "files")
     cli_summary, cli_manifest = read_json(out / "summary.json"), read_json(out / "trial.json")
-    assert py["summary"]["command_line"] == [] and py["summary"]["files"] == {}
+    call = py["summary"]["command_line"]
+    assert call[0] == "hpa.trial" and f"seed={opts['seed']}" in call, call
+    assert py["summary"]["files"] == {}
     assert cli_summary["command_line"][:2] == ["hpa", "trial"] and set(cli_summary["files"]) >= {"patients.csv"}
     drop = lambda d: {k: v for k, v in d.items() if k not in provenance}
     assert drop(py["summary"]) == drop(cli_summary)
