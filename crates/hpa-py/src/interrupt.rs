@@ -22,9 +22,14 @@ pub fn interruptible<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> P
     std::thread::scope(|s| {
         let (tx, mut rx) = mpsc::channel();
         let under = token.clone();
-        s.spawn(move || {
-            let _ = tx.send(under.run(f));
-        });
+        // The stack of the command line's command thread.
+        std::thread::Builder::new()
+            .name("hpa-call".into())
+            .stack_size(8 << 20)
+            .spawn_scoped(s, move || {
+                let _ = tx.send(under.run(f));
+            })
+            .map_err(|e| PyRuntimeError::new_err(format!("cannot start a thread: {e}")))?;
         loop {
             // The receiver goes into the GIL-free closure and comes back (it is not `Sync`).
             let (got, back) = py.detach(move || (rx.recv_timeout(POLL), rx));
