@@ -328,7 +328,15 @@ fn population(v: &Bound<'_, PyAny>) -> PyResult<PopulationInput> {
                 sha256: Some(sha256),
             }
         }),
-        _ => Ok(PopulationInput::Builtin(name.unwrap_or_default())),
+        _ => match name {
+            Some(n) => Ok(PopulationInput::Builtin(n)),
+            None => Err(PyTypeError::new_err(format!(
+                "population={}: expected a population name ({}) or the path of a population \
+                 TOML file",
+                v.repr()?,
+                Population::BUILTIN.join(", ")
+            ))),
+        },
     }
 }
 

@@ -96,6 +96,8 @@ def test_a_count_of_another_type_is_a_type_error_naming_it():
     for bad in (2.5, "3", True):
         with pytest.raises(TypeError, match="patients=.*: expected a whole number"):
             hpa.trial("primary", patients=bad, seed=1, policies=["hc20"])
+    with pytest.raises(TypeError, match="population=None: expected a population name"):
+        hpa.trial(None, patients=2, seed=1, policies=["hc20"])
 
 
 def test_keywords_that_do_not_exist_are_type_errors():
