@@ -15,6 +15,7 @@ use pyo3::types::{PyDict, PyList, PyString};
 
 use crate::convert;
 use crate::error::{Sources, app_err};
+use crate::interrupt::interruptible;
 use crate::patient::PyPatient;
 use crate::simulate::frame;
 use crate::values;
@@ -107,9 +108,7 @@ pub fn compare<'py>(
     }
     parse::days(days, MAX_DAYS).map_err(app_err)?;
     req.measurements = values::measurements(measurements, unit, days, &mut src)?;
-    let r = py
-        .detach(|| run(&req, &Bounds::default()))
-        .map_err(|e| src.error(e))?;
+    let r = interruptible(py, || run(&req, &Bounds::default()))?.map_err(|e| src.error(e))?;
     let out = convert::json(py, &r.record(&req))?.cast_into::<PyDict>()?;
     let listed = out
         .get_item("candidates")?
@@ -144,9 +143,7 @@ fn plans<'py>(
     if let Some(r) = reference.filter(|r| !r.is_none()) {
         req.reference = values::reference(r, &mut src)?;
     }
-    let r = py
-        .detach(|| compare_formulations(&req))
-        .map_err(|e| src.error(e))?;
+    let r = interruptible(py, || compare_formulations(&req))?.map_err(|e| src.error(e))?;
     convert::json(py, &r.record())?
         .cast_into::<PyDict>()
         .map_err(Into::into)

@@ -10,6 +10,7 @@ use pyo3::types::{PyDict, PyString};
 
 use crate::convert;
 use crate::error::Sources;
+use crate::interrupt::interruptible;
 use crate::patient::PyPatient;
 use crate::values;
 
@@ -81,9 +82,7 @@ pub fn fit<'py>(
     req.initial = values::initial(initial)?;
     req.seed = seed;
     req.curves = curves;
-    let r = py
-        .detach(|| run(&req, &Bounds::default()))
-        .map_err(|e| src.error(e))?;
+    let r = interruptible(py, || run(&req, &Bounds::default()))?.map_err(|e| src.error(e))?;
     let out = convert::json(py, &r.json())?.cast_into::<PyDict>()?;
     let params = PyDict::new(py);
     for (name, value, _) in r.fitted_params() {

@@ -3,7 +3,8 @@
 //! its own, under a cancellation token, while the caller's thread (GIL released) looks for a
 //! pending signal every [`POLL`]. On one the token is cancelled, the computation stops within an
 //! integrator step or a fit's iteration (`hpa_core::cancel`), and the signal's exception is
-//! raised: Ctrl-C, or a notebook's "interrupt kernel", stops a trial in well under a second.
+//! raised: Ctrl-C, or a notebook's "interrupt kernel", stops a trial, a fit or a simulation in
+//! well under a second.
 
 use std::sync::mpsc;
 use std::time::Duration;

@@ -3,7 +3,7 @@
 //! workflow's request from its keywords (named as the web API's JSON fields and the CLI's flags
 //! with underscores), so defaults and checks are the application layer's; errors name the
 //! keyword (`days=0: …`, `doses[2]: …`). Results are numpy arrays and dicts with the keys of the
-//! CLI's files. Long calls release the GIL; a trial stops on Ctrl-C (`interrupt`).
+//! CLI's files. Long calls release the GIL and stop on Ctrl-C (`interrupt`).
 
 mod compare;
 mod controller;

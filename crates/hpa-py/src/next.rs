@@ -10,6 +10,7 @@ use pyo3::types::PyDict;
 
 use crate::convert;
 use crate::error::{Sources, app_err};
+use crate::interrupt::interruptible;
 use crate::patient::PyPatient;
 use crate::simulate::frame;
 use crate::values::{self, ControllerKw};
@@ -96,9 +97,7 @@ pub fn next<'py>(
         .transpose()
         .map_err(app_err)?;
     req.days = days;
-    let r = py
-        .detach(|| run(&req, &Bounds::default()))
-        .map_err(|e| src.error(e))?;
+    let r = interruptible(py, || run(&req, &Bounds::default()))?.map_err(|e| src.error(e))?;
     let shown = r.shown();
     let d = PyDict::new(py);
     d.set_item("day", r.doses.iter().map(|x| x.day).collect::<Vec<_>>())?;

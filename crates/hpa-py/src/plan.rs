@@ -11,6 +11,7 @@ use pyo3::types::PyDict;
 
 use crate::convert;
 use crate::error::Sources;
+use crate::interrupt::interruptible;
 use crate::patient::PyPatient;
 use crate::simulate::frame;
 use crate::values::{self, ControllerKw};
@@ -110,9 +111,7 @@ pub fn mpc<'py>(
         req.start = Start::Regimen(values::regimen(Field::StartRegimen, r)?);
     }
     req.posterior = values::posterior(posterior, &mut src)?;
-    let r = py
-        .detach(|| plan(&req, &Bounds::default()))
-        .map_err(|e| src.error(e))?;
+    let r = interruptible(py, || plan(&req, &Bounds::default()))?.map_err(|e| src.error(e))?;
     result(py, &req, &r, as_frame)
 }
 

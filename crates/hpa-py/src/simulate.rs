@@ -9,6 +9,7 @@ use pyo3::types::PyDict;
 
 use crate::convert;
 use crate::error::Sources;
+use crate::interrupt::interruptible;
 use crate::patient::PyPatient;
 use crate::values;
 
@@ -58,9 +59,7 @@ pub fn simulate<'py>(
     }
     req.formulation = values::text(formulation, parse::formulation)?;
     req.pump = values::rates(rates, &mut src)?;
-    let r = py
-        .detach(|| run(&req, &Bounds::default()))
-        .map_err(|e| src.error(e))?;
+    let r = interruptible(py, || run(&req, &Bounds::default()))?.map_err(|e| src.error(e))?;
     let tr = &r.trajectory;
     let d = convert::trajectory(py, tr, "circadian", tr.circadian(&r.patient))?;
     if let Some(free) = &r.cortisol_free_ug_dl {

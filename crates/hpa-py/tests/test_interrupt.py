@@ -1,5 +1,5 @@
-"""Ctrl-C (SIGINT, a notebook's "interrupt kernel") stops a long hpa.trial promptly with
-KeyboardInterrupt: no panic, no waiting for the run to end."""
+"""Ctrl-C (SIGINT, a notebook's "interrupt kernel") stops a long call (a trial, a two-year MPC
+run) promptly with KeyboardInterrupt: no panic, no waiting for the run to end."""
 
 import signal
 import subprocess
@@ -7,7 +7,7 @@ import sys
 import textwrap
 import time
 
-# A trial of about a minute on two cores; it prints READY just before it starts.
+# A call (a trial of about a minute on two cores by default); it prints READY just before.
 SCRIPT = textwrap.dedent(
     """
     import sys, time
@@ -15,7 +15,7 @@ SCRIPT = textwrap.dedent(
     print("READY", flush=True)
     start = time.perf_counter()
     try:
-        hpa.trial("primary-hc", patients=20000, seed=3, days=6, policies={policies}, threads=2)
+        {call}
     except KeyboardInterrupt:
         print(f"INTERRUPTED after {{time.perf_counter() - start:.2f}} s", flush=True)
         sys.exit(7)
@@ -24,15 +24,16 @@ SCRIPT = textwrap.dedent(
 )
 
 
-def run_and_interrupt(policies):
+def run_and_interrupt(policies, call=None, after_s=1.5):
+    call = call or f'hpa.trial("primary-hc", patients=20000, seed=3, days=6, policies={policies}, threads=2)'
     p = subprocess.Popen(
-        [sys.executable, "-c", SCRIPT.format(policies=policies)],
+        [sys.executable, "-c", SCRIPT.format(call=call)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     assert p.stdout.readline().strip() == "READY"
-    time.sleep(1.5)  # well into the patients
+    time.sleep(after_s)  # well into the run
     sent = time.perf_counter()
     p.send_signal(signal.SIGINT)
     try:
@@ -57,3 +58,12 @@ def test_sigint_stops_a_trial_of_a_python_policy():
     code, out, err, _ = run_and_interrupt('["hc20", lambda s: 20.0 if s["clock_min"] == 480 else 0.0]')
     assert "Panic" not in err and "panicked" not in err, err
     assert code == 7, (code, out, err)
+
+
+def test_sigint_stops_a_two_year_mpc_run():
+    # About 1.5 s on an idle core; interrupted a fifth of the way in.
+    call = 'hpa.mpc(hpa.Patient("primary-hc"), "healthy", days=730)'
+    code, out, err, waited = run_and_interrupt(None, call=call, after_s=0.3)
+    assert code == 7, (code, out, err)
+    assert "Panic" not in err and "panicked" not in err, err
+    assert waited < 0.6, waited  # the whole run would take about 1.2 s more
