@@ -407,21 +407,9 @@ fn the_report_names_the_days_its_metrics_are_over() {
         ("3", "Metrics are over day 2 to the end "),
     ] {
         let out = dir.path().join(days);
-        let o = hpa(&[
-            "trial",
-            "--population",
-            "primary-hc",
-            "--patients",
-            "2",
-            "--seed",
-            "1",
-            "--policy",
-            "hc20",
-            "--days",
-            days,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let mut args = vec!["trial", "--days", days, "--out", out.to_str().unwrap()];
+        args.extend("--population primary-hc --patients 2 --seed 1 --policy hc20".split(' '));
+        let o = hpa(&args);
         assert!(o.status.success(), "{}", stderr(&o));
         let report = std::fs::read_to_string(out.join("report.md")).unwrap();
         assert!(report.contains(over), "--days {days}: {report}");

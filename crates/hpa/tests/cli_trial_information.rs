@@ -547,24 +547,11 @@ fn day_curve_settings_without_a_fit_are_refused_by_name() {
     // silently ignored.
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("t");
-    for (info, flag, value) in [
-        ("oracle", "--day-curve", "08:00"),
-        ("oracle", "--start-regimen", "hc25"),
-        ("population", "--assay-cv", "0.5"),
-        ("population", "--assay-loq-nmol-l", "5"),
-    ] {
-        let o = hpa(&[
-            "trial",
-            "--population",
-            "primary-hc",
-            "--patients",
-            "2",
-            "--seed",
-            "1",
-            "--policy",
-            "hc20",
-            "--days",
-            "2",
+    let run = |info: &str, flag: &str, value: &str| {
+        let small = "--population primary-hc --patients 2 --seed 1 --policy hc20 --days 2";
+        let mut args: Vec<&str> = vec!["trial"];
+        args.extend(small.split(' '));
+        args.extend([
             "--information",
             info,
             flag,
@@ -572,6 +559,15 @@ fn day_curve_settings_without_a_fit_are_refused_by_name() {
             "--out",
             out.to_str().unwrap(),
         ]);
+        hpa(&args)
+    };
+    for (info, flag, value) in [
+        ("oracle", "--day-curve", "08:00"),
+        ("oracle", "--start-regimen", "hc25"),
+        ("population", "--assay-cv", "0.5"),
+        ("population", "--assay-loq-nmol-l", "5"),
+    ] {
+        let o = run(info, flag, value);
         let e = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{e}");
         assert!(
@@ -581,24 +577,6 @@ fn day_curve_settings_without_a_fit_are_refused_by_name() {
         assert!(!out.exists());
     }
     // The same settings with the fit run.
-    let o = hpa(&[
-        "trial",
-        "--population",
-        "primary-hc",
-        "--patients",
-        "2",
-        "--seed",
-        "1",
-        "--policy",
-        "hc20",
-        "--days",
-        "2",
-        "--information",
-        "fitted",
-        "--assay-cv",
-        "0.2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run("fitted", "--assay-cv", "0.2");
     assert!(o.status.success(), "{}", stderr(&o));
 }
