@@ -123,21 +123,10 @@ fn the_time_limit_removes_the_staging_folder() {
 /// A short trial into `out`: the command, ready to run.
 fn short(out: &Path) -> Command {
     let mut c = common::command();
-    c.args([
-        "trial",
-        "--population",
-        "primary-hc",
-        "--patients",
-        "4",
-        "--seed",
-        "1",
-        "--days",
-        "2",
-        "--policy",
-        "hc20",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    c.arg("trial")
+        .args("--population primary-hc --patients 4 --seed 1 --days 2 --policy hc20".split(' '))
+        .arg("--out")
+        .arg(out);
     c
 }
 
@@ -171,15 +160,11 @@ fn a_closed_stderr_does_not_stop_a_trial() {
         .spawn()
         .unwrap();
     drop(child.stderr.take()); // the reader goes away: every message meets a broken pipe
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > Duration::from_secs(60) {
-            let _ = child.kill();
-            panic!("the trial hung with a closed stderr");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert!(child.wait().unwrap().success());
+    assert_eq!(
+        finish(child).0,
+        Some(0),
+        "the trial failed or hung with a closed stderr"
+    );
     assert!(out.join("summary.json").exists());
     assert_eq!(names(dir.path()), ["t"]);
 }
