@@ -348,6 +348,11 @@ fn bad_arguments_are_clear_errors_that_write_nothing() {
         (vec!["--max-dose-mg", "-5"], "--max-dose-mg -5"),
         (vec!["--sample-clock", "25:00"], "--sample-clock"),
         (vec!["--threads", "0"], "--threads 0"),
+        // A million threads took minutes to start and never ran.
+        (
+            vec!["--threads", "1000000"],
+            "--threads 1000000: expected 1 to 1024",
+        ),
     ];
     for (bad, needle) in cases {
         let mut flags = vec![

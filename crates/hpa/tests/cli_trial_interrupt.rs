@@ -181,6 +181,12 @@ fn an_out_that_is_a_link_is_refused_before_the_work() {
     ] {
         let link = dir.path().join(name);
         std::os::unix::fs::symlink(to, &link).unwrap();
+        // A trailing slash makes the link look like its target; it is the link all the same.
+        let o = short(Path::new(&format!("{}/", link.display())))
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("is a symbolic link"), "{name}/: {e}");
         let o = short(&link).output().unwrap();
         let e = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{e}");
@@ -194,4 +200,16 @@ fn an_out_that_is_a_link_is_refused_before_the_work() {
     let mut left = names(dir.path());
     left.sort();
     assert_eq!(left, ["dangling", "empty", "link"]);
+}
+
+#[test]
+fn an_empty_out_written_as_dir_slash_dot_is_filled() {
+    // `e/.` named the folder's own contents: the final rename onto it failed after the work.
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("e");
+    std::fs::create_dir(&empty).unwrap();
+    let o = short(&empty.join(".")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(empty.join("summary.json").exists());
+    assert_eq!(names(dir.path()), ["e"]);
 }

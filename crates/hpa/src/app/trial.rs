@@ -142,6 +142,10 @@ impl TrialRequest {
 /// The regimen of the week before the day curve when a request names none.
 pub const DEFAULT_START_REGIMEN: &str = "hc20";
 
+/// Most worker threads a trial starts: far above any machine's cores, far below the count at
+/// which starting them exhausts the memory (a million took minutes and never ran).
+pub const MAX_THREADS: usize = 1024;
+
 /// What the controller policies of a trial know of each patient.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InformationKind {
@@ -432,10 +436,10 @@ pub fn spec(req: &TrialRequest) -> Result<TrialSpec> {
             ),
         ));
     }
-    if req.threads == Some(0) {
+    if let Some(t) = req.threads.filter(|t| !(1..=MAX_THREADS).contains(t)) {
         return Err(Error::setting(
             Field::Threads,
-            "0: expected at least 1 thread",
+            format!("{t}: expected 1 to {MAX_THREADS} worker threads"),
         ));
     }
     let free = default_free_for(&population.kinetics, dose_model).len();

@@ -258,6 +258,12 @@ pub fn check_output_path(path: &Path, to_be_created: Option<&Path>) -> Result<()
     );
 }
 
+/// The result folder `out` as the final rename must name it: without a trailing `/` or `/.`,
+/// which would make a link look like its target and a folder like its own contents.
+pub fn result_folder(out: &Path) -> PathBuf {
+    out.components().collect()
+}
+
 /// Refuse a result folder `out` (named by `flag`) that the final rename of a staging folder
 /// could not replace: a symbolic link, or a mount point (an empty volume mounted for the
 /// results). Checked before the work, so that a long run does not end in "cannot move".

@@ -658,6 +658,7 @@ fn write_tree(out: &Path, files: &[(String, Vec<u8>)]) -> Result<()> {
 /// `hpa reproduce`: compute, render, report, write.
 pub fn run(out: &Path, quiet: bool, setup: &Setup) -> Result<()> {
     let progress = Progress::new(quiet);
+    let out = &crate::io::output::result_folder(out);
     check_out(out)?;
     progress.say(&format!(
         "hpa reproduce: every experiment of the seed paper → {}",

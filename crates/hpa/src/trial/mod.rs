@@ -169,6 +169,7 @@ pub fn check_out(out: &Path) -> Result<()> {
 /// it too.
 pub fn with_staging(out: &Path, f: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     use crate::io::output::{create_staging_folder, forget_temp_tree, while_committing};
+    let out = &crate::io::output::result_folder(out);
     check_out(out)?;
     let tmp = create_staging_folder(out, "--out")?;
     let result = f(&tmp).and_then(|()| {
